@@ -1,0 +1,5 @@
+"""``python -m mission`` is the ``ropescout`` command."""
+
+from mission.cli import main
+
+raise SystemExit(main())

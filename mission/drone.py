@@ -1,0 +1,43 @@
+"""The drone interface every backend implements: synchronous, non-blocking, polled by the tree tick.
+
+Setpoints are "latest wins". Every backend keeps its own link alive and holds position when the
+executive stops refreshing setpoints for ``SETPOINT_TIMEOUT_S``.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol, runtime_checkable
+
+from mission.types import Frame, Telemetry
+
+SETPOINT_TIMEOUT_S = 0.5
+
+
+@runtime_checkable
+class Drone(Protocol):
+    def connect(self) -> None:
+        """Open the link; raise ``ConnectionError`` with a clear message if it cannot."""
+
+    def close(self) -> None:
+        """Close the link and release resources."""
+
+    def takeoff(self) -> None:
+        """Start a take-off to the backend's hover height; returns at once."""
+
+    def land(self) -> None:
+        """Start landing where the drone is; returns at once."""
+
+    def hold(self) -> None:
+        """Hold position (zero velocity setpoint)."""
+
+    def emergency_stop(self) -> None:
+        """Cut the motors."""
+
+    def set_velocity(self, forward_m_s: float, right_m_s: float, down_m_s: float, yaw_rate_rad_s: float) -> None:
+        """Body-frame velocity setpoint."""
+
+    def telemetry(self) -> Telemetry:
+        """The latest telemetry snapshot."""
+
+    def frame(self) -> Frame | None:
+        """The latest camera frame, or None if none has arrived yet."""

@@ -1,0 +1,60 @@
+"""Hook specifications: what a ropescout plugin may implement.
+
+Every hook carries the ``ropescout_`` prefix. Perception hooks are called on the one plugin the
+mission file names for that job (``pipeline.recognition``, ``pipeline.distance``); defect hooks are
+called on every plugin named in ``pipeline.defects`` and all of them answer. Plugins see only
+frames, telemetry and detections, never the simulator's truth.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any, Callable
+
+import pluggy
+
+from mission import PROJECT
+
+if TYPE_CHECKING:
+    from pydantic import BaseModel
+
+    from mission.clock import Clock
+    from mission.drone import Drone
+    from mission.mission_file import Mission
+    from mission.stages import StageSpec
+    from mission.types import Defect, Frame, RopeDetection, Telemetry
+
+hookspec = pluggy.HookspecMarker(PROJECT)
+
+
+@hookspec(firstresult=True)
+def ropescout_options_model() -> "type[BaseModel] | None":
+    """The pydantic model of this plugin's ``pipeline.options.<name>`` section, or None if it has none."""
+
+
+@hookspec(firstresult=True)
+def ropescout_recognise_ropes(frame: "Frame", telemetry: "Telemetry | None", options: Any) -> "list[RopeDetection] | None":
+    """Find the ropes in a frame, left to right. An empty list means "no rope in view"."""
+
+
+@hookspec(firstresult=True)
+def ropescout_estimate_distance(
+    frame: "Frame", detection: "RopeDetection", telemetry: "Telemetry | None", options: Any
+) -> "float | None":
+    """Horizontal distance from the camera to the rope's axis, in cm, or None if it cannot tell."""
+
+
+@hookspec
+def ropescout_detect_defects(
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", mission: "Mission", options: Any
+) -> "list[Defect]":
+    """Defects on one detected rope in one recorded frame (post-flight). Every selected plugin answers."""
+
+
+@hookspec
+def ropescout_drone_backends() -> "dict[str, Callable[[Mission, Clock, int], Drone]]":
+    """Drone backends by name: each a factory ``(mission, clock, seed) -> Drone``."""
+
+
+@hookspec
+def ropescout_tree_stages() -> "list[StageSpec]":
+    """Tree stages a mission file may name in ``stages``."""
