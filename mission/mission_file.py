@@ -114,6 +114,29 @@ class Inspection(Strict):
     min_frames: int = Field(2, ge=1, le=100, description="Frames a finding must appear in to be reported")
 
 
+class RopeMapSettings(Strict):
+    """The paper's two grids (drone cell D, rope histogram R)."""
+
+    cells: int = Field(11, ge=3, le=101, description="Cells along each side (odd keeps the origin in a cell centre)")
+    cell_cm: float = Field(5.0, gt=0.5, le=100, description="Cell size")
+
+
+class RopeLost(Strict):
+    """What the compiler does when the rope is lost: search with the map, a limited number of times."""
+
+    lost_after_s: float = Field(1.0, gt=0, le=60, description="Rope unseen this long counts as lost")
+    search_timeout_s: float = Field(20.0, gt=0, le=600, description="Give one search this long")
+    retries: int = Field(3, ge=0, le=20, description="Searches allowed before giving up and descending")
+
+
+class Safety(Strict):
+    """Failsafes the compiler wraps around every flight."""
+
+    rope_lost: RopeLost = RopeLost()
+    descent_margin: float = Field(1.3, ge=1, le=5, description="Factor on the estimated descent time and charge")
+    trigger_hold_s: float = Field(1.0, ge=0, le=30, description="A battery level must hold this long to trigger (hysteresis)")
+
+
 class Output(Strict):
     dir: str = Field("flights", description="Folder under which each flight gets its own folder")
 
@@ -175,6 +198,8 @@ class Mission(Strict):
     stages: list[Stage] = Field(..., min_length=1)
     pipeline: Pipeline = Pipeline()
     inspection: Inspection = Inspection()
+    safety: Safety = Safety()
+    rope_map: RopeMapSettings = RopeMapSettings()
     output: Output = Output()
     sim: Sim = Sim()
 

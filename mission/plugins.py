@@ -8,8 +8,9 @@ from typing import Any, Callable
 import pluggy
 from pydantic import BaseModel, ValidationError
 
-from mission import PROJECT, hookspecs
+from mission import PROJECT, __version__, builtin_stages, hookspecs
 from mission.mission_file import Mission
+from mission.stages import StageSpec
 from mission.types import Defect, Frame, RopeDetection, Telemetry
 
 
@@ -21,6 +22,7 @@ def load_plugins() -> pluggy.PluginManager:
     """A plugin manager with every installed ``ropescout`` entry point loaded and checked."""
     pm = pluggy.PluginManager(PROJECT)
     pm.add_hookspecs(hookspecs)
+    pm.register(builtin_stages, name="builtin")
     try:
         pm.load_setuptools_entrypoints(PROJECT)
     except Exception as exc:  # an entry point that fails to import
@@ -130,3 +132,27 @@ def drone_backends(pm: pluggy.PluginManager) -> dict[str, Callable[..., Any]]:
     for provided in pm.hook.ropescout_drone_backends():
         backends.update(provided)
     return backends
+
+
+def stage_specs(pm: pluggy.PluginManager) -> dict[str, StageSpec]:
+    """Every installed tree stage, by name (built-in and plugin-contributed alike)."""
+    specs: dict[str, StageSpec] = {}
+    for provided in pm.hook.ropescout_tree_stages():
+        specs.update({spec.name: spec for spec in provided})
+    return specs
+
+
+def plugin_listing(pm: pluggy.PluginManager) -> list[dict[str, Any]]:
+    """Every loaded plugin with its version, the distribution it came from, and the hooks it implements."""
+    dists = {id(plugin): dist for plugin, dist in pm.list_plugin_distinfo()}
+    listing = []
+    for name, plugin in sorted(pm.list_name_plugin(), key=lambda item: item[0]):
+        dist = dists.get(id(plugin))
+        hooks = sorted(impl.name for impl in pm.get_hookcallers(plugin) or [])
+        listing.append({
+            "name": name,
+            "version": dist.version if dist else __version__,
+            "source": dist.project_name if dist else "ropescout (built in)",
+            "hooks": hooks,
+        })
+    return listing

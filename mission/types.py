@@ -123,10 +123,18 @@ def position_class(left_px: float, right_px: float, width_px: int) -> int:
 
 @dataclass(frozen=True)
 class PerceptionResult:
-    """What perception made of one frame: the ropes in view and the distance to the tracked one."""
+    """What perception made of one frame: the ropes in view, the tracked one and its range.
+
+    ``group_lateral_m`` is how far right of the camera axis the centre of the rope group lies.
+    """
 
     frame_seq: int
     time_s: float
     detections: tuple[RopeDetection, ...] = field(default_factory=tuple)
     distance_cm: float | None = None
     tracked: RopeDetection | None = None
+    group_lateral_m: float | None = None
+
+    @property
+    def rope_in_sight(self) -> bool:
+        return self.distance_cm is not None and self.group_lateral_m is not None

@@ -1,0 +1,185 @@
+"""Failsafe conditions the compiler places above every mission, and the rope-lost recovery node.
+
+Conditions return SUCCESS when their failsafe must act, FAILURE otherwise, so that a priority
+selector runs the first failsafe that fires and preempts the mission below it. Once fired they
+stay fired (latched): a battery that recovers a little under less load must not resume the climb.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+import py_trees
+from py_trees.common import Status
+
+from mission.behaviours import FlightBehaviour
+from mission.context import FlightContext
+
+LANDING_TIME_S = 5.0
+"""Time from the hand-over height to the ground, added to every descent estimate."""
+
+
+class DrainEstimator:
+    """Battery drain rate (fraction per second) measured over a sliding window of telemetry."""
+
+    def __init__(self, window_s: float = 20.0, prior_per_s: float = 1 / (25 * 60)) -> None:
+        self.window_s = window_s
+        self.prior_per_s = prior_per_s
+        self._samples: deque[tuple[float, float]] = deque()
+
+    def add(self, time_s: float, battery_fraction: float) -> None:
+        self._samples.append((time_s, battery_fraction))
+        while self._samples and time_s - self._samples[0][0] > self.window_s:
+            self._samples.popleft()
+
+    def per_s(self) -> float:
+        """The measured drain, or the prior until the window holds at least 5 s of flight."""
+        if len(self._samples) < 2 or self._samples[-1][0] - self._samples[0][0] < 5.0:
+            return self.prior_per_s
+        (t0, b0), (t1, b1) = self._samples[0], self._samples[-1]
+        return max((b0 - b1) / (t1 - t0), 0.0)
+
+
+class Latched(FlightBehaviour):
+    """A condition that must hold for ``hold_s`` before it fires, and stays fired once it has."""
+
+    def __init__(self, name: str, ctx: FlightContext, hold_s: float) -> None:
+        super().__init__(name, ctx)
+        self.hold_s = hold_s
+        self.fired = False
+        self._true_since_s: float | None = None
+
+    def check(self) -> str | None:
+        """The reason to act now, or None. Subclasses say when."""
+        raise NotImplementedError
+
+    def update(self) -> Status:
+        if self.fired:
+            return Status.SUCCESS
+        reason = self.check() if self.telemetry.flying else None
+        now = self.ctx.clock.now()
+        if reason is None:
+            self._true_since_s = None
+            return Status.FAILURE
+        self._true_since_s = now if self._true_since_s is None else self._true_since_s
+        self.feedback_message = reason
+        if now - self._true_since_s < self.hold_s:
+            return Status.FAILURE
+        self.fired = True
+        self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+        self.ctx.event(f"failsafe: {reason}")
+        return Status.SUCCESS
+
+
+class BatteryCritical(Latched):
+    """Fires at or below the critical charge: land where you are."""
+
+    def check(self) -> str | None:
+        pct = 100 * self.telemetry.battery_fraction
+        critical = self.ctx.mission.drone.battery.critical_pct
+        return f"battery critical ({pct:.1f}% <= {critical:g}%)" if pct <= critical else None
+
+
+def descent_time_s(height_m: float, descent_m_s: float) -> float:
+    """Time to come down from ``height_m`` and land."""
+    return max(height_m, 0.0) / descent_m_s + LANDING_TIME_S
+
+
+class ReturnRequired(Latched):
+    """Fires when the charge left, or the flight budget, no longer covers the descent plus its margin.
+
+    The charge the descent needs is the measured drain times the descent time times the margin,
+    plus the reserve: a heavier drone or a colder battery returns earlier, not at a fixed level.
+    """
+
+    def __init__(self, name: str, ctx: FlightContext, hold_s: float, drain: DrainEstimator) -> None:
+        super().__init__(name, ctx, hold_s)
+        self.drain = drain
+
+    def check(self) -> str | None:
+        return self._battery_reason() or self._budget_reason()
+
+    def descent_s(self) -> float:
+        drone = self.ctx.mission.drone
+        return descent_time_s(self.telemetry.height_m, drone.max_descent_m_s) * self.ctx.mission.safety.descent_margin
+
+    def needed_fraction(self) -> float:
+        """Charge needed to come down from here and still hold the reserve."""
+        return self.drain.per_s() * self.descent_s() + self.ctx.mission.drone.battery.reserve_pct / 100
+
+    def _battery_reason(self) -> str | None:
+        left, needed = self.telemetry.battery_fraction, self.needed_fraction()
+        if left > needed:
+            return None
+        return f"battery low: {100 * left:.1f}% left, descent needs {100 * needed:.1f}%"
+
+    def _budget_reason(self) -> str | None:
+        budget_s = 60 * self.ctx.mission.drone.flight_budget_min
+        elapsed_s = self.ctx.flight_time_s()
+        if elapsed_s + self.descent_s() < budget_s:
+            return None
+        return f"flight budget: {elapsed_s:.0f} s flown of {budget_s:.0f} s, descent needs {self.descent_s():.0f} s"
+
+
+class Crashed(FlightBehaviour):
+    """Fires when the drone reports a crash: nothing is left to do in the air."""
+
+    def update(self) -> Status:
+        if self.telemetry.crashed:
+            self.ctx.state.landing_reason = self.ctx.state.landing_reason or "crashed"
+            return Status.SUCCESS
+        return Status.FAILURE
+
+
+class EmergencyStop(FlightBehaviour):
+    """Cut the motors once; the flight is over."""
+
+    def initialise(self) -> None:
+        self.ctx.event("emergency stop")
+        self.ctx.drone.emergency_stop()
+
+    def update(self) -> Status:
+        return Status.SUCCESS
+
+
+class Recovery(py_trees.composites.Composite):
+    """Nav2's RecoveryNode: tick the first child; when it fails, tick the second (the recovery).
+
+    When the recovery succeeds the first child starts again; after ``retries`` recoveries, or
+    when the recovery fails, the node fails. Succeeds when the first child succeeds.
+    """
+
+    def __init__(self, name: str, main: py_trees.behaviour.Behaviour, recovery: py_trees.behaviour.Behaviour, retries: int) -> None:
+        super().__init__(name, children=[main, recovery])
+        self.retries = retries
+        self.recoveries = 0
+
+    def initialise(self) -> None:
+        self.recoveries = 0
+        self.current_child = self.children[0]
+
+    def tick(self):  # type: ignore[override]
+        if self.status != Status.RUNNING:
+            self.initialise()
+        main, recovery = self.children
+        for node in self.current_child.tick():
+            yield node
+        status = self.current_child.status
+        if self.current_child is main:
+            if status == Status.FAILURE and self.recoveries < self.retries:
+                self.recoveries += 1
+                self.current_child = recovery
+                self.feedback_message = f"recovery {self.recoveries} of {self.retries}"
+                status = Status.RUNNING
+        elif status == Status.SUCCESS:
+            recovery.stop(Status.INVALID)
+            main.stop(Status.INVALID)
+            self.current_child = main
+            status = Status.RUNNING
+        if status == Status.FAILURE:
+            self.feedback_message = f"gave up after {self.recoveries} of {self.retries} recoveries"
+        if status != Status.RUNNING:
+            self.stop(status)
+        else:
+            self.status = Status.RUNNING
+        yield self

@@ -1,0 +1,189 @@
+"""The compiled tree on a scripted drone and a fake clock: failsafes preempt, recoveries recover."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import py_trees
+import pytest
+from py_trees.common import Access, Status
+
+from mission.clock import SimClock
+from mission.compiler import compile_tree
+from mission.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.failsafes import DrainEstimator
+from mission.mission_file import Mission
+from mission.plugins import load_plugins, stage_specs
+from mission.rope_map import RopeMap
+from mission.types import PerceptionResult, RopeDetection, Telemetry
+
+STAGES = ["takeoff", "acquire_rope", "track_up", "land", "inspect"]
+
+
+class ScriptedDrone:
+    """A drone whose telemetry the test sets; it remembers every command it was sent."""
+
+    def __init__(self) -> None:
+        self.commands: list[tuple] = []
+
+    def __getattr__(self, name: str):
+        return lambda *args: self.commands.append((name, *args))
+
+
+def flying(height_m: float, battery: float, time_s: float) -> Telemetry:
+    return Telemetry(time_s, True, True, 0, 0, 0, 0, 0, 0, height_m, battery, 0.0)
+
+
+class Harness:
+    """A compiled tree, its blackboard and a fake clock, ticked by hand."""
+
+    def __init__(self, **mission_overrides) -> None:
+        raw = {"mission": "unit", "building": {"rope_length_m": 12}, "stages": [{"name": n} for n in STAGES]}
+        raw.update(mission_overrides)
+        self.mission = Mission.model_validate(raw)
+        self.clock = SimClock()
+        self.drone = ScriptedDrone()
+        self.events: list[str] = []
+        self.post_flight_runs = 0
+        self.ctx = FlightContext(
+            self.mission, self.drone, self.clock, RopeMap(),
+            on_event=lambda t, what: self.events.append(what), post_flight=self._post_flight,
+        )
+        py_trees.blackboard.Blackboard.clear()
+        self.bb = py_trees.blackboard.Client(name="test")
+        self.bb.register_key(BLACKBOARD_TELEMETRY, access=Access.WRITE)
+        self.bb.register_key(BLACKBOARD_PERCEPTION, access=Access.WRITE)
+        self.root = compile_tree(self.ctx, stage_specs(load_plugins()), DrainEstimator())
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+
+    def _post_flight(self) -> None:
+        self.post_flight_runs += 1
+
+    def node(self, name: str) -> py_trees.behaviour.Behaviour:
+        return next(n for n in self.root.iterate() if n.name == name)
+
+    def tick(self, telemetry: Telemetry, rope: bool = True, dt_s: float = 1 / 30) -> None:
+        """One tick at the clock's time; with ``rope`` the ropes are centred at 25 cm."""
+        perception = None
+        if rope:
+            det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)
+            perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
+            self.ctx.state.rope_last_seen_s = self.clock.now()
+        self.bb.set(BLACKBOARD_TELEMETRY, replace(telemetry, time_s=self.clock.now()))
+        self.bb.set(BLACKBOARD_PERCEPTION, perception)
+        self.tree.tick()
+        self.clock.advance(dt_s)
+
+    def climb_to_tracking(self) -> None:
+        """Take off and acquire, so that the next ticks are in Track up."""
+        for _ in range(400):
+            self.tick(flying(1.0, 0.9, 0))
+            if self.node("Track up").status == Status.RUNNING:
+                return
+        pytest.fail("never reached Track up")
+
+    def last_velocity(self) -> tuple:
+        return next(c for c in reversed(self.drone.commands) if c[0] == "set_velocity")
+
+
+def test_tracking_climbs_while_the_rope_is_centred():
+    h = Harness()
+    h.climb_to_tracking()
+    h.tick(flying(3.0, 0.9, 0))
+    _, forward, right, down, _yaw = h.last_velocity()
+    assert down < -0.2 and abs(forward) < 1e-6 and abs(right) < 1e-6
+
+
+def test_low_battery_preempts_the_climb_and_descends():
+    h = Harness()
+    h.climb_to_tracking()
+    for _ in range(60):  # 2 s of a battery that no longer covers the descent from 10 m plus the 10% reserve
+        h.tick(flying(10.0, 0.105, 0))
+    assert h.node("Return and land").status == Status.RUNNING
+    assert h.node("Track up").status == Status.INVALID
+    assert h.last_velocity()[3] > 0  # going down
+    assert h.ctx.state.landing_reason.startswith("battery low")
+    assert any(e.startswith("failsafe: battery low") for e in h.events)
+
+
+def test_battery_return_waits_for_the_hysteresis():
+    h = Harness()
+    h.climb_to_tracking()
+    h.tick(flying(10.0, 0.105, 0))  # one low reading is a dip, not a trigger
+    h.tick(flying(10.0, 0.9, 0))
+    assert h.node("Track up").status == Status.RUNNING
+
+
+def test_critical_battery_outranks_the_return():
+    h = Harness()
+    h.climb_to_tracking()
+    for _ in range(60):
+        h.tick(flying(10.0, 0.105, 0))
+    for _ in range(60):
+        h.tick(flying(9.0, 0.05, 0))
+    assert h.node("Land now").status == Status.RUNNING
+    assert h.node("Return and land").status == Status.INVALID
+    assert h.drone.commands[-1][0] in ("land", "set_velocity") and ("land",) in h.drone.commands
+
+
+def test_budget_guard_fires_on_a_fake_clock_with_the_descent_time_counted():
+    h = Harness(drone={"flight_budget_min": 2.0})
+    h.climb_to_tracking()
+    height_m = 6.0  # descent at 0.5 m/s + 5 s landing, times the 1.3 margin: 22.1 s
+    h.clock.advance(120 - 22.1 - 5 - h.ctx.flight_time_s())
+    h.tick(flying(height_m, 0.9, 0))
+    assert h.node("Track up").status == Status.RUNNING  # 5 s of budget still spare
+    h.clock.advance(6.0)
+    for _ in range(40):
+        h.tick(flying(height_m, 0.9, 0))
+    assert h.node("Return and land").status == Status.RUNNING
+    assert h.ctx.state.landing_reason.startswith("flight budget")
+
+
+def test_lost_rope_is_searched_for_and_tracking_resumes():
+    h = Harness()
+    h.climb_to_tracking()
+    for _ in range(45):  # 1.5 s without the rope: lost after 1 s
+        h.tick(flying(4.0, 0.9, 0), rope=False)
+    assert h.node("Search by rope map (Track up)").status == Status.RUNNING
+    for _ in range(20):
+        h.tick(flying(4.0, 0.9, 0))
+    assert h.node("Track up").status == Status.RUNNING
+    assert "rope found again" in h.events
+
+
+def test_a_search_that_times_out_gives_up_and_lands():
+    h = Harness(safety={"rope_lost": {"search_timeout_s": 2.0, "retries": 2}})
+    h.climb_to_tracking()
+    for _ in range(30 * 5):
+        h.tick(flying(4.0, 0.9, 0), rope=False)
+    assert h.events.count("search timed out") == 1
+    assert h.node("Abort and land").status == Status.RUNNING
+    assert "Track up" in h.ctx.state.landing_reason and "gave up" in h.ctx.state.landing_reason
+
+
+def test_the_rope_may_be_lost_only_retries_times():
+    h = Harness(safety={"rope_lost": {"retries": 2}})
+    h.climb_to_tracking()
+    for _loss in range(3):
+        for _ in range(45):
+            h.tick(flying(4.0, 0.9, 0), rope=False)
+        for _ in range(20):
+            h.tick(flying(4.0, 0.9, 0))
+    assert h.events.count("rope found again") == 2
+    assert h.node("Abort and land").status == Status.RUNNING
+
+
+def test_post_flight_inspection_runs_after_landing_whatever_happened():
+    h = Harness()
+    h.climb_to_tracking()
+    for _ in range(60):
+        h.tick(flying(0.5, 0.05, 0))
+    landed = Telemetry(0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.05, 0.0)
+    for _ in range(3):
+        h.tick(landed)
+        if h.root.status != Status.RUNNING:
+            break
+    assert h.root.status == Status.SUCCESS
+    assert h.post_flight_runs == 1
+    assert not h.ctx.state.mission_complete
