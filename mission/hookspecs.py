@@ -2,7 +2,8 @@
 
 Every hook carries the ``ropescout_`` prefix. Perception hooks are called on the one plugin the
 mission file names for that job (``pipeline.recognition``, ``pipeline.distance``); defect hooks are
-called on every plugin named in ``pipeline.defects`` and all of them answer. Plugins see only
+called on every plugin named in ``pipeline.defects`` and all of them answer; the diameter hook
+on the plugin named in ``pipeline.diameter``. Plugins see only
 frames, telemetry and detections, never the simulator's truth.
 """
 
@@ -41,6 +42,17 @@ def ropescout_estimate_distance(
     frame: "Frame", detection: "RopeDetection", telemetry: "Telemetry | None", options: Any
 ) -> "float | None":
     """Horizontal distance from the camera to the rope's axis, in cm, or None if it cannot tell."""
+
+
+@hookspec(firstresult=True)
+def ropescout_measure_diameter(
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", options: Any
+) -> "float | None":
+    """The rope's diameter over the strand crests in mm on this frame (post-flight), or None if it cannot tell.
+
+    The host builds each rope's diameter profile from these and judges under-size against the
+    mission's reference diameter and ``inspection.undersize_pct``, so every plugin set is judged alike.
+    """
 
 
 @hookspec

@@ -100,6 +100,7 @@ class Pipeline(Strict):
 
     recognition: str = "paper"
     distance: str = "paper"
+    diameter: str = "paper"
     defects: list[str] = Field(default_factory=lambda: ["paper"])
     options: dict[str, dict[str, Any]] = Field(
         default_factory=dict, description="Per-plugin options, keyed by plugin name, validated by that plugin"

@@ -65,9 +65,11 @@ class Pipeline:
     mission: Mission
     recognise: Callable[..., list[RopeDetection] | None]
     distance: Callable[..., float | None]
+    diameter: Callable[..., float | None]
     defect_callers: list[tuple[str, Callable[..., list[list[Defect]]], Any]]
     recognition_options: Any
     distance_options: Any
+    diameter_options: Any
 
     @classmethod
     def from_mission(cls, pm: pluggy.PluginManager, mission: Mission) -> "Pipeline":
@@ -87,9 +89,11 @@ class Pipeline:
             mission=mission,
             recognise=_only(pm, "ropescout_recognise_ropes", spec.recognition),
             distance=_only(pm, "ropescout_estimate_distance", spec.distance),
+            diameter=_only(pm, "ropescout_measure_diameter", spec.diameter),
             defect_callers=[(name, _only(pm, "ropescout_detect_defects", name), options(name)) for name in spec.defects],
             recognition_options=options(spec.recognition),
             distance_options=options(spec.distance),
+            diameter_options=options(spec.diameter),
         )
 
     def find_ropes(self, frame: Frame, telemetry: Telemetry | None) -> list[RopeDetection]:
@@ -97,6 +101,9 @@ class Pipeline:
 
     def distance_cm(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> float | None:
         return self.distance(frame=frame, detection=detection, telemetry=telemetry, options=self.distance_options)
+
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+        return self.diameter(frame=frame, detection=detection, distance_cm=distance_cm, options=self.diameter_options)
 
     def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
         """Every selected defect detector's findings on one rope in one frame."""
@@ -113,6 +120,7 @@ def check_pipeline_names(pm: pluggy.PluginManager, mission: Mission) -> list[tup
     jobs: list[tuple[tuple[str | int, ...], str, str]] = [
         (("pipeline", "recognition"), spec.recognition, "ropescout_recognise_ropes"),
         (("pipeline", "distance"), spec.distance, "ropescout_estimate_distance"),
+        (("pipeline", "diameter"), spec.diameter, "ropescout_measure_diameter"),
     ]
     jobs += [(("pipeline", "defects", i), name, "ropescout_detect_defects") for i, name in enumerate(spec.defects)]
     problems = []

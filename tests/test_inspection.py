@@ -1,0 +1,219 @@
+"""Post-flight inspection on a recorded flight with a fake defect detector whose truth is known."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from mission.flight_log import FlightRecorder, FlightRecording
+from mission.inspection import (
+    Finding,
+    Inspection,
+    box_span_m,
+    coverage_of,
+    inspect_flight,
+    merge_spans_m,
+    rope_verdict,
+)
+from mission.mission_file import Mission
+from mission.plugins import Pipeline
+from mission.types import CameraIntrinsics, Defect, Frame, PerceptionResult, RopeDetection, Telemetry
+
+# fy = 2 * cy, so a frame taken from 0.4 m sees the rope over its height +- 0.2 m
+CAMERA = CameraIntrinsics(320, 240, 200.0, 240.0, 160.0, 120.0)
+DISTANCE_M = 0.4
+ROPE_LENGTH_M = 8.0
+RUST_M = (4.0, 4.4)  # the rust on rope 1
+BLIP_M = 2.0  # a one-frame false alarm on rope 2
+THIN_AT_M = {3.0: 9.0, 3.2: 9.2}  # rope 0 measures thin here (reference 10 mm, 6 % limit: 9.4 mm)
+
+# (height, ropes in view): 1.0 .. 5.0 m with ropes 0-2, then two frames with ropes 0, 1 and 3 higher up
+PLAN = [(round(1.0 + 0.2 * i, 3), (0, 1, 2)) for i in range(21)] + [(7.0, (0, 1, 3)), (7.9, (0, 1))]
+
+
+def mission(**inspection: float) -> Mission:
+    return Mission.model_validate({
+        "mission": "shaft A",
+        "building": {"rope_length_m": ROPE_LENGTH_M},
+        "ropes": {"count": 4},
+        "stages": [{"name": "takeoff"}],
+        "inspection": inspection,
+    })
+
+
+def rope_detection(index: int) -> RopeDetection:
+    x = 60 + 60 * index
+    return RopeDetection(x + 5.0, float(x), x + 10.0, 0.9, (x, 0, 10, 240), index=index)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> FlightRecording:
+    folder = tmp_path_factory.mktemp("flights") / "flight"
+    with FlightRecorder(folder, "mission: shaft A\n") as recorder:
+        for seq, (height_m, ropes) in enumerate(PLAN):
+            t_s = float(seq)
+            image = np.full((240, 320, 3), 90, np.uint8)
+            detections = tuple(rope_detection(i) for i in ropes)
+            telemetry = Telemetry(t_s, True, True, 0, 0, 0, 0, 0, 0, height_m, 0.8 - 0.01 * seq, 0.0)
+            result = PerceptionResult(seq, t_s, detections, distance_cm=DISTANCE_M * 100, tracked=detections[0])
+            recorder.record_frame(Frame(image, t_s, seq, CAMERA), telemetry, result)
+    return FlightRecording.open(folder)
+
+
+def rows_of_m(low_m: float, high_m: float, height_m: float) -> tuple[int, int]:
+    """Image rows (top, bottom) where heights low..high appear in a frame taken at ``height_m``."""
+    def row(z_m: float) -> int:
+        return round(CAMERA.cy_px - (z_m - height_m) * CAMERA.fy_px / DISTANCE_M)
+    return row(high_m), row(low_m)
+
+
+class FakeDetector:
+    """Pipeline-like: rust on rope 1 over RUST_M, a blip on rope 2, and diameters (thin at THIN_AT_M) on rope 0."""
+
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        assert distance_cm == pytest.approx(DISTANCE_M * 100) and frame.image.shape == (240, 320, 3)
+        height_m = PLAN[frame.seq][0]
+        view_low_m, view_high_m = height_m - DISTANCE_M / 2, height_m + DISTANCE_M / 2
+        if detection.index == 1:
+            low_m, high_m = max(RUST_M[0], view_low_m), min(RUST_M[1], view_high_m)
+            if high_m - low_m > 0.01:
+                top, bottom = rows_of_m(low_m, high_m, height_m)
+                return [Defect("rust", 0.7, box_px=(int(detection.left_px), top, 10, bottom - top))]
+        if detection.index == 2 and height_m == BLIP_M:
+            return [Defect("rust", 0.9, box_px=(int(detection.left_px), 110, 10, 20))]
+        return []
+
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+        return THIN_AT_M.get(PLAN[frame.seq][0], 10.0) if detection.index == 0 else None
+
+
+def test_a_rust_patch_becomes_one_finding_at_its_height(recording: FlightRecording) -> None:
+    inspection = inspect_flight(recording, mission(), FakeDetector())
+    rust = [f for rope in inspection.ropes for f in rope.findings if f.kind == "rust"]
+    assert len(rust) == 1
+    finding = rust[0]
+    assert finding.rope == 1
+    assert finding.from_m == pytest.approx(RUST_M[0], abs=0.2) and finding.to_m == pytest.approx(RUST_M[1], abs=0.2)
+    assert finding.frames == 3 and finding.severity == pytest.approx(0.7)
+    assert finding.evidence_image.ndim == 3 and finding.evidence_image.shape[0] > 0
+
+
+def test_min_frames_drops_a_one_frame_blip(recording: FlightRecording) -> None:
+    def rope_2_rust(inspection: Inspection) -> list[Finding]:
+        return [f for f in inspection.ropes[2].findings if f.kind == "rust"]
+
+    assert rope_2_rust(inspect_flight(recording, mission(min_frames=2), FakeDetector())) == []
+    (blip,) = rope_2_rust(inspect_flight(recording, mission(min_frames=1), FakeDetector()))
+    assert blip.from_m == pytest.approx(BLIP_M, abs=0.05)
+
+
+class TwoSpots:
+    """Pipeline-like: two small rust spots on rope 1, at 1.0 m and 1.4 m (0.38 m apart)."""
+
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        if detection.index == 1 and PLAN[frame.seq][0] in (1.0, 1.4):
+            return [Defect("rust", 0.4, box_px=(int(detection.left_px), 118, 10, 4))]
+        return []
+
+
+@pytest.mark.parametrize(("merge_gap_m", "spans_m"), [(0.3, [(1.0, 1.0), (1.4, 1.4)]), (0.5, [(1.0, 1.4)])])
+def test_merge_gap_joins_findings_closer_than_it(recording: FlightRecording, merge_gap_m: float, spans_m: list) -> None:
+    inspection = inspect_flight(recording, mission(merge_gap_m=merge_gap_m, min_frames=1), TwoSpots())
+    found = [(f.from_m, f.to_m) for f in inspection.ropes[1].findings]
+    assert found == [pytest.approx(span, abs=0.01) for span in spans_m]
+
+
+def test_coverage_is_the_union_of_views_within_the_rope(recording: FlightRecording) -> None:
+    inspection = inspect_flight(recording, mission(), FakeDetector())
+    # [0.8, 5.2] + [6.8, 7.2] + [7.7, 8.1] clipped to 8.0
+    assert inspection.coverage.inspected_m == pytest.approx(4.4 + 0.4 + 0.3)
+    assert inspection.coverage.fraction == pytest.approx(5.1 / ROPE_LENGTH_M)
+    assert [r.coverage.inspected_m for r in inspection.ropes] == pytest.approx([5.1, 5.1, 4.4, 0.4])
+    assert inspection.recorded_s == pytest.approx(len(PLAN) - 1)
+    assert inspection.last_battery_pct == pytest.approx(100 * (0.8 - 0.01 * (len(PLAN) - 1)))
+
+
+def test_each_rope_gets_its_verdict_and_diameter(recording: FlightRecording) -> None:
+    inspection = inspect_flight(recording, mission(), FakeDetector())
+    assert [r.verdict for r in inspection.ropes] == ["replace", "replace", "ok", "not inspected"]
+    rope_0 = inspection.ropes[0]
+    assert [f.kind for f in rope_0.findings] == ["undersize"]  # 10 mm readings are measurements, not findings
+    assert rope_0.diameter.median_mm == pytest.approx(10.0)
+    assert rope_0.diameter.min_mm == pytest.approx(9.0) and rope_0.diameter.min_at_m == pytest.approx(3.0)
+    assert inspection.ropes[2].diameter.median_mm is None
+
+
+def finding(kind: str, severity: float) -> Finding:
+    return Finding(0, kind, 1.0, 1.2, severity, 3, 0, np.zeros((4, 4, 3), np.uint8))
+
+
+@pytest.mark.parametrize(
+    ("fraction", "findings", "verdict"),
+    [
+        (0.49, [finding("broken_wire", 1.0)], "not inspected"),
+        (0.5, [], "ok"),
+        (0.9, [finding("rust", 0.5), finding("rouge", 0.2)], "ok"),
+        (0.9, [finding("rouge", 0.51)], "replace"),
+        (0.9, [finding("undersize", 0.1)], "replace"),
+        (0.9, [finding("broken_wire", 0.1)], "replace"),
+    ],
+)
+def test_verdict_rule(fraction: float, findings: list[Finding], verdict: str) -> None:
+    assert rope_verdict(fraction, findings) == verdict
+
+
+def test_geometry_rows_above_centre_are_higher() -> None:
+    low_m, high_m = box_span_m((0, 0, 10, 60), 3.0, 0.4, CAMERA)  # the top quarter of the image
+    assert (low_m, high_m) == pytest.approx((3.1, 3.2))
+    assert box_span_m((0, 0, 10, 60), 3.0, None, CAMERA) == (3.0, 3.0)
+
+
+def test_span_union_and_clipping() -> None:
+    assert merge_spans_m([(2, 3), (0, 1), (0.5, 1.5)]) == [(0, 1.5), (2, 3)]
+    assert merge_spans_m([(0, 1), (1.2, 2)], gap_m=0.3) == [(0, 2)]
+    coverage = coverage_of([(-1, 1), (3, 5), (4, 12)], 10.0)
+    assert coverage.spans_m == [(0, 1), (3, 10)] and coverage.inspected_m == 8 and coverage.fraction == 0.8
+    assert coverage_of([], 10.0).inspected_m == 0
+
+
+def test_a_failing_plugin_is_reported_once_and_the_others_go_on(recording: FlightRecording) -> None:
+    fake = FakeDetector()
+
+    def broken(**_kwargs: object) -> list[list[Defect]]:
+        raise ZeroDivisionError("division by zero")
+
+    def working(frame: Frame, detection: RopeDetection, distance_cm: float | None, **_kwargs: object) -> list[list[Defect]]:
+        return [fake.defects(frame, detection, distance_cm)]
+
+    pipeline = Pipeline(
+        mission=mission(),
+        recognise=lambda **_: [],
+        distance=lambda **_: None,
+        diameter=lambda frame, detection, distance_cm, **_kwargs: fake.diameter_mm(frame, detection, distance_cm),
+        defect_callers=[("broken", broken, None), ("fake", working, None)],
+        recognition_options=None,
+        distance_options=None,
+        diameter_options=None,
+    )
+    inspection = inspect_flight(recording, mission(), pipeline)
+    assert [e.what for e in inspection.events] == ["defect plugin broken failed on frame 0: ZeroDivisionError: division by zero"]
+    assert [r.verdict for r in inspection.ropes] == ["replace", "replace", "ok", "not inspected"]
+
+
+def test_a_failing_pipeline_like_object_does_not_stop_the_inspection(recording: FlightRecording) -> None:
+    class Exploding:
+        def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+            raise RuntimeError("boom")
+
+    inspection = inspect_flight(recording, mission(), Exploding())
+    assert [e.what for e in inspection.events] == ["defect plugin Exploding failed on frame 0: RuntimeError: boom"]
+    assert inspection.coverage.inspected_m == pytest.approx(5.1)
+
+
+def test_a_flight_without_frames_inspects_nothing(tmp_path: Path) -> None:
+    FlightRecorder(tmp_path / "empty", "mission: x\n").close()
+    inspection = inspect_flight(FlightRecording.open(tmp_path / "empty"), mission(), FakeDetector())
+    assert inspection.coverage.inspected_m == 0 and inspection.recorded_s == 0 and inspection.last_battery_pct is None
+    assert {r.verdict for r in inspection.ropes} == {"not inspected"}

@@ -1,0 +1,111 @@
+"""``ropescout new``: the interview writes a commented mission that loads, and bad answers are asked again."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from pathlib import Path
+
+import pytest
+import yaml
+from pydantic import Field
+
+from mission.loader import load_mission
+from mission.new_mission import new_mission
+from mission.schema import mission_json_schema
+from mission.stages import StageParams, StageSpec
+
+
+class TakeoffParams(StageParams):
+    height_m: float = Field(1.0, gt=0)
+
+
+class NoParams(StageParams):
+    pass
+
+
+STAGES = {
+    name: StageSpec(name=name, params_model=params, build=lambda ctx, p: None, description=f"test {name}")
+    for name, params in [
+        ("takeoff", TakeoffParams),
+        ("acquire_rope", NoParams),
+        ("track_up", NoParams),
+        ("land", NoParams),
+        ("inspect", NoParams),
+    ]
+}
+
+
+class Technician:
+    """Answers the questions in order from a script and remembers what was asked."""
+
+    def __init__(self, answers: Iterable[str]) -> None:
+        self.answers = iter(answers)
+        self.asked: list[tuple[str, str]] = []
+
+    def __call__(self, question: str, default: str) -> str:
+        self.asked.append((question, default))
+        return next(self.answers)
+
+
+def interview(answers: Iterable[str], tmp_path: Path) -> tuple[Technician, Path]:
+    technician = Technician(answers)
+    path = tmp_path / "new.yaml"
+    path.write_text(new_mission(technician), encoding="utf-8")
+    return technician, path
+
+
+def test_scripted_answers_give_a_mission_that_loads(tmp_path: Path) -> None:
+    technician, path = interview(["Tower B lift 2", "6", "13", "40", "2.2", "1.9", "out/flights"], tmp_path)
+    mission = load_mission(path, STAGES).mission
+    assert mission.mission == "Tower B lift 2"
+    assert (mission.ropes.count, mission.ropes.nominal_diameter_mm) == (6, 13)
+    assert mission.building.rope_length_m == 40
+    assert (mission.building.shaft.width_m, mission.building.shaft.depth_m) == (2.2, 1.9)
+    assert mission.output.dir == "out/flights"
+    assert [stage.name for stage in mission.stages] == ["takeoff", "acquire_rope", "track_up", "land", "inspect"]
+    assert len(technician.asked) == 7
+
+
+def test_every_question_shows_a_default_and_empty_answers_take_it(tmp_path: Path) -> None:
+    technician, path = interview([""] * 7, tmp_path)
+    assert all(default for _question, default in technician.asked)
+    mission = load_mission(path, STAGES).mission
+    assert (mission.mission, mission.ropes.count, mission.building.rope_length_m) == ("shaft-inspection", 4, 12)
+
+
+def test_a_bad_answer_is_asked_again_with_the_reason(tmp_path: Path) -> None:
+    technician, path = interview(["", "four", "40", "3", "", "", "", "", ""], tmp_path)
+    questions = [question for question, _default in technician.asked]
+    assert questions[1] == "Number of hoist ropes"
+    assert questions[2] == "That will not do: must be a whole number (got 'four').\nNumber of hoist ropes"
+    assert questions[3] == "That will not do: must be less than or equal to 12 (got '40').\nNumber of hoist ropes"
+    assert load_mission(path, STAGES).mission.ropes.count == 3
+
+
+def test_a_rope_too_long_for_one_flight_is_asked_again(tmp_path: Path) -> None:
+    technician, path = interview(["", "", "", "400", "300", "", "", ""], tmp_path)
+    assert technician.asked[4][0].startswith(
+        "That will not do: one 25-minute flight can climb and come down at most 375 m of rope"
+    )
+    assert load_mission(path, STAGES).mission.building.rope_length_m == 300
+
+
+def test_names_that_need_quoting_survive(tmp_path: Path) -> None:
+    _technician, path = interview(['Büro "A": lift #2', "", "", "", "", "", "C:\\flights"], tmp_path)
+    mission = load_mission(path, STAGES).mission
+    assert mission.mission == 'Büro "A": lift #2'
+    assert mission.output.dir == "C:\\flights"
+
+
+def test_the_file_explains_each_section(tmp_path: Path) -> None:
+    _technician, path = interview([""] * 7, tmp_path)
+    lines = path.read_text(encoding="utf-8").splitlines()
+    for section in ["building", "ropes", "drone", "stages", "pipeline", "inspection", "sim"]:
+        index = lines.index(f"{section}:")
+        assert lines[index - 1].startswith("#"), f"no comment above {section}"
+
+
+def test_the_file_validates_against_the_schema(tmp_path: Path) -> None:
+    jsonschema = pytest.importorskip("jsonschema")
+    _technician, path = interview([""] * 7, tmp_path)
+    jsonschema.validate(yaml.safe_load(path.read_text(encoding="utf-8")), mission_json_schema(STAGES))

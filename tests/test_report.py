@@ -1,0 +1,110 @@
+"""The report: report.json has the DESIGN.md fields with their types, report.html escapes what it shows,
+and evidence images are relative paths that exist."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from mission.flight_log import FlightEvent, FlightSummary
+from mission.inspection import Coverage, DiameterProfile, Finding, Inspection, RopeInspection
+from mission.mission_file import Mission
+from mission.report import write_report
+
+NASTY = "<script>alert(1)</script>"
+ROPE_LENGTH_M = 10.0
+
+
+def mission(name: str = "shaft A") -> Mission:
+    return Mission.model_validate({
+        "mission": name,
+        "building": {"rope_length_m": ROPE_LENGTH_M, "name": "Tower & <Annex>"},
+        "ropes": {"count": 2},
+        "stages": [{"name": "takeoff"}],
+    })
+
+
+def coverage(spans_m: list[tuple[float, float]]) -> Coverage:
+    inspected_m = sum(hi - lo for lo, hi in spans_m)
+    return Coverage(ROPE_LENGTH_M, spans_m, inspected_m, inspected_m / ROPE_LENGTH_M)
+
+
+def inspection() -> Inspection:
+    crop = np.zeros((30, 20, 3), np.uint8)
+    cv2.rectangle(crop, (5, 5), (14, 24), (0, 0, 255), 1)
+    findings = [
+        Finding(0, "rust", 4.0, 4.4, 0.7, 5, 120, crop),
+        Finding(0, "undersize", 6.1, 6.3, 0.2, 3, 180, crop),
+    ]
+    ropes = [
+        RopeInspection(0, "replace", coverage([(0.0, 8.0)]), DiameterProfile(9.9, 9.1, 6.2), findings),
+        RopeInspection(1, "not inspected", coverage([(0.0, 2.0)]), DiameterProfile(), []),
+    ]
+    events = [FlightEvent(30.0, f"defect plugin {NASTY} failed on frame 3: ValueError: x")]
+    return Inspection(coverage([(0.0, 8.0)]), ropes, events, 100.0, 55.0)
+
+
+SUMMARY = FlightSummary("shaft A", "complete", True, 412.5, 61.0, "mission complete", 8.1)
+
+
+def test_report_json_has_every_design_field_with_its_type(tmp_path: Path) -> None:
+    written = write_report(tmp_path, mission(), SUMMARY, inspection(), [FlightEvent(1.0, "took off"), {"t_s": 40.0, "what": "landed"}])
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report == written
+    top = {"mission": str, "outcome": str, "landed": bool, "flight_time_s": float, "battery_at_landing_pct": float,
+           "landing_reason": str, "coverage": dict, "ropes": list, "events": list}
+    for key, kind in top.items():
+        assert isinstance(report[key], kind), key
+    assert report["outcome"] in ("complete", "incomplete", "unsafe")
+    assert {k: type(v) for k, v in report["coverage"].items() if k != "spans_m"} == {"rope_length_m": float, "inspected_m": float, "fraction": float}
+    assert [r["index"] for r in report["ropes"]] == [0, 1]
+    for rope in report["ropes"]:
+        assert isinstance(rope["index"], int) and rope["verdict"] in ("ok", "replace", "not inspected")
+        assert set(rope["diameter_mm"]) >= {"median", "min", "min_at_m"}
+        assert all(v is None or isinstance(v, float) for v in rope["diameter_mm"].values())
+        for defect in rope["defects"]:
+            assert defect["kind"] in ("rust", "rouge", "undersize", "broken_wire")
+            assert all(isinstance(defect[k], float) for k in ("from_m", "to_m", "severity"))
+            assert isinstance(defect["evidence"], str)
+    assert report["ropes"][1]["diameter_mm"] == {"median": None, "min": None, "min_at_m": None}
+    assert [(e["t_s"], e["what"][:11]) for e in report["events"]] == [(1.0, "took off"), (30.0, "defect plug"), (40.0, "landed")]
+
+
+def test_evidence_paths_are_relative_and_exist(tmp_path: Path) -> None:
+    report = write_report(tmp_path / "out", mission(), SUMMARY, inspection(), [])
+    paths = [d["evidence"] for r in report["ropes"] for d in r["defects"]]
+    assert len(paths) == 2 and len(set(paths)) == 2
+    for path in paths:
+        assert not Path(path).is_absolute() and path.startswith("evidence/") and path.endswith(".png")
+        image = cv2.imread(str(tmp_path / "out" / path))
+        assert image is not None and image.shape == (30, 20, 3)
+        assert f'src="{path}"' in (tmp_path / "out" / "report.html").read_text()
+
+
+def test_html_escapes_mission_and_plugin_strings(tmp_path: Path) -> None:
+    summary = FlightSummary(NASTY, "incomplete", True, 100.0, 12.0, "battery <low>", 3.0)
+    write_report(tmp_path, mission(NASTY), summary, inspection(), [FlightEvent(2.0, "<b>gust</b>")])
+    page = (tmp_path / "report.html").read_text()
+    assert "<script>" not in page and "<b>gust" not in page and "<low>" not in page and "<Annex>" not in page
+    assert "&lt;script&gt;alert(1)&lt;/script&gt;" in page and "battery &lt;low&gt;" in page
+    assert "<svg" in page and page.count('class="rope"') == 2  # one strip per rope
+    assert "Inspection incomplete" in page
+    assert json.loads((tmp_path / "report.json").read_text())["mission"] == NASTY
+
+
+def test_a_killed_flight_is_reported_unsafe(tmp_path: Path) -> None:
+    report = write_report(tmp_path, mission(), None, inspection(), [])
+    assert report["outcome"] == "unsafe" and report["landed"] is False
+    assert report["landing_reason"] == "flight record ended without landing"
+    assert report["flight_time_s"] == pytest.approx(100.0) and report["battery_at_landing_pct"] == pytest.approx(55.0)
+    assert "Flight unsafe" in (tmp_path / "report.html").read_text()
+
+
+def test_no_temporary_files_are_left_behind(tmp_path: Path) -> None:
+    write_report(tmp_path, mission(), SUMMARY, inspection(), [])
+    leftovers = [p.name for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
+    assert leftovers == [] and (tmp_path / "report.json").is_file() and (tmp_path / "report.html").is_file()
