@@ -106,19 +106,37 @@ class HoldStandoff(FlightBehaviour):
 
 
 class AcquireRope(HoldStandoff):
-    """Approach the rope group until it is centred at the stand-off distance for a few frames."""
+    """Approach the rope group until it is centred at the stand-off distance for a few frames.
 
-    def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, tolerance_cm: float, settle_s: float) -> None:
+    With no rope in sight it creeps forward, no farther than ``approach_m`` from where it started
+    (the ropes are ahead at take-off, but a torch-lit rope shows only within about 40 cm).
+    """
+
+    CREEP_M_S = 0.05
+
+    def __init__(
+        self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, tolerance_cm: float, settle_s: float,
+        approach_m: float,
+    ) -> None:
         super().__init__(name, ctx, standoff_cm)
         self.timeout_s = timeout_s
         self.tolerance_m = tolerance_cm / 100
         self.settle_s = settle_s
+        self.approach_m = approach_m
         self._start_s = 0.0
+        self._start_xy_m = np.zeros(2)
         self._settled_since_s: float | None = None
 
     def initialise(self) -> None:
         self._start_s = self.ctx.clock.now()
+        self._start_xy_m = self.ctx.rope_map.drone_xy_m.copy()
         self._settled_since_s = None
+
+    def _creep_forward(self) -> None:
+        """Edge towards where the ropes should be, within the approach limit."""
+        travelled_m = float(np.linalg.norm(self.ctx.rope_map.drone_xy_m - self._start_xy_m))
+        forward_m_s = self.CREEP_M_S if travelled_m < self.approach_m else 0.0
+        self.ctx.drone.set_velocity(forward_m_s, 0.0, 0.0, 0.0)
 
     def update(self) -> Status:
         now = self.ctx.clock.now()
@@ -127,7 +145,7 @@ class AcquireRope(HoldStandoff):
             return Status.FAILURE
         fix = self.rope_fix()
         if fix is None:
-            self.ctx.drone.hold()
+            self._creep_forward()
             self._settled_since_s = None
             self.feedback_message = "looking for the rope"
             return Status.RUNNING

@@ -22,6 +22,7 @@ class AcquireParams(StageParams):
     standoff_cm: float = Field(25.0, ge=10, le=60, description="Camera-to-rope distance to hold")
     tolerance_cm: float = Field(3.0, gt=0, le=20, description="How close to the stand-off counts as acquired")
     settle_s: float = Field(1.0, ge=0, le=30, description="How long it must stay there")
+    approach_m: float = Field(0.3, ge=0, le=3, description="How far to creep forward looking for the ropes")
     timeout_s: float = Field(30.0, gt=1, le=600)
 
 
@@ -51,7 +52,7 @@ def build_takeoff(ctx: FlightContext, p: TakeOffParams) -> py_trees.behaviour.Be
 
 
 def build_acquire(ctx: FlightContext, p: AcquireParams) -> py_trees.behaviour.Behaviour:
-    acquire = AcquireRope("Acquire rope", ctx, p.standoff_cm, p.timeout_s, p.tolerance_cm, p.settle_s)
+    acquire = AcquireRope("Acquire rope", ctx, p.standoff_cm, p.timeout_s, p.tolerance_cm, p.settle_s, p.approach_m)
     return search_recovery(ctx, acquire, p.standoff_cm)
 
 

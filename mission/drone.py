@@ -6,9 +6,14 @@ executive stops refreshing setpoints for ``SETPOINT_TIMEOUT_S``.
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable, Protocol, runtime_checkable
 
 from mission.types import Frame, Telemetry
+
+if TYPE_CHECKING:
+    from mission.clock import Clock
+    from mission.mission_file import Mission
 
 SETPOINT_TIMEOUT_S = 0.5
 
@@ -41,3 +46,11 @@ class Drone(Protocol):
 
     def frame(self) -> Frame | None:
         """The latest camera frame, or None if none has arrived yet."""
+
+
+@dataclass(frozen=True)
+class DroneBackend:
+    """A way to get a drone: ``make(mission, clock, seed)``. A ``simulated`` one runs on simulated time."""
+
+    make: "Callable[[Mission, Clock, int], Drone]"
+    simulated: bool = False

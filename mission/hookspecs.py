@@ -9,7 +9,7 @@ frames, telemetry and detections, never the simulator's truth.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Callable
+from typing import TYPE_CHECKING, Any
 
 import pluggy
 
@@ -18,8 +18,7 @@ from mission import PROJECT
 if TYPE_CHECKING:
     from pydantic import BaseModel
 
-    from mission.clock import Clock
-    from mission.drone import Drone
+    from mission.drone import DroneBackend
     from mission.mission_file import Mission
     from mission.stages import StageSpec
     from mission.types import Defect, Frame, RopeDetection, Telemetry
@@ -63,8 +62,8 @@ def ropescout_detect_defects(
 
 
 @hookspec
-def ropescout_drone_backends() -> "dict[str, Callable[[Mission, Clock, int], Drone]]":
-    """Drone backends by name: each a factory ``(mission, clock, seed) -> Drone``."""
+def ropescout_drone_backends() -> "dict[str, DroneBackend]":
+    """Drone backends by name, as ``mission.drone.DroneBackend(make, simulated)``."""
 
 
 @hookspec

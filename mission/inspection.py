@@ -35,6 +35,9 @@ class DefectSource(Protocol):
     def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]: ...
 
 
+UNDERSIZE_WINDOW_M = 0.1
+"""Half-height of the stretch of rope whose median diameter confirms a thin reading."""
+
 @dataclass(frozen=True, eq=False)
 class Observation:
     """One defect seen on one rope in one frame, placed by height, with a crop of the frame around it."""
@@ -236,6 +239,7 @@ class _Collector:
     seen_by_rope: dict[int, list[Span]] = field(default_factory=lambda: defaultdict(list))
     diameters: dict[int, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
     observations: list[Observation] = field(default_factory=list)
+    thin_readings: list[Observation] = field(default_factory=list)
     events: list[FlightEvent] = field(default_factory=list)
     failed_plugins: set[str] = field(default_factory=set)
     last_distance_m: float | None = None
@@ -286,7 +290,20 @@ class _Collector:
         if diameter_mm < self.undersize_limit_mm:
             severity = 1.0 - diameter_mm / self.reference_mm
             crop = evidence_crop(frame.image, detection.box_px)
-            self.observations.append(Observation(rope, "undersize", height_m, height_m, severity, frame.seq, crop))
+            self.thin_readings.append(Observation(rope, "undersize", height_m, height_m, severity, frame.seq, crop))
+
+    def undersize_observations(self) -> list[Observation]:
+        """Thin readings where the rope's median diameter within ``UNDERSIZE_WINDOW_M`` is also below the limit.
+
+        One frame's width is a pixel or two: a single thin reading is noise, a thin section reads thin
+        in every frame that sees it.
+        """
+        confirmed = []
+        for reading in self.thin_readings:
+            near = [d for h, d in self.diameters[reading.rope] if abs(h - reading.from_m) <= UNDERSIZE_WINDOW_M]
+            if statistics.median(near) < self.undersize_limit_mm:
+                confirmed.append(reading)
+        return confirmed
 
     def _defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
         found: list[Defect] = []
@@ -319,7 +336,8 @@ def inspect_flight(recording: FlightRecording, mission: Mission, pipeline: Pipel
     for record, image in recording.frames():
         collector.add_frame(record, image)
     length_m = mission.building.rope_length_m
-    findings = group_findings(collector.observations, mission.inspection.merge_gap_m, mission.inspection.min_frames)
+    observations = collector.observations + collector.undersize_observations()
+    findings = group_findings(observations, mission.inspection.merge_gap_m, mission.inspection.min_frames)
     ropes = []
     for index in sorted(set(range(mission.ropes.count)) | set(collector.seen_by_rope) | {f.rope for f in findings}):
         rope_coverage = coverage_of(collector.seen_by_rope.get(index, []), length_m)

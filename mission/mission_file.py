@@ -185,7 +185,7 @@ class Sim(Strict):
     jpeg_quality: int = Field(80, ge=10, le=100)
     camera_faults: list[CameraFault] = Field(default_factory=list)
     defects: list[PlacedDefect] = Field(default_factory=list)
-    start_distance_m: float = Field(0.5, gt=0.1, le=5, description="Camera-to-rope distance at take-off")
+    start_distance_m: float = Field(0.4, gt=0.1, le=5, description="Camera-to-rope distance at take-off")
     start_offset_m: float = Field(0.0, ge=-5, le=5, description="Lateral offset from the rope group's centre at take-off")
 
 

@@ -7,6 +7,7 @@ centre lies relative to the camera, which is what the tracking and the rope map 
 
 from __future__ import annotations
 
+import statistics
 from dataclasses import dataclass, replace
 
 from mission.mission_file import Mission
@@ -69,22 +70,28 @@ class PerceptionStep:
         self.last_group: GroupEstimate | None = None
 
     def __call__(self, frame: Frame, telemetry: Telemetry | None) -> PerceptionResult:
-        """Detections, the tracked rope (nearest the image centre), its range and the group's offset."""
+        """Detections, the tracked rope (nearest the image centre), the group's range and offset.
+
+        The ropes hang in one plane, so the group's range is the median of every numbered rope's:
+        one rope that reads wrong (a rusty rope is not white to the paper's model) cannot steer the drone.
+        """
         found = self.pipeline.find_ropes(frame, telemetry)
         detections = self.indexer.assign(found, frame, self.last_group)
         indexed = [d for d in detections if d.index is not None]
         if not indexed:
             return PerceptionResult(frame.seq, frame.time_s, tuple(detections))
         tracked = min(indexed, key=lambda d: abs(d.center_x_px - frame.intrinsics.cx_px))
-        distance_cm = self.pipeline.distance_cm(frame, tracked, telemetry)
-        if distance_cm is None or distance_cm <= 0:
+        ranged = [(d, self.pipeline.distance_cm(frame, d, telemetry)) for d in indexed]
+        ranged = [(d, cm) for d, cm in ranged if cm is not None and cm > 0]
+        if not ranged:
             return PerceptionResult(frame.seq, frame.time_s, tuple(detections), tracked=tracked)
-        lateral_m = self._group_lateral_m(tracked, frame, distance_cm / 100)
+        distance_cm = statistics.median(cm for _d, cm in ranged)
+        lateral_m = statistics.median(self._group_lateral_m(d, frame, distance_cm / 100) for d, _cm in ranged)
         self.last_group = GroupEstimate(lateral_m, distance_cm / 100)
         return PerceptionResult(frame.seq, frame.time_s, tuple(detections), distance_cm, tracked, lateral_m)
 
-    def _group_lateral_m(self, tracked: RopeDetection, frame: Frame, distance_m: float) -> float:
-        """The group centre's lateral offset, right of the camera axis, from the tracked rope's pixel offset."""
-        assert tracked.index is not None
-        rope_lateral_m = (tracked.center_x_px - frame.intrinsics.cx_px) / frame.intrinsics.fx_px * distance_m
-        return rope_lateral_m - self.indexer.rope_offset_m(tracked.index)
+    def _group_lateral_m(self, rope: RopeDetection, frame: Frame, distance_m: float) -> float:
+        """The group centre's lateral offset, right of the camera axis, from one numbered rope's pixel offset."""
+        assert rope.index is not None
+        rope_lateral_m = (rope.center_x_px - frame.intrinsics.cx_px) / frame.intrinsics.fx_px * distance_m
+        return rope_lateral_m - self.indexer.rope_offset_m(rope.index)

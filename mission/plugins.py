@@ -9,6 +9,7 @@ import pluggy
 from pydantic import BaseModel, ValidationError
 
 from mission import PROJECT, __version__, builtin_stages, hookspecs
+from mission.drone import DroneBackend
 from mission.mission_file import Mission
 from mission.stages import StageSpec
 from mission.types import Defect, Frame, RopeDetection, Telemetry
@@ -134,9 +135,9 @@ def check_pipeline_names(pm: pluggy.PluginManager, mission: Mission) -> list[tup
     return problems
 
 
-def drone_backends(pm: pluggy.PluginManager) -> dict[str, Callable[..., Any]]:
-    """Every installed drone backend factory, by name."""
-    backends: dict[str, Callable[..., Any]] = {}
+def drone_backends(pm: pluggy.PluginManager) -> dict[str, DroneBackend]:
+    """Every installed drone backend, by name."""
+    backends: dict[str, DroneBackend] = {}
     for provided in pm.hook.ropescout_drone_backends():
         backends.update(provided)
     return backends

@@ -9,6 +9,7 @@ import pluggy
 import pytest
 from pydantic import BaseModel, ConfigDict, Field
 
+from mission.drone import DroneBackend
 from mission import PROJECT, hookimpl, hookspecs
 from mission.loader import MissionError, Problem, apply_overrides, load_mission, load_mission_text
 from mission.schema import mission_json_schema
@@ -98,7 +99,7 @@ class FakePaper:
 
     @hookimpl
     def ropescout_drone_backends(self):
-        return {"sim": lambda mission, clock, seed: None}
+        return {"sim": DroneBackend(make=lambda mission, clock, seed: None)}
 
 
 @pytest.fixture

@@ -1,0 +1,156 @@
+"""The ``ropescout`` command line: run, validate, tree, inspect, plugins, schema, new.
+
+Anything a user can get wrong ends in one clear line on stderr and exit code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+from typing import Sequence
+
+import pluggy
+import py_trees
+
+from mission import __version__
+from mission.compiler import preview_tree
+from mission.executive import EXIT_COMPLETE, Flight, inspect_and_report, new_flight_dir
+from mission.flight_log import FlightFolderError, FlightRecording
+from mission.loader import LoadedMission, MissionError, load_mission, load_mission_text
+from mission.plugins import Pipeline, PluginError, load_plugins, plugin_listing, stage_specs
+from mission.status import StatusView
+
+EXIT_BAD_INPUT = 2
+
+
+class UsageError(Exception):
+    """Bad input from the user: printed as one line, exit code 2."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="ropescout", description="Fly and inspect elevator hoist ropes with a drone.")
+    parser.add_argument("--version", action="version", version=f"ropescout {__version__}")
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    run = commands.add_parser("run", help="fly a mission and write its flight folder and report")
+    run.add_argument("mission", type=Path, metavar="MISSION.yaml")
+    run.add_argument("--out", type=Path, help="folder for the flight folder (default: the mission's output.dir)")
+    run.add_argument("--seed", type=int, help="simulator seed (default: the mission's sim.seed)")
+    run.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="override a mission value")
+    run.add_argument("--realtime", action="store_true", help="pace a simulated flight to the wall clock")
+    run.add_argument("--quiet", action="store_true", help="print only the outcome")
+
+    validate = commands.add_parser("validate", help="check a mission file; FILE:LINE:COL lines on error")
+    validate.add_argument("mission", type=Path, metavar="MISSION.yaml")
+
+    tree = commands.add_parser("tree", help="print the compiled behaviour tree without flying")
+    tree.add_argument("mission", type=Path, metavar="MISSION.yaml")
+
+    inspect = commands.add_parser("inspect", help="re-run post-flight inspection on a recorded flight")
+    inspect.add_argument("flight_dir", type=Path, metavar="FLIGHT_DIR")
+    inspect.add_argument("--out", type=Path, help="where to write the report (default: the flight folder)")
+
+    plugins = commands.add_parser("plugins", help="list installed plugins and the hooks they implement")
+    plugins.add_argument("--json", action="store_true")
+
+    commands.add_parser("schema", help="print the JSON Schema of the mission file")
+
+    new = commands.add_parser("new", help="answer a few questions and get a mission file")
+    new.add_argument("out", type=Path, nargs="?", metavar="OUT.yaml", help="where to write it (default: print it)")
+    return parser
+
+
+def load_for(pm: pluggy.PluginManager, path: Path, overrides: Sequence[str] = ()) -> LoadedMission:
+    return load_mission(path, stages=stage_specs(pm), pm=pm, overrides=list(overrides))
+
+
+def cmd_run(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    overrides = list(args.set) + ([f"sim.seed={args.seed}"] if args.seed is not None else [])
+    loaded = load_for(pm, args.mission, overrides)
+    mission = loaded.mission
+    out_dir = args.out if args.out is not None else Path(mission.output.dir)
+    flight_dir = new_flight_dir(out_dir, mission.mission, mission.sim.seed)
+    status = StatusView(quiet=args.quiet)
+    result = Flight(mission, loaded.text, pm, flight_dir, mission.sim.seed, realtime=args.realtime, status=status).run()
+    coverage = result.report.get("coverage", {})
+    print(
+        f"{result.summary.outcome}: {result.summary.landing_reason}; landed={result.summary.landed}, "
+        f"battery {result.summary.battery_at_landing_pct:.1f}%, flight {result.summary.flight_time_s:.0f} s, "
+        f"coverage {100 * coverage.get('fraction', 0):.0f}%\nreport: {result.flight_dir / 'report.html'}"
+    )
+    return result.exit_code
+
+
+def cmd_validate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    loaded = load_for(pm, args.mission)
+    print(f"{args.mission}: ok ({len(loaded.mission.stages)} stages, {loaded.mission.ropes.count} ropes)")
+    return EXIT_COMPLETE
+
+
+def cmd_tree(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    root = preview_tree(load_for(pm, args.mission).mission, pm)
+    print(py_trees.display.unicode_tree(root))
+    return EXIT_COMPLETE
+
+
+def cmd_inspect(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    recording = FlightRecording.open(args.flight_dir)
+    mission = load_mission_text(recording.mission_text, args.flight_dir / "mission.yaml", stages=stage_specs(pm), pm=pm).mission
+    out_dir = args.out or args.flight_dir
+    out_dir.mkdir(parents=True, exist_ok=True)
+    report = inspect_and_report(args.flight_dir, out_dir, mission, Pipeline.from_mission(pm, mission))
+    print(f"{report['outcome']}: {len(report['ropes'])} ropes; report: {out_dir / 'report.html'}")
+    return EXIT_COMPLETE
+
+
+def cmd_plugins(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    listing = plugin_listing(pm)
+    if args.json:
+        print(json.dumps(listing, indent=2))
+        return EXIT_COMPLETE
+    for entry in listing:
+        print(f"{entry['name']} {entry['version']} ({entry['source']})\n    hooks: {', '.join(entry['hooks'])}")
+    return EXIT_COMPLETE
+
+
+def cmd_schema(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    from mission.schema import mission_json_schema
+
+    print(json.dumps(mission_json_schema(stage_specs(pm)), indent=2))
+    return EXIT_COMPLETE
+
+
+def cmd_new(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    from mission.new_mission import new_mission
+
+    if args.out is not None and args.out.exists():
+        raise UsageError(f"{args.out}: already exists; choose another name")
+    text = new_mission(lambda question, default: input(f"{question} [{default}]: ").strip() or default)
+    if args.out is None:
+        print(text)
+    else:
+        args.out.write_text(text, encoding="utf-8")
+        print(f"wrote {args.out}; fly it with: ropescout run {args.out}")
+    return EXIT_COMPLETE
+
+
+COMMANDS = {
+    "run": cmd_run, "validate": cmd_validate, "tree": cmd_tree, "inspect": cmd_inspect,
+    "plugins": cmd_plugins, "schema": cmd_schema, "new": cmd_new,
+}
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        pm = load_plugins()
+        return COMMANDS[args.command](args, pm)
+    except MissionError as exc:
+        print(str(exc), file=sys.stderr)
+    except (PluginError, FlightFolderError, UsageError, FileExistsError) as exc:
+        print(f"ropescout: {exc}", file=sys.stderr)
+    except (EOFError, KeyboardInterrupt):
+        print("ropescout: interrupted", file=sys.stderr)
+    return EXIT_BAD_INPUT

@@ -1,0 +1,209 @@
+"""The flight loop: poll the drone, run perception, update the rope map, tick the tree, record, repeat.
+
+One tick, in the order data flows::
+
+    drone.telemetry()/frame() -> perception hooks -> blackboard -> rope map -> tree tick -> drone setpoints
+                                                                             \\-> flight folder, status view
+"""
+
+from __future__ import annotations
+
+import re
+import time
+from dataclasses import dataclass
+from datetime import datetime
+from pathlib import Path
+from typing import Any
+
+import pluggy
+import py_trees
+from py_trees.common import Access, Status
+
+from mission.clock import Clock, SimClock, WallClock
+from mission.compiler import compile_tree
+from mission.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.drone import Drone
+from mission.failsafes import DrainEstimator
+from mission.flight_log import FlightRecorder, FlightRecording, FlightSummary
+from mission.inspection import inspect_flight
+from mission.mission_file import Mission
+from mission.perception import PerceptionStep
+from mission.plugins import Pipeline, drone_backends, stage_specs
+from mission.report import write_report
+from mission.rope_map import RopeMap
+from mission.status import StatusView, telemetry_line, tree_statuses
+from mission.types import PerceptionResult, Telemetry
+
+EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE = 0, 3, 4
+OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE}
+OVERRUN_ALLOWANCE_S = 300.0
+"""The executive stops a flight that is still airborne this long after its budget ran out."""
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    """What a flight left behind: its folder, its summary and its report."""
+
+    flight_dir: Path
+    summary: FlightSummary
+    report: dict[str, Any]
+
+    @property
+    def exit_code(self) -> int:
+        return OUTCOME_EXIT_CODES[self.summary.outcome]
+
+
+def new_flight_dir(out_dir: Path, mission_name: str, seed: int) -> Path:
+    """A folder for this flight that did not exist before: ``<mission>-<date-time>-seed<N>[-k]``."""
+    slug = re.sub(r"[^A-Za-z0-9_.-]+", "-", mission_name).strip("-") or "mission"
+    stem = f"{slug}-{datetime.now().strftime('%Y%m%d-%H%M%S')}-seed{seed}"
+    candidate, k = out_dir / stem, 1
+    while candidate.exists():
+        k += 1
+        candidate = out_dir / f"{stem}-{k}"
+    return candidate
+
+
+def outcome_of(ctx: FlightContext, telemetry: Telemetry) -> str:
+    """complete: the stages finished and the drone is down; incomplete: down early; unsafe: not down."""
+    landed = not telemetry.flying and not telemetry.crashed
+    if not landed:
+        return "unsafe"
+    return "complete" if ctx.state.mission_complete else "incomplete"
+
+
+class Flight:
+    """One flight of a mission: the drone, the tree, the recorder and the loop that ties them."""
+
+    def __init__(
+        self, mission: Mission, mission_text: str, pm: pluggy.PluginManager, flight_dir: Path, seed: int,
+        realtime: bool = False, status: StatusView | None = None,
+    ) -> None:
+        self.mission = mission
+        self.pipeline = Pipeline.from_mission(pm, mission)
+        self.perceive = PerceptionStep(mission, self.pipeline)
+        backend = drone_backends(pm)[mission.drone.backend]
+        self.simulated = backend.simulated
+        self.clock: Clock = SimClock() if self.simulated else WallClock()
+        self.drone: Drone = backend.make(mission, self.clock, seed)
+        self.realtime = realtime
+        self.status = status or StatusView(quiet=True)
+        self.flight_dir = flight_dir
+        self.recorder = FlightRecorder(flight_dir, mission_text)
+        self.events: list[tuple[float, str]] = []
+        self.drain = DrainEstimator(prior_per_s=1 / (60 * mission.drone.battery.hover_minutes))
+        cell_m = mission.rope_map.cell_cm / 100
+        self.ctx = FlightContext(
+            mission, self.drone, self.clock, RopeMap(mission.rope_map.cells, cell_m),
+            on_event=self._record_event, post_flight=self._post_flight,
+        )
+        py_trees.blackboard.Blackboard.clear()
+        self.blackboard = py_trees.blackboard.Client(name="executive")
+        self.blackboard.register_key(BLACKBOARD_TELEMETRY, access=Access.WRITE)
+        self.blackboard.register_key(BLACKBOARD_PERCEPTION, access=Access.WRITE)
+        self.root = compile_tree(self.ctx, stage_specs(pm), self.drain)
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+        self.perception: PerceptionResult | None = None
+        self.telemetry: Telemetry | None = None
+        self.summary: FlightSummary | None = None
+        self.report: dict[str, Any] | None = None
+        self._last_frame_seq: int | None = None
+        self._last_statuses: dict[str, str] = {}
+
+    def _record_event(self, t_s: float, what: str) -> None:
+        self.events.append((t_s, what))
+        self.recorder.record_event(t_s, what)
+
+    def run(self) -> FlightResult:
+        """Fly until the tree finishes (landed and inspected) or the drone is lost; always leave a report."""
+        period_s = 1.0 / self.mission.drone.control_hz
+        deadline_s = 60 * self.mission.drone.flight_budget_min + OVERRUN_ALLOWANCE_S
+        self.drone.connect()
+        try:
+            while self.root.status in (Status.INVALID, Status.RUNNING):
+                tick_start_wall_s = time.monotonic()
+                self.tick()
+                if self.clock.now() > deadline_s and self.root.status == Status.RUNNING:
+                    self.ctx.event("executive time limit reached; stopping the flight")
+                    break
+                self._wait_for_next_tick(period_s, tick_start_wall_s)
+        finally:
+            self.drone.close()
+        if self.summary is None:  # the tree never reached its post-flight stage
+            self._post_flight()
+        self.recorder.close()
+        assert self.summary is not None and self.report is not None
+        return FlightResult(self.flight_dir, self.summary, self.report)
+
+    def _wait_for_next_tick(self, period_s: float, tick_start_wall_s: float) -> None:
+        """Advance simulated time by one period (pacing it to the wall clock with --realtime), or sleep."""
+        if self.simulated:
+            assert isinstance(self.clock, SimClock)
+            self.clock.advance(period_s)
+            if not self.realtime:
+                return
+        time.sleep(max(0.0, period_s - (time.monotonic() - tick_start_wall_s)))
+
+    def tick(self) -> None:
+        """One control period: sense, perceive, map, decide, record."""
+        telemetry = self.drone.telemetry()
+        self.telemetry = telemetry
+        self.drain.add(telemetry.time_s, telemetry.battery_fraction)
+        self.ctx.rope_map.integrate_telemetry(telemetry)
+        self.ctx.state.max_height_m = max(self.ctx.state.max_height_m, telemetry.height_m)
+        self._perceive_new_frame(telemetry)
+        self.blackboard.set(BLACKBOARD_TELEMETRY, telemetry)
+        self.blackboard.set(BLACKBOARD_PERCEPTION, self.perception)
+        self.tree.tick()
+        self._record_tick(telemetry)
+
+    def _perceive_new_frame(self, telemetry: Telemetry) -> None:
+        """Run perception on a frame not seen before; a failing plugin costs the frame, not the flight."""
+        frame = self.drone.frame()
+        if frame is None or frame.seq == self._last_frame_seq:
+            return
+        self._last_frame_seq = frame.seq
+        try:
+            perception = self.perceive(frame, telemetry)
+        except Exception as exc:
+            self.ctx.event(f"perception failed on frame {frame.seq}: {type(exc).__name__}: {exc}")
+            perception = PerceptionResult(frame.seq, frame.time_s)
+        self.perception = perception
+        if perception.rope_in_sight:
+            assert perception.distance_cm is not None and perception.group_lateral_m is not None
+            self.ctx.state.rope_last_seen_s = self.clock.now()
+            self.ctx.rope_map.observe_rope(perception.distance_cm / 100, perception.group_lateral_m)
+        self.recorder.record_frame(frame, telemetry, perception)
+
+    def _record_tick(self, telemetry: Telemetry) -> None:
+        statuses = tree_statuses(self.root)
+        if statuses != self._last_statuses:
+            self._last_statuses = statuses
+            self.recorder.record_tree(self.clock.now(), statuses, py_trees.display.unicode_tree(self.root, show_status=True))
+        self.recorder.record_tick(telemetry, {"tree": self.root.status.value})
+        budget_left_s = 60 * self.mission.drone.flight_budget_min - self.ctx.flight_time_s()
+        self.status.update(self.root, telemetry_line(telemetry, self.perception, budget_left_s, self.clock.now()))
+
+    def _post_flight(self) -> None:
+        """Close the flight record, inspect the recorded video and write the report (once)."""
+        if self.summary is not None:
+            return
+        telemetry = self.telemetry or self.drone.telemetry()
+        self.summary = FlightSummary(
+            mission=self.mission.mission,
+            outcome=outcome_of(self.ctx, telemetry),
+            landed=not telemetry.flying and not telemetry.crashed,
+            flight_time_s=round(self.ctx.flight_time_s(), 2),
+            battery_at_landing_pct=round(100 * telemetry.battery_fraction, 2),
+            landing_reason=self.ctx.state.landing_reason or ("crashed" if telemetry.crashed else "did not land"),
+            max_height_m=round(self.ctx.state.max_height_m, 3),
+        )
+        self.recorder.finish(self.summary)
+        self.report = inspect_and_report(self.flight_dir, self.flight_dir, self.mission, self.pipeline)
+
+
+def inspect_and_report(flight_dir: Path, out_dir: Path, mission: Mission, pipeline: Pipeline) -> dict[str, Any]:
+    """Post-flight inspection of a recorded flight, written as report.json and report.html in ``out_dir``."""
+    recording = FlightRecording.open(flight_dir)
+    inspection = inspect_flight(recording, mission, pipeline)
+    return write_report(out_dir, mission, recording.summary, inspection, recording.events())

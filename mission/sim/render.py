@@ -1,0 +1,520 @@
+"""The simulated camera: a torch-lit view of the shaft, and the exact truth of what that view shows.
+
+The camera is level while rendering: vertical ropes then project to vertical bands, so all geometry is
+solved once per image column (ray against rope circle or wall) and only shading runs per pixel. Roll and
+pitch are applied afterwards as an image rotation and shift. Pixel j's centre is at u = j (OpenCV's
+convention); a rope's coverage of each column is exact, so thin ropes survive.
+
+Light: a torch at the camera, falling off with the square of the distance and as cos^k of the angle off
+its axis (half power at half the cone angle), on Lambertian surfaces, plus a little ambient light. The
+camera clips a pixel's brightness before colouring it, so saturated rust stays rust-coloured.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import cv2
+import numpy as np
+
+from mission.mission_file import Lighting
+from mission.sim.scene import Scene, SceneDefect
+from mission.types import CameraIntrinsics
+
+TORCH_GAIN = 27.0
+"""Gray level of a white Lambertian surface facing the torch at 1 m, at torch_power 1."""
+STEEL_ALBEDO = 0.8
+STEEL_SHINE = 0.6
+"""Strength of the specular-ish highlight on a strand crest facing the camera."""
+VALLEY_SHADE = 0.35
+"""Brightness of a strand valley relative to its crest."""
+LIMB_SHADE = 0.5
+"""Brightness of the rope's limb relative to its front: the strands keep some faces towards the torch."""
+WALL_ALBEDO = 0.35
+FLOOR_ALBEDO = 0.3
+WIRE_ALBEDO = 1.5
+"""Broken wire ends are fresh, bright steel."""
+
+STEEL_BGR = np.array([0.94, 0.97, 1.0], np.float32)
+DEFECT_BGR = {
+    "rust": np.array([0.15, 0.44, 0.92], np.float32),  # orange-brown: OpenCV hue ~12
+    "rouge": np.array([0.08, 0.11, 0.55], np.float32),  # dark red: hue ~2, lower value
+}
+WIRE_BGR = (0.97, 0.99, 1.0)
+NOISE_BANK_FRAMES = 3
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Camera pose in the world frame; yaw is positive turning right, roll right-side-down, pitch nose-up."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    yaw_rad: float
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0
+
+
+@dataclass(frozen=True)
+class _View:
+    """A level camera: position, horizontal axes, and the ray slopes of every column (a) and row (b)."""
+
+    x_m: float
+    y_m: float
+    z_m: float
+    forward: tuple[float, float]
+    right: tuple[float, float]
+    intrinsics: CameraIntrinsics
+
+    @classmethod
+    def of(cls, pose: Pose, intrinsics: CameraIntrinsics) -> "_View":
+        sin_yaw, cos_yaw = math.sin(pose.yaw_rad), math.cos(pose.yaw_rad)
+        return cls(pose.x_m, pose.y_m, pose.z_m, (sin_yaw, cos_yaw), (cos_yaw, -sin_yaw), intrinsics)
+
+    def column_slope(self, u_px: np.ndarray) -> np.ndarray:
+        return (np.asarray(u_px, np.float64) - self.intrinsics.cx_px) / self.intrinsics.fx_px
+
+    def row_slope(self, v_px: np.ndarray) -> np.ndarray:
+        return (self.intrinsics.cy_px - np.asarray(v_px, np.float64)) / self.intrinsics.fy_px
+
+    def ray_directions(self, u_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """World x, y of each column's horizontal ray, scaled so its forward component is 1."""
+        a = self.column_slope(u_px)
+        return self.forward[0] + a * self.right[0], self.forward[1] + a * self.right[1]
+
+    def to_camera(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """A world point's (right, forward) offset from the camera, horizontally."""
+        dx, dy = x_m - self.x_m, y_m - self.y_m
+        return dx * self.right[0] + dy * self.right[1], dx * self.forward[0] + dy * self.forward[1]
+
+    def project(self, x_m: float, y_m: float, z_m: float) -> tuple[float, float] | None:
+        """Pixel (u, v) of a world point in the level image, or None behind the camera."""
+        right_m, forward_m = self.to_camera(x_m, y_m)
+        if forward_m <= 1e-6:
+            return None
+        k = self.intrinsics
+        return k.cx_px + k.fx_px * right_m / forward_m, k.cy_px - k.fy_px * (z_m - self.z_m) / forward_m
+
+
+@dataclass(frozen=True)
+class _Silhouette:
+    """A rope's outline in the level image: the tangent columns of its circle and its axis column."""
+
+    left_px: float
+    center_px: float
+    right_px: float
+    axis_forward_m: float
+    axis_distance_m: float
+
+
+@dataclass(frozen=True)
+class _ColumnHits:
+    """Where the rays of some columns meet a rope: forward depth, azimuth, facing (cos of incidence)."""
+
+    depth_m: np.ndarray
+    azimuth_rad: np.ndarray
+    facing: np.ndarray
+    ray_length: np.ndarray
+
+
+# ----------------------------------------------------------------------------------------- geometry
+
+
+def _silhouette(view: _View, rope_x_m: float, rope_y_m: float, radius_m: float) -> _Silhouette | None:
+    """The outline of a vertical cylinder, or None if it is not (wholly) in front of the camera."""
+    right_m, forward_m = view.to_camera(rope_x_m, rope_y_m)
+    distance_m = math.hypot(right_m, forward_m)
+    if distance_m <= radius_m:
+        return None
+    bearing_rad = math.atan2(right_m, forward_m)
+    half_rad = math.asin(radius_m / distance_m)
+    if abs(bearing_rad) + half_rad >= math.radians(85):
+        return None
+    k = view.intrinsics
+    return _Silhouette(
+        left_px=k.cx_px + k.fx_px * math.tan(bearing_rad - half_rad),
+        center_px=k.cx_px + k.fx_px * right_m / forward_m,
+        right_px=k.cx_px + k.fx_px * math.tan(bearing_rad + half_rad),
+        axis_forward_m=forward_m,
+        axis_distance_m=distance_m,
+    )
+
+
+def _hit_rope(view: _View, rope_x_m: float, rope_y_m: float, radius_m: float, u_px: np.ndarray) -> _ColumnHits:
+    """Intersect the horizontal rays of columns ``u_px`` (inside the silhouette) with the rope's circle."""
+    dx, dy = view.ray_directions(u_px)
+    qx, qy = rope_x_m - view.x_m, rope_y_m - view.y_m
+    dq = dx * qx + dy * qy
+    dd = dx * dx + dy * dy
+    disc = np.maximum(dq * dq - dd * (qx * qx + qy * qy - radius_m**2), 0.0)
+    depth_m = (dq - np.sqrt(disc)) / dd
+    nx, ny = (depth_m * dx - qx) / radius_m, (depth_m * dy - qy) / radius_m
+    ray_length = np.sqrt(dd)
+    facing = np.clip(-(nx * dx + ny * dy) / ray_length, 0.0, 1.0)
+    return _ColumnHits(depth_m, np.arctan2(nx, -ny), facing, ray_length)
+
+
+def _wall_hits(scene: Scene, view: _View) -> tuple[np.ndarray, np.ndarray]:
+    """Per column: forward depth to the shaft wall the ray meets, and |wall normal . ray|."""
+    dx, dy = view.ray_directions(np.arange(view.intrinsics.width_px))
+    half_w = scene.shaft_width_m / 2
+    with np.errstate(divide="ignore", invalid="ignore"):
+        sx = np.where(dx > 0, (half_w - view.x_m) / dx, np.where(dx < 0, (-half_w - view.x_m) / dx, np.inf))
+        sy = np.where(dy > 0, (scene.shaft_depth_m - view.y_m) / dy, np.where(dy < 0, -view.y_m / dy, np.inf))
+    depth_m = np.maximum(np.minimum(sx, sy), 0.05)
+    return depth_m, np.where(sx < sy, np.abs(dx), np.abs(dy))
+
+
+def _attitude_warp(intrinsics: CameraIntrinsics, roll_rad: float, pitch_rad: float) -> np.ndarray:
+    """The 2x3 image map from the level view to the tilted camera's view (small-angle)."""
+    warp = cv2.getRotationMatrix2D((intrinsics.cx_px, intrinsics.cy_px), math.degrees(roll_rad), 1.0)
+    warp[1, 2] += intrinsics.fy_px * math.tan(pitch_rad)
+    return warp
+
+
+def _is_level(pose: Pose) -> bool:
+    return abs(pose.roll_rad) < 1e-4 and abs(pose.pitch_rad) < 1e-4
+
+
+# ---------------------------------------------------------------------------------------- rendering
+
+
+@dataclass(frozen=True)
+class _Band:
+    """The image columns one piece of rope (constant radius, between two heights) covers."""
+
+    rope: int
+    columns: np.ndarray
+    coverage: np.ndarray
+    hits: _ColumnHits
+    z_from_m: float
+    z_to_m: float
+
+
+def render_view(
+    scene: Scene,
+    pose: Pose,
+    intrinsics: CameraIntrinsics,
+    lighting: Lighting,
+    rng: np.random.Generator | None = None,
+    noise: float = 0.0,
+    jpeg_quality: int | None = None,
+) -> np.ndarray:
+    """The camera image (HxWx3 uint8 BGR) at ``pose``: walls, ropes, defects, then attitude, noise and JPEG."""
+    view = _View.of(pose, intrinsics)
+    torch = _torch_gain(intrinsics, lighting.torch_cone_deg, lighting.torch_power)
+    ambient = 255.0 * lighting.ambient
+    image = _background(scene, view, torch, ambient)
+    bands = [band for rope in _far_to_near(scene, view) for band in _rope_bands(scene, view, rope)]
+    if bands:
+        _paint_bands(image, scene, view, bands, torch, ambient)
+    for rope in sorted({d.rope for d in scene.defects if d.kind == "broken_wire"}):
+        _paint_wire_ends(image, scene, view, rope, lighting)
+    if not _is_level(pose):
+        image = cv2.warpAffine(image, _attitude_warp(intrinsics, pose.roll_rad, pose.pitch_rad),
+                               (intrinsics.width_px, intrinsics.height_px), flags=cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_REPLICATE)
+    return _sensor(image, rng, noise, jpeg_quality)
+
+
+def blackout_view(intrinsics: CameraIntrinsics, rng: np.random.Generator | None = None, noise: float = 0.0,
+                  jpeg_quality: int | None = None) -> np.ndarray:
+    """What a camera that has lost its picture delivers: black plus sensor noise."""
+    image = np.zeros((intrinsics.height_px, intrinsics.width_px, 3), np.uint8)
+    return _sensor(image, rng, noise, jpeg_quality)
+
+
+@lru_cache(maxsize=8)
+def _torch_gain(intrinsics: CameraIntrinsics, cone_deg: float, power: float) -> np.ndarray:
+    """Per pixel gray level of a white surface facing the torch at unit forward depth: the beam (cos^k of
+    the angle off axis, half power at half the cone) times the spreading of a ray with unit forward part."""
+    view_a = (np.arange(intrinsics.width_px) - intrinsics.cx_px) / intrinsics.fx_px
+    view_b = (intrinsics.cy_px - np.arange(intrinsics.height_px)) / intrinsics.fy_px
+    exponent = math.log(0.5) / math.log(math.cos(math.radians(min(cone_deg, 179.0)) / 2))
+    ray_sq = 1 + view_a[None, :] ** 2 + view_b[:, None] ** 2
+    gain = (TORCH_GAIN * power * ray_sq ** -(1.5 + exponent / 2)).astype(np.float32)
+    gain.setflags(write=False)
+    return gain
+
+
+def _background(scene: Scene, view: _View, torch: np.ndarray, ambient: float) -> np.ndarray:
+    """The lit walls and floor (dull grey concrete), HxWx3 uint8 BGR."""
+    wall_depth_m, wall_facing = _wall_hits(scene, view)
+    gray = torch * (WALL_ALBEDO * wall_facing / wall_depth_m**2).astype(np.float32)[None, :]
+    _lay_floor(gray, scene, view, torch, wall_depth_m)
+    return cv2.cvtColor(cv2.convertScaleAbs(gray, beta=ambient * WALL_ALBEDO), cv2.COLOR_GRAY2BGR)
+
+
+def _lay_floor(gray: np.ndarray, scene: Scene, view: _View, torch: np.ndarray, wall_depth_m: np.ndarray) -> None:
+    """Replace the walls by the lit floor below each wall's foot."""
+    k = view.intrinsics
+    height_m = max(view.z_m - scene.floor_z_m, 1e-3)
+    foot_v_px = k.cy_px + k.fy_px * height_m / wall_depth_m
+    first = max(0, math.ceil(foot_v_px.min()))
+    if first >= k.height_px:
+        return
+    rows = np.arange(first, k.height_px)
+    down = -view.row_slope(rows)
+    floor = (FLOOR_ALBEDO * down**3 / height_m**2).astype(np.float32)
+    in_front = rows[:, None] > foot_v_px[None, :]
+    gray[first:] = np.where(in_front, torch[first:] * floor[:, None], gray[first:])
+
+
+def _far_to_near(scene: Scene, view: _View) -> list[int]:
+    """Rope indices in painting order."""
+    distances = [math.hypot(x - view.x_m, scene.rope_y_m - view.y_m) for x in scene.rope_x_m]
+    return sorted(range(scene.rope_count), key=lambda i: -distances[i])
+
+
+def _visible_heights(view: _View, depth_m: float) -> tuple[float, float]:
+    """Lowest and highest height in the image at a forward depth."""
+    k = view.intrinsics
+    return view.z_m - (k.height_px - k.cy_px) * depth_m / k.fy_px, view.z_m + (k.cy_px + 1) * depth_m / k.fy_px
+
+
+def _rope_bands(scene: Scene, view: _View, rope: int) -> list[_Band]:
+    """The bands of rope ``rope`` in view, one per piece of constant radius."""
+    _, forward_m = view.to_camera(scene.rope_x_m[rope], scene.rope_y_m)
+    if forward_m <= scene.nominal_radius_m:
+        return []
+    z_low_m, z_high_m = _visible_heights(view, forward_m + scene.nominal_radius_m)
+    bands = []
+    for z0_m, z1_m, radius_m in scene.radius_pieces(rope, z_low_m, z_high_m):
+        silhouette = _silhouette(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m)
+        if silhouette is None:
+            continue
+        columns, coverage, u_px = _column_coverage(silhouette, view.intrinsics.width_px)
+        if columns.size:
+            hits = _hit_rope(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m, u_px)
+            bands.append(_Band(rope, columns, coverage, hits, z0_m, z1_m))
+    return bands
+
+
+def _column_coverage(silhouette: _Silhouette, width_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Columns the silhouette touches, the fraction of each it covers, and the middle of the covered part."""
+    first = max(0, int(math.floor(silhouette.left_px + 0.5)))
+    last = min(width_px - 1, int(math.ceil(silhouette.right_px - 0.5)))
+    columns = np.arange(first, last + 1)
+    low = np.maximum(silhouette.left_px, columns - 0.5)
+    high = np.minimum(silhouette.right_px, columns + 0.5)
+    return columns, np.minimum(high - low, 1.0), (low + high) / 2
+
+
+def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: list[_Band], torch: np.ndarray, ambient: float) -> None:
+    """Shade all rope bands at once, then blend each into ``image`` (far to near) by its coverage."""
+    rows = np.arange(view.intrinsics.height_px)
+    depth_m = np.concatenate([band.hits.depth_m for band in bands])
+    z_m = (view.z_m + view.row_slope(rows)[:, None] * depth_m[None, :]).astype(np.float32)
+    gray = _rope_gray(scene, view, bands, z_m, torch[:, np.concatenate([band.columns for band in bands])])
+    gray += np.float32(ambient * STEEL_ALBEDO)
+    np.minimum(gray, 255.0, out=gray)
+    start = 0
+    for band in bands:
+        part = slice(start, start + band.columns.size)
+        start = part.stop
+        band_z_m = z_m[:, part]
+        weight = band.coverage.astype(np.float32)[None, :] * ((band_z_m >= band.z_from_m) & (band_z_m < band.z_to_m))
+        colour = _surface_colour(scene, band.rope, band_z_m, band.hits.azimuth_rad)
+        region = image[:, band.columns[0]:band.columns[-1] + 1].astype(np.float32)
+        region += weight[:, :, None] * (gray[:, part, None] * colour - region)
+        image[:, band.columns[0]:band.columns[-1] + 1] = region + 0.5
+
+
+def _rope_gray(scene: Scene, view: _View, bands: list[_Band], z_m: np.ndarray, torch: np.ndarray) -> np.ndarray:
+    """Brightness of the ropes' surface: Lambertian strands with dark valleys and a highlight on each crest
+    facing the torch; the helical strands (``strands`` of them, one turn per lay length) run around the axis."""
+    per_column = {name: np.concatenate([getattr(band.hits, name) for band in bands])
+                  for name in ("depth_m", "azimuth_rad", "facing", "ray_length")}
+    strand_phase = np.concatenate([np.full(band.columns.size, scene.strand_phase_rad[band.rope]) for band in bands])
+    depth_m, facing = per_column["depth_m"], per_column["facing"]
+    twist = np.float32(scene.strands * 2 * math.pi / scene.lay_length_m)
+    phase = (scene.strands * per_column["azimuth_rad"] + strand_phase).astype(np.float32)[None, :] - twist * z_m
+    crest_period_px = view.intrinsics.fy_px * scene.lay_length_m / scene.strands / depth_m
+    contrast = 0.5 * np.clip(crest_period_px / 2 - 1, 0.0, 1.0)
+    crest = 0.5 + contrast.astype(np.float32)[None, :] * np.cos(phase)
+    crest_4 = np.square(np.square(crest))
+    spread = per_column["ray_length"] / depth_m**2
+    lit = spread * (LIMB_SHADE + (1 - LIMB_SHADE) * facing)
+    valley = (STEEL_ALBEDO * VALLEY_SHADE * lit).astype(np.float32)
+    ridge = (STEEL_ALBEDO * (1 - VALLEY_SHADE) * lit).astype(np.float32)
+    shine = (STEEL_SHINE * spread * facing**4).astype(np.float32)
+    return torch * (valley + ridge * crest + shine * crest_4)
+
+
+def _surface_colour(scene: Scene, rope: int, z_m: np.ndarray, azimuth_rad: np.ndarray) -> np.ndarray:
+    """BGR tint (max 1) of the rope surface: steel, or per pixel where rust or rouge patches are in view."""
+    patches = [d for d in scene.defects_on(rope, ("rust", "rouge")) if d.from_m <= z_m.max() and d.to_m >= z_m.min()]
+    if not patches:
+        return STEEL_BGR
+    colour = np.broadcast_to(STEEL_BGR, z_m.shape + (3,)).copy()
+    for patch in patches:
+        inside = (z_m >= patch.from_m) & (z_m <= patch.to_m) & patch.covers_azimuth(azimuth_rad)[None, :]
+        strength = np.float32(patch.severity) * inside
+        colour += strength[:, :, None] * (DEFECT_BGR[patch.kind] - colour)
+    return colour
+
+
+def _wire_segments(scene: Scene, view: _View, rope: int) -> list[tuple[tuple[float, float], tuple[float, float], float]]:
+    """Level-image end points of the broken wires of rope ``rope`` that face the camera, with their distance."""
+    segments = []
+    radius_m = scene.nominal_radius_m
+    axis_x, axis_y = scene.rope_x_m[rope], scene.rope_y_m
+    away_x, away_y = view.x_m - axis_x, view.y_m - axis_y
+    away_m = max(math.hypot(away_x, away_y), 1e-9)
+    for defect in scene.defects_on(rope, ("broken_wire",)):
+        for wire in defect.wire_ends:
+            nx, ny = math.sin(wire.azimuth_rad), -math.cos(wire.azimuth_rad)
+            if (nx * away_x + ny * away_y) / away_m < -0.5:
+                continue
+            out_m, up_m = wire.length_m * math.cos(wire.rise_rad), wire.length_m * math.sin(wire.rise_rad)
+            root = view.project(axis_x + radius_m * nx, axis_y + radius_m * ny, wire.z_m)
+            tip = view.project(axis_x + (radius_m + out_m) * nx, axis_y + (radius_m + out_m) * ny, wire.z_m + up_m)
+            if root is not None and tip is not None:
+                segments.append((root, tip, math.dist((view.x_m, view.y_m, view.z_m), (axis_x, axis_y, wire.z_m))))
+    return segments
+
+
+def _paint_wire_ends(image: np.ndarray, scene: Scene, view: _View, rope: int, lighting: Lighting) -> None:
+    """Draw the broken wire ends as bright short lines, lit by the torch."""
+    shift = 4
+    for root, tip, distance_m in _wire_segments(scene, view, rope):
+        gray = min(255.0, TORCH_GAIN * lighting.torch_power * WIRE_ALBEDO / distance_m**2 + 255 * lighting.ambient)
+        colour = tuple(gray * c for c in WIRE_BGR)
+        p0 = (round(root[0] * 2**shift), round(root[1] * 2**shift))
+        p1 = (round(tip[0] * 2**shift), round(tip[1] * 2**shift))
+        cv2.line(image, p0, p1, colour, 1, cv2.LINE_AA, shift)
+
+
+# ------------------------------------------------------------------------------------------- sensor
+
+
+@lru_cache(maxsize=4)
+def _noise_bank(size: int, sigma_levels: float) -> tuple[np.ndarray, np.ndarray]:
+    """A fixed bank of Gaussian noise, a few frames long, split into its positive and negative parts (uint8)
+    so that a frame adds it with two saturating operations; frames read it at random offsets."""
+    levels = np.rint(sigma_levels * np.random.default_rng(0x0015E).standard_normal(size * NOISE_BANK_FRAMES))
+    positive = np.clip(levels, 0, 255).astype(np.uint8)
+    negative = np.clip(-levels, 0, 255).astype(np.uint8)
+    positive.setflags(write=False)
+    negative.setflags(write=False)
+    return positive, negative
+
+
+def _sensor(image: np.ndarray, rng: np.random.Generator | None, noise: float, jpeg_quality: int | None) -> np.ndarray:
+    """Sensor noise (Gaussian, sigma = noise * 255, saturating) then an optional JPEG round trip."""
+    if noise > 0:
+        rng = rng if rng is not None else np.random.default_rng(0)
+        positive, negative = _noise_bank(image.size, round(noise * 255, 3))
+        offset = int(rng.integers(0, positive.size - image.size))
+        window = slice(offset, offset + image.size)
+        image = cv2.subtract(cv2.add(image, positive[window].reshape(image.shape)), negative[window].reshape(image.shape))
+    if jpeg_quality is None:
+        return image
+    _, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
+    return cv2.imdecode(encoded, cv2.IMREAD_COLOR)
+
+
+# -------------------------------------------------------------------------------------------- truth
+
+
+def rope_truth_in_view(scene: Scene, pose: Pose, intrinsics: CameraIntrinsics) -> list[dict]:
+    """Labels of every rope whose axis is in view: position and envelope on the middle row, distance,
+    true and nominal diameter, and the defects in view with their boxes (the evaluation truth)."""
+    view = _View.of(pose, intrinsics)
+    warp = _attitude_warp(intrinsics, pose.roll_rad, pose.pitch_rad)
+    unwarp = cv2.invertAffineTransform(warp)
+    labels = []
+    for rope in range(scene.rope_count):
+        label = _rope_label(scene, view, rope, warp, unwarp)
+        if label is not None:
+            labels.append(label)
+    return labels
+
+
+def _rope_label(scene: Scene, view: _View, rope: int, warp: np.ndarray, unwarp: np.ndarray) -> dict | None:
+    """One rope's label, or None if its axis is not in view on the middle row."""
+    k = view.intrinsics
+    nominal = _silhouette(view, scene.rope_x_m[rope], scene.rope_y_m, scene.nominal_radius_m)
+    if nominal is None:
+        return None
+    middle_v = float(k.height_px // 2)
+    center_px, level_v = _on_row(nominal.center_px, middle_v, unwarp)
+    front_m = nominal.axis_forward_m - scene.nominal_radius_m
+    z_m = view.z_m + float(view.row_slope(level_v)) * front_m
+    if not (0 <= center_px <= k.width_px - 1 and scene.rope_bottom_m <= z_m <= scene.rope_top_m):
+        return None
+    radius_m = scene.radius_m(rope, z_m)
+    local = _silhouette(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m) or nominal
+    return {
+        "index": rope,
+        "center_x_px": center_px,
+        "left_px": _on_row(local.left_px, middle_v, unwarp)[0],
+        "right_px": _on_row(local.right_px, middle_v, unwarp)[0],
+        "distance_cm": 100 * nominal.axis_distance_m,
+        "diameter_mm": 2000 * radius_m,
+        "nominal_diameter_mm": 2000 * scene.nominal_radius_m,
+        "defects": _defect_labels(scene, view, rope, nominal, warp),
+    }
+
+
+def _on_row(level_u_px: float, row_v_px: float, unwarp: np.ndarray) -> tuple[float, float]:
+    """Where the level image's vertical line u = ``level_u_px`` crosses row ``row_v_px`` of the tilted image:
+    the tilted image's column there, and the level image's row it came from."""
+    column_px = (level_u_px - unwarp[0, 1] * row_v_px - unwarp[0, 2]) / unwarp[0, 0]
+    level_v_px = unwarp[1, 0] * column_px + unwarp[1, 1] * row_v_px + unwarp[1, 2]
+    return float(column_px), float(level_v_px)
+
+
+def _defect_labels(scene: Scene, view: _View, rope: int, silhouette: _Silhouette, warp: np.ndarray) -> list[dict]:
+    """The defects of one rope that show in the image, with their boxes [x, y, w, h] in pixels."""
+    labels = []
+    for defect in scene.defects_on(rope):
+        level_box = _level_box(scene, view, rope, defect, silhouette)
+        box = None if level_box is None else _warped_box(level_box, warp, view.intrinsics)
+        if box is not None:
+            labels.append({"kind": defect.kind, "box_px": box})
+    return labels
+
+
+def _level_box(scene: Scene, view: _View, rope: int, defect: SceneDefect, silhouette: _Silhouette) -> tuple[float, float, float, float] | None:
+    """A defect's extent (u0, v0, u1, v1) in the level image, or None if it faces away."""
+    if defect.kind == "broken_wire":
+        points = [p for root, tip, _ in _wire_segments(scene, view, rope) for p in (root, tip)]
+        if not points:
+            return None
+        us, vs = zip(*points)
+        return min(us) - 1, min(vs) - 1, max(us) + 1, max(vs) + 1
+    columns = np.arange(math.ceil(silhouette.left_px), math.floor(silhouette.right_px) + 1)
+    if columns.size == 0:
+        columns = np.array([round(silhouette.center_px)])
+    hits = _hit_rope(view, scene.rope_x_m[rope], scene.rope_y_m, scene.nominal_radius_m, columns)
+    if defect.kind in ("rust", "rouge"):
+        on_patch = defect.covers_azimuth(hits.azimuth_rad)
+        if not on_patch.any():
+            return None
+        columns, depth_m = columns[on_patch], hits.depth_m[on_patch]
+        u0, u1 = columns.min() - 0.5, columns.max() + 0.5
+    else:
+        depth_m = hits.depth_m
+        u0, u1 = silhouette.left_px, silhouette.right_px
+    k = view.intrinsics
+    z_low_m, z_high_m = max(defect.from_m, scene.rope_bottom_m), min(defect.to_m, scene.rope_top_m)
+    v0 = float((k.cy_px - k.fy_px * (z_high_m - view.z_m) / depth_m).min())
+    v1 = float((k.cy_px - k.fy_px * (z_low_m - view.z_m) / depth_m).max())
+    return float(u0), v0, float(u1), v1
+
+
+def _warped_box(level_box: tuple[float, float, float, float], warp: np.ndarray, intrinsics: CameraIntrinsics) -> list[int] | None:
+    """The integer box [x, y, w, h] around a level-image box after the attitude warp, cut to the image."""
+    u0, v0, u1, v1 = level_box
+    corners = np.array([[u0, v0, 1], [u1, v0, 1], [u0, v1, 1], [u1, v1, 1]]) @ warp.T
+    x0 = max(0, math.floor(corners[:, 0].min() + 0.5))
+    y0 = max(0, math.floor(corners[:, 1].min() + 0.5))
+    x1 = min(intrinsics.width_px, math.floor(corners[:, 0].max() + 0.5) + 1)
+    y1 = min(intrinsics.height_px, math.floor(corners[:, 1].max() + 0.5) + 1)
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return [x0, y0, x1 - x0, y1 - y0]

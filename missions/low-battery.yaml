@@ -1,0 +1,20 @@
+# A battery that cannot cover the shaft: the drone must turn back early and land safely (exit code 3).
+mission: low-battery
+building:
+  name: 20-storey tower on a part-charged battery
+  rope_length_m: 60
+ropes: {count: 4, nominal_diameter_mm: 10, spacing_mm: 45}
+drone:
+  backend: sim
+  battery: {start_pct: 30, reserve_pct: 10, critical_pct: 8}
+stages:
+  - takeoff
+  - acquire_rope
+  - track_up
+  - land
+  - inspect
+pipeline:
+  options:
+    paper: {distance_a: -5.751, distance_b: 61.443}   # fitted to the simulator's torch
+sim:
+  seed: 3
