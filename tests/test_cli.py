@@ -1,0 +1,55 @@
+"""The command line: exit codes and one-line errors for what a user can get wrong."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+from mission.cli import main
+
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+
+
+def test_every_shipped_mission_validates(capsys):
+    for path in sorted(MISSIONS.glob("*.yaml")):
+        assert main(["validate", str(path)]) == 0, path
+
+
+def test_a_bad_mission_is_exit_2_with_file_line_col_and_no_traceback(tmp_path):
+    bad = tmp_path / "bad.yaml"
+    text = (MISSIONS / "demo.yaml").read_text().replace("flight_budget_min: 25", "flight_budget_min: -5")
+    bad.write_text(text)
+    line_no = next(i for i, line in enumerate(text.splitlines(), 1) if "flight_budget_min" in line)
+    col_no = text.splitlines()[line_no - 1].index("-5") + 1
+    done = subprocess.run([sys.executable, "-m", "mission", "run", str(bad), "--out", str(tmp_path / "out")],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    line = done.stderr.strip()
+    assert line.startswith(f"{bad}:{line_no}:{col_no}: drone.flight_budget_min")
+    assert "Traceback" not in done.stderr
+    assert not (tmp_path / "out").exists()
+
+
+def test_tree_prints_the_failsafes_above_the_stages(capsys):
+    assert main(["tree", str(MISSIONS / "demo.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert out.index("Battery critical") < out.index("Return") < out.index("Track up") < out.index("Inspect recording")
+
+
+def test_plugins_json_lists_the_built_in_sets_with_their_hooks(capsys):
+    assert main(["plugins", "--json"]) == 0
+    listing = {entry["name"]: entry for entry in json.loads(capsys.readouterr().out)}
+    assert {"ropescout_recognise_ropes", "ropescout_estimate_distance", "ropescout_detect_defects"} <= set(listing["paper"]["hooks"])
+    assert listing["sim"]["hooks"] == ["ropescout_drone_backends"]
+    assert listing["builtin"]["hooks"] == ["ropescout_tree_stages"]
+
+
+def test_schema_is_json_with_the_top_level_sections(capsys):
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    assert {"mission", "building", "stages", "pipeline", "sim"} <= set(schema["properties"])
+
+
+def test_inspect_of_a_folder_that_is_not_a_flight_is_exit_2(tmp_path, capsys):
+    assert main(["inspect", str(tmp_path)]) == 2
+    assert str(tmp_path) in capsys.readouterr().err

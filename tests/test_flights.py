@@ -1,0 +1,96 @@
+"""Whole flights in the simulator through the command line: outcomes, exit codes, what the report finds."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from mission.cli import main
+from mission.loader import load_mission
+
+MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+
+
+def fly(tmp_path: Path, mission: str, *overrides: str) -> tuple[int, dict, Path]:
+    """Run ``ropescout run`` in-process; the exit code, the report and the flight folder."""
+    args = ["run", str(MISSIONS / mission), "--out", str(tmp_path), "--quiet"]
+    for override in overrides:
+        args += ["--set", override]
+    code = main(args)
+    (flight_dir,) = [p for p in tmp_path.iterdir() if p.is_dir()]
+    return code, json.loads((flight_dir / "report.json").read_text()), flight_dir
+
+
+def events(report: dict) -> list[str]:
+    return [e["what"] for e in report["events"]]
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Path]:
+    return fly(tmp_path_factory.mktemp("demo"), "demo.yaml")
+
+
+def test_demo_completes_with_full_coverage(demo):
+    code, report, flight_dir = demo
+    assert code == 0
+    assert report["outcome"] == "complete" and report["landed"] is True
+    assert report["coverage"]["fraction"] >= 0.95
+    for name in ("video.mjpg", "telemetry.jsonl", "tree.jsonl", "detections.jsonl", "mission.yaml", "report.html"):
+        assert (flight_dir / name).stat().st_size > 0
+
+
+def test_demo_finds_every_placed_patch_on_its_rope_at_its_height(demo):
+    _code, report, _dir = demo
+    placed = load_mission(MISSIONS / "demo.yaml").mission.sim.defects
+    found = {(rope["index"], d["kind"], d["from_m"], d["to_m"]) for rope in report["ropes"] for d in rope["defects"]}
+    for defect in placed:
+        matches = [
+            f for f in found
+            if f[0] == defect.rope and f[1] == defect.kind
+            and f[2] <= defect.to_m + 0.5 and f[3] >= defect.from_m - 0.5
+            and abs(f[2] - defect.from_m) <= 0.5 and abs(f[3] - defect.to_m) <= 0.5
+        ]
+        assert matches, f"placed {defect.kind} on rope {defect.rope} at {defect.from_m}-{defect.to_m} m not reported: {found}"
+
+
+def test_demo_reports_nothing_where_nothing_was_placed(demo):
+    _code, report, _dir = demo
+    placed = load_mission(MISSIONS / "demo.yaml").mission.sim.defects
+    for rope in report["ropes"]:
+        for finding in rope["defects"]:
+            assert any(
+                p.rope == rope["index"] and p.kind == finding["kind"]
+                and finding["from_m"] <= p.to_m + 0.5 and finding["to_m"] >= p.from_m - 0.5
+                for p in placed
+            ), f"false finding on rope {rope['index']}: {finding}"
+    verdicts = {rope["index"]: rope["verdict"] for rope in report["ropes"]}
+    assert verdicts == {0: "ok", 1: "replace", 2: "replace", 3: "ok"}
+
+
+def test_a_battery_that_cannot_cover_the_shaft_brings_the_drone_down_early(tmp_path):
+    code, report, _dir = fly(tmp_path, "low-battery.yaml")
+    mission = load_mission(MISSIONS / "low-battery.yaml").mission
+    assert code == 3
+    assert report["outcome"] == "incomplete" and report["landed"] is True
+    assert report["landing_reason"].startswith("battery low")
+    assert report["battery_at_landing_pct"] > mission.drone.battery.critical_pct
+    assert report["coverage"]["fraction"] < 0.95
+
+
+def test_a_budget_shorter_than_the_climb_lands_before_it_ends(tmp_path):
+    code, report, _dir = fly(tmp_path, "demo.yaml", "drone.flight_budget_min=1.0")
+    assert code == 3
+    assert report["landed"] is True and report["landing_reason"].startswith("flight budget")
+    assert report["flight_time_s"] < 60.0
+
+
+def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(tmp_path):
+    code, report, flight_dir = fly(tmp_path, "demo.yaml", "sim.camera_faults=[{kind: blackout, at_s: 25, duration_s: 5}]")
+    assert code == 0 and report["outcome"] == "complete"
+    said = events(report)
+    assert any(e.startswith("rope lost") for e in said)
+    assert said.index("rope found again") > next(i for i, e in enumerate(said) if e.startswith("searching for the rope"))
+    tree_lines = [json.loads(line) for line in (flight_dir / "tree.jsonl").read_text().splitlines()]
+    assert any(line["statuses"].get("Search by rope map (Track up)") == "RUNNING" for line in tree_lines)
