@@ -88,8 +88,15 @@ def json_safe(value: Any) -> Any:
 
 
 def json_text(value: Any, indent: int | None = None) -> str:
-    """Strict JSON (no NaN) of ``value`` after ``json_safe``; anything else unknown is written as its str()."""
-    return json.dumps(json_safe(value), indent=indent, allow_nan=False, ensure_ascii=False, default=str)
+    """Strict JSON (no NaN) of ``value`` after ``json_safe``; anything else unknown is written as its str().
+
+    Plain values are dumped directly (the common case, once per tick); only a value that needs it
+    goes through ``json_safe``.
+    """
+    try:
+        return json.dumps(value, indent=indent, allow_nan=False, ensure_ascii=False)
+    except (TypeError, ValueError):
+        return json.dumps(json_safe(value), indent=indent, allow_nan=False, ensure_ascii=False, default=str)
 
 
 def write_atomic(path: Path, data: str | bytes) -> None:
@@ -289,13 +296,66 @@ def _camera_from_dict(raw: Any, folder: Path) -> CameraIntrinsics:
 FRAME_RECORD_KEYS = ("seq", "t_s", "video_index", "height_m", "distance_cm", "detections")
 
 
+FRAME_RECORD_TYPES = {"seq": "whole", "t_s": "number", "video_index": "whole", "height_m": "number?", "distance_cm": "number?", "tracked": "whole?"}
+DETECTION_TYPES = {"center_x_px": "number", "left_px": "number", "right_px": "number", "score": "number", "index": "whole?"}
+
+
+def _type_problem(value: Any, kind: str) -> str | None:
+    """Why ``value`` is not of ``kind`` ("number", "whole", with "?" also null), or None when it is."""
+    if value is None and kind.endswith("?"):
+        return None
+    wanted = (int,) if kind.startswith("whole") else (int, float)
+    if isinstance(value, bool) or not isinstance(value, wanted):
+        return f"must be a {'whole number' if kind.startswith('whole') else 'number'} (got {json.dumps(value)[:40]})"
+    return None
+
+
+def _record_problem(record: Any) -> str | None:
+    """What is wrong with one ``detections.jsonl`` record, or None."""
+    if not isinstance(record, dict):
+        return "is not an object"
+    missing = [key for key in FRAME_RECORD_KEYS if key not in record]
+    if missing:
+        return f"lacks {', '.join(missing)}"
+    for key, kind in FRAME_RECORD_TYPES.items():
+        problem = _type_problem(record.get(key), kind)
+        if problem:
+            return f"{key} {problem}"
+    if not isinstance(record["detections"], list):
+        return "detections must be a list"
+    for number, entry in enumerate(record["detections"]):
+        problem = _detection_problem(entry)
+        if problem:
+            return f"detections[{number}] {problem}"
+    return None
+
+
+def _detection_problem(entry: Any) -> str | None:
+    """What is wrong with one entry of a record's ``detections``, or None."""
+    if not isinstance(entry, dict):
+        return "is not an object"
+    for key, kind in DETECTION_TYPES.items():
+        problem = _type_problem(entry.get(key), kind)
+        if problem:
+            return f"{key} {problem}"
+    box = entry.get("box_px")
+    if not (isinstance(box, list) and len(box) == 4 and all(_type_problem(v, "number") is None for v in box)):
+        return "box_px must be a list of 4 numbers"
+    return None
+
+
 def _check_records(records: list[dict[str, Any]], folder: Path) -> None:
     for number, record in enumerate(records, start=1):
-        if not isinstance(record, dict):
-            raise FlightFolderError(f"{folder}: {DETECTIONS_FILE} record {number} is not an object")
-        missing = [key for key in FRAME_RECORD_KEYS if key not in record]
-        if missing:
-            raise FlightFolderError(f"{folder}: {DETECTIONS_FILE} record {number} lacks {', '.join(missing)}")
+        problem = _record_problem(record)
+        if problem:
+            raise FlightFolderError(f"{folder}: {DETECTIONS_FILE} record {number} {problem}")
+
+
+def _read_mission_text(folder: Path) -> str:
+    try:
+        return (folder / MISSION_FILE).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise FlightFolderError(f"{folder}: {MISSION_FILE} cannot be read: {exc}") from exc
 
 
 def _summary_from_dict(raw: Any, folder: Path) -> FlightSummary:
@@ -332,9 +392,11 @@ class FlightRecording:
         camera = _camera_from_dict(_read_json(camera_path, folder), folder) if camera_path.is_file() else None
         if records and camera is None:
             raise FlightFolderError(f"{folder}: {len(records)} frames recorded but no {CAMERA_FILE}")
+        if records and not (folder / VIDEO_FILE).is_file():
+            raise FlightFolderError(f"{folder}: {len(records)} frames recorded but no {VIDEO_FILE}")
         summary_path = folder / SUMMARY_FILE
         summary = _summary_from_dict(_read_json(summary_path, folder), folder) if summary_path.is_file() else None
-        return cls(folder, (folder / MISSION_FILE).read_text(encoding="utf-8"), camera, records, summary)
+        return cls(folder, _read_mission_text(folder), camera, records, summary)
 
     def frames(self) -> Iterator[tuple[dict[str, Any], np.ndarray]]:
         """(record, BGR image) per recorded frame, decoded lazily; frames whose JPEG is missing or damaged are skipped."""
@@ -352,7 +414,11 @@ class FlightRecording:
 
     def events(self) -> list[FlightEvent]:
         """The flight's events, in the order they were recorded."""
-        return [FlightEvent(float(row["t_s"]), str(row["what"])) for row in read_jsonl(self.flight_dir / EVENTS_FILE)]
+        path = self.flight_dir / EVENTS_FILE
+        try:
+            return [FlightEvent(float(row["t_s"]), str(row["what"])) for row in read_jsonl(path)]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise FlightFolderError(f"{path}: an event lacks its time or text: {exc!r}") from exc
 
     def telemetry(self) -> list[dict[str, Any]]:
         """The telemetry rows, one per tick."""

@@ -1,4 +1,4 @@
-# A short shaft to try ropescout: 12 m of four 10 mm ropes with two placed defects.
+# A short shaft to try ropescout: 12 m of four 10 mm ropes with three placed defects.
 # Fly it in the simulator:  ropescout run missions/demo.yaml
 mission: demo
 building:
@@ -32,3 +32,4 @@ sim:
   defects:
     - {rope: 1, kind: rust, from_m: 4.0, to_m: 4.4, severity: 0.8}
     - {rope: 2, kind: rouge, from_m: 8.0, to_m: 8.3, severity: 0.8}
+    - {rope: 3, kind: undersize, from_m: 6.0, to_m: 7.0, severity: 0.1}   # 10% thinner than nominal
