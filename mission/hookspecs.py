@@ -5,6 +5,11 @@ mission file names for that job (``pipeline.recognition``, ``pipeline.distance``
 called on every plugin named in ``pipeline.defects`` and all of them answer; the diameter hook
 on the plugin named in ``pipeline.diameter``. Plugins see only
 frames, telemetry and detections, never the simulator's truth.
+
+A plugin is a module (or object) with functions marked ``@mission.hookimpl``, registered through an
+entry point in the ``ropescout`` group; the entry point's name is the plugin's name. An implementation
+may take fewer arguments than its specification, never others. How plugins are found, selected and
+traced: ``mission.plugins``; a walk-through: ``docs/writing-plugins.md``.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ if TYPE_CHECKING:
     from mission.drone import DroneBackend
     from mission.mission_file import Mission
     from mission.stages import StageSpec
-    from mission.types import Defect, Frame, RopeDetection, Telemetry
+    from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
 
 hookspec = pluggy.HookspecMarker(PROJECT)
 
@@ -32,20 +37,22 @@ def ropescout_options_model() -> "type[BaseModel] | None":
 
 
 @hookspec(firstresult=True)
-def ropescout_recognise_ropes(frame: "Frame", telemetry: "Telemetry | None", options: Any) -> "list[RopeDetection] | None":
+def ropescout_recognise_ropes(
+    frame: "Frame", telemetry: "Telemetry | None", ropes: "RopeGeometry", options: Any
+) -> "list[RopeDetection] | None":
     """Find the ropes in a frame, left to right. An empty list means "no rope in view"."""
 
 
 @hookspec(firstresult=True)
 def ropescout_estimate_distance(
-    frame: "Frame", detection: "RopeDetection", telemetry: "Telemetry | None", options: Any
+    frame: "Frame", detection: "RopeDetection", telemetry: "Telemetry | None", ropes: "RopeGeometry", options: Any
 ) -> "float | None":
     """Horizontal distance from the camera to the rope's axis, in cm, or None if it cannot tell."""
 
 
 @hookspec(firstresult=True)
 def ropescout_measure_diameter(
-    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", options: Any
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any
 ) -> "float | None":
     """The rope's diameter over the strand crests in mm on this frame (post-flight), or None if it cannot tell.
 
@@ -63,9 +70,17 @@ def ropescout_detect_defects(
 
 @hookspec
 def ropescout_drone_backends() -> "dict[str, DroneBackend]":
-    """Drone backends by name, as ``mission.drone.DroneBackend(make, simulated)``."""
+    """Drone backends by name, as ``mission.drone.DroneBackend(make, simulated)``; a name two plugins offer is an error."""
 
 
 @hookspec
 def ropescout_tree_stages() -> "list[StageSpec]":
-    """Tree stages a mission file may name in ``stages``."""
+    """Tree stages a mission file may name in ``stages``; a name two plugins offer is an error.
+
+    Each is a ``mission.stages.StageSpec``: its parameters are a ``StageParams`` model (validated by the
+    loader, with line and column), and ``build(ctx, params)`` returns the behaviour. ``build`` also runs for
+    ``ropescout tree``, without a drone, so only the behaviour's ``initialise``/``update`` may command it.
+    The behaviour reaches the flight through ``ctx`` (``mission.context.FlightContext``: mission, drone,
+    clock, rope map, state, ``event()``) and the blackboard (keys ``telemetry`` and ``perception``; see
+    ``mission.behaviours.FlightBehaviour``).
+    """

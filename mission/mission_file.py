@@ -10,6 +10,8 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
+from mission.geofence import CageBox
+
 
 class Strict(BaseModel):
     """Base of every mission-file section: unknown keys are errors, values are frozen."""
@@ -98,10 +100,10 @@ class Stage(Strict):
 class Pipeline(Strict):
     """Which plugin does each perception job. Names are plugin names (``ropescout plugins``)."""
 
-    recognition: str = "paper"
-    distance: str = "paper"
-    diameter: str = "paper"
-    defects: list[str] = Field(default_factory=lambda: ["paper"])
+    recognition: str = "default"
+    distance: str = "default"
+    diameter: str = "default"
+    defects: list[str] = Field(default_factory=lambda: ["default"])
     options: dict[str, dict[str, Any]] = Field(
         default_factory=dict, description="Per-plugin options, keyed by plugin name, validated by that plugin"
     )
@@ -130,12 +132,36 @@ class RopeLost(Strict):
     retries: int = Field(3, ge=0, le=20, description="Searches allowed before giving up and descending")
 
 
+class Cage(Strict):
+    """The geofence: a box inside the shaft walls and in front of the rope plane, in the take-off frame."""
+
+    wall_margin_m: float = Field(0.3, ge=0.15, le=2, description="Distance the drone must keep from every wall")
+    rope_margin_m: float = Field(0.12, ge=0.08, le=1, description="Distance it must keep in front of the rope plane")
+    hysteresis_m: float = Field(0.1, ge=0.02, le=1, description="How far back inside it must come before the mission resumes")
+    back_off_m_s: float = Field(0.15, gt=0, le=1, description="Top speed of the back-off into the cage")
+    fix_within_m: float = Field(
+        0.32, gt=0, le=5, description="Rope sightings nearer than this correct the position (where the distance model is trusted)"
+    )
+
+
+class Link(Strict):
+    """Link-loss failsafe: hold while the telemetry is stale, land when it stays stale."""
+
+    hold_after_s: float = Field(0.5, gt=0, le=30, description="Link age (telemetry.link_age_s) that makes the drone hold")
+    land_after_s: float = Field(5.0, gt=0, le=300, description="Land once the link has been that old for this long")
+
+
 class Safety(Strict):
     """Failsafes the compiler wraps around every flight."""
 
     rope_lost: RopeLost = RopeLost()
     descent_margin: float = Field(1.3, ge=1, le=5, description="Factor on the estimated descent time and charge")
     trigger_hold_s: float = Field(1.0, ge=0, le=30, description="A battery level must hold this long to trigger (hysteresis)")
+    cage: Cage = Cage()
+    link: Link = Link()
+    perception_timeout_s: float = Field(
+        0.5, gt=0.01, le=10, description="Wall time perception may take on one frame before the frame is given up"
+    )
 
 
 class Output(Strict):
@@ -153,10 +179,57 @@ class Lighting(Strict):
     ambient: float = Field(0.02, ge=0, le=1, description="Ambient light, as a fraction of white")
 
 
-class CameraFault(Strict):
-    kind: Literal["blackout", "drop"] = "blackout"
-    at_s: float = Field(..., ge=0, description="Flight time the fault starts")
-    duration_s: float = Field(..., gt=0, le=3600)
+FaultKind = Literal[
+    "camera_blackout", "frame_drop", "torch_failure", "telemetry_freeze", "telemetry_delay", "command_link_loss",
+    "gust", "velocity_bias", "battery_sag", "plugin_error", "plugin_hang",
+]
+FAULT_MAGNITUDES: dict[str, tuple[str, float]] = {
+    "telemetry_delay": ("s", 60.0),
+    "gust": ("m/s^2", 20.0),
+    "velocity_bias": ("m/s", 2.0),
+    "battery_sag": ("fraction of a full charge", 1.0),
+    "plugin_hang": ("s", 600.0),
+}
+"""The kinds that take a ``magnitude``: its unit and its largest value."""
+DIRECTED_FAULTS = ("gust", "velocity_bias")
+INSTANT_FAULTS = ("battery_sag",)
+
+
+class Fault(Strict):
+    """A fault the simulator injects: at a flight time (``at_s``) or at random onsets (``rate_per_min``, from the seed)."""
+
+    kind: FaultKind
+    at_s: float | None = Field(None, ge=0, le=36000, description="Flight time (seconds since take-off) of the onset")
+    rate_per_min: float | None = Field(None, gt=0, le=60, description="Random onsets per minute of flight, instead of at_s")
+    duration_s: float | None = Field(None, gt=0, le=3600, description="How long each onset lasts (not for battery_sag)")
+    magnitude: float | None = Field(None, gt=0, description="Strength, in the unit of the kind (see docs/safety.md)")
+    direction_deg: float | None = Field(
+        None, ge=-360, le=360, description="gust, velocity_bias: degrees clockwise from the camera's view at take-off (default: random)"
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Fault":
+        if (self.at_s is None) == (self.rate_per_min is None):
+            raise ValueError("give either at_s or rate_per_min")
+        if self.kind in INSTANT_FAULTS and self.duration_s is not None:
+            raise ValueError(f"{self.kind} is instantaneous: it takes no duration_s")
+        if self.kind not in INSTANT_FAULTS and self.duration_s is None:
+            raise ValueError(f"{self.kind} needs duration_s")
+        self._check_magnitude()
+        if self.direction_deg is not None and self.kind not in DIRECTED_FAULTS:
+            raise ValueError(f"{self.kind} takes no direction_deg (only {', '.join(DIRECTED_FAULTS)} do)")
+        return self
+
+    def _check_magnitude(self) -> None:
+        if self.kind not in FAULT_MAGNITUDES:
+            if self.magnitude is not None:
+                raise ValueError(f"{self.kind} takes no magnitude")
+            return
+        unit, largest = FAULT_MAGNITUDES[self.kind]
+        if self.magnitude is None:
+            raise ValueError(f"{self.kind} needs a magnitude ({unit})")
+        if self.magnitude > largest:
+            raise ValueError(f"{self.kind} magnitude must be at most {largest:g} {unit}")
 
 
 class PlacedDefect(Strict):
@@ -179,14 +252,21 @@ class Sim(Strict):
     """The simulated shaft. Ignored by real drones."""
 
     seed: int = Field(0, ge=0)
+    randomise: bool = Field(
+        False, description="Draw the shaft, ropes, turbulence, starting charge and faults from the seed (docs/campaign.md)"
+    )
     turbulence: Turbulence = Turbulence()
     lighting: Lighting = Lighting()
     camera_noise: float = Field(0.02, ge=0, le=0.5, description="Sensor noise standard deviation, fraction of white")
     jpeg_quality: int = Field(80, ge=10, le=100)
-    camera_faults: list[CameraFault] = Field(default_factory=list)
+    faults: list[Fault] = Field(default_factory=list, description="Faults to inject (see docs/safety.md)")
     defects: list[PlacedDefect] = Field(default_factory=list)
-    start_distance_m: float = Field(0.4, gt=0.1, le=5, description="Camera-to-rope distance at take-off")
-    start_offset_m: float = Field(0.0, ge=-5, le=5, description="Lateral offset from the rope group's centre at take-off")
+    start_distance_m: float = Field(
+        0.4, gt=0.1, le=5, description="Camera-to-rope distance at take-off (the cage reads it too: where the drone was put)"
+    )
+    start_offset_m: float = Field(
+        0.0, ge=-5, le=5, description="Lateral offset from the rope group's centre at take-off (the cage reads it too)"
+    )
 
 
 class Mission(Strict):
@@ -209,4 +289,16 @@ class Mission(Strict):
         for defect in self.sim.defects:
             if defect.rope >= self.ropes.count:
                 raise ValueError(f"sim.defects names rope {defect.rope} but there are {self.ropes.count} ropes (0..{self.ropes.count - 1})")
+        return self
+
+    @model_validator(mode="after")
+    def _cage_has_room(self) -> "Mission":
+        cage = CageBox.from_mission(self)
+        needed_m = self.safety.cage.hysteresis_m
+        across_m, along_m = cage.x_max_m - cage.x_min_m, cage.y_max_m - cage.y_min_m
+        if min(across_m, along_m) < needed_m:
+            raise ValueError(
+                f"building.shaft leaves the safety.cage {across_m:.2f} m across and {along_m:.2f} m from the back wall "
+                f"to the rope plane after its margins; each must be at least its hysteresis_m, {needed_m:g} m"
+            )
         return self

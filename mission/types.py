@@ -102,6 +102,22 @@ class Defect:
 
 
 @dataclass(frozen=True)
+class RopeGeometry:
+    """What the mission says of the ropes in view, for perception: sizes in mm, None where unknown.
+
+    Perception may use it to range by the strand pitch (lay length / strands) or by the spacing of
+    neighbouring ropes, and to look only for ropes of the nominal size.
+    """
+
+    count: int | None = None
+    nominal_diameter_mm: float | None = None
+    reference_diameter_mm: float | None = None
+    spacing_mm: float | None = None
+    lay_length_mm: float | None = None
+    strands: int | None = None
+
+
+@dataclass(frozen=True)
 class Command:
     """A velocity setpoint in the body frame (m/s, rad/s); ``down`` is positive downward."""
 

@@ -20,11 +20,10 @@ stages:
   - land
   - inspect
 pipeline:
-  recognition: paper
-  distance: paper
-  defects: [paper]
-  options:
-    paper: {distance_a: -5.751, distance_b: 61.443}   # fitted to the simulator's torch (benchmarks/fit_paper_distance.py)
+  recognition: default   # the default plugin set; `paper` is the baseline (missions/demo-paper.yaml)
+  distance: default
+  diameter: default
+  defects: [default]
 inspection:
   undersize_pct: 6
 sim:

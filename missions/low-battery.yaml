@@ -13,8 +13,5 @@ stages:
   - track_up
   - land
   - inspect
-pipeline:
-  options:
-    paper: {distance_a: -5.751, distance_b: 61.443}   # fitted to the simulator's torch
 sim:
   seed: 3

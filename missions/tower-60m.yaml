@@ -19,11 +19,10 @@ stages:
   - land
   - inspect
 pipeline:
-  recognition: paper
-  distance: paper
-  defects: [paper]
-  options:
-    paper: {distance_a: -5.751, distance_b: 61.443}   # fitted to the simulator's torch (benchmarks/fit_paper_distance.py)
+  recognition: default
+  distance: default
+  diameter: default
+  defects: [default]
 sim:
   seed: 7
   turbulence: {gust_m_s2: 0.2}

@@ -1,0 +1,82 @@
+"""The default plugin set: perception that measures instead of matching a template.
+
+Recognition finds bright bands that carry the strand texture (so "no rope" is an answer, and rails and
+cables are not ropes); distance comes from the strand pitch and the rope spacing, never from the
+rope's width; the diameter is then measured from sub-pixel edges; rust and rouge are told apart by
+white-balanced hue; broken wires are bright strokes beside the rope. The rope geometry is the host's
+``ropes`` (the mission's); ``pipeline.options.default`` holds only tuning (see ``docs/default-plugins.md``).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from mission import hookimpl
+from mission.mission_file import Mission
+from mission.plugins import rope_geometry
+from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+from plugins.default.analysis import frame_analysis, known_analysis
+from plugins.default.colour import colour_defects
+from plugins.default.diameter import diameter_mm
+from plugins.default.options import DefaultOptions, settings_for
+from plugins.default.recognition import detection_of
+from plugins.default.wires import wire_defects
+
+
+def _options(options: Any) -> DefaultOptions:
+    """The validated options, whether the host passes the model, a plain dict or nothing."""
+    return options if isinstance(options, DefaultOptions) else DefaultOptions.model_validate(options or {})
+
+
+@hookimpl
+def ropescout_options_model() -> type[DefaultOptions]:
+    """The model of ``pipeline.options.default``."""
+    return DefaultOptions
+
+
+@hookimpl
+def ropescout_recognise_ropes(frame: Frame, telemetry: Telemetry | None, ropes: RopeGeometry | None, options: Any) -> list[RopeDetection]:
+    """The ropes in view, left to right; [] when there is none."""
+    analysis = frame_analysis(frame, settings_for(_options(options), ropes), telemetry)
+    return [detection_of(band, frame.intrinsics) for band in analysis.bands]
+
+
+@hookimpl
+def ropescout_estimate_distance(
+    frame: Frame, detection: RopeDetection, telemetry: Telemetry | None, ropes: RopeGeometry | None, options: Any
+) -> float | None:
+    """Distance to the rope's axis in cm from the strand pitch, the rope spacing or the range sensor."""
+    analysis = frame_analysis(frame, settings_for(_options(options), ropes), telemetry)
+    index = analysis.band_of(detection)
+    distance_m = None if index is None else analysis.distances_m[index]
+    return None if distance_m is None else 100 * distance_m
+
+
+@hookimpl
+def ropescout_measure_diameter(
+    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any
+) -> float | None:
+    """Diameter over the crests in mm on the middle rows, scaled by a distance that is not from the width."""
+    settings = settings_for(_options(options), ropes)
+    analysis = frame_analysis(frame, settings)
+    index = analysis.band_of(detection)
+    if index is None or not analysis.independent[index]:
+        return None
+    return diameter_mm(analysis.bands[index], analysis.distances_m[index], settings, frame.intrinsics)
+
+
+@hookimpl
+def ropescout_detect_defects(
+    frame: Frame, detection: RopeDetection, distance_cm: float | None, mission: Mission, options: Any
+) -> list[Defect]:
+    """Rust, rouge and broken wires on one rope in one frame (under-size is the host's, from the diameter)."""
+    opts = _options(options)
+    # this hook is not given ``ropes``: the analysis recognition made of the frame, else the mission's ropes
+    analysis = known_analysis(frame, opts) or frame_analysis(frame, settings_for(opts, rope_geometry(mission.ropes)))
+    index = analysis.band_of(detection)
+    if index is None:
+        return []
+    band = analysis.bands[index]
+    neighbours = tuple(analysis.bands[i].center_px if 0 <= i < len(analysis.bands) else None for i in (index - 1, index + 1))
+    defects = colour_defects(frame, band, opts) + wire_defects(analysis.gray, frame.seq, band, neighbours, opts)
+    return [Defect(d.kind, d.severity, detection.index, box_px=d.box_px, evidence_seq=d.evidence_seq) for d in defects]

@@ -1,0 +1,125 @@
+"""Rust and rouge, told apart by hue after white balance against the rope's own grey.
+
+The torch's brightness and falloff scale all three channels alike, so chromaticity (each channel over
+their sum) ignores them; dividing by the chromaticity of the rope's least coloured pixels removes the
+torch's and the steel's tint. On that balanced colour rust is orange (hue about 20 degrees) and rouge a
+dark red (hue about 4 degrees) whatever their strength, since a partial patch only dilutes towards grey.
+"""
+
+from __future__ import annotations
+
+import math
+
+import cv2
+import numpy as np
+
+from mission.types import Defect, Frame
+from plugins.default.options import DefaultOptions
+from plugins.default.recognition import RopeBand
+
+INTERIOR_FRACTION = 0.7
+"""Share of the rope's width looked at: the limbs mix in the wall's colour (and JPEG's chroma blur)."""
+DARK_FRACTION = 0.15
+"""Pixels darker than this fraction of the rope's brightest are too noisy for a hue."""
+MAX_TINT = 0.12
+"""Largest chroma a torch or steel tint can have; a rope whose least coloured pixels are more coloured
+than this is balanced against neutral grey instead (it is rusty all over)."""
+FULL_CHROMA = {"rust": 0.8, "rouge": 0.8}
+"""Saturation of a fully developed patch, for the severity."""
+MIN_PIXELS = 6
+FRINGE_HUE_DEG = 3.0
+"""Where a rope shows a patch of each kind, the smaller one's median hue must lie this far on its side of the
+rust/rouge boundary: the ends of a patch (JPEG's chroma blocks, the blend into steel) drift across the
+boundary by a few degrees, a real second patch sits near its kind's own hue (rust ~22, rouge ~4)."""
+
+
+def rope_pixels(frame: Frame, band: RopeBand) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """The rope's interior as BGR uint8 of its bounding box, a mask of the interior, and the box's origin."""
+    line, half_px = band.line, INTERIOR_FRACTION * band.width_px / 2
+    rows = np.arange(line.first_row, line.last_row + 1)
+    axis_px = line.column_at_px(rows)
+    x0 = int(max(0, math.floor(axis_px.min() - half_px)))
+    x1 = int(min(frame.image.shape[1], math.ceil(axis_px.max() + half_px) + 1))
+    pixels = frame.image[line.first_row : line.last_row + 1, x0:x1]
+    columns = np.arange(x0, x1)[None, :]
+    inside = np.abs(columns - axis_px[:, None]) <= half_px
+    return pixels, inside, (x0, line.first_row)
+
+
+def balanced_hsv(pixels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hue (degrees, red at 0, -180..180) and saturation (0..1) of the rope's lit interior pixels after white
+    balance on the rope's grey, and where those pixels are (rows, columns of ``pixels``)."""
+    where = np.nonzero(inside)
+    b, g, r = (channel[where].astype(np.float32) for channel in cv2.split(pixels))
+    value = np.maximum(np.maximum(b, g), r)
+    lit = value >= DARK_FRACTION * max(float(value.max(initial=0.0)), 1.0)
+    where = (where[0][lit], where[1][lit])
+    b, g, r = b[lit], g[lit], r[lit]
+    if b.size == 0:
+        empty = np.empty(0, np.float32)
+        return empty, empty, where
+    total = np.maximum(b + g + r, 1.0)
+    chroma = np.stack([b / total, g / total, r / total])  # 3 x n
+    balanced = chroma / _grey_reference(chroma)[:, None]
+    balanced /= np.maximum(np.maximum(np.maximum(balanced[0], balanced[1]), balanced[2]), 1e-6)
+    hsv = cv2.cvtColor(np.ascontiguousarray(balanced.T).reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
+    hue = hsv[:, 0]
+    return np.where(hue > 180, hue - 360, hue), hsv[:, 1], where
+
+
+def _grey_reference(chroma: np.ndarray) -> np.ndarray:
+    """Chromaticity (3 x n) of the least coloured third of the rope's lit pixels, or neutral if that is too coloured."""
+    spread = np.maximum(np.maximum(chroma[0], chroma[1]), chroma[2]) - np.minimum(np.minimum(chroma[0], chroma[1]), chroma[2])
+    third = (spread.size - 1) // 3
+    greyest = chroma[:, spread <= np.partition(spread, third)[third]]
+    reference = np.median(greyest, axis=1)
+    if float(reference.max() - reference.min()) > MAX_TINT / 3:
+        return np.full(3, 1 / 3, np.float32)
+    return reference.astype(np.float32)
+
+
+def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> list[Defect]:
+    """A rust and/or a rouge Defect on this rope: box around the coloured pixels, severity from their chroma.
+
+    A kind is reported when its pixels form one patch of at least ``colour_patch_min`` squared interior
+    widths: a patch's pixels scatter in hue (noise, JPEG's chroma blur), so a rouge patch has a few pixels
+    at rust's hue and the other way round, but scattered; and where a rust and a rouge patch overlap the
+    blend takes both kinds' pixels, so classing whole patches by their majority would lose one kind."""
+    pixels, inside, (x0, y0) = rope_pixels(frame, band)
+    interior = int(np.count_nonzero(inside))
+    if interior == 0:
+        return []
+    hue, saturation, (rows, columns) = balanced_hsv(pixels, inside)
+    coloured = saturation >= options.colour_sat_min
+    least = max(MIN_PIXELS, options.colour_fraction_min * interior)
+    patch_px = max(least, options.colour_patch_min * (2 * INTERIOR_FRACTION * band.width_px / 2) ** 2)
+    patches = {}
+    for kind, (low, high) in (("rust", options.rust_hue_deg), ("rouge", options.rouge_hue_deg)):
+        chosen = coloured & (hue >= low) & (hue < high)
+        if np.count_nonzero(chosen) < patch_px:
+            continue
+        mask = np.zeros(inside.shape, np.uint8)
+        mask[rows[chosen], columns[chosen]] = 1
+        mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
+        count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
+        if count < 2:
+            continue
+        largest = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+        area = int(stats[largest, cv2.CC_STAT_AREA])
+        if area < patch_px:
+            continue
+        kept = mask[rows, columns] > 0
+        patch_hue = float(np.median(hue[labels[rows, columns] == largest]))
+        patches[kind] = (area, patch_hue, mask, kept)
+    if len(patches) == 2:  # the smaller must be clearly of its kind, not the other's fringe
+        boundary = options.rust_hue_deg[0]
+        smaller = min(patches, key=lambda kind: patches[kind][0])
+        margin = patches[smaller][1] - boundary if smaller == "rust" else boundary - patches[smaller][1]
+        if margin < FRINGE_HUE_DEG:
+            del patches[smaller]
+    found = []
+    for kind, (_area, _hue, mask, kept) in patches.items():
+        bx, by, bw, bh = cv2.boundingRect(mask)
+        severity = min(1.0, float(np.median(saturation[kept])) / FULL_CHROMA[kind])
+        found.append(Defect(kind=kind, severity=severity, box_px=(x0 + bx, y0 + by, bw, bh), evidence_seq=frame.seq))
+    return found

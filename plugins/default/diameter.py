@@ -1,0 +1,44 @@
+"""The rope's diameter over the strand crests on the middle rows, from sub-pixel edges and a distance that
+does not come from the width (strand pitch, rope spacing or a range sensor).
+
+The edges are taken on the row-mean profile over at least one lay length around the middle row, so that
+every strand has passed each limb; the horizontal chord of a tilted rope is brought back to its
+perpendicular width.
+"""
+
+from __future__ import annotations
+
+import math
+
+from mission.types import CameraIntrinsics
+from plugins.default.edges import left_edge_px, right_edge_px
+from plugins.default.geometry import bearing_rad
+from plugins.default.options import Settings
+from plugins.default.recognition import RopeBand
+
+MIN_WINDOW_ROWS = 16
+
+
+def window_rows(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> tuple[int, int]:
+    """Rows (first, last) of the aligned crop spanning ``diameter_window_lays`` lay lengths around the middle row."""
+    lay_rows = camera.fy_px * options.lay_length_mm / 1000 / distance_m / math.hypot(1.0, band.line.slope)
+    half_rows = max(MIN_WINDOW_ROWS, int(options.diameter_window_lays * lay_rows)) // 2
+    middle = int(band.line.middle_row_px) - band.aligned.first_row
+    rows = band.aligned.pixels.shape[0]
+    first = min(max(0, middle - half_rows), rows)
+    return first, min(rows, max(first + 2 * half_rows, middle + half_rows))
+
+
+def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> float | None:
+    """Diameter over the crests in mm on the middle rows, or None if an edge does not show there."""
+    first, last = window_rows(band, distance_m, options, camera)
+    if last - first < MIN_WINDOW_ROWS:  # the rope does not reach the middle row
+        return None
+    profile = band.aligned.pixels[first:last].mean(axis=0)
+    left, right = left_edge_px(profile, smeared=False), right_edge_px(profile, smeared=False)
+    if left is None or right is None:
+        return None
+    origin_px = band.aligned.image_column_px(0.0, band.line.middle_row_px)
+    chord_rad = bearing_rad(origin_px + right, camera) - bearing_rad(origin_px + left, camera)
+    half_angle = chord_rad / 2 / math.hypot(1.0, band.line.slope)
+    return 2000 * distance_m * math.sin(half_angle)

@@ -1,0 +1,95 @@
+"""The default set's options (``pipeline.options.default``) and the rope geometry they are used with.
+
+The options are tuning only. The rope geometry comes from the host's ``ropes: RopeGeometry`` (the
+mission's ``ropes``; in ``ropescout eval`` each frame's labelled nominal diameter, no count or spacing):
+``Settings`` is the two together. Where ``ropes`` says None: no nominal diameter, any in
+``diameter_range_mm`` is looked for; no spacing, the spacing is not used; no lay length or strands, the
+mission file's defaults (``mission_file.Ropes``) are assumed.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from mission.mission_file import Ropes
+from mission.types import RopeGeometry
+
+FALLBACK_LAY_LENGTH_MM = float(Ropes.model_fields["lay_length_mm"].default)
+FALLBACK_STRANDS = int(Ropes.model_fields["strands"].default)
+
+
+class DefaultOptions(BaseModel):
+    """Every tunable of the default set (the rope geometry is the host's ``ropes``, not an option)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    diameter_range_mm: tuple[float, float] = Field((6.0, 18.0), description="[min, max] rope diameters looked for when nominal_diameter_mm is unset")
+    distance_range_cm: tuple[float, float] = Field((8.0, 50.0), description="[near, far] distances at which ropes are looked for")
+    diameter_tolerance: float = Field(0.25, gt=0, lt=1, description="Accepted relative deviation of a rope's diameter from the nominal one (or from the range)")
+    strips: int = Field(8, ge=3, le=32, description="Horizontal strips whose column profiles propose rope bands")
+    min_strips: int = Field(3, ge=1, le=32, description="Strips a rope must show in")
+    band_contrast_min: float = Field(8.0, gt=0, le=255, description="Gray levels a band must rise above the wall, in strip means")
+    texture_snr_min: float = Field(6.0, gt=0, description="Strand-peak power over the median power of the searched band")
+    texture_modulation_min: float = Field(0.02, ge=0, lt=1, description="Median relative row-to-row deviation a textured band needs (JPEG blocks give a weak periodic one)")
+    spacing_weight: float = Field(4.0, ge=0, description="Weight of the rope-spacing distance against each rope's strand-pitch one")
+    roundness_min: float = Field(0.05, ge=0, lt=1, description="Limb darkening (1 - limbs / middle) that marks a textureless band as a round rope")
+    diameter_window_lays: float = Field(1.0, gt=0, le=10, description="Rows around the middle row the diameter is measured over, in lay lengths")
+    colour_sat_min: float = Field(0.12, gt=0, lt=1, description="Chroma, relative to the rope's own grey, that counts as coloured")
+    rust_hue_deg: tuple[float, float] = Field((13.0, 40.0), description="[min, max] white-balanced hue of rust")
+    rouge_hue_deg: tuple[float, float] = Field((-20.0, 13.0), description="[min, max] white-balanced hue of rouge (red wraps through 0)")
+    colour_fraction_min: float = Field(0.02, ge=0, le=1, description="Share of the rope's pixels a colour must cover")
+    colour_patch_min: float = Field(0.75, ge=0, description="Area of a colour's largest patch, in squared widths of the rope's interior")
+    wire_contrast: float = Field(0.35, gt=0, le=1, description="Brightness a wire pixel needs outside the rope, as a fraction of the rope's crest above the wall")
+    wire_margin_diameters: float = Field(0.9, gt=0, le=3, description="How far outside the rope's edge wires are looked for, in diameters")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "DefaultOptions":
+        for name in ("diameter_range_mm", "distance_range_cm", "rust_hue_deg", "rouge_hue_deg"):
+            low, high = getattr(self, name)
+            if low >= high:
+                raise ValueError(f"{name} must be [min, max] with min < max")
+        if self.min_strips > self.strips:
+            raise ValueError("min_strips must not exceed strips")
+        return self
+
+
+class Settings(DefaultOptions):
+    """The options with the rope geometry resolved from ``ropes`` (what the modules work with)."""
+
+    lay_length_mm: float = FALLBACK_LAY_LENGTH_MM
+    strands: int = FALLBACK_STRANDS
+    nominal_diameter_mm: float | None = None
+    spacing_mm: float | None = None
+    count: int | None = None
+
+    @property
+    def tuning(self) -> DefaultOptions:
+        """The options alone."""
+        return DefaultOptions.model_construct(**{name: getattr(self, name) for name in DefaultOptions.model_fields})
+
+    @property
+    def strand_pitch_m(self) -> float:
+        """Along-rope distance from one strand crest to the next."""
+        return self.lay_length_mm / 1000 / self.strands
+
+    @property
+    def diameters_m(self) -> tuple[float, float]:
+        """Smallest and largest rope diameter looked for, tolerance included."""
+        low_mm, high_mm = self.diameter_range_mm if self.nominal_diameter_mm is None else (self.nominal_diameter_mm,) * 2
+        return low_mm * (1 - self.diameter_tolerance) / 1000, high_mm * (1 + self.diameter_tolerance) / 1000
+
+
+@lru_cache(maxsize=256)
+def settings_for(options: DefaultOptions, ropes: RopeGeometry | None) -> Settings:
+    """``options`` with the geometry of ``ropes`` (None fields: see the module's docstring)."""
+    ropes = ropes or RopeGeometry()
+    return Settings.model_construct(
+        **{name: getattr(options, name) for name in DefaultOptions.model_fields},
+        lay_length_mm=float(ropes.lay_length_mm or FALLBACK_LAY_LENGTH_MM),
+        strands=int(ropes.strands or FALLBACK_STRANDS),
+        nominal_diameter_mm=None if ropes.nominal_diameter_mm is None else float(ropes.nominal_diameter_mm),
+        spacing_mm=None if ropes.spacing_mm is None else float(ropes.spacing_mm),
+        count=ropes.count,
+    )

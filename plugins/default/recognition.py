@@ -1,0 +1,271 @@
+"""Rope recognition: bright bands in strip profiles, joined into straight lines, kept only if they look
+like a rope: they carry the strand texture, or (when motion blur or a clipped camera hides it) they
+are round (limb-darkened) or clipped, where rails and cables are flat; sub-pixel edges on the middle row.
+
+A frame without such a band has no rope: a black frame and a bare wall give no band, a guide rail or a
+travelling cable gives a band without strands, flat across, and wider than a rope when it is clipped.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from mission.types import CameraIntrinsics, Frame, RopeDetection, position_class
+from plugins.default.aligned import AlignedRope, align_rope
+from plugins.default.edges import left_edge_px, right_edge_px
+from plugins.default.geometry import (axis_column_px, bearing_rad, completed_edges_px, distance_from_period_m,
+                                      strand_period_px_at, width_range_px)
+from plugins.default.options import Settings
+from plugins.default.profiles import bright_runs, strip_profiles, wall_tophat
+from plugins.default.strands import StrandTexture, strand_texture
+from plugins.default.tracks import RopeLine, chain_runs, merge_collinear
+
+CLIPPED_LEVEL = 230
+"""A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""
+CLIPPED_FRACTION = 0.5
+DARK_BESIDE = 0.5
+STANDING_OUT = 3.0
+"""A textureless round band must be this many times brighter than the wall beside it."""
+FLAT_MODULATION = 0.04
+"""Median row-to-row deviation, relative to the local level, below which a band shows no texture."""
+GLARING = 8.0
+"""A textureless band this many times brighter than the wall either side is a rope close to the torch (its
+strands washed out, or smeared by motion blur along it): a rail's face (albedo 0.45 against the wall's
+0.35) or a travelling cable's (black) never stands out so far, a rope's bright steel (0.8) does."""
+WALL_MARGIN_PX = 4
+"""Columns of wall kept either side of a rope when it is straightened."""
+FACE_FRACTION = 0.85
+"""Columns whose strands are timed: those within this fraction of the radius from the axis."""
+TEXTURELESS_SCORE = 0.5
+"""Score of a rope recognised without its strands (clipped or blurred): a textured one scores its SNR / 100."""
+JOIN_PX = 3.0
+"""How far a run may lie from its chain's prediction in the next strip."""
+
+
+@dataclass(frozen=True)
+class RopeBand:
+    """One recognised rope: its axis, edges on the middle row (image px), strand texture (``period_px`` None when
+    the strands do not show) and straightened gray."""
+
+    line: RopeLine
+    left_px: float
+    right_px: float
+    center_px: float
+    texture: StrandTexture
+    aligned: AlignedRope
+    face_columns: np.ndarray
+    """Crop columns whose strands were timed (matching ``texture.column_frequency``)."""
+
+    @property
+    def width_px(self) -> float:
+        return self.right_px - self.left_px
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    """A band that looks like a rope, with its edges in crop columns (None where the border cuts it off)."""
+
+    aligned: AlignedRope
+    left: float | None
+    right: float | None
+    texture: StrandTexture
+    clipped: bool
+    face_columns: np.ndarray
+
+    @property
+    def whole(self) -> bool:
+        return self.left is not None and self.right is not None
+
+
+def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings) -> list[RopeBand]:
+    """Every rope in ``frame`` (``gray``: its gray levels), left to right."""
+    camera = frame.intrinsics
+    candidates = [c for line in rope_lines(gray, options, camera) for c in [_candidate(frame.image, gray, line, options, camera)] if c is not None]
+    radius_m = _rope_radius_m(candidates, options, camera)
+    depth_m = _forward_depth_m(candidates, options, camera)
+    bands = [band for c in candidates for band in [_rope_band(c, radius_m, depth_m, options, camera)] if band is not None]
+    return sorted(bands, key=lambda band: band.center_px)
+
+
+def rope_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics) -> list[RopeLine]:
+    """Straight bright bands no wider than a rope can be, seen in at least ``min_strips`` strips."""
+    height_px = gray.shape[0]
+    widest_px = width_range_px(options, camera)[1]
+    runs = bright_runs(wall_tophat(strip_profiles(gray, options.strips), int(math.ceil(widest_px)) + 2), options.band_contrast_min)
+    keep = (runs.width_px >= 1.5) & (runs.width_px <= widest_px)
+    runs = runs.subset(keep)
+    strip_rows = height_px / options.strips
+    lines = merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
+    return [line for line in lines if line.strips >= options.min_strips]
+
+
+def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
+    """The band along ``line`` if it looks like a rope: strands, or round, or clipped."""
+    half_px = int(math.ceil(line.width_px / 2)) + WALL_MARGIN_PX
+    aligned = align_rope(gray, line, half_px, line.first_row, line.last_row)
+    profile = aligned.pixels.mean(axis=0)
+    origin_px = aligned.image_column_px(0.0, line.middle_row_px)
+    left = None if origin_px < 0.5 else left_edge_px(profile)
+    right = None if origin_px + profile.size - 1 > camera.width_px - 1.5 else right_edge_px(profile)
+    if left is None and right is None:
+        return None
+    columns = face_columns(aligned, line.width_px)
+    columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
+    face = aligned.pixels[:, columns]
+    texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera))
+    clipped = (texture.modulation <= FLAT_MODULATION and clipped_fraction(image, line, columns.size) >= CLIPPED_FRACTION
+               and dark_beside(profile, left, right))
+    textured = (texture.period_px is not None and texture.snr >= options.texture_snr_min
+                and texture.modulation >= options.texture_modulation_min and not clipped)
+    whole = left is not None and right is not None
+    round_ = (not (textured or clipped) and whole
+              and limb_darkening(profile, left, right) >= options.roundness_min and stands_out(profile))
+    glaring = not (textured or clipped or round_) and whole and stands_out(profile, GLARING)
+    if not (textured or clipped or round_ or glaring):
+        return None
+    if not textured:  # what little texture shows is no measure of the pitch
+        texture = replace(texture, period_px=None)
+    return _Candidate(aligned, left, right, texture, clipped, columns)
+
+
+def clipped_fraction(image: np.ndarray, line: RopeLine, face_px: int) -> float:
+    """Share of the rope's face pixels (around the axis's middle-row column) with a channel at the camera's ceiling."""
+    axis_px = int(round(float(line.column_at_px(line.middle_row_px))))
+    x0, x1 = max(0, axis_px - face_px // 2), min(image.shape[1], axis_px + face_px // 2 + 1)
+    if x1 <= x0:
+        return 0.0
+    region = image[line.first_row : line.last_row + 1, x0:x1]
+    brightest = np.maximum(np.maximum(region[..., 0], region[..., 1]), region[..., 2])
+    return float(np.count_nonzero(brightest >= CLIPPED_LEVEL)) / brightest.size
+
+
+def dark_beside(profile: np.ndarray, left: float | None, right: float | None) -> bool:
+    """Whether the wall is dark beside the band's edges in view (at most ``DARK_BESIDE`` of its peak), as beside a
+    clipped rope; a clipped rail is wider than the band recognised on it, and as bright beside it."""
+    walls = ([float(profile[:2].mean())] if left is not None else []) + ([float(profile[-2:].mean())] if right is not None else [])
+    return max(walls, default=0.0) <= DARK_BESIDE * float(profile.max())
+
+
+def stands_out(profile: np.ndarray, ratio: float = STANDING_OUT) -> bool:
+    """Whether the band is ``ratio`` times brighter than the wall either side, as a torch-lit rope in front of a
+    wall is (a lit patch of the wall itself only rises gently)."""
+    wall = max(float(profile[:2].mean()), float(profile[-2:].mean()), 1.0)
+    return float(profile.max()) >= ratio * wall
+
+
+def limb_darkening(profile: np.ndarray, left: float, right: float) -> float:
+    """1 - (mean of the outer parts) / (mean of the middle third) between the edges: a cylinder under a torch
+    is darker towards its limbs, a rail's or a cable's flat face is not."""
+    centre, half = (left + right) / 2, (right - left) / 2
+    offset = np.abs(np.arange(profile.size) - centre) / max(half, 1e-6)
+    middle, outer = profile[offset <= 1 / 3], profile[(offset > 1 / 3) & (offset <= 0.75)]
+    if middle.size == 0 or outer.size == 0:
+        return 0.0
+    wall = min(float(profile[:2].mean()), float(profile[-2:].mean()))
+    return 1.0 - (float(outer.mean()) - wall) / max(float(middle.mean()) - wall, 1e-6)
+
+
+def _rope_radius_m(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> float:
+    """The ropes' radius: nominal if given, else the median over whole, textured ropes of distance x half-angle,
+    else the middle of the diameters looked for."""
+    if options.nominal_diameter_mm is not None:
+        return options.nominal_diameter_mm / 2000
+    radii = []
+    for c in candidates:
+        if c.whole and c.texture.period_px is not None:
+            left_rad, right_rad, axis_rad = _bearings(c, camera)
+            half = (right_rad - left_rad) / 2
+            radii.append(distance_from_period_m(c.texture.period_px, axis_rad, half, options, camera) * math.sin(half))
+    return float(np.median(radii)) if radii else math.sqrt(options.diameter_range_mm[0] * options.diameter_range_mm[1]) / 2000
+
+
+def _bearings(c: _Candidate, camera: CameraIntrinsics) -> tuple[float, float, float]:
+    """Bearings of a whole candidate's left edge, right edge and axis."""
+    origin_px = c.aligned.image_column_px(0.0, c.aligned.line.middle_row_px)
+    left_rad, right_rad = bearing_rad(origin_px + c.left, camera), bearing_rad(origin_px + c.right, camera)
+    return left_rad, right_rad, (left_rad + right_rad) / 2
+
+
+def _forward_depth_m(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> float | None:
+    """The forward depth of the rope plane from the strands of the whole, textured ropes (median); without
+    strands in view, from the widths of the whole ropes if their nominal diameter is known; else None."""
+    depths, widths = [], []
+    for c in candidates:
+        if c.whole:
+            left_rad, right_rad, axis_rad = _bearings(c, camera)
+            half_rad = (right_rad - left_rad) / 2
+            if c.texture.period_px is not None:
+                depths.append(distance_from_period_m(c.texture.period_px, axis_rad, half_rad, options, camera) * math.cos(axis_rad))
+            elif options.nominal_diameter_mm is not None:
+                widths.append(options.nominal_diameter_mm / 2000 / math.sin(max(half_rad, 1e-6)) * math.cos(axis_rad))
+    chosen = depths or widths
+    return float(np.median(chosen)) if chosen else None
+
+
+def _rope_band(c: _Candidate, radius_m: float, depth_m: float | None, options: Settings, camera: CameraIntrinsics) -> RopeBand | None:
+    """The rope of a candidate in image columns, a side cut off by the border completed from the rope's
+    radius and its strand distance (or, where its strands do not show, the forward depth ``depth_m`` of the
+    ropes beside it: they hang in one plane); None if it cannot be completed or its axis is out of view."""
+    line = c.aligned.line
+    origin_px = c.aligned.image_column_px(0.0, line.middle_row_px)
+    if c.whole:
+        left_px, right_px = origin_px + c.left, origin_px + c.right
+    else:
+        seen_is_left = c.left is not None
+        seen_px = origin_px + (c.left if seen_is_left else c.right)
+        seen_rad = bearing_rad(seen_px, camera)
+        if c.texture.period_px is not None:
+            distance_m = distance_from_period_m(c.texture.period_px, seen_rad, 0.0, options, camera) + radius_m
+        elif depth_m is not None:
+            distance_m = depth_m / math.cos(seen_rad) + radius_m
+        else:
+            return None
+        left_px, right_px = completed_edges_px(seen_px, seen_is_left, distance_m, radius_m, camera)
+    center_px = axis_column_px(left_px, right_px, camera)
+    if not 0 <= center_px <= camera.width_px - 1:
+        return None
+    return RopeBand(line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns)
+
+
+def face_columns(aligned: AlignedRope, width_px: float) -> np.ndarray:
+    """Columns of a straightened rope that see its face, within ``FACE_FRACTION`` of the radius from the axis."""
+    reach_px = max(1, int(FACE_FRACTION * width_px / 2))
+    return np.arange(aligned.half_px - reach_px, aligned.half_px + reach_px + 1)
+
+
+def _period_range_px(aligned: AlignedRope, left: float | None, right: float | None, options: Settings,
+                     camera: CameraIntrinsics) -> tuple[float, float]:
+    """Strand periods to search: from the far end of the distance range to the nearest a rope of the
+    thinnest diameter looked for can be at if it is as wide as this band (the long periods are where
+    brightness steps along the rope leak); for a rope cut by the border, the whole distance range."""
+    near_m, far_m = (cm / 100 for cm in options.distance_range_cm)
+    origin_px = aligned.image_column_px(0.0, aligned.line.middle_row_px)
+    if left is None or right is None:
+        bearing = bearing_rad(origin_px + aligned.half_px, camera)
+        return strand_period_px_at(far_m, bearing, options, camera), strand_period_px_at(near_m, bearing, options, camera)
+    left_rad, right_rad = bearing_rad(origin_px + left, camera), bearing_rad(origin_px + right, camera)
+    sin_half = math.sin(max((right_rad - left_rad) / 2, 1e-6))
+    thinnest_m = options.diameters_m[0]
+    low_m = min(far_m - 1e-3, max(near_m, thinnest_m / 2 / sin_half))  # motion blur only widens a band: no far limit
+    bearing = (left_rad + right_rad) / 2
+    return strand_period_px_at(far_m, bearing, options, camera), strand_period_px_at(low_m, bearing, options, camera)
+
+
+def detection_of(band: RopeBand, camera: CameraIntrinsics) -> RopeDetection:
+    """The host's view of a recognised rope: edges on the middle row, score, box over the rows it covers."""
+    line = band.line
+    ends = line.column_at_px(np.array([line.first_row, line.last_row]))
+    x0 = int(max(0, math.floor(min(ends) - band.width_px / 2)))
+    x1 = int(min(camera.width_px, math.ceil(max(ends) + band.width_px / 2) + 1))
+    score = TEXTURELESS_SCORE if band.texture.period_px is None else float(min(1.0, band.texture.snr / 100))
+    return RopeDetection(
+        center_x_px=band.center_px,
+        left_px=band.left_px,
+        right_px=band.right_px,
+        score=score,
+        box_px=(x0, line.first_row, x1 - x0, line.last_row - line.first_row + 1),
+        position_class=position_class(band.left_px, band.right_px, camera.width_px),
+    )

@@ -1,0 +1,84 @@
+"""Runs of consecutive strips joined into straight rope lines (a tilted camera tilts every rope alike)."""
+
+from __future__ import annotations
+
+import statistics
+from dataclasses import dataclass
+
+import numpy as np
+
+from plugins.default.profiles import StripRuns
+
+
+@dataclass(frozen=True)
+class RopeLine:
+    """A rope's axis as ``u = centre_px + slope * (v - middle_row_px)`` over rows ``first_row..last_row``."""
+
+    centre_px: float
+    slope: float
+    middle_row_px: float
+    first_row: int
+    last_row: int
+    width_px: float
+    strips: int
+
+    def column_at_px(self, row_px: np.ndarray | float) -> np.ndarray | float:
+        """The axis column on image row(s) ``row_px``."""
+        return self.centre_px + self.slope * (np.asarray(row_px, np.float64) - self.middle_row_px)
+
+
+def chain_runs(runs: StripRuns, join_px: float) -> list[np.ndarray]:
+    """Indices of runs joined strip to strip where a run's centre is within ``join_px`` (or half its width)
+    of a chain's prediction; a chain may skip one strip."""
+    order = np.lexsort((runs.centre_px, runs.strip))
+    chains: list[list[int]] = []
+    for run in order:
+        strip, centre = runs.strip[run], runs.centre_px[run]
+        best, best_error = None, max(join_px, 0.5 * runs.width_px[run])
+        for chain in chains:
+            last = chain[-1]
+            gap = strip - runs.strip[last]
+            if not 1 <= gap <= 2:
+                continue
+            drift = runs.centre_px[last] - runs.centre_px[chain[-2]] if len(chain) > 1 else 0.0
+            error = abs(centre - runs.centre_px[last] - drift * gap)
+            if error < best_error:
+                best, best_error = chain, error
+        if best is None:
+            chains.append([int(run)])
+        else:
+            best.append(int(run))
+    return [np.array(chain) for chain in chains]
+
+
+def merge_collinear(runs: StripRuns, chains: list[np.ndarray], strip_rows: float, height_px: int) -> list[RopeLine]:
+    """The lines of chains that are pieces of one rope (broken where a defect dimmed it) joined: their lines
+    cross the middle row within half a rope width of each other. Left to right."""
+    lines = sorted(((fit_line(runs, chain, strip_rows, height_px), chain) for chain in chains), key=lambda item: item[0].centre_px)
+    merged: list[tuple[RopeLine, np.ndarray]] = []
+    for line, chain in lines:
+        if merged and abs(line.centre_px - merged[-1][0].centre_px) < 0.5 * max(line.width_px, merged[-1][0].width_px):
+            joined = np.concatenate([merged[-1][1], chain])
+            merged[-1] = (fit_line(runs, joined, strip_rows, height_px), joined)
+        else:
+            merged.append((line, chain))
+    return [line for line, _chain in merged]
+
+
+def fit_line(runs: StripRuns, chain: np.ndarray, strip_rows: float, height_px: int) -> RopeLine:
+    """The straight axis through a chain's run centres (least squares over the strips' middle rows).
+
+    A chain has a few runs (one per strip): plain Python on them beats numpy's per-call overhead."""
+    strips = runs.strip[chain].tolist()
+    centres = runs.centre_px[chain].tolist()
+    middle = float(height_px // 2)
+    offsets = [(strip + 0.5) * strip_rows - 0.5 - middle for strip in strips]
+    count = len(offsets)
+    mean_offset, mean_centre = sum(offsets) / count, sum(centres) / count
+    spread = sum((o - mean_offset) ** 2 for o in offsets)
+    slope = sum((o - mean_offset) * (c - mean_centre) for o, c in zip(offsets, centres)) / spread if spread > 0 else 0.0
+    centre = mean_centre - slope * mean_offset
+    first = int(min(strips) * strip_rows)
+    last = int(min(height_px, (max(strips) + 1) * strip_rows)) - 1
+    width = statistics.median(runs.width_px[chain].tolist())
+    return RopeLine(float(centre), float(slope), middle, first, last, float(width), count)

@@ -1,0 +1,192 @@
+"""The default plugin set on rendered frames: no rope where there is none, every rope where there is one,
+distance from the strands, diameter from sub-pixel edges, rust against rouge, broken wires."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from pydantic import ValidationError
+
+from mission.mission_file import Mission
+from mission.plugins import Pipeline, load_plugins
+from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
+from mission.sim.scene import Distractor, Scene
+from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry
+from plugins.default.options import DefaultOptions, settings_for
+
+CAMERA = CameraIntrinsics.ardrone_front()
+CAMERA_Z_M = 2.0
+
+
+def make_mission(count: int = 4, defects: tuple[dict, ...] = (), torch_power: float = 1.0, options: dict | None = None) -> Mission:
+    """A mission with ``count`` 10 mm ropes 45 mm apart, the default set doing every job, and the given placed defects."""
+    return Mission.model_validate({
+        "mission": "default set",
+        "building": {"rope_length_m": 12},
+        "stages": [{"name": "takeoff"}],
+        "ropes": {"count": count, "nominal_diameter_mm": 10.0, "spacing_mm": 45.0},
+        "pipeline": {"recognition": "default", "distance": "default", "diameter": "default", "defects": ["default"],
+                     "options": {"default": options or {}}},
+        "sim": {"defects": list(defects), "lighting": {"torch_power": torch_power}},
+    })
+
+
+@pytest.fixture(scope="module")
+def plugins():
+    return load_plugins()
+
+
+def pipeline_of(plugins, mission: Mission, unknown_spacing: bool = False) -> Pipeline:
+    """The mission's pipeline; with ``unknown_spacing`` told neither the count nor the spacing nor the
+    nominal diameter (as for a folder of mixed frames), so that the strands alone must range."""
+    pipeline = Pipeline.from_mission(plugins, mission)
+    if unknown_spacing:
+        pipeline = replace(pipeline, ropes=RopeGeometry(lay_length_mm=65.0, strands=8))
+    return pipeline
+
+
+def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, roll_rad: float = 0.0, scene: Scene | None = None) -> tuple[Frame, list[dict]]:
+    """A frame ``distance_m`` in front of the rope plane with the mission's noise and JPEG, and its labels."""
+    scene = scene or Scene.from_mission(mission)
+    pose = Pose(camera_x_m, scene.rope_y_m - distance_m, CAMERA_Z_M, 0.0, roll_rad=roll_rad)
+    sim = mission.sim
+    image = render_view(scene, pose, CAMERA, sim.lighting, np.random.default_rng(3), sim.camera_noise, sim.jpeg_quality)
+    return Frame(image, 0.0, 1, CAMERA), rope_truth_in_view(scene, pose, CAMERA)
+
+
+def matched(detections: list[RopeDetection], label: dict) -> RopeDetection:
+    return min(detections, key=lambda d: abs(d.center_x_px - label["center_x_px"]))
+
+
+def test_options_forbid_unknown_keys_and_check_ranges() -> None:
+    with pytest.raises(ValidationError):  # the geometry is the mission's ropes, not an option
+        DefaultOptions.model_validate({"lay_length_mm": 60})
+    with pytest.raises(ValidationError):
+        DefaultOptions(distance_range_cm=(40, 10))
+
+
+def test_geometry_comes_from_ropes_with_fallbacks_where_it_is_unknown() -> None:
+    options = DefaultOptions()
+    told = settings_for(options, RopeGeometry(count=3, nominal_diameter_mm=12.0, spacing_mm=50.0, lay_length_mm=80.0, strands=6))
+    assert (told.lay_length_mm, told.strands, told.nominal_diameter_mm, told.spacing_mm) == (80.0, 6, 12.0, 50.0)
+    assert told.diameters_m == pytest.approx((0.009, 0.015))
+    unknown = settings_for(options, RopeGeometry())
+    assert (unknown.lay_length_mm, unknown.strands, unknown.nominal_diameter_mm, unknown.spacing_mm) == (65.0, 8, None, None)
+    assert unknown.diameters_m == pytest.approx((0.0045, 0.0225))
+    assert told.tuning == options
+
+
+def test_black_frame_and_bare_wall_have_no_rope(plugins) -> None:
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    black = Frame(blackout_view(CAMERA, np.random.default_rng(1), 0.03, 60), 0.0, 1, CAMERA)
+    assert pipeline.find_ropes(black, None) == []
+    bare = replace(Scene.from_mission(mission), rope_x_m=(), strand_phase_rad=(), defects=())
+    for distance_m in (0.15, 0.4):
+        frame, labels = render(mission, distance_m, scene=bare)
+        assert labels == [] and pipeline.find_ropes(frame, None) == []
+
+
+@pytest.mark.parametrize("kind, width_mm", [("rail", 60.0), ("cable", 40.0)])
+def test_rail_or_cable_alone_is_not_a_rope(plugins, kind: str, width_mm: float) -> None:
+    mission = make_mission()
+    base = Scene.from_mission(mission)
+    scene = replace(base, rope_x_m=(), strand_phase_rad=(), defects=(), distractors=(Distractor(kind, 0.0, base.rope_y_m, width_mm / 1000),))
+    pipeline = pipeline_of(plugins, mission)
+    for distance_m in (0.15, 0.3):
+        frame, _ = render(mission, distance_m, scene=scene)
+        assert pipeline.find_ropes(frame, None) == []
+
+
+@pytest.mark.parametrize("distance_m, roll_rad", [(0.2, 0.0), (0.3, 0.05)])
+def test_four_ropes_found_left_to_right_where_the_labels_say(plugins, distance_m: float, roll_rad: float) -> None:
+    mission = make_mission()
+    frame, labels = render(mission, distance_m, camera_x_m=0.004, roll_rad=roll_rad)
+    found = pipeline_of(plugins, mission).find_ropes(frame, None)
+    assert len(found) == len(labels) == 4
+    assert [d.center_x_px for d in found] == sorted(d.center_x_px for d in found)
+    for detection, label in zip(found, labels):
+        assert detection.center_x_px == pytest.approx(label["center_x_px"], abs=1.0)
+        assert detection.left_px == pytest.approx(label["left_px"], abs=1.0)
+        assert detection.right_px == pytest.approx(label["right_px"], abs=1.0)
+
+
+@pytest.mark.parametrize("distance_m, torch_power", [(0.12, 0.5), (0.2, 1.0), (0.3, 1.0), (0.4, 1.0)])
+def test_distance_from_the_strands_within_half_a_centimetre(plugins, distance_m: float, torch_power: float) -> None:
+    """(At 12 cm the default torch clips the camera and no strand shows: a dimmer torch, as a flight would set.)"""
+    mission = make_mission(torch_power=torch_power)
+    pipeline = pipeline_of(plugins, mission, unknown_spacing=True)
+    frame, labels = render(mission, distance_m)
+    found = pipeline.find_ropes(frame, None)
+    for label in labels:
+        distance_cm = pipeline.distance_cm(frame, matched(found, label), None)
+        assert distance_cm == pytest.approx(label["distance_cm"], abs=0.5)
+
+
+def test_distance_with_known_spacing_and_from_a_range_sensor(plugins) -> None:
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.25)
+    found = pipeline.find_ropes(frame, None)
+    for label in labels:
+        assert pipeline.distance_cm(frame, matched(found, label), None) == pytest.approx(label["distance_cm"], abs=0.3)
+    frame, labels = render(mission, 0.25)
+    telemetry = Telemetry(0.0, True, True, 0, 0, 0, 0, 0, 0, 2.0, 1.0, 0.0, range_forward_m=0.25)
+    found = pipeline.find_ropes(frame, telemetry)
+    middle = matched(found, labels[1])
+    bearing = math.atan((middle.center_x_px - CAMERA.cx_px) / CAMERA.fx_px)
+    assert pipeline.distance_cm(frame, middle, telemetry) == pytest.approx(25.0 / math.cos(bearing), abs=1e-6)
+
+
+@pytest.mark.parametrize("distance_m", [0.15, 0.25])
+def test_diameter_within_three_percent(plugins, distance_m: float) -> None:
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, distance_m)
+    found = pipeline.find_ropes(frame, None)
+    errors = [pipeline.diameter_mm(frame, matched(found, l), None) / l["diameter_mm"] - 1 for l in labels]
+    assert float(np.median(np.abs(errors))) <= 0.03
+
+
+def test_thin_section_reads_below_the_six_percent_limit_and_a_nominal_rope_does_not(plugins) -> None:
+    mission = make_mission(defects=({"rope": 1, "kind": "undersize", "from_m": 1.8, "to_m": 2.2, "severity": 0.1},))
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.15)
+    found = pipeline.find_ropes(frame, None)
+    limit_mm = 10.0 * (1 - 0.06)
+    thin, nominal = (pipeline.diameter_mm(frame, matched(found, labels[i]), None) for i in (1, 2))
+    assert labels[1]["diameter_mm"] == pytest.approx(9.0)
+    assert thin < limit_mm < nominal
+
+
+@pytest.mark.parametrize("torch_power", [0.7, 1.4])
+def test_rust_and_rouge_told_apart(plugins, torch_power: float) -> None:
+    defects = ({"rope": 1, "kind": "rust", "from_m": 1.95, "to_m": 2.05, "severity": 0.7},
+               {"rope": 2, "kind": "rouge", "from_m": 1.95, "to_m": 2.05, "severity": 0.7})
+    mission = make_mission(defects=defects, torch_power=torch_power)
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.25)
+    found = pipeline.find_ropes(frame, None)
+    kinds = [{d.kind for d in pipeline.defects(frame, matched(found, l), None)} for l in labels]
+    assert kinds == [set(), {"rust"}, {"rouge"}, set()]
+    rust_box = next(d.box_px for d in pipeline.defects(frame, matched(found, labels[1]), None) if d.kind == "rust")
+    label_box = labels[1]["defects"][0]["box_px"]
+    assert abs(rust_box[1] - label_box[1]) <= 4 and abs(rust_box[1] + rust_box[3] - label_box[1] - label_box[3]) <= 4
+
+
+def test_broken_wire_found_at_its_height_and_none_on_a_clean_rope(plugins) -> None:
+    mission = make_mission(defects=({"rope": 1, "kind": "broken_wire", "from_m": 1.99, "to_m": 2.01},))
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.2)
+    found = pipeline.find_ropes(frame, None)
+    wires = [d for d in pipeline.defects(frame, matched(found, labels[1]), None) if d.kind == "broken_wire"]
+    [label_box] = [d["box_px"] for d in labels[1]["defects"]]
+    assert wires
+    for wire in wires:
+        x, y, w, h = wire.box_px
+        assert label_box[1] - 2 <= y and y + h <= label_box[1] + label_box[3] + 2
+    for clean in (labels[0], labels[2], labels[3]):
+        assert not [d for d in pipeline.defects(frame, matched(found, clean), None) if d.kind == "broken_wire"]
