@@ -1,7 +1,9 @@
-"""The flight behaviours: take off, acquire the rope, track it upward, search for it, land.
+"""The flight behaviours: take off, acquire the rope, track it upward, search for it, land, and the
+failsafes' actions (hold, back off into the cage).
 
 Each is a py_trees behaviour that reads the latest telemetry and perception from the blackboard,
 sends one setpoint per tick to the drone, and never blocks. Time comes from the flight's clock.
+Landing commands are repeated every tick: a command lost on a failing link is sent again.
 """
 
 from __future__ import annotations
@@ -18,6 +20,10 @@ from mission.types import PerceptionResult, Telemetry
 
 LAND_HANDOVER_HEIGHT_M = 0.3
 """Below this height a descent hands over to the drone's own landing."""
+CAGE_GAIN_PER_S = 1.0
+"""Speed per metre of distance to the point the drone steers to inside the cage."""
+CAGE_OVERSHOOT_M = 0.03
+"""A back-off aims this far beyond the hysteresis, so that it ends."""
 
 
 def clip(value: float, limit: float) -> float:
@@ -46,6 +52,17 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
         """True if the rope was in sight at some time in the last ``seconds``."""
         seen = self.ctx.state.rope_last_seen_s
         return seen is not None and self.ctx.clock.now() - seen <= seconds
+
+    def contained_command_m_s(self, inset_m: float) -> tuple[float, float]:
+        """Body (forward, right) setpoint that holds the drone where it is in the shaft (the learned velocity
+        bias cancelled) or, if it is not ``inset_m`` inside the cage, takes it back in."""
+        here_m = self.ctx.shaft.xy_m
+        error_m = self.ctx.cage.nearest_point_inside_m(here_m, inset_m) - here_m
+        velocity_m_s = CAGE_GAIN_PER_S * error_m
+        speed_m_s, limit_m_s = float(np.linalg.norm(velocity_m_s)), self.ctx.mission.safety.cage.back_off_m_s
+        if speed_m_s > limit_m_s:
+            velocity_m_s *= limit_m_s / speed_m_s
+        return self.ctx.shaft.command_for_m_s(velocity_m_s)
 
     def rope_fix(self) -> PerceptionResult | None:
         """The latest perception if it has the rope in sight and is fresh (within two camera periods)."""
@@ -294,22 +311,22 @@ class DescendAndLand(HoldStandoff):
             self.feedback_message = "landed"
             return Status.SUCCESS
         if t.height_m <= LAND_HANDOVER_HEIGHT_M or self._landing:
-            if not self._landing:
-                self.ctx.drone.land()
-                self._landing = True
+            self.ctx.drone.land()
+            self._landing = True
             self.feedback_message = "landing"
             return Status.RUNNING
         fix = self.rope_fix()
         if fix is not None:
             self.hold_command(fix, down_m_s=self.descent_m_s)
         else:
-            self.ctx.drone.set_velocity(0.0, 0.0, self.descent_m_s, 0.0)
+            forward_m_s, right_m_s = self.contained_command_m_s(inset_m=0.0)
+            self.ctx.drone.set_velocity(forward_m_s, right_m_s, self.descent_m_s, 0.0)
         self.feedback_message = f"descending, {t.height_m:.2f} m"
         return Status.RUNNING
 
 
 class LandNow(FlightBehaviour):
-    """Land where the drone is, at once (critical battery)."""
+    """Land where the drone is, at once (critical battery, lost link)."""
 
     def __init__(self, name: str, ctx: FlightContext, reason: str) -> None:
         super().__init__(name, ctx)
@@ -318,14 +335,35 @@ class LandNow(FlightBehaviour):
     def initialise(self) -> None:
         self.ctx.state.landing_reason = self.ctx.state.landing_reason or self.reason
         self.ctx.event(f"landing now: {self.reason}")
-        self.ctx.drone.land()
 
     def update(self) -> Status:
         if self.telemetry.flying:
+            self.ctx.drone.land()
             self.feedback_message = f"landing, {self.telemetry.height_m:.2f} m"
             return Status.RUNNING
         self.feedback_message = "landed"
         return Status.SUCCESS
+
+
+class Hold(FlightBehaviour):
+    """Hold position with a zero setpoint, every tick (the link-loss hold: no estimate is fresh enough to steer by)."""
+
+    def update(self) -> Status:
+        self.ctx.drone.hold()
+        self.feedback_message = f"holding, link {self.telemetry.link_age_s:.1f} s old"
+        return Status.RUNNING
+
+
+class BackOffIntoCage(FlightBehaviour):
+    """Fly back inside the cage, past its hysteresis, at the cage's back-off speed, holding the height."""
+
+    def update(self) -> Status:
+        inset_m = min(self.ctx.mission.safety.cage.hysteresis_m + CAGE_OVERSHOOT_M, self.ctx.cage.deepest_inset_m())
+        forward_m_s, right_m_s = self.contained_command_m_s(inset_m)
+        self.ctx.drone.set_velocity(forward_m_s, right_m_s, 0.0, 0.0)
+        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        self.feedback_message = f"{clearance_m:+.2f} m inside the {bound} margin"
+        return Status.RUNNING
 
 
 class MarkMissionComplete(FlightBehaviour):

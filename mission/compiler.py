@@ -3,11 +3,20 @@
     Mission [sequence]
     ├── Flight [selector: the first branch that fires wins, and preempts those below]
     │   ├── Crashed          -> emergency stop
+    │   ├── Operator stop    -> descend and land       (Ctrl-C or SIGTERM; before take-off: never take off)
     │   ├── Battery critical -> land now
+    │   ├── Link lost        -> land now               (telemetry stale for safety.link.land_after_s)
     │   ├── Return required  -> descend and land       (battery for the descent, or the flight budget)
-    │   ├── Stages           -> the airborne stages in file order, then "mission complete"
+    │   ├── Fly [pausing selector: a hold pauses the stages, which resume where they were]
+    │   │   ├── Link stale   -> hold                   (telemetry older than safety.link.hold_after_s)
+    │   │   ├── Cage         -> back off into the cage (outside the shaft minus safety.cage's margins)
+    │   │   └── Stages       -> the airborne stages in file order, then "mission complete"
     │   └── Abort            -> descend and land       (a stage failed: rope lost for good, timeout)
     └── Post-flight [sequence] -> the post-flight stages (inspection), run whatever happened in the air
+
+Landing outranks holding (PX4 learned in its PR #12057 that a low battery must beat the geofence): a
+battery, budget or link failsafe lands the drone even outside the cage. Link stale outranks the cage
+because the cage is checked on the telemetry the stale link no longer brings. See docs/safety.md.
 """
 
 from __future__ import annotations
@@ -16,10 +25,21 @@ import pluggy
 import py_trees
 from py_trees.common import OneShotPolicy
 
-from mission.behaviours import DescendAndLand, LandNow, MarkMissionComplete
+from mission.behaviours import BackOffIntoCage, DescendAndLand, Hold, LandNow, MarkMissionComplete
 from mission.clock import SimClock
 from mission.context import FlightContext
-from mission.failsafes import BatteryCritical, Crashed, DrainEstimator, EmergencyStop, ReturnRequired
+from mission.failsafes import (
+    BatteryCritical,
+    Crashed,
+    DrainEstimator,
+    EmergencyStop,
+    LinkLost,
+    LinkStale,
+    OperatorStop,
+    OutsideCage,
+    PausingSelector,
+    ReturnRequired,
+)
 from mission.mission_file import Mission
 from mission.rope_map import RopeMap
 from mission.stages import StageSpec
@@ -57,18 +77,28 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
     stages_sequence = py_trees.composites.Sequence(
         "Inspection flight", memory=True, children=[*airborne, MarkMissionComplete("Mission complete", ctx)]
     )
+    fly = PausingSelector(
+        "Fly",
+        children=[
+            failsafe("Link stale", LinkStale("Link stale?", ctx), Hold("Hold for the link", ctx)),
+            failsafe("Cage", OutsideCage("Outside the cage?", ctx), BackOffIntoCage("Back off into the cage", ctx)),
+            py_trees.decorators.OneShot("Stages", stages_sequence, policy=OneShotPolicy.ON_COMPLETION),
+        ],
+    )
     flight = py_trees.composites.Selector(
         "Flight",
         memory=False,
         children=[
             failsafe("Crash", Crashed("Crashed?", ctx), EmergencyStop("Emergency stop", ctx)),
+            failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent)),
             failsafe("Battery critical", BatteryCritical("Battery critical?", ctx, hold_s), LandNow("Land now", ctx, "battery critical")),
+            failsafe("Link lost", LinkLost("Link lost?", ctx), LandNow("Land for the link", ctx, "link lost")),
             failsafe(
                 "Return",
                 ReturnRequired("Return required?", ctx, hold_s, drain),
                 DescendAndLand("Return and land", ctx, "return required", descent),
             ),
-            py_trees.decorators.OneShot("Stages", stages_sequence, policy=OneShotPolicy.ON_COMPLETION),
+            fly,
             DescendAndLand("Abort and land", ctx, lambda: failed_stage_reason(stages_sequence), descent),
         ],
     )

@@ -1,7 +1,8 @@
 """What every behaviour of a flight shares: the mission, the drone, the clock, the rope map, the events.
 
 The per-tick values (telemetry, perception) live on the py_trees blackboard under ``BLACKBOARD``;
-this object carries the services that do not change during a flight.
+this object carries the services that do not change during a flight, and the drone's position in the
+shaft that the cage is checked against (``mission.geofence``).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from typing import Callable
 
 from mission.clock import Clock
 from mission.drone import Drone
+from mission.geofence import CageBox, ShaftEstimate
 from mission.mission_file import Mission
 from mission.rope_map import RopeMap
 
@@ -27,6 +29,8 @@ class FlightState:
     landing_reason: str | None = None
     mission_complete: bool = False
     max_height_m: float = 0.0
+    stop_requested: str | None = None
+    """Set by the executive when the operator asks the flight to end (Ctrl-C, SIGTERM): what they sent."""
 
 
 @dataclass
@@ -40,6 +44,12 @@ class FlightContext:
     state: FlightState = field(default_factory=FlightState)
     on_event: Callable[[float, str], None] = lambda t_s, what: None
     post_flight: Callable[[], None] = lambda: None
+    shaft: ShaftEstimate = field(init=False)
+    cage: CageBox = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.shaft = ShaftEstimate.from_mission(self.mission)
+        self.cage = CageBox.from_mission(self.mission)
 
     def event(self, what: str) -> None:
         """Log a flight event at the current time."""

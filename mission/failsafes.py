@@ -1,8 +1,11 @@
-"""Failsafe conditions the compiler places above every mission, and the rope-lost recovery node.
+"""Failsafe conditions the compiler places above every mission, the node that pauses the mission for
+them, and the rope-lost recovery node.
 
 Conditions return SUCCESS when their failsafe must act, FAILURE otherwise, so that a priority
-selector runs the first failsafe that fires and preempts the mission below it. Once fired they
-stay fired (latched): a battery that recovers a little under less load must not resume the climb.
+selector runs the first failsafe that fires and preempts the mission below it. The landing ones
+stay fired once fired (latched): a battery that recovers a little under less load must not resume
+the climb. The holding ones (a stale link, the cage) release when their cause has gone, and
+``PausingSelector`` then resumes the mission where it was paused.
 """
 
 from __future__ import annotations
@@ -17,10 +20,17 @@ from mission.context import FlightContext
 
 LANDING_TIME_S = 5.0
 """Time from the hand-over height to the ground, added to every descent estimate."""
+SAG_FRACTION = 0.02
+"""A charge that drops by more than this between two readings (beyond the fastest drain) has sagged."""
+SAG_RATE_FACTOR = 10.0
 
 
 class DrainEstimator:
-    """Battery drain rate (fraction per second) measured over a sliding window of telemetry."""
+    """Battery drain rate (fraction per second) measured over a sliding window of telemetry.
+
+    A sag (a sudden drop of the charge) is a step, not a rate: the window starts again after it, so the
+    failsafes see the lower charge without the descent looking many times dearer for the next 20 s.
+    """
 
     def __init__(self, window_s: float = 20.0, prior_per_s: float = 1 / (25 * 60)) -> None:
         self.window_s = window_s
@@ -28,6 +38,13 @@ class DrainEstimator:
         self._samples: deque[tuple[float, float]] = deque()
 
     def add(self, time_s: float, battery_fraction: float) -> None:
+        """Add a reading; readings older than the last (a delayed link) are ignored."""
+        if self._samples:
+            last_s, last_fraction = self._samples[-1]
+            if time_s <= last_s:
+                return
+            if last_fraction - battery_fraction > SAG_FRACTION + SAG_RATE_FACTOR * self.prior_per_s * (time_s - last_s):
+                self._samples.clear()
         self._samples.append((time_s, battery_fraction))
         while self._samples and time_s - self._samples[0][0] > self.window_s:
             self._samples.popleft()
@@ -121,6 +138,108 @@ class ReturnRequired(Latched):
         return f"flight budget: {elapsed_s:.0f} s flown of {budget_s:.0f} s, descent needs {self.descent_s():.0f} s"
 
 
+class LinkLost(Latched):
+    """Fires when the link has been older than ``safety.link.hold_after_s`` for ``land_after_s``: land now."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx, ctx.mission.safety.link.land_after_s)
+
+    def check(self) -> str | None:
+        age_s, hold_after_s = self.telemetry.link_age_s, self.ctx.mission.safety.link.hold_after_s
+        if age_s <= hold_after_s:
+            return None
+        return f"link lost: telemetry older than {hold_after_s:g} s for {self.hold_s:g} s"
+
+
+class OperatorStop(FlightBehaviour):
+    """Fires once the operator asked the flight to end (Ctrl-C, SIGTERM), on the ground too: then it never starts."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx)
+        self.fired = False
+
+    def update(self) -> Status:
+        signal_name = self.ctx.state.stop_requested
+        if signal_name is None:
+            return Status.FAILURE
+        if not self.fired:
+            self.fired = True
+            reason = f"operator stop ({signal_name})"
+            self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+            self.ctx.event(f"failsafe: {reason}")
+        return Status.SUCCESS
+
+
+class Holding(FlightBehaviour):
+    """Base of the conditions that hold the mission while their cause lasts, and release it after."""
+
+    what = "hold"
+    """What the events call the cause."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx)
+        self.active = False
+        self._since_s = 0.0
+
+    def starts(self) -> str | None:
+        """Why the hold must start now, or None. Subclasses say when."""
+        raise NotImplementedError
+
+    def ends(self) -> bool:
+        """True when the cause of an active hold has gone. Subclasses say when."""
+        raise NotImplementedError
+
+    def update(self) -> Status:
+        now_s = self.ctx.clock.now()
+        if not self.active and self.telemetry.flying:
+            reason = self.starts()
+            if reason is not None:
+                self.active, self._since_s = True, now_s
+                self.feedback_message = reason
+                self.ctx.event(f"failsafe: {reason}")
+        elif self.active and (self.ends() or not self.telemetry.flying):
+            self.active = False
+            self.ctx.event(f"failsafe over: {self.what}, after {now_s - self._since_s:.1f} s; the mission resumes")
+        return Status.SUCCESS if self.active else Status.FAILURE
+
+
+class LinkStale(Holding):
+    """Holds while the link is older than ``safety.link.hold_after_s`` (the drone may not hear the hold either:
+    its own setpoint watchdog then holds it)."""
+
+    what = "link stale"
+
+    def starts(self) -> str | None:
+        age_s, hold_after_s = self.telemetry.link_age_s, self.ctx.mission.safety.link.hold_after_s
+        return f"link stale: telemetry {age_s:.2f} s old (> {hold_after_s:g} s); holding" if age_s > hold_after_s else None
+
+    def ends(self) -> bool:
+        return self.telemetry.link_age_s <= self.ctx.mission.safety.link.hold_after_s
+
+
+class OutsideCage(Holding):
+    """Holds the mission while the drone's shaft position is outside the cage, until it is back inside by
+    ``release_inset_m``."""
+
+    what = "outside the cage"
+
+    def starts(self) -> str | None:
+        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        if clearance_m >= 0:
+            return None
+        return f"outside the cage: {-clearance_m:.2f} m past the {bound} margin; backing off"
+
+    def ends(self) -> bool:
+        _bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        return clearance_m >= release_inset_m(self.ctx)
+
+
+def release_inset_m(ctx: FlightContext) -> float:
+    """How far back inside the cage the drone must be for the mission to resume: the hysteresis, or less in a
+    cage too small to be that far inside every bound."""
+    return min(ctx.mission.safety.cage.hysteresis_m, 0.8 * ctx.cage.deepest_inset_m())
+
+
 class Crashed(FlightBehaviour):
     """Fires when the drone reports a crash: nothing is left to do in the air."""
 
@@ -182,4 +301,38 @@ class Recovery(py_trees.composites.Composite):
             self.stop(status)
         else:
             self.status = Status.RUNNING
+        yield self
+
+
+class PausingSelector(py_trees.composites.Composite):
+    """A priority selector whose first children pause the last one (the mission) instead of cancelling it.
+
+    While a first child runs, the mission is not ticked and keeps its state; when they all fail again the
+    mission resumes where it was (a plain selector would stop it, and its sequences would start over).
+    """
+
+    def tick(self):  # type: ignore[override]
+        if self.status != Status.RUNNING:
+            self.initialise()
+        *holds, mission = self.children
+        for index, hold in enumerate(holds):
+            for node in hold.tick():
+                yield node
+            if hold.status in (Status.RUNNING, Status.SUCCESS):
+                for lower in holds[index + 1:]:
+                    if lower.status != Status.INVALID:
+                        lower.stop(Status.INVALID)
+                self.current_child = hold
+                self.feedback_message = f"mission paused by {hold.name}"
+                self.status = Status.RUNNING
+                yield self
+                return
+        self.current_child = mission
+        self.feedback_message = ""
+        for node in mission.tick():
+            yield node
+        if mission.status == Status.RUNNING:
+            self.status = Status.RUNNING
+        else:
+            self.stop(mission.status)
         yield self

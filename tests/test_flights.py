@@ -27,9 +27,10 @@ def events(report: dict) -> list[str]:
     return [e["what"] for e in report["events"]]
 
 
-@pytest.fixture(scope="module")
-def demo(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Path]:
-    return fly(tmp_path_factory.mktemp("demo"), "demo.yaml")
+@pytest.fixture(scope="module", params=["demo.yaml", "demo-paper.yaml"])
+def demo(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Path]:
+    """The demo flown with the default plugin set and with the paper's (the baseline)."""
+    return fly(tmp_path_factory.mktemp("demo"), request.param)
 
 
 def test_demo_completes_with_full_coverage(demo):
@@ -44,6 +45,8 @@ def test_demo_completes_with_full_coverage(demo):
 def test_demo_finds_every_placed_patch_on_its_rope_at_its_height(demo):
     _code, report, _dir = demo
     placed = [p for p in load_mission(MISSIONS / "demo.yaml").mission.sim.defects if p.kind in ("rust", "rouge")]
+    if report["mission"] == "demo":  # the default set finds the 10% thin section too; the paper's misses it
+        placed = load_mission(MISSIONS / "demo.yaml").mission.sim.defects
     found = {(rope["index"], d["kind"], d["from_m"], d["to_m"]) for rope in report["ropes"] for d in rope["defects"]}
     for defect in placed:
         matches = [
@@ -89,7 +92,7 @@ def test_a_budget_shorter_than_the_climb_lands_before_it_ends(tmp_path):
 
 
 def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(tmp_path):
-    code, report, flight_dir = fly(tmp_path, "demo.yaml", "sim.camera_faults=[{kind: blackout, at_s: 25, duration_s: 5}]")
+    code, report, flight_dir = fly(tmp_path, "demo.yaml", "sim.faults=[{kind: camera_blackout, at_s: 25, duration_s: 5}]")
     assert code == 0 and report["outcome"] == "complete"
     said = events(report)
     assert any(e.startswith("rope lost") for e in said)

@@ -176,8 +176,8 @@ def test_battery_idles_on_the_ground_and_empties_into_a_crash():
 
 
 def test_camera_blackout_and_drop_follow_flight_time():
-    mission = make_mission(camera_faults=[{"kind": "blackout", "at_s": 1.0, "duration_s": 1.0},
-                                          {"kind": "drop", "at_s": 3.0, "duration_s": 1.0}])
+    mission = make_mission(faults=[{"kind": "camera_blackout", "at_s": 1.0, "duration_s": 1.0},
+                                   {"kind": "frame_drop", "at_s": 3.0, "duration_s": 1.0}])
     clock = SimClock()
     drone = SimDrone(mission, clock, 3)
     assert drone.frame() is None

@@ -1,8 +1,9 @@
 """The simulator: a torch-lit lift shaft with hoist ropes, and a quadrotor flying in it.
 
 ``scene`` places the shaft, ropes and defects; ``render`` draws the camera's view and its exact labels;
-``dynamics`` and ``battery`` are the flight model; ``drone.SimDrone`` puts them behind the ``Drone``
-interface; ``truth.SimTruth`` is the separate channel that only tests and evaluation read.
+``dynamics`` and ``battery`` are the flight model; ``faults`` schedules the faults a mission injects;
+``drone.SimDrone`` puts them behind the ``Drone`` interface; ``truth.SimTruth`` is the separate channel that
+only tests and evaluation read.
 """
 
 from mission.sim.drone import SimDrone

@@ -23,3 +23,7 @@ class Battery:
         """Use ``dt_s`` seconds of charge at ``thrust_ratio`` times hover thrust (0 with the motors off)."""
         used = self._hover_drain_per_s * max(thrust_ratio, 0.0) ** POWER_EXPONENT * dt_s
         self.fraction = max(0.0, self.fraction - used)
+
+    def sag(self, fraction: float) -> None:
+        """Lose ``fraction`` of a full charge at once (an injected battery sag)."""
+        self.fraction = max(0.0, self.fraction - fraction)

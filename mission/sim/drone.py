@@ -4,12 +4,19 @@ Nothing runs by itself: whenever a method is called the physics is advanced in f
 injected clock's time, so a flight is the same for the same seed however the executive paces it, and the
 wall clock is never read. The camera exposes at its frame rate; a frame is rendered only when ``frame()``
 asks for it, with noise drawn from (seed, frame number), so skipping frames changes nothing else.
+
+The mission's ``sim.faults`` (``mission.sim.faults``) act here by their honest effects only: black, missing
+or unlit frames, telemetry that stops or lags (its ``link_age_s`` says so), commands that do not arrive
+(``link_age_s`` then carries the drone's own count of the silence), a push, a velocity-estimate bias, a
+charge that drops. After ``LINK_LOSS_LAND_S`` of silence from the ground the drone lands by itself, as
+PX4's data-link-loss action and the AR.Drone do.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -19,6 +26,7 @@ from mission.drone import SETPOINT_TIMEOUT_S
 from mission.mission_file import Mission
 from mission.sim.battery import Battery
 from mission.sim.dynamics import MAX_YAW_RATE_RAD_S, BodyState, FlightMode, Quadrotor, StateEstimator, obstacle_hit
+from mission.sim.faults import FaultSchedule
 from mission.sim.render import Pose, blackout_view, render_view
 from mission.sim.scene import Scene
 from mission.sim.truth import SimTruth
@@ -30,6 +38,8 @@ TELEMETRY_EVERY_STEPS = 2
 CAMERA_STREAM = 3
 """Seed-sequence key of the camera noise, apart from the flight's and the sensors' streams."""
 HOLD = Command()
+LINK_LOSS_LAND_S = 10.0
+"""Silence from the ground after which the drone lands by itself."""
 
 
 @dataclass(frozen=True)
@@ -40,6 +50,7 @@ class _Exposure:
     time_s: float
     pose: Pose
     blackout: bool
+    torch_off: bool = False
 
 
 class SimDrone:
@@ -60,6 +71,11 @@ class SimDrone:
         self._body = Quadrotor(start, mission.sim.turbulence, np.random.default_rng(flight_seed))
         self._estimator = StateEstimator(np.random.default_rng(sensor_seed))
         self._battery = Battery(mission.drone.battery)
+        self._faults = FaultSchedule.from_mission(mission, seed)
+        delay_steps = math.ceil(self._faults.largest_magnitude("telemetry_delay") / (STEP_S * TELEMETRY_EVERY_STEPS))
+        self._published: deque[Telemetry] = deque(maxlen=delay_steps + 2)
+        self._sagged_until_s = -math.inf
+        """Flight time up to which battery_sag onsets have been applied."""
         self._start_s = clock.now()
         self._steps = 0
         self._command, self._command_s = HOLD, -math.inf
@@ -70,6 +86,7 @@ class SimDrone:
         self._exposure: _Exposure | None = None
         self._frame: Frame | None = None
         self._telemetry = self._measure(self._start_s)
+        self._published.append(self._telemetry)
 
     # ------------------------------------------------------------------------------- Drone interface
 
@@ -81,8 +98,10 @@ class SimDrone:
         """Nothing to release."""
 
     def takeoff(self) -> None:
-        """Start climbing to the 1 m hover; flight time (camera faults) counts from the first call."""
+        """Start climbing to the 1 m hover; flight time (faults) counts from the first call."""
         self._advance()
+        if self._uplink_lost():
+            return
         if self._body.mode is FlightMode.GROUND and not self._battery.empty:
             if self._takeoff_s is None:
                 self._takeoff_s = self._clock.now()
@@ -91,7 +110,8 @@ class SimDrone:
     def land(self) -> None:
         """Start descending at 0.4 m/s to the floor, then disarm."""
         self._advance()
-        self._body.land()
+        if not self._uplink_lost():
+            self._body.land()
 
     def hold(self) -> None:
         """Zero velocity setpoint (refreshes the setpoint watchdog)."""
@@ -100,11 +120,14 @@ class SimDrone:
     def emergency_stop(self) -> None:
         """Cut the motors; in the air the drone falls."""
         self._advance()
-        self._body.cut_motors()
+        if not self._uplink_lost():
+            self._body.cut_motors()
 
     def set_velocity(self, forward_m_s: float, right_m_s: float, down_m_s: float, yaw_rate_rad_s: float) -> None:
         """Body-frame velocity setpoint, clipped to the mission's limits; latest wins."""
         self._advance()
+        if self._uplink_lost():
+            return
         drone = self._mission.drone
         sideways = math.hypot(forward_m_s, right_m_s)
         scale = min(1.0, drone.max_horizontal_m_s / sideways) if sideways > 0 else 1.0
@@ -117,9 +140,13 @@ class SimDrone:
         self._command_s = self._clock.now()
 
     def telemetry(self) -> Telemetry:
-        """The latest telemetry snapshot (60 Hz), with its age."""
+        """The latest telemetry snapshot (60 Hz) to arrive, with the age of the link: that of the snapshot, or
+        the drone's own count of the silence from the ground if that is longer."""
         self._advance()
-        return dataclasses.replace(self._telemetry, link_age_s=max(0.0, self._clock.now() - self._telemetry.time_s))
+        now_s = self._clock.now()
+        snapshot = self._arrived_telemetry(now_s)
+        link_age_s = max(now_s - snapshot.time_s, self._uplink_silence_s(now_s))
+        return dataclasses.replace(snapshot, link_age_s=max(0.0, link_age_s))
 
     def frame(self) -> Frame | None:
         """The latest camera frame, or None before the first exposure."""
@@ -151,6 +178,7 @@ class SimDrone:
             frame_seq=None if exposure is None else exposure.seq,
             frame_pose=None if exposure is None else exposure.pose,
             frame_blackout=exposure is not None and exposure.blackout,
+            active_faults=self._active_fault_kinds(now_s),
         )
 
     # -------------------------------------------------------------------------------------- stepping
@@ -163,19 +191,83 @@ class SimDrone:
             self._step(self._start_s + self._steps * STEP_S)
 
     def _step(self, time_s: float) -> None:
-        """One sub-step: flight model, contacts, battery, sensors, camera."""
+        """One sub-step: faults, flight model, contacts, battery, sensors, camera."""
+        flight_s = self._flight_s(time_s)
         command = self._command if time_s - self._command_s <= SETPOINT_TIMEOUT_S else HOLD
-        self._body.step(STEP_S, command, self._estimator.velocity_bias_m_s)
+        if self._uplink_silence_s(time_s) >= LINK_LOSS_LAND_S:
+            self._body.land()
+        self._estimator.bias_step_m_s = self._bias_step_m_s(flight_s)
+        self._body.step(STEP_S, command, self._estimator.total_bias_m_s, self._push_m_s2(flight_s))
         self._check_contacts(time_s)
+        self._sag_battery(flight_s)
         if self._body.motors_on:
             self._battery.drain(STEP_S, self._body.state.thrust_ratio())
             if self._battery.empty:
                 self._crash(time_s, "battery empty")
         self._estimator.step(STEP_S)
         if self._steps % TELEMETRY_EVERY_STEPS == 0:
-            self._telemetry = self._measure(time_s)
+            self._publish(self._measure(time_s), flight_s)
         if time_s >= self._start_s + self._next_exposure * self._frame_period_s - 1e-9:
             self._expose(time_s)
+
+    # ---------------------------------------------------------------------------------------- faults
+
+    def _flight_s(self, time_s: float) -> float | None:
+        """Flight time at ``time_s``, or None before take-off."""
+        return None if self._takeoff_s is None else time_s - self._takeoff_s
+
+    def _uplink_lost(self) -> bool:
+        """True while a command_link_loss fault keeps commands from reaching the drone."""
+        return self._faults.active("command_link_loss", self._flight_s(self._clock.now())) is not None
+
+    def _uplink_silence_s(self, time_s: float) -> float:
+        """How long the drone has heard nothing from the ground (0 while the link works)."""
+        flight_s = self._flight_s(time_s)
+        lost = self._faults.active("command_link_loss", flight_s)
+        return 0.0 if lost is None or flight_s is None else flight_s - lost.start_s
+
+    def _bias_step_m_s(self, flight_s: float | None) -> tuple[float, float, float]:
+        """The injected (forward, right, down) velocity-estimate bias: the sum of the active velocity_bias faults."""
+        forward_m_s = right_m_s = 0.0
+        for w in self._faults.covering("velocity_bias", flight_s):
+            forward, right = w.forward_right()
+            forward_m_s, right_m_s = forward_m_s + forward, right_m_s + right
+        return forward_m_s, right_m_s, 0.0
+
+    def _push_m_s2(self, flight_s: float | None) -> tuple[float, float]:
+        """The world-frame (x, y) acceleration of the active gust faults."""
+        x_m_s2 = y_m_s2 = 0.0
+        for w in self._faults.covering("gust", flight_s):
+            forward, right = w.forward_right()  # the take-off frame: forward is +y, right is +x
+            x_m_s2, y_m_s2 = x_m_s2 + right, y_m_s2 + forward
+        return x_m_s2, y_m_s2
+
+    def _active_fault_kinds(self, time_s: float) -> tuple[str, ...]:
+        """Kinds of the faults active at ``time_s`` (truth channel)."""
+        flight_s = self._flight_s(time_s)
+        return tuple(w.kind for w in self._faults.windows if flight_s is not None and w.covers(flight_s))
+
+    def _sag_battery(self, flight_s: float | None) -> None:
+        """Drop the charge by each battery_sag fault that struck since the last sub-step."""
+        if flight_s is None:
+            return
+        for w in self._faults.onsets_between("battery_sag", self._sagged_until_s, flight_s):
+            self._battery.sag(w.magnitude or 0.0)
+        self._sagged_until_s = flight_s
+
+    def _publish(self, telemetry: Telemetry, flight_s: float | None) -> None:
+        """Send a snapshot down the link, unless a telemetry_freeze fault holds the link's picture still."""
+        if self._faults.active("telemetry_freeze", flight_s) is None:
+            self._telemetry = telemetry
+            self._published.append(telemetry)
+
+    def _arrived_telemetry(self, now_s: float) -> Telemetry:
+        """The newest snapshot that has arrived: with a telemetry_delay fault, the newest one that old."""
+        delay = self._faults.active("telemetry_delay", self._flight_s(now_s))
+        if delay is None:
+            return self._telemetry
+        arrived = [t for t in self._published if t.time_s <= now_s - (delay.magnitude or 0.0)]
+        return arrived[-1] if arrived else self._published[0]
 
     def _check_contacts(self, time_s: float) -> None:
         """Floor, walls and ropes: a hard touch is a crash, recorded with what was hit and when."""
@@ -214,21 +306,14 @@ class SimDrone:
         return Pose(s.x_m, s.y_m, s.z_m, s.yaw_rad, roll_rad, pitch_rad)
 
     def _expose(self, time_s: float) -> None:
-        """Take the scheduled exposure, unless a camera fault drops it."""
-        fault = self._camera_fault(time_s)
-        if fault != "drop":
-            self._exposure = _Exposure(self._next_exposure, time_s, self._pose(), fault == "blackout")
+        """Take the scheduled exposure, unless a frame_drop fault drops it; camera_blackout and torch_failure
+        faults darken it."""
+        flight_s = self._flight_s(time_s)
+        if self._faults.active("frame_drop", flight_s) is None:
+            blackout = self._faults.active("camera_blackout", flight_s) is not None
+            torch_off = self._faults.active("torch_failure", flight_s) is not None
+            self._exposure = _Exposure(self._next_exposure, time_s, self._pose(), blackout, torch_off)
         self._next_exposure += 1
-
-    def _camera_fault(self, time_s: float) -> str | None:
-        """The kind of camera fault active at ``time_s`` of flight time, if any."""
-        if self._takeoff_s is None:
-            return None
-        flight_s = time_s - self._takeoff_s
-        for fault in self._mission.sim.camera_faults:
-            if fault.at_s <= flight_s < fault.at_s + fault.duration_s:
-                return fault.kind
-        return None
 
     def _render(self, exposure: _Exposure) -> Frame:
         """Render an exposure; its noise depends only on the seed and the frame number."""
@@ -237,5 +322,6 @@ class SimDrone:
         if exposure.blackout:
             image = blackout_view(self._intrinsics, rng, sim.camera_noise, sim.jpeg_quality)
         else:
-            image = render_view(self._scene, exposure.pose, self._intrinsics, sim.lighting, rng, sim.camera_noise, sim.jpeg_quality)
+            lighting = sim.lighting.model_copy(update={"torch_power": 0.0}) if exposure.torch_off else sim.lighting
+            image = render_view(self._scene, exposure.pose, self._intrinsics, lighting, rng, sim.camera_noise, sim.jpeg_quality)
         return Frame(image=image, time_s=exposure.time_s, seq=exposure.seq, intrinsics=self._intrinsics)

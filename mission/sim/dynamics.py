@@ -161,18 +161,21 @@ class Quadrotor:
         self._zero_thrust()
         self.state.vx_m_s = self.state.vy_m_s = 0.0
 
-    def step(self, dt_s: float, command: Command, velocity_bias_m_s: tuple[float, float, float]) -> None:
+    def step(self, dt_s: float, command: Command, velocity_bias_m_s: tuple[float, float, float],
+             push_m_s2: tuple[float, float] = (0.0, 0.0)) -> None:
         """Advance the body by ``dt_s`` under ``command`` (used only while flying); the autopilot sees its
-        velocity with ``velocity_bias_m_s`` (forward, right, down) added, as a real one does."""
+        velocity with ``velocity_bias_m_s`` (forward, right, down) added, as a real one does. ``push_m_s2`` is
+        a world-frame (x, y) acceleration on top of the turbulence: an injected gust."""
         if self.mode is FlightMode.GROUND or (self.mode is FlightMode.CRASHED and self.state.z_m <= 0):
             return
         if self.mode is FlightMode.TAKEOFF and self.state.z_m >= HOVER_HEIGHT_M - TAKEOFF_DONE_M:
             self.mode = FlightMode.FLYING
         if self.motors_on:
             self._steer(dt_s, self._target_world_velocity(command), velocity_bias_m_s)
-            self._move(dt_s, self._gust.step(dt_s))
+            gust_x, gust_y, gust_z = self._gust.step(dt_s)
+            self._move(dt_s, (gust_x + push_m_s2[0], gust_y + push_m_s2[1], gust_z))
         else:
-            self._move(dt_s, (0.0, 0.0, 0.0))
+            self._move(dt_s, (push_m_s2[0], push_m_s2[1], 0.0))
 
     def floor_contact(self) -> bool:
         """True once, when the drone reaches the floor moving down; settles it there (crash if too fast)."""
@@ -289,6 +292,13 @@ class StateEstimator:
     def __init__(self, rng: np.random.Generator) -> None:
         self._rng = rng
         self.velocity_bias_m_s = self._bounded(rms * n for rms, n in zip(self.BIAS_RMS_M_S, rng.standard_normal(3).tolist()))
+        self.bias_step_m_s = (0.0, 0.0, 0.0)
+        """An injected step (forward, right, down) on top of the drifting bias (the velocity_bias fault)."""
+
+    @property
+    def total_bias_m_s(self) -> tuple[float, float, float]:
+        """The bias the velocity estimate carries now: the drift plus any injected step."""
+        return tuple(b + s for b, s in zip(self.velocity_bias_m_s, self.bias_step_m_s))  # type: ignore[return-value]
 
     def step(self, dt_s: float) -> None:
         """Let the velocity bias drift (Ornstein-Uhlenbeck)."""
@@ -306,7 +316,7 @@ class StateEstimator:
         n = self._rng.standard_normal(7).tolist()
         roll, pitch = state.roll_pitch_rad()
         forward, right, down = state.body_velocity()
-        bias = self.velocity_bias_m_s
+        bias = self.total_bias_m_s
         return {
             "roll_rad": roll + self.ATTITUDE_NOISE_RAD * n[0],
             "pitch_rad": pitch + self.ATTITUDE_NOISE_RAD * n[1],

@@ -20,7 +20,7 @@ import cv2
 import numpy as np
 
 from mission.mission_file import Lighting
-from mission.sim.scene import Scene, SceneDefect
+from mission.sim.scene import Distractor, Scene, SceneDefect
 from mission.types import CameraIntrinsics
 
 TORCH_GAIN = 27.0
@@ -36,6 +36,8 @@ WALL_ALBEDO = 0.35
 FLOOR_ALBEDO = 0.3
 WIRE_ALBEDO = 1.5
 """Broken wire ends are fresh, bright steel."""
+DISTRACTOR_ALBEDO = {"rail": 0.45, "cable": 0.04}
+"""A guide rail's face is greasy machined steel, bright but duller than rope crests; a travelling cable is black rubber."""
 
 STEEL_BGR = np.array([0.94, 0.97, 1.0], np.float32)
 DEFECT_BGR = {
@@ -43,6 +45,7 @@ DEFECT_BGR = {
     "rouge": np.array([0.08, 0.11, 0.55], np.float32),  # dark red: hue ~2, lower value
 }
 WIRE_BGR = (0.97, 0.99, 1.0)
+DISTRACTOR_BGR = {"rail": STEEL_BGR, "cable": np.array([1.0, 1.0, 1.0], np.float32)}
 NOISE_BANK_FRAMES = 3
 
 
@@ -202,12 +205,16 @@ def render_view(
     rng: np.random.Generator | None = None,
     noise: float = 0.0,
     jpeg_quality: int | None = None,
+    blur_px: tuple[int, int] | None = None,
 ) -> np.ndarray:
-    """The camera image (HxWx3 uint8 BGR) at ``pose``: walls, ropes, defects, then attitude, noise and JPEG."""
+    """The camera image (HxWx3 uint8 BGR) at ``pose``: walls, distractors, ropes, defects, then attitude,
+    motion blur (a box kernel ``blur_px`` = (width, height)), noise and JPEG."""
     view = _View.of(pose, intrinsics)
     torch = _torch_gain(intrinsics, lighting.torch_cone_deg, lighting.torch_power)
     ambient = 255.0 * lighting.ambient
     image = _background(scene, view, torch, ambient)
+    for distractor in sorted(scene.distractors, key=lambda d: -view.to_camera(d.x_m, d.y_m)[1]):
+        _paint_distractor(image, scene, view, distractor, torch, ambient)
     bands = [band for rope in _far_to_near(scene, view) for band in _rope_bands(scene, view, rope)]
     if bands:
         _paint_bands(image, scene, view, bands, torch, ambient)
@@ -217,6 +224,8 @@ def render_view(
         image = cv2.warpAffine(image, _attitude_warp(intrinsics, pose.roll_rad, pose.pitch_rad),
                                (intrinsics.width_px, intrinsics.height_px), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_REPLICATE)
+    if blur_px is not None:
+        image = cv2.blur(image, blur_px, borderType=cv2.BORDER_REPLICATE)
     return _sensor(image, rng, noise, jpeg_quality)
 
 
@@ -286,21 +295,46 @@ def _rope_bands(scene: Scene, view: _View, rope: int) -> list[_Band]:
         silhouette = _silhouette(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m)
         if silhouette is None:
             continue
-        columns, coverage, u_px = _column_coverage(silhouette, view.intrinsics.width_px)
+        columns, coverage, u_px = _column_coverage(silhouette.left_px, silhouette.right_px, view.intrinsics.width_px)
         if columns.size:
             hits = _hit_rope(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m, u_px)
             bands.append(_Band(rope, columns, coverage, hits, z0_m, z1_m))
     return bands
 
 
-def _column_coverage(silhouette: _Silhouette, width_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Columns the silhouette touches, the fraction of each it covers, and the middle of the covered part."""
-    first = max(0, int(math.floor(silhouette.left_px + 0.5)))
-    last = min(width_px - 1, int(math.ceil(silhouette.right_px - 0.5)))
+def _column_coverage(left_px: float, right_px: float, width_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Columns a band between ``left_px`` and ``right_px`` touches, the fraction of each it covers, and the
+    middle of the covered part."""
+    first = max(0, int(math.floor(left_px + 0.5)))
+    last = min(width_px - 1, int(math.ceil(right_px - 0.5)))
     columns = np.arange(first, last + 1)
-    low = np.maximum(silhouette.left_px, columns - 0.5)
-    high = np.minimum(silhouette.right_px, columns + 0.5)
+    low = np.maximum(left_px, columns - 0.5)
+    high = np.minimum(right_px, columns + 0.5)
     return columns, np.minimum(high - low, 1.0), (low + high) / 2
+
+
+def _paint_distractor(image: np.ndarray, scene: Scene, view: _View, distractor: Distractor, torch: np.ndarray, ambient: float) -> None:
+    """Blend a distractor's flat face into ``image``: Lambertian under the torch, the same shade across its
+    width at a given depth (no strands), standing on the floor."""
+    ends = [view.project(distractor.x_m + side * distractor.width_m / 2, distractor.y_m, view.z_m) for side in (-1, 1)]
+    if None in ends:
+        return
+    left_px, right_px = sorted(end[0] for end in ends)
+    columns, coverage, u_px = _column_coverage(left_px, right_px, view.intrinsics.width_px)
+    if columns.size == 0:
+        return
+    _, dy = view.ray_directions(u_px)
+    depth_m = (distractor.y_m - view.y_m) / dy
+    albedo = DISTRACTOR_ALBEDO[distractor.kind]
+    gray = torch[:, columns] * (albedo * np.abs(dy) / depth_m**2).astype(np.float32)[None, :] + np.float32(ambient * albedo)
+    np.minimum(gray, 255.0, out=gray)
+    k = view.intrinsics
+    foot_v_px = k.cy_px + k.fy_px * (view.z_m - scene.floor_z_m) / depth_m
+    standing = np.arange(k.height_px)[:, None] <= foot_v_px[None, :]
+    weight = (coverage.astype(np.float32)[None, :] * standing)[:, :, None]
+    region = image[:, columns[0]:columns[-1] + 1].astype(np.float32)
+    region += weight * (gray[:, :, None] * DISTRACTOR_BGR[distractor.kind] - region)
+    image[:, columns[0]:columns[-1] + 1] = region + 0.5
 
 
 def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: list[_Band], torch: np.ndarray, ambient: float) -> None:

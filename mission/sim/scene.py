@@ -35,6 +35,24 @@ class WireEnd:
     """Angle of the wire above the horizontal (wires stick out along the lay, not straight out)."""
 
 
+DISTRACTOR_KINDS: tuple[str, ...] = ("rail", "cable")
+"""Things in a shaft that hang like a rope but are not one."""
+
+
+@dataclass(frozen=True)
+class Distractor:
+    """A vertical band that is not a rope: a guide rail's flat steel face or a flat rubber travelling cable.
+
+    Its face is flat, at ``y_m``, facing the drone (-y), ``width_m`` wide and centred on ``x_m``; it stands
+    on the floor and reaches above the view. Distractors are drawn behind the ropes.
+    """
+
+    kind: str
+    x_m: float
+    y_m: float
+    width_m: float
+
+
 @dataclass(frozen=True)
 class SceneDefect:
     """A placed defect with the geometry the simulator chose for it."""
@@ -70,6 +88,7 @@ class Scene:
     strand_phase_rad: tuple[float, ...]
     defects: tuple[SceneDefect, ...]
     floor_z_m: float = FLOOR_Z_M
+    distractors: tuple[Distractor, ...] = ()
 
     @classmethod
     def from_mission(cls, mission: Mission, seed: int | None = None) -> "Scene":

@@ -30,6 +30,8 @@ class SimTruth:
     frame_seq: int | None
     frame_pose: Pose | None
     frame_blackout: bool
+    active_faults: tuple[str, ...] = ()
+    """Kinds of the sim.faults active now."""
 
     def rope_truth_in_view(self) -> list[dict]:
         """Labels of the latest frame (the one ``frame()`` returns): [] before the first or when it is black."""

@@ -1,0 +1,430 @@
+"""The failsafes: each one's fault injected, and the tree's reaction checked (which branch ran, that the drone
+came down, the event in the log). First on a scripted drone and a fake clock, then in whole simulated flights
+on a 3 m shaft (the truth channel only checks what really happened), and a SIGTERM to ``ropescout run``."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import py_trees
+import pytest
+import yaml
+from py_trees.common import Access, Status
+
+from mission import compiler
+from mission.clock import SimClock
+from mission.compiler import compile_tree
+from mission.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.executive import Flight, TickOverruns
+from mission.failsafes import DrainEstimator
+from mission.geofence import ShaftEstimate
+from mission.loader import load_mission_text
+from mission.mission_file import Mission
+from mission.perception import GuardedPerception, PerceptionStep
+from mission.plugins import load_plugins, stage_specs
+from mission.rope_map import RopeMap
+from mission.types import CameraIntrinsics, Frame, PerceptionResult, RopeDetection, Telemetry
+
+STAGES = ["takeoff", "acquire_rope", "track_up", "land", "inspect"]
+PM = load_plugins()
+
+
+class ScriptedDrone:
+    """A drone whose telemetry the test sets; it remembers every command it was sent."""
+
+    def __init__(self) -> None:
+        self.commands: list[tuple] = []
+
+    def __getattr__(self, name: str):
+        return lambda *args: self.commands.append((name, *args))
+
+
+def flying(height_m: float = 2.0, battery: float = 0.9, link_age_s: float = 0.0) -> Telemetry:
+    return Telemetry(0.0, True, True, 0, 0, 0, 0, 0, 0, height_m, battery, link_age_s)
+
+
+class Harness:
+    """A compiled tree, its blackboard and a fake clock, ticked by hand (as in test_compiler)."""
+
+    def __init__(self, **mission_overrides: object) -> None:
+        raw = {"mission": "unit", "building": {"rope_length_m": 12}, "stages": [{"name": n} for n in STAGES]}
+        raw.update(mission_overrides)
+        self.mission = Mission.model_validate(raw)
+        self.clock = SimClock()
+        self.drone = ScriptedDrone()
+        self.events: list[str] = []
+        self.ctx = FlightContext(self.mission, self.drone, self.clock, RopeMap(), on_event=lambda t, what: self.events.append(what))
+        py_trees.blackboard.Blackboard.clear()
+        self.bb = py_trees.blackboard.Client(name="test")
+        self.bb.register_key(BLACKBOARD_TELEMETRY, access=Access.WRITE)
+        self.bb.register_key(BLACKBOARD_PERCEPTION, access=Access.WRITE)
+        self.root = compile_tree(self.ctx, stage_specs(PM), DrainEstimator())
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+
+    def node(self, name: str) -> py_trees.behaviour.Behaviour:
+        return next(n for n in self.root.iterate() if n.name == name)
+
+    def tick(self, telemetry: Telemetry, rope: bool = True, dt_s: float = 1 / 30) -> None:
+        """One tick at the clock's time; with ``rope`` the ropes are centred at 25 cm."""
+        perception = None
+        if rope:
+            det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)
+            perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
+            self.ctx.state.rope_last_seen_s = self.clock.now()
+        telemetry = replace(telemetry, time_s=self.clock.now())
+        self.ctx.shaft.integrate_telemetry(telemetry)
+        self.bb.set(BLACKBOARD_TELEMETRY, telemetry)
+        self.bb.set(BLACKBOARD_PERCEPTION, perception)
+        self.tree.tick()
+        self.clock.advance(dt_s)
+
+    def ticks(self, seconds: float, telemetry: Telemetry, rope: bool = True) -> None:
+        for _ in range(round(seconds * 30)):
+            self.tick(telemetry, rope)
+
+    def climb_to_tracking(self) -> None:
+        for _ in range(400):
+            self.tick(flying(1.0))
+            if self.node("Track up").status == Status.RUNNING:
+                return
+        pytest.fail("never reached Track up")
+
+    def last(self, command: str) -> tuple:
+        return next(c for c in reversed(self.drone.commands) if c[0] == command)
+
+
+def test_the_failsafes_run_in_the_documented_order() -> None:
+    h = Harness()
+    flight = [child.name for child in h.node("Flight").children]
+    fly = [child.name for child in h.node("Fly").children]
+    assert flight == ["Crash", "Operator stop", "Battery critical", "Link lost", "Return", "Fly", "Abort and land"]
+    assert fly == ["Link stale", "Cage", "Stages"]
+    labels = [line.split("── ")[1] for line in (compiler.__doc__ or "").splitlines() if "── " in line]
+    documented = [label.split(" ->")[0].split(" [")[0].strip() for label in labels]
+    assert documented == ["Flight", "Crashed", "Operator stop", "Battery critical", "Link lost", "Return required", "Fly",
+                          "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
+
+
+def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    h.ctx.shaft.xy_m = np.array([h.ctx.cage.x_max_m + 0.05, 0.15])  # drifted past the right wall's margin
+    h.ticks(0.5, flying(3.0))
+    assert h.node("Back off into the cage").status == Status.RUNNING
+    assert h.node("Track up").status == Status.RUNNING  # paused, not cancelled
+    _, forward, right, down, _yaw = h.last("set_velocity")
+    assert right < -0.1 and down == 0.0
+    assert any(e.startswith("failsafe: outside the cage") and "right wall" in e for e in h.events)
+    h.ctx.shaft.xy_m = np.array([h.ctx.cage.x_max_m - 0.15, 0.15])  # back inside by more than the hysteresis
+    h.ticks(0.5, flying(3.0))
+    assert h.node("Cage").status == Status.FAILURE and h.node("Track up").status == Status.RUNNING
+    assert h.events.count("take-off") == 1 and any(e.startswith("failsafe over: outside the cage") for e in h.events)
+    assert h.last("set_velocity")[3] < 0  # climbing again
+
+
+def test_battery_outranks_the_cage() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    h.ctx.shaft.xy_m = np.array([h.ctx.cage.x_min_m - 0.05, 0.15])
+    h.ticks(2.0, flying(10.0, battery=0.105))
+    assert h.node("Return and land").status == Status.RUNNING
+    assert h.node("Back off into the cage").status == Status.INVALID
+    _, forward, right, down, _yaw = h.last("set_velocity")
+    assert down > 0  # coming down, and steering back inside while it does
+    assert any(e.startswith("failsafe: battery low") for e in h.events)
+
+
+def test_a_stale_link_holds_and_the_mission_resumes_when_it_is_back() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    h.ticks(1.0, flying(3.0, link_age_s=0.8))
+    assert h.node("Hold for the link").status == Status.RUNNING and h.drone.commands[-1] == ("hold",)
+    h.ticks(0.5, flying(3.0))
+    assert h.node("Track up").status == Status.RUNNING
+    assert any(e.startswith("failsafe: link stale") for e in h.events)
+    assert any(e.startswith("failsafe over: link stale") for e in h.events)
+
+
+def test_a_link_stale_for_the_timeout_lands_now_and_keeps_saying_so() -> None:
+    h = Harness(safety={"link": {"hold_after_s": 0.5, "land_after_s": 2.0}})
+    h.climb_to_tracking()
+    h.ticks(1.5, flying(3.0, link_age_s=1.0))
+    assert h.node("Hold for the link").status == Status.RUNNING
+    h.ticks(1.0, flying(3.0, link_age_s=2.0))
+    assert h.node("Land for the link").status == Status.RUNNING
+    assert h.drone.commands[-3:] == [("land",)] * 3  # repeated: a lost command is sent again
+    assert h.ctx.state.landing_reason.startswith("link lost")
+
+
+def test_an_operator_stop_descends_and_lands() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    h.ctx.state.stop_requested = "SIGTERM"
+    h.ticks(0.5, flying(3.0, battery=0.05))  # even a critical battery waits behind the operator's landing
+    assert h.node("Stop and land").status == Status.RUNNING and h.last("set_velocity")[3] > 0
+    assert "failsafe: operator stop (SIGTERM)" in h.events and h.ctx.state.landing_reason == "operator stop (SIGTERM)"
+
+
+def test_an_operator_stop_before_take_off_never_takes_off() -> None:
+    h = Harness()
+    h.ctx.state.stop_requested = "SIGINT"
+    on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0)
+    for _ in range(5):
+        h.tick(on_ground)
+    assert ("takeoff",) not in h.drone.commands and h.node("Flight over").status == Status.SUCCESS
+
+
+def test_the_shaft_position_learns_the_velocity_bias_in_sight_and_carries_it_blind() -> None:
+    shaft = ShaftEstimate(rope_group_xy_m=(0.0, 0.4), fix_within_m=0.32)
+    biased = Telemetry(0.0, True, True, 0, 0, 0, 0, 0.1, 0, 1.0, 0.9, 0.0)  # reads 0.1 m/s right, truly still
+    for tick in range(30 * 15):  # 15 s holding 25 cm in front of the ropes, in sight
+        t_s = tick / 30
+        shaft.integrate_telemetry(replace(biased, time_s=t_s))
+        shaft.observe_rope(0.25, 0.0, t_s)
+    assert shaft.bias_m_s[1] == pytest.approx(0.1, abs=0.01) and shaft.xy_m == pytest.approx([0.0, 0.15], abs=0.01)
+    for tick in range(30 * 5):  # 5 s blind, holding still by its own (biased) estimate: it truly drifts left
+        shaft.integrate_telemetry(replace(biased, time_s=15 + tick / 30, velocity_right_m_s=0.0))
+    assert shaft.xy_m[0] == pytest.approx(-0.5, abs=0.05)
+
+
+def test_a_battery_sag_lowers_the_charge_but_not_the_measured_drain() -> None:
+    drain = DrainEstimator(prior_per_s=1 / 1500)
+    for tick in range(30 * 30):
+        t_s = tick / 30
+        drain.add(t_s, 0.9 - t_s / 1500 - (0.3 if t_s >= 20 else 0.0))
+    assert drain.per_s() == pytest.approx(1 / 1500, rel=0.05)
+
+
+# ------------------------------------------------------------------------------------ perception guard
+
+
+class ScriptedPlugins:
+    """Recognition that answers, raises or blocks as the test says."""
+
+    def __init__(self) -> None:
+        self.mode = "answer"
+        self.release = threading.Event()
+
+    def find_ropes(self, frame, telemetry):
+        if self.mode == "raise":
+            raise ValueError("bad frame")
+        if self.mode == "hang":
+            self.release.wait(10.0)
+        return [RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240))]
+
+    def distance_cm(self, frame, detection, telemetry):
+        return 25.0
+
+
+def guarded(timeout_s: float = 0.1) -> tuple[GuardedPerception, ScriptedPlugins, list[str]]:
+    mission = Mission.model_validate({"mission": "unit", "building": {"rope_length_m": 3}, "stages": [{"name": "takeoff"}],
+                                      "ropes": {"count": 1}, "pipeline": {"recognition": "paper"}})
+    plugins, events = ScriptedPlugins(), []
+    return GuardedPerception(PerceptionStep(mission, plugins), timeout_s, events.append), plugins, events
+
+
+def frame(seq: int) -> Frame:
+    return Frame(np.zeros((240, 320, 3), np.uint8), seq / 18, seq, CameraIntrinsics.ardrone_front())
+
+
+def test_a_plugin_that_raises_costs_its_frames_and_is_logged_once_with_a_count() -> None:
+    perceive, plugins, events = guarded()
+    assert perceive(frame(0), None).rope_in_sight
+    plugins.mode = "raise"
+    assert not any(perceive(frame(seq), None).rope_in_sight for seq in range(1, 6))
+    plugins.mode = "answer"
+    assert perceive(frame(6), None).rope_in_sight
+    perceive.close()
+    assert events == [
+        "perception: recognition plugin 'paper' raised ValueError: bad frame on frame 1 (later ones are counted)",
+        "perception: recognition plugin 'paper' raised on 5 frames",
+    ]
+
+
+def test_a_plugin_that_hangs_is_cut_off_at_the_limit_and_skipped_until_it_returns() -> None:
+    perceive, plugins, events = guarded(timeout_s=0.1)
+    plugins.mode = "hang"
+    started = time.monotonic()
+    assert not perceive(frame(0), None).rope_in_sight
+    assert time.monotonic() - started < 0.5
+    started = time.monotonic()
+    assert not perceive(frame(1), None).rope_in_sight  # still busy: skipped without waiting
+    assert time.monotonic() - started < 0.05
+    plugins.mode = "answer"
+    plugins.release.set()
+    time.sleep(0.1)
+    assert perceive(frame(2), None).rope_in_sight
+    perceive.close()
+    assert events[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s on frame 0")
+    assert events[-1] == "perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, 1 frames skipped while it was still busy"
+
+
+def test_ticks_that_overrun_their_period_are_counted() -> None:
+    events: list[str] = []
+    overruns = TickOverruns(1 / 30, events.append)
+    for compute_s in (0.01, 0.05, 0.02, 0.08):
+        overruns.add(compute_s)
+    assert events == ["tick overran its period: 50 ms > 33 ms (later ones are counted)"]
+    assert overruns.summary() == "ticks that overran the 33 ms period: 2 of 4 (longest 80 ms)"
+
+
+# ----------------------------------------------------------------------------------- simulated flights
+
+
+def short_mission(**overrides: object) -> dict:
+    """A 3 m shaft, the paper's pipeline (the stable baseline) fitted to the simulator's torch, and the overrides."""
+    raw: dict = {
+        "mission": "failsafe", "building": {"rope_length_m": 3}, "stages": STAGES,
+        "pipeline": {"recognition": "paper", "distance": "paper", "diameter": "paper", "defects": ["paper"],
+                     "options": {"paper": {"distance_a": -5.751, "distance_b": 61.443}}},
+        "sim": {"seed": 1},
+    }
+    for dotted, value in overrides.items():
+        *path, last = dotted.split(".")
+        section = raw
+        for key in path:
+            section = section.setdefault(key, {})
+        section[last] = value
+    return raw
+
+
+class Watched:
+    """A flight in the simulator, watched through the truth channel: the closest it came to a wall or a rope."""
+
+    def __init__(self, tmp_path: Path, raw: dict) -> None:
+        loaded = load_mission_text(yaml.safe_dump(raw), Path("failsafe.yaml"), stages=stage_specs(PM), pm=PM)
+        self.flight = Flight(loaded.mission, loaded.text, PM, tmp_path / "flight", seed=1)
+        self.closest_m = np.inf
+        self.longest_airborne_tick_s = 0.0
+        self._tick = self.flight.tick
+        self.flight.tick = self._watched_tick  # type: ignore[method-assign]
+
+    def _watched_tick(self) -> None:
+        started = time.monotonic()
+        self._tick()
+        truth = self.flight.drone.truth()
+        if truth.mode == "flying":
+            self.longest_airborne_tick_s = max(self.longest_airborne_tick_s, time.monotonic() - started)
+        scene, pose = truth.scene, truth.pose
+        self.closest_m = min(self.closest_m, scene.shaft_width_m / 2 - abs(pose.x_m), pose.y_m, scene.rope_y_m - pose.y_m)
+
+    def run(self) -> tuple[dict, list[str]]:
+        result = self.flight.run()
+        return result.report, [event["what"] for event in result.report["events"]]
+
+    def tree_ran(self, name: str) -> bool:
+        lines = (self.flight.flight_dir / "tree.jsonl").read_text().splitlines()
+        return any(json.loads(line)["statuses"].get(name) == "RUNNING" for line in lines)
+
+
+def landed_safely(watched: Watched, report: dict) -> bool:
+    truth = watched.flight.drone.truth()
+    return report["landed"] and truth.mode == "on ground" and truth.hit is None
+
+
+def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None:
+    watched = Watched(tmp_path, short_mission(**{"drone.battery.start_pct": 40,
+                                                 "sim.faults": [{"kind": "battery_sag", "at_s": 10, "magnitude": 0.31}]}))
+    report, events = watched.run()
+    assert "fault: battery sag of 31% of a full charge" in events
+    assert any(e.startswith("failsafe: battery low") for e in events) and watched.tree_ran("Return and land")
+    assert landed_safely(watched, report) and report["outcome"] == "incomplete"
+    assert report["battery_at_landing_pct"] > 8.0  # above the land-now level
+
+
+def test_the_cage_keeps_a_drone_drifting_blind_off_the_wall(tmp_path: Path) -> None:
+    faults = [{"kind": "velocity_bias", "at_s": 8, "duration_s": 40, "magnitude": 0.15, "direction_deg": 90},
+              {"kind": "camera_blackout", "at_s": 14, "duration_s": 10}]
+    watched = Watched(tmp_path, short_mission(**{"building.rope_length_m": 5, "sim.faults": faults,
+                                                 "safety.rope_lost": {"search_timeout_s": 4, "retries": 1}}))
+    report, events = watched.run()
+    assert any(e.startswith("failsafe: outside the cage") and "left wall" in e for e in events)
+    assert watched.tree_ran("Back off into the cage")
+    assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
+
+
+@pytest.mark.parametrize("kind", ["telemetry_freeze", "command_link_loss"])
+def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
+    watched = Watched(tmp_path, short_mission(**{"safety.link.land_after_s": 2.0,
+                                                 "sim.faults": [{"kind": kind, "at_s": 10, "duration_s": 4}]}))
+    report, events = watched.run()
+    stale = next(i for i, e in enumerate(events) if e.startswith("failsafe: link stale"))
+    lost = next(i for i, e in enumerate(events) if e.startswith("failsafe: link lost"))
+    assert stale < lost and watched.tree_ran("Hold for the link") and watched.tree_ran("Land for the link")
+    assert landed_safely(watched, report) and report["landing_reason"].startswith("link lost")
+
+
+def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Path) -> None:
+    watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "plugin_error", "at_s": 10, "duration_s": 1.5}]}))
+    report, events = watched.run()
+    assert any(e.startswith("perception: recognition plugin 'paper' raised InjectedPluginError") for e in events)
+    assert any(e.startswith("perception: recognition plugin 'paper' raised on ") for e in events)
+    assert report["outcome"] == "complete" and landed_safely(watched, report)
+
+
+def test_a_plugin_that_hangs_never_blocks_a_tick_beyond_the_limit(tmp_path: Path) -> None:
+    faults = [{"kind": "plugin_hang", "at_s": 10, "duration_s": 0.5, "magnitude": 1.0}]
+    watched = Watched(tmp_path, short_mission(**{"safety.perception_timeout_s": 0.1, "sim.faults": faults}))
+    report, events = watched.run()
+    assert watched.longest_airborne_tick_s < 0.1 + 0.15
+    assert any(e.startswith("perception: recognition plugin 'paper' did not answer within 0.1 s") for e in events)
+    assert report["outcome"] == "complete" and landed_safely(watched, report)
+
+
+def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(tmp_path: Path) -> None:
+    watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "camera_blackout", "at_s": 9, "duration_s": 5}]}))
+    report, events = watched.run()
+    assert events.index("fault: camera blackout for 5.0 s") < events.index("rope found again")
+    assert watched.tree_ran("Search by rope map (Track up)")
+    assert report["outcome"] == "complete" and landed_safely(watched, report)
+
+
+def test_sigterm_during_a_flight_lands_writes_the_report_and_exits_3(tmp_path: Path) -> None:
+    mission = tmp_path / "long.yaml"
+    mission.write_text(yaml.safe_dump(short_mission(**{"building.rope_length_m": 30})))
+    out = tmp_path / "out"
+    process = subprocess.Popen([sys.executable, "-m", "mission", "run", str(mission), "--out", str(out), "--quiet"],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and not any("rope acquired" in p.read_text() for p in out.glob("*/events.jsonl")):
+            assert process.poll() is None, process.communicate()
+            time.sleep(0.05)
+        process.send_signal(signal.SIGTERM)
+        stdout, stderr = process.communicate(timeout=120)
+    finally:
+        if process.poll() is None:
+            process.kill()
+    assert process.returncode == 3, stderr
+    (flight_dir,) = out.iterdir()
+    report = json.loads((flight_dir / "report.json").read_text())
+    assert report["landed"] and report["outcome"] == "incomplete" and report["landing_reason"] == "operator stop (SIGTERM)"
+    assert "failsafe: operator stop (SIGTERM)" in [e["what"] for e in report["events"]]
+    assert (flight_dir / "flight.json").is_file() and "operator stop (SIGTERM)" in stdout
+
+
+def test_a_second_stop_ends_the_flight_at_once_and_still_closes_the_folder(tmp_path: Path) -> None:
+    watched = Watched(tmp_path, short_mission())
+    flight, tick = watched.flight, watched.flight.tick
+
+    def tick_then_stop_twice() -> None:
+        tick()
+        if flight.ctx.flight_time_s() > 9.0 and len(flight.signals) < 2:
+            flight.request_stop("SIGINT")
+
+    flight.tick = tick_then_stop_twice  # type: ignore[method-assign]
+    result = flight.run()
+    events = [what for _t, what in flight.events]
+    assert result.exit_code == 4 and not result.summary.landed  # still in the air when the loop stopped
+    assert events.index("failsafe: operator stop (SIGINT)") < next(i for i, e in enumerate(events) if e.startswith("operator stop, again"))
+    assert (flight.flight_dir / "flight.json").is_file() and not (flight.flight_dir / "report.json").exists()
+    assert flight.drone.truth().mode == "landing"  # the last landing command was heard
