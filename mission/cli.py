@@ -19,10 +19,14 @@ from mission.compiler import preview_tree
 from mission.executive import EXIT_COMPLETE, Flight, inspect_and_report, new_flight_dir
 from mission.flight_log import FlightFolderError, FlightRecording
 from mission.loader import LoadedMission, MissionError, load_mission, load_mission_text
-from mission.plugins import Pipeline, PluginError, load_plugins, plugin_listing, stage_specs
+from mission.plugins import (
+    BLOCK_ENV, LOAD_ENV, TRACE_ENV, Pipeline, PluginError, drone_backends, load_plugins, plugin_listing, skipped_plugins,
+    stage_specs,
+)
 from mission.status import StatusView
 
 EXIT_BAD_INPUT = 2
+TRACE_HELP = f"log every plugin hook call and its time to stderr (or set {TRACE_ENV}=1)"
 
 
 class UsageError(Exception):
@@ -32,6 +36,7 @@ class UsageError(Exception):
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="ropescout", description="Fly and inspect elevator hoist ropes with a drone.")
     parser.add_argument("--version", action="version", version=f"ropescout {__version__}")
+    parser.add_argument("--trace-plugins", action="store_true", help=TRACE_HELP)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     run = commands.add_parser("run", help="fly a mission and write its flight folder and report")
@@ -52,13 +57,39 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("flight_dir", type=Path, metavar="FLIGHT_DIR")
     inspect.add_argument("--out", type=Path, help="where to write the report (default: the flight folder)")
 
+    campaign = commands.add_parser("campaign", help="fly many randomised seeds of a mission in the simulator and sum them up")
+    campaign.add_argument("mission", type=Path, metavar="MISSION.yaml")
+    campaign.add_argument("--seeds", type=int, required=True, metavar="N", help="fly seeds 0..N-1")
+    campaign.add_argument("--jobs", type=int, default=1, metavar="K", help="flights in parallel processes (default 1)")
+    campaign.add_argument("--out", type=Path, help="folder for the campaign folder (default: the mission's output.dir)")
+    campaign.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+
     plugins = commands.add_parser("plugins", help="list installed plugins and the hooks they implement")
-    plugins.add_argument("--json", action="store_true")
+    plugins.add_argument("--json", action="store_true", help="print a JSON list of {name, version, source, hooks}")
 
     commands.add_parser("schema", help="print the JSON Schema of the mission file")
 
     new = commands.add_parser("new", help="answer a few questions and get a mission file")
     new.add_argument("out", type=Path, nargs="?", metavar="OUT.yaml", help="where to write it (default: print it)")
+    dataset = commands.add_parser("dataset", help="export labelled frames from the simulator")
+    dataset.add_argument("mission", type=Path, metavar="MISSION.yaml", help="gives the camera, the ropes' lay and the shaft")
+    dataset.add_argument("--out", type=Path, required=True, help="new folder for the images, labels.jsonl and camera.json")
+    dataset.add_argument("--frames", type=int, default=500, help="how many frames (default 500)")
+    dataset.add_argument("--seed", type=int, help="sweep seed (default: the mission's sim.seed)")
+    dataset.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="override a mission value")
+
+    evaluate = commands.add_parser("eval", help="score perception against labelled frames (labels.jsonl)")
+    evaluate.add_argument("frames_dir", type=Path, metavar="FRAMES_DIR")
+    evaluate.add_argument("--pipeline", metavar="NAME", help="plugin set for every job (default: 'default' if installed, else 'paper')")
+    evaluate.add_argument("--mission", type=Path, metavar="MISSION.yaml", help="take the pipeline and its options from this mission")
+    evaluate.add_argument("--undersize-pct", type=float, default=6.0, help="diameter loss that counts as under-size (default 6)")
+    evaluate.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+
+    calibrate = commands.add_parser("calibrate", help="fit the paper's distance model to labelled frames")
+    calibrate.add_argument("frames_dir", type=Path, metavar="FRAMES_DIR")
+    calibrate.add_argument("--pipeline", metavar="NAME", default="paper", help="plugin set whose recognition finds the ropes (default paper)")
+    for command in commands.choices.values():  # the global flag is accepted after the command too
+        command.add_argument("--trace-plugins", action="store_true", default=argparse.SUPPRESS, help=TRACE_HELP)
     return parser
 
 
@@ -73,7 +104,7 @@ def cmd_run(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     out_dir = args.out if args.out is not None else Path(mission.output.dir)
     flight_dir = new_flight_dir(out_dir, mission.mission, mission.sim.seed)
     status = StatusView(quiet=args.quiet)
-    result = Flight(mission, loaded.text, pm, flight_dir, mission.sim.seed, realtime=args.realtime, status=status).run()
+    result = Flight(mission, loaded.flown_text, pm, flight_dir, mission.sim.seed, realtime=args.realtime, status=status).run()
     coverage = result.report.get("coverage", {})
     print(
         f"{result.summary.outcome}: {result.summary.landing_reason}; landed={result.summary.landed}, "
@@ -105,6 +136,23 @@ def cmd_inspect(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     return EXIT_COMPLETE
 
 
+def cmd_campaign(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    from mission.campaign import campaign_exit_code, run_campaign, table_text
+
+    if args.seeds < 1 or args.jobs < 1:
+        raise UsageError("--seeds and --jobs must be at least 1")
+    loaded = load_for(pm, args.mission)
+    if not drone_backends(pm)[loaded.mission.drone.backend].simulated:
+        raise UsageError(f"drone.backend {loaded.mission.drone.backend!r} is not simulated; a campaign flies only the simulator")
+    out_dir = args.out if args.out is not None else Path(loaded.mission.output.dir)
+    campaign = run_campaign(args.mission, loaded, pm, args.seeds, args.jobs, out_dir)
+    if args.json:
+        print(json.dumps(campaign.summary))
+    else:
+        print(f"{table_text(campaign.summary, campaign.scores, args.mission)}\nflights: {campaign.campaign_dir}")
+    return campaign_exit_code(campaign.scores)
+
+
 def cmd_plugins(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     listing = plugin_listing(pm)
     if args.json:
@@ -112,6 +160,9 @@ def cmd_plugins(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
         return EXIT_COMPLETE
     for entry in listing:
         print(f"{entry['name']} {entry['version']} ({entry['source']})\n    hooks: {', '.join(entry['hooks'])}")
+    skipped = skipped_plugins(pm)
+    if skipped:
+        print(f"not loaded ({LOAD_ENV}, {BLOCK_ENV}): {', '.join(skipped)}")
     return EXIT_COMPLETE
 
 
@@ -136,16 +187,62 @@ def cmd_new(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     return EXIT_COMPLETE
 
 
+def cmd_dataset(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    from mission.dataset import write_dataset
+
+    if args.frames < 1:
+        raise UsageError(f"--frames must be at least 1, not {args.frames}")
+    mission = load_for(pm, args.mission, args.set).mission
+    seed = mission.sim.seed if args.seed is None else args.seed
+    count = write_dataset(mission, args.out, args.frames, seed)
+    camera = mission.drone.camera
+    print(f"wrote {count} labelled frames ({camera.width_px}x{camera.height_px}, seed {seed}) to {args.out}")
+    return EXIT_COMPLETE
+
+
+def cmd_eval(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    from mission.dataset import FramesFolderError
+    from mission.evaluation import default_set_name, evaluate_with_counts, format_table, pipeline_for_set
+
+    if not 0 < args.undersize_pct <= 50:
+        raise UsageError(f"--undersize-pct must be in (0, 50], not {args.undersize_pct}")
+    base = load_for(pm, args.mission).mission if args.mission is not None else None
+    if base is not None and args.pipeline is None:
+        pipeline = Pipeline.from_mission(pm, base)
+    else:
+        pipeline = pipeline_for_set(pm, args.pipeline or default_set_name(pm), base)
+    try:
+        evaluation = evaluate_with_counts(args.frames_dir, pipeline, args.undersize_pct)
+    except FramesFolderError as exc:
+        raise UsageError(str(exc)) from exc
+    print(json.dumps(evaluation.figures, indent=2) if args.json else format_table(evaluation))
+    return EXIT_COMPLETE
+
+
+def cmd_calibrate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    from mission.calibrate import CalibrationError, calibrate, format_fit
+    from mission.dataset import FramesFolderError
+    from mission.evaluation import pipeline_for_set
+
+    try:
+        fit = calibrate(args.frames_dir, pipeline_for_set(pm, args.pipeline))
+    except (FramesFolderError, CalibrationError) as exc:
+        raise UsageError(str(exc)) from exc
+    print(format_fit(fit), end="")
+    return EXIT_COMPLETE
+
+
 COMMANDS = {
-    "run": cmd_run, "validate": cmd_validate, "tree": cmd_tree, "inspect": cmd_inspect,
+    "run": cmd_run, "validate": cmd_validate, "tree": cmd_tree, "inspect": cmd_inspect, "campaign": cmd_campaign,
     "plugins": cmd_plugins, "schema": cmd_schema, "new": cmd_new,
+    "dataset": cmd_dataset, "eval": cmd_eval, "calibrate": cmd_calibrate,
 }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        pm = load_plugins()
+        pm = load_plugins(trace=args.trace_plugins)
         return COMMANDS[args.command](args, pm)
     except MissionError as exc:
         print(str(exc), file=sys.stderr)

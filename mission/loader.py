@@ -24,6 +24,7 @@ from pydantic_core import ErrorDetails
 
 from mission.mission_file import Drone, Mission
 from mission.plugins import check_pipeline_names, options_for
+from mission.randomise import mission_yaml, randomised
 from mission.stages import StageParams, StageSpec
 
 Loc = tuple[str | int, ...]
@@ -39,6 +40,10 @@ _PLAIN_TAGS = {
     yaml.SequenceNode: {_YAML_TAG + "seq"},
 }
 """The tags a mission file may use (implicitly or written out), by kind of node."""
+_LINE_BREAKS = re.compile("[\n\r\v\f\x1c\x1d\x1e\x85\u2028\u2029]")
+"""What ``str.splitlines`` breaks at."""
+MAX_VALUES = 100_000
+"""More values than any mission needs: the limit that stops an alias bomb."""
 
 
 @dataclass(frozen=True)
@@ -54,9 +59,10 @@ class Problem:
     message: str
 
     def __str__(self) -> str:
+        message = _LINE_BREAKS.sub(lambda found: repr(found.group())[1:-1], self.message)  # one line, whatever a key holds
         if self.line == 0:
-            return f"{self.file}: {self.message}"
-        return f"{self.file}:{self.line}:{self.col}: {self.message}"
+            return f"{self.file}: {message}"
+        return f"{self.file}:{self.line}:{self.col}: {message}"
 
 
 class MissionError(Exception):
@@ -77,6 +83,9 @@ class LoadedMission:
     mission: Mission
     stage_params: tuple[StageParams, ...]
     """Parameters of ``mission.stages``, in order; empty when loaded without stage specs."""
+    flown_text: str
+    """What a flight records as its mission: ``text``, or every value as YAML when ``--set`` or ``sim.randomise``
+    changed the mission (so that ``ropescout inspect`` reads back the mission that was flown)."""
 
 
 @dataclass(frozen=True)
@@ -136,9 +145,14 @@ class _Builder:
         self.loader = loader
         self.marks = marks
         self.problems: list[Problem] = []
+        self.values = 0
 
     def value(self, node: yaml.Node, loc: Loc, key: _Spot | None = None) -> Any:
         spot = self.marks.node_spot(node)
+        self.values += 1
+        if self.values > MAX_VALUES:  # aliases of aliases grow exponentially ("billion laughs")
+            message = f"the file holds more than {MAX_VALUES} values once its aliases are expanded; a mission is far smaller"
+            raise MissionError([spot.problem(message)])
         self.marks.record(loc, key or spot, spot)
         if node.tag not in _PLAIN_TAGS[type(node)]:
             tag = node.tag.replace(_YAML_TAG, "!!")
@@ -224,7 +238,11 @@ def load_mission_text(
     problems += _whole_mission_problems(mission, pm, marks)
     if problems:
         raise MissionError(problems)
-    return LoadedMission(path=Path(path), text=text, mission=mission, stage_params=tuple(params))
+    randomise = mission.sim.randomise
+    if randomise:
+        mission = _randomised(mission, marks)
+    flown_text = mission_yaml(mission) if overrides or randomise else text
+    return LoadedMission(path=Path(path), text=text, mission=mission, stage_params=tuple(params), flown_text=flown_text)
 
 
 def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
@@ -284,6 +302,8 @@ def _compose(text: str, file: str) -> tuple[dict[str, Any], _Marks, list[Problem
             raise MissionError([marks.node_spot(root).problem(message)])
         builder = _Builder(loader, marks)
         data = builder.value(root, ())
+        if data is None:  # the whole mapping carries a tag that is not allowed
+            raise MissionError(builder.problems)
     except yaml.YAMLError as exc:
         raise MissionError([_syntax_problem(exc, text, file)]) from None
     except RecursionError:
@@ -446,6 +466,16 @@ def _check_stages(
 
 
 # -- whole-mission checks -----------------------------------------------------------------------------
+
+
+def _randomised(mission: Mission, marks: _Marks) -> Mission:
+    """The mission drawn from its seed (``sim.randomise``); a draw the model refuses is a problem there."""
+    try:
+        return randomised(mission)
+    except ValidationError as exc:
+        error = exc.errors(include_url=False)[0]
+        message = f"seed {mission.sim.seed} draws a mission that cannot be flown: {_at(tuple(error['loc']))}{error_text(error)}"
+        raise MissionError([marks.value(("sim", "randomise")).problem(f"sim.randomise: {message}")]) from None
 
 
 def _whole_mission_problems(mission: Mission, pm: pluggy.PluginManager | None, marks: _Marks) -> list[Problem]:

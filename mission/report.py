@@ -4,6 +4,7 @@ with each finding's evidence crop under ``evidence/``. Every file is written ato
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -56,7 +57,8 @@ def coverage_dict(coverage: Coverage) -> dict[str, Any]:
 
 def write_evidence_png(out_dir: Path, finding: Finding, ordinal: int) -> str:
     """Save a finding's evidence crop as a PNG under ``evidence/``; returns its path relative to ``out_dir``."""
-    relative = f"{EVIDENCE_DIR}/rope{finding.rope}_{finding.kind}_{ordinal:02d}_{finding.from_m:.2f}m.png"
+    kind = re.sub(r"[^A-Za-z0-9_-]+", "-", finding.kind)  # a plugin's kind must not name another folder
+    relative = f"{EVIDENCE_DIR}/rope{finding.rope}_{kind}_{ordinal:02d}_{finding.from_m:.2f}m.png"
     ok, png = cv2.imencode(".png", finding.evidence_image)
     if not ok:
         raise ValueError(f"evidence of frame {finding.evidence_seq} could not be encoded as PNG")

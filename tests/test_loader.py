@@ -32,7 +32,7 @@ stages:
   - track_up
   - land
   - inspect
-pipeline: {recognition: paper, distance: paper, defects: [paper], options: {paper: {distance_a: -3.1, distance_b: 38.6}}}
+pipeline: {recognition: paper, distance: paper, diameter: paper, defects: [paper], options: {paper: {distance_a: -3.1, distance_b: 38.6}}}
 sim:
   seed: 1
   defects:
@@ -236,8 +236,8 @@ def test_several_problems_are_all_reported_sorted_by_line() -> None:
         "m.yaml:3:18: building.rope_length_m: must be a number (got 'lots')",
         "m.yaml:5:16: ropes.count: must be less than or equal to 12 (got 40)",
         "m.yaml:8:22: drone.flight_budget_min: must be greater than 0 (got -5)",
-        "m.yaml:18:3: unknown key 'sed' in sim (did you mean 'seed'?); known: seed, turbulence, lighting, camera_noise, "
-        "jpeg_quality, camera_faults, defects, start_distance_m, start_offset_m",
+        "m.yaml:18:3: unknown key 'sed' in sim (did you mean 'seed'?); known: seed, randomise, turbulence, lighting, "
+        "camera_noise, jpeg_quality, faults, defects, start_distance_m, start_offset_m",
     ]
 
 
@@ -267,7 +267,7 @@ def test_yaml_syntax_error_at_the_parser_mark() -> None:
 
 def test_unclosed_bracket_names_where_it_opened() -> None:
     assert problems(demo_with("defects: [paper]", "defects: [paper")) == [
-        "m.yaml:15:120: YAML: while parsing a flow sequence at line 15, column 58, expected ',' or ']', but got '}'"
+        "m.yaml:15:137: YAML: while parsing a flow sequence at line 15, column 75, expected ',' or ']', but got '}'"
     ]
 
 
@@ -464,14 +464,14 @@ def test_unknown_plugin_and_backend(pm: pluggy.PluginManager) -> None:
 
 def test_plugin_options_are_checked_by_the_plugin(pm: pluggy.PluginManager) -> None:
     assert problems(demo_with("distance_b: 38.6", "distance_b: -1, distance_c: 2"), pm=pm) == [
-        "m.yaml:15:115: pipeline.options.paper.distance_b: must be greater than 0 (got -1)",
-        "m.yaml:15:119: unknown key 'distance_c' in pipeline.options.paper",
+        "m.yaml:15:132: pipeline.options.paper.distance_b: must be greater than 0 (got -1)",
+        "m.yaml:15:136: unknown key 'distance_c' in pipeline.options.paper",
     ]
 
 
 def test_options_for_a_plugin_the_pipeline_does_not_use() -> None:
     assert problems(demo_with("options: {paper:", "options: {papers:")) == [
-        "m.yaml:15:77: pipeline.options.papers: plugin 'papers' is not in this pipeline (did you mean 'paper'?); used: paper"
+        "m.yaml:15:94: pipeline.options.papers: plugin 'papers' is not in this pipeline (did you mean 'paper'?); used: paper"
     ]
 
 

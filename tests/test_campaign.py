@@ -1,0 +1,163 @@
+"""The campaign: a seed is a whole flight (``sim.randomise`` draws it), flights run in parallel processes,
+one JSON object sums them up against the simulator's truth, and ``run --seed S`` replays a seed exactly."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from mission import campaign
+from mission.campaign import FlightScore, defect_counts, error_score, fly_campaign, reason_category, summary_dict
+from mission.cli import main
+from mission.flight_log import TELEMETRY_FILE
+from mission.loader import load_mission, load_mission_text
+from mission.mission_file import PlacedDefect
+from mission.plugins import load_plugins, stage_specs
+
+ROOT = Path(__file__).resolve().parent.parent
+SMALL = """\
+mission: small
+building: {rope_length_m: 3}
+ropes: {count: 3}
+stages: [takeoff, acquire_rope, track_up, land, inspect]
+sim:
+  defects:
+    - {rope: 2, kind: rust, from_m: 1.5, to_m: 1.8, severity: 0.8}
+"""
+JSON_KEYS = {"flights", "landed", "complete", "incomplete", "unsafe", "collisions", "battery_at_landing_pct", "defects",
+             "failed_seeds", "sim_s", "wall_s"}
+PM = load_plugins()
+
+
+def load(text: str, *overrides: str):
+    return load_mission_text(text, Path("small.yaml"), stage_specs(PM), PM, overrides)
+
+
+def test_a_seed_draws_the_same_mission_every_time_and_seeds_differ() -> None:
+    first, again = load(SMALL, "sim.seed=5", "sim.randomise=true"), load(SMALL, "sim.seed=5", "sim.randomise=true")
+    assert first.mission == again.mission and first.flown_text == again.flown_text
+    drawn = {load(SMALL, f"sim.seed={seed}", "sim.randomise=true").mission.building.shaft for seed in range(6)}
+    assert len(drawn) == 6
+    assert load(SMALL).mission.building.shaft.width_m == 1.8  # without the switch nothing is drawn
+
+
+def test_the_draw_keeps_placed_defects_on_existing_ropes_and_stays_valid() -> None:
+    for path in sorted((ROOT / "missions").glob("*.yaml")):
+        plain = load_mission(path, stage_specs(PM), PM).mission
+        for seed in range(40):
+            mission = load_mission(path, stage_specs(PM), PM, [f"sim.seed={seed}", "sim.randomise=true"]).mission
+            assert mission.sim.defects == plain.sim.defects
+            assert all(defect.rope < mission.ropes.count for defect in mission.sim.defects)
+            assert mission.sim.faults[: len(plain.sim.faults)] == plain.sim.faults
+            assert mission.drone.battery.start_pct <= plain.drone.battery.start_pct
+            assert not mission.sim.randomise
+
+
+def test_extreme_missions_still_draw_valid_missions() -> None:
+    extreme = SMALL.replace("ropes: {count: 3}", "ropes: {count: 12, nominal_diameter_mm: 40, spacing_mm: 500}") + "  randomise: true\n"
+    for seed in range(30):
+        mission = load(extreme, f"sim.seed={seed}").mission
+        assert mission.ropes.spacing_mm > mission.ropes.nominal_diameter_mm and mission.ropes.count <= 12
+
+
+def test_the_flown_text_is_the_mission_as_flown() -> None:
+    plain = load(SMALL)
+    assert plain.flown_text == SMALL
+    drawn = load(SMALL, "sim.seed=3", "sim.randomise=true")
+    again = load_mission_text(drawn.flown_text, Path("flight/mission.yaml"), stage_specs(PM), PM)
+    assert again.mission == drawn.mission and "randomise: false" in drawn.flown_text
+
+
+def test_reasons_lose_their_figures() -> None:
+    assert reason_category("battery low: 23.1% left, descent needs 12.0%") == "battery low"
+    assert reason_category("battery critical (7.9% <= 8%)") == "battery critical"
+    assert reason_category("Track up (search on loss): gave up after 3 of 3 recoveries") == "Track up (search on loss)"
+    assert reason_category("mission complete") == "mission complete"
+
+
+def test_defects_are_scored_by_rope_and_height_within_half_a_metre() -> None:
+    placed = [PlacedDefect(rope=1, kind="rust", from_m=4.0, to_m=4.4), PlacedDefect(rope=2, kind="rouge", from_m=8.0, to_m=8.3),
+              PlacedDefect(rope=0, kind="rust", from_m=11.0, to_m=11.2)]
+    covered = {"spans_m": [[0.0, 10.0]]}
+    report = {"ropes": [
+        {"index": 0, "coverage": covered, "defects": []},  # its defect lies above the inspected stretch
+        {"index": 1, "coverage": covered, "defects": [{"from_m": 4.7, "to_m": 4.9}, {"from_m": 6.0, "to_m": 6.1}]},
+        {"index": 2, "coverage": covered, "defects": [{"from_m": 4.0, "to_m": 4.4}]},  # right height, wrong rope
+    ]}
+    assert defect_counts(report, placed) == (2, 1, 2)
+
+
+def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
+    def score(seed: int, outcome: str, reason: str, allowed: bool = True, collided: bool = False, battery: float | None = 50.0) -> FlightScore:
+        return FlightScore(seed, outcome, outcome != "unsafe", reason, reason, collided, battery, allowed, 2, 1, 1, 100.0, "")
+
+    scores = [score(0, "complete", "mission complete", battery=70.0), score(1, "incomplete", "battery low", allowed=False, battery=12.0),
+              score(2, "incomplete", "Track up (search on loss)"), score(3, "unsafe", "crashed: left wall", collided=True, battery=None),
+              error_score(4, "ValueError: boom")]
+    summary = summary_dict(scores, wall_s=12.34)
+    assert set(summary) == JSON_KEYS
+    assert summary["incomplete"] == {"battery low": 1, "Track up (search on loss)": 1}
+    assert summary["unsafe"] == {"crashed: left wall": 1, "executive error": 1}
+    assert summary["failed_seeds"] == [2, 3, 4] and summary["collisions"] == 1 and summary["landed"] == 3
+    assert summary["battery_at_landing_pct"] == {"min": 12.0, "median": 50.0}
+    assert summary["defects"] == {"placed": 8, "found": 4, "missed": 4, "false": 4}
+    assert campaign.campaign_exit_code(scores) == 4 and campaign.campaign_exit_code(scores[:3]) == 3
+
+
+def test_a_flight_that_raises_is_an_executive_error_not_a_crash(tmp_path: Path) -> None:
+    not_a_folder = tmp_path / "a-file"
+    not_a_folder.write_text("")
+    score = campaign.fly_seed(SMALL, "small.yaml", str(not_a_folder), 1)
+    assert (score.outcome, score.reason, score.seed, score.failed) == ("unsafe", "executive error", 1, True)
+
+
+def _die(mission_text: str, mission_path: str, campaign_dir: str, seed: int) -> FlightScore:
+    import os
+
+    os._exit(1)
+
+
+def test_a_worker_process_that_dies_is_an_executive_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(campaign, "fly_seed", _die)
+    scores = fly_campaign(SMALL, Path("small.yaml"), tmp_path, [0, 1], jobs=1)
+    assert [(s.seed, s.reason) for s in scores] == [(0, "executive error"), (1, "executive error")]
+
+
+def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_path: Path) -> None:
+    mission = tmp_path / "small.yaml"
+    mission.write_text(SMALL)
+    command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "3", "--jobs", "2", "--json", "--out", str(tmp_path / "c")]
+    done = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert done.returncode in (0, 3, 4) and "Traceback" not in done.stderr, done.stderr
+    summary = json.loads(done.stdout)
+    assert set(summary) == JSON_KEYS and summary["flights"] == 3
+    assert summary["landed"] + sum(summary["unsafe"].values()) == 3
+    assert summary["defects"]["found"] + summary["defects"]["missed"] == summary["defects"]["placed"]
+    assert summary["sim_s"] > 0 and summary["wall_s"] > 0
+    flights = sorted((tmp_path / "c").glob("campaign-small-*/small-*-seed*"))
+    assert [f.name[-5:] for f in flights] == ["seed0", "seed1", "seed2"]
+    replay = subprocess.run([sys.executable, "-m", "mission", "run", str(mission), "--seed", "1", "--set", "sim.randomise=true",
+                             "--out", str(tmp_path / "replay"), "--quiet"], capture_output=True, text=True, timeout=300)
+    assert "Traceback" not in replay.stderr, replay.stderr
+    (replayed,) = (tmp_path / "replay").glob("small-*-seed1")
+    assert (replayed / TELEMETRY_FILE).read_bytes() == (flights[1] / TELEMETRY_FILE).read_bytes()
+    assert (replayed / "mission.yaml").read_text() == (flights[1] / "mission.yaml").read_text()
+    assert json.loads((replayed / "report.json").read_text())["outcome"] == json.loads((flights[1] / "report.json").read_text())["outcome"]
+
+
+def test_the_table_lists_failed_seeds_with_their_replay_command(tmp_path: Path) -> None:
+    scores = [error_score(7, "ValueError: boom")]
+    table = campaign.table_text(summary_dict(scores, 1.0), scores, Path("missions/demo.yaml"))
+    assert "ropescout run missions/demo.yaml --seed 7 --set sim.randomise=true" in table
+    assert "executive error" in table and "unsafe" in table
+
+
+@pytest.mark.parametrize("args", [["missing.yaml", "--seeds", "2"], [str(ROOT / "missions" / "demo.yaml"), "--seeds", "0"],
+                                  [str(ROOT / "missions" / "demo.yaml"), "--seeds", "2", "--jobs", "0"]])
+def test_bad_campaign_input_is_one_line_and_exit_2(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["campaign", *args]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 1
