@@ -22,7 +22,7 @@ import tempfile
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import IO, Any, Iterator
+from typing import IO, Any, Callable, Iterator
 
 import cv2
 import numpy as np
@@ -175,10 +175,7 @@ class FlightRecorder:
         if not self._camera_written:
             write_atomic(self.flight_dir / CAMERA_FILE, json_text(camera_dict(frame.intrinsics), indent=2))
             self._camera_written = True
-        ok, jpeg = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
-        if not ok:
-            raise ValueError(f"frame {frame.seq}: the image could not be encoded as JPEG")
-        self._video.write(jpeg.tobytes())
+        self._video.write(frame.jpeg if frame.jpeg is not None else self._encode_jpeg(frame))
         self._video.flush()
         tracked = perception.tracked
         self._append(DETECTIONS_FILE, {
@@ -193,6 +190,13 @@ class FlightRecorder:
             "tracked": tracked.index if tracked is not None else None,
         })
         self._frames_written += 1
+
+    @staticmethod
+    def _encode_jpeg(frame: Frame) -> bytes:
+        ok, jpeg = cv2.imencode(".jpg", frame.image, [cv2.IMWRITE_JPEG_QUALITY, JPEG_QUALITY])
+        if not ok:
+            raise ValueError(f"frame {frame.seq}: the image could not be encoded as JPEG")
+        return jpeg.tobytes()
 
     def record_tick(self, telemetry: Telemetry, extra: dict[str, Any]) -> None:
         """Append one control tick: every Telemetry field plus ``extra`` (e.g. the command sent)."""
@@ -398,8 +402,11 @@ class FlightRecording:
         summary = _summary_from_dict(_read_json(summary_path, folder), folder) if summary_path.is_file() else None
         return cls(folder, _read_mission_text(folder), camera, records, summary)
 
-    def frames(self) -> Iterator[tuple[dict[str, Any], np.ndarray]]:
-        """(record, BGR image) per recorded frame, decoded lazily; frames whose JPEG is missing or damaged are skipped."""
+    def frames(self, decode: Callable[[dict[str, Any]], bool] = lambda record: True) -> Iterator[tuple[dict[str, Any], np.ndarray | None]]:
+        """(record, BGR image) per recorded frame, decoded lazily; frames whose JPEG is missing or damaged are skipped.
+
+        Frames whose record ``decode`` refuses come with None for the image, without the cost of decoding.
+        """
         video_path = self.flight_dir / VIDEO_FILE
         if not video_path.is_file():
             return
@@ -407,6 +414,9 @@ class FlightRecording:
         for index, jpeg in enumerate(iter_jpegs(video_path)):
             record = by_index.get(index)
             if record is None:
+                continue
+            if not decode(record):
+                yield record, None
                 continue
             image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_COLOR)
             if image is not None:

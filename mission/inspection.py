@@ -8,6 +8,7 @@ image row ``r`` lies at height ``h + d * (cy - r) / fy`` (rows above the princip
 from __future__ import annotations
 
 import dataclasses
+import math
 import statistics
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -244,10 +245,10 @@ class _Collector:
     failed_plugins: set[str] = field(default_factory=set)
     last_distance_m: float | None = None
 
-    def add_frame(self, record: dict[str, Any], image: np.ndarray) -> None:
+    def add_frame(self, record: dict[str, Any], image: np.ndarray | None) -> None:
+        """Count the frame's view towards coverage and, if its image is given, run the detectors on it."""
         if record["height_m"] is None:  # no height estimate (written as null): the frame cannot be placed
             return
-        frame = Frame(image=image, time_s=float(record["t_s"]), seq=int(record["seq"]), intrinsics=self.camera)
         height_m = float(record["height_m"])
         if record["distance_cm"] is not None:
             self.last_distance_m = float(record["distance_cm"]) / 100.0
@@ -261,6 +262,9 @@ class _Collector:
             self.seen_any.append(view)
             for rope in ropes_seen:
                 self.seen_by_rope[rope].append(view)
+        if image is None:
+            return
+        frame = Frame(image=image, time_s=float(record["t_s"]), seq=int(record["seq"]), intrinsics=self.camera)
         for detection in detections:
             if detection.index is not None:
                 self._add_defects(frame, detection, detection.index, record["distance_cm"], height_m, distance_m)
@@ -321,6 +325,30 @@ class _Collector:
             self.events.append(FlightEvent(frame.time_s, f"defect plugin {name} failed on frame {frame.seq}: {type(exc).__name__}: {exc}"))
 
 
+class HeightSampler:
+    """Picks, per ``step_m`` of height, the recorded frame that saw the ropes closest (every frame for 0).
+
+    Consecutive frames overlap almost wholly, so running the detectors on each adds time, not
+    evidence; the closest view has the most pixels across each rope.
+    """
+
+    def __init__(self, records: Sequence[dict[str, Any]], step_m: float) -> None:
+        self.step_m = step_m
+        best: dict[int, tuple[float, int]] = {}
+        for record in records:
+            if step_m <= 0 or record.get("height_m") is None or not record.get("detections"):
+                continue
+            height_bin = round(float(record["height_m"]) / step_m)
+            distance_cm = record.get("distance_cm")
+            rank = float(distance_cm) if distance_cm is not None else math.inf
+            if height_bin not in best or rank < best[height_bin][0]:
+                best[height_bin] = (rank, record["video_index"])
+        self._chosen = {video_index for _rank, video_index in best.values()}
+
+    def __call__(self, record: dict[str, Any]) -> bool:
+        return self.step_m <= 0 or record["video_index"] in self._chosen
+
+
 def mission_camera(mission: Mission) -> CameraIntrinsics:
     """The intrinsics the mission file's camera section describes."""
     spec = mission.drone.camera
@@ -333,7 +361,8 @@ def inspect_flight(recording: FlightRecording, mission: Mission, pipeline: Pipel
     limit_mm = mission.ropes.reference_mm * (1 - mission.inspection.undersize_pct / 100)
     diameter = getattr(pipeline, "diameter_mm", None)
     collector = _Collector(camera, mission.ropes.reference_mm, limit_mm, defect_sources(pipeline), diameter)
-    for record, image in recording.frames():
+    sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100)
+    for record, image in recording.frames(decode=sampler):
         collector.add_frame(record, image)
     length_m = mission.building.rope_length_m
     observations = collector.observations + collector.undersize_observations()

@@ -115,6 +115,7 @@ class Inspection(Strict):
     undersize_pct: float = Field(6.0, gt=0, le=50, description="Diameter loss against the reference that condemns a rope (lifts 6, cranes 10)")
     merge_gap_m: float = Field(0.3, ge=0, le=10, description="Findings closer than this along a rope are one finding")
     min_frames: int = Field(2, ge=1, le=100, description="Frames a finding must appear in to be reported")
+    height_step_cm: float = Field(2.0, ge=0, le=50, description="Inspect one recorded frame per this much height (0: every frame)")
 
 
 class RopeMapSettings(Strict):

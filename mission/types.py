@@ -42,12 +42,17 @@ class CameraIntrinsics:
 
 @dataclass(frozen=True, eq=False)
 class Frame:
-    """One camera image (HxWx3 uint8 BGR) with its capture time and sequence number."""
+    """One camera image (HxWx3 uint8 BGR) with its capture time and sequence number.
+
+    ``jpeg`` holds the bytes a camera that compresses to JPEG sent, so the flight log records them
+    as they came instead of compressing the image a second time.
+    """
 
     image: np.ndarray
     time_s: float
     seq: int
     intrinsics: CameraIntrinsics
+    jpeg: bytes | None = None
 
 
 @dataclass(frozen=True)

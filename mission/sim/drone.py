@@ -27,7 +27,7 @@ from mission.mission_file import Mission
 from mission.sim.battery import Battery
 from mission.sim.dynamics import MAX_YAW_RATE_RAD_S, BodyState, FlightMode, Quadrotor, StateEstimator, obstacle_hit
 from mission.sim.faults import FaultSchedule
-from mission.sim.render import Pose, blackout_view, render_view
+from mission.sim.render import Pose, blackout_view, jpeg_round_trip, render_view
 from mission.sim.scene import Scene
 from mission.sim.truth import SimTruth
 from mission.types import CameraIntrinsics, Command, Frame, Telemetry
@@ -320,8 +320,9 @@ class SimDrone:
         sim = self._mission.sim
         rng = np.random.default_rng([self._seed, CAMERA_STREAM, exposure.seq])
         if exposure.blackout:
-            image = blackout_view(self._intrinsics, rng, sim.camera_noise, sim.jpeg_quality)
+            image = blackout_view(self._intrinsics, rng, sim.camera_noise)
         else:
             lighting = sim.lighting.model_copy(update={"torch_power": 0.0}) if exposure.torch_off else sim.lighting
-            image = render_view(self._scene, exposure.pose, self._intrinsics, lighting, rng, sim.camera_noise, sim.jpeg_quality)
-        return Frame(image=image, time_s=exposure.time_s, seq=exposure.seq, intrinsics=self._intrinsics)
+            image = render_view(self._scene, exposure.pose, self._intrinsics, lighting, rng, sim.camera_noise)
+        image, jpeg = jpeg_round_trip(image, sim.jpeg_quality)
+        return Frame(image=image, time_s=exposure.time_s, seq=exposure.seq, intrinsics=self._intrinsics, jpeg=jpeg)

@@ -447,8 +447,13 @@ def _sensor(image: np.ndarray, rng: np.random.Generator | None, noise: float, jp
         image = cv2.subtract(cv2.add(image, positive[window].reshape(image.shape)), negative[window].reshape(image.shape))
     if jpeg_quality is None:
         return image
-    _, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)])
-    return cv2.imdecode(encoded, cv2.IMREAD_COLOR)
+    return jpeg_round_trip(image, jpeg_quality)[0]
+
+
+def jpeg_round_trip(image: np.ndarray, quality: int) -> tuple[np.ndarray, bytes]:
+    """The image as a camera that compresses to JPEG delivers it, and the JPEG bytes it sent."""
+    _, encoded = cv2.imencode(".jpg", image, [cv2.IMWRITE_JPEG_QUALITY, int(quality)])
+    return cv2.imdecode(encoded, cv2.IMREAD_COLOR), encoded.tobytes()
 
 
 # -------------------------------------------------------------------------------------------- truth
