@@ -248,6 +248,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(str(exc), file=sys.stderr)
     except (PluginError, FlightFolderError, UsageError, FileExistsError) as exc:
         print(f"ropescout: {exc}", file=sys.stderr)
+    except ConnectionError as exc:
+        print(f"ropescout: the drone did not connect: {exc}", file=sys.stderr)
     except (EOFError, KeyboardInterrupt):
         print("ropescout: interrupted", file=sys.stderr)
     return EXIT_BAD_INPUT

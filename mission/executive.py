@@ -141,6 +141,7 @@ class Flight:
         self.clock: Clock = SimClock() if self.simulated else WallClock()
         self.wall = WallClock()
         self.drone: Drone = backend.make(mission, self.clock, seed)
+        self.drone.connect()  # before anything is written: a drone that does not answer leaves no folder
         self.realtime = realtime
         self.status = status or StatusView(quiet=True)
         self.flight_dir = flight_dir
@@ -187,7 +188,6 @@ class Flight:
         """Fly until the tree finishes (landed and inspected) or the drone is lost; always leave a report."""
         period_s = 1.0 / self.mission.drone.control_hz
         deadline_s = 60 * self.mission.drone.flight_budget_min + OVERRUN_ALLOWANCE_S
-        self.drone.connect()
         try:
             with operator_signals(self.request_stop):
                 while self.root.status in (Status.INVALID, Status.RUNNING) and not self._stop_at_once():

@@ -53,3 +53,13 @@ def test_schema_is_json_with_the_top_level_sections(capsys):
 def test_inspect_of_a_folder_that_is_not_a_flight_is_exit_2(tmp_path, capsys):
     assert main(["inspect", str(tmp_path)]) == 2
     assert str(tmp_path) in capsys.readouterr().err
+
+
+def test_a_drone_that_does_not_answer_is_one_line_and_leaves_no_flight_folder(tmp_path, capsys):
+    mission = tmp_path / "tello.yaml"
+    mission.write_text((MISSIONS / "demo.yaml").read_text().replace("backend: sim", "backend: tello\n  uri: \"127.0.0.1;command_port=9;state_port=0;video=off;connect_timeout_s=0.5\""))
+    out = tmp_path / "flights"
+    assert main(["run", str(mission), "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("ropescout: the drone did not connect") and err.count("\n") == 1
+    assert not out.exists() or not any(out.iterdir())

@@ -103,7 +103,7 @@ def rope_distances_m(
 
 def _width_distance_m(band: RopeBand, options: Settings, camera: CameraIntrinsics) -> float | None:
     """Distance at which a rope of the nominal diameter would look as wide as ``band`` (None without a nominal)."""
-    if options.nominal_diameter_mm is None:
+    if options.nominal_diameter_mm is None or band.guessed:
         return None
     half_angle = (bearing_rad(band.right_px, camera) - bearing_rad(band.left_px, camera)) / 2
     return options.nominal_diameter_mm / 2000 / math.sin(max(half_angle, 1e-6))

@@ -2,7 +2,7 @@
 
 The torch's brightness and falloff scale all three channels alike, so chromaticity (each channel over
 their sum) ignores them; dividing by the chromaticity of the rope's least coloured pixels removes the
-torch's and the steel's tint. On that balanced colour rust is orange (hue about 20 degrees) and rouge a
+torch's and the steel's tint. On that balanced colour rust is orange (hue about 22 degrees) and rouge a
 dark red (hue about 4 degrees) whatever their strength, since a partial patch only dilutes towards grey.
 """
 
@@ -84,7 +84,8 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
     A kind is reported when its pixels form one patch of at least ``colour_patch_min`` squared interior
     widths: a patch's pixels scatter in hue (noise, JPEG's chroma blur), so a rouge patch has a few pixels
     at rust's hue and the other way round, but scattered; and where a rust and a rouge patch overlap the
-    blend takes both kinds' pixels, so classing whole patches by their majority would lose one kind."""
+    blend takes both kinds' pixels, so classing whole patches by their majority would lose one kind. Where
+    a patch of each kind shows, the smaller must be clearly of its kind (``FRINGE_HUE_DEG``)."""
     pixels, inside, (x0, y0) = rope_pixels(frame, band)
     interior = int(np.count_nonzero(inside))
     if interior == 0:
@@ -92,7 +93,7 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
     hue, saturation, (rows, columns) = balanced_hsv(pixels, inside)
     coloured = saturation >= options.colour_sat_min
     least = max(MIN_PIXELS, options.colour_fraction_min * interior)
-    patch_px = max(least, options.colour_patch_min * (2 * INTERIOR_FRACTION * band.width_px / 2) ** 2)
+    patch_px = max(least, options.colour_patch_min * (INTERIOR_FRACTION * band.width_px) ** 2)
     patches = {}
     for kind, (low, high) in (("rust", options.rust_hue_deg), ("rouge", options.rouge_hue_deg)):
         chosen = coloured & (hue >= low) & (hue < high)

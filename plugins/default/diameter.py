@@ -35,7 +35,7 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     if last - first < MIN_WINDOW_ROWS:  # the rope does not reach the middle row
         return None
     profile = band.aligned.pixels[first:last].mean(axis=0)
-    left, right = left_edge_px(profile, smeared=False), right_edge_px(profile, smeared=False)
+    left, right = left_edge_px(profile), right_edge_px(profile)
     if left is None or right is None:
         return None
     origin_px = band.aligned.image_column_px(0.0, band.line.middle_row_px)

@@ -1,6 +1,7 @@
 """Rope recognition: bright bands in strip profiles, joined into straight lines, kept only if they look
 like a rope: they carry the strand texture, or (when motion blur or a clipped camera hides it) they
-are round (limb-darkened) or clipped, where rails and cables are flat; sub-pixel edges on the middle row.
+are round (limb-darkened), clipped with the wall dark beside them, or glaring (far brighter than any rail
+or cable can be), where rails and cables are flat and dull; sub-pixel edges on the middle row.
 
 A frame without such a band has no rope: a black frame and a bare wall give no band, a guide rail or a
 travelling cable gives a band without strands, flat across, and wider than a rope when it is clipped.
@@ -27,6 +28,7 @@ CLIPPED_LEVEL = 230
 """A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""
 CLIPPED_FRACTION = 0.5
 DARK_BESIDE = 0.5
+"""A clipped band needs the wall beside it darker than this fraction of its peak (see ``dark_beside``)."""
 STANDING_OUT = 3.0
 """A textureless round band must be this many times brighter than the wall beside it."""
 FLAT_MODULATION = 0.04
@@ -41,6 +43,8 @@ FACE_FRACTION = 0.85
 """Columns whose strands are timed: those within this fraction of the radius from the axis."""
 TEXTURELESS_SCORE = 0.5
 """Score of a rope recognised without its strands (clipped or blurred): a textured one scores its SNR / 100."""
+GUESSED_WIDTH = 1.5
+"""Width of a lone border-cut rope without strands, in widths of the part in view (see ``_guessed_band``)."""
 JOIN_PX = 3.0
 """How far a run may lie from its chain's prediction in the next strip."""
 
@@ -58,6 +62,8 @@ class RopeBand:
     aligned: AlignedRope
     face_columns: np.ndarray
     """Crop columns whose strands were timed (matching ``texture.column_frequency``)."""
+    guessed: bool = False
+    """Whether a side cut off by the border was guessed (no strands, no neighbours): its width is no measure."""
 
     @property
     def width_px(self) -> float:
@@ -103,7 +109,8 @@ def rope_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics) ->
 
 
 def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
-    """The band along ``line`` if it looks like a rope: strands, or round, or clipped."""
+    """The band along ``line`` (in ``gray``: the brightest channel) if it looks like a rope: strands, or round,
+    clipped or glaring."""
     half_px = int(math.ceil(line.width_px / 2)) + WALL_MARGIN_PX
     aligned = align_rope(gray, line, half_px, line.first_row, line.last_row)
     profile = aligned.pixels.mean(axis=0)
@@ -222,12 +229,25 @@ def _rope_band(c: _Candidate, radius_m: float, depth_m: float | None, options: S
         elif depth_m is not None:
             distance_m = depth_m / math.cos(seen_rad) + radius_m
         else:
-            return None
+            return _guessed_band(c, seen_px, seen_is_left, camera)
         left_px, right_px = completed_edges_px(seen_px, seen_is_left, distance_m, radius_m, camera)
     center_px = axis_column_px(left_px, right_px, camera)
     if not 0 <= center_px <= camera.width_px - 1:
         return None
     return RopeBand(line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns)
+
+
+def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: CameraIntrinsics) -> RopeBand:
+    """A lone rope cut by the border whose strands do not show (close to a glaring torch): only one edge and
+    the border are known. Its axis is taken to be in view (or it would hardly be a rope in view), so the
+    part in view is between half and all of its width: 1.5 times that part is the guess, off by at most a
+    quarter of the width (the axis within half a width, where a detection is judged; the position class
+    exact, since the unseen edge is beyond the border either way)."""
+    seen_part_px = (camera.width_px - 0.5 - seen_px) if seen_is_left else (seen_px + 0.5)
+    other_px = seen_px + GUESSED_WIDTH * seen_part_px * (1 if seen_is_left else -1)
+    left_px, right_px = (seen_px, other_px) if seen_is_left else (other_px, seen_px)
+    center_px = axis_column_px(left_px, right_px, camera)
+    return RopeBand(c.aligned.line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, guessed=True)
 
 
 def face_columns(aligned: AlignedRope, width_px: float) -> np.ndarray:

@@ -1,0 +1,378 @@
+"""MavlinkDrone: a PX4 or ArduPilot multicopter over MAVLink (pymavlink) behind ``mission.drone.Drone``.
+
+Two named threads own the link once ``connect()`` has found the vehicle: ``mavlink-rx`` reads every
+message into ``VehicleState``; ``mavlink-tx`` sends the ground-station heartbeat (1 Hz), advances the
+current command procedure, and re-sends the body-velocity setpoint at ``SETPOINT_RATE_HZ`` (the
+executive's latest, or zero velocity once the executive has been silent for ``SETPOINT_TIMEOUT_S``).
+The executive's calls only swap shared state under a lock, so they never wait for the radio: with the
+link gone the adapter keeps sending hold setpoints, ``telemetry().link_age_s`` grows, nothing blocks.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+from collections import deque
+from typing import Any
+
+from mission.clock import Clock
+from mission.mission_file import Mission
+from mission.types import Command, Frame, Telemetry
+from plugins.mavlink.protocol import (
+    AUTOPILOTS,
+    FORCE_DISARM_MAGIC,
+    GCS_COMPONENT_ID,
+    GCS_SYSTEM_ID,
+    MAV_AUTOPILOT_INVALID,
+    MAV_CMD_COMPONENT_ARM_DISARM,
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_CMD_SET_MESSAGE_INTERVAL,
+    MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_STATE_ACTIVE,
+    MAV_TYPE_GCS,
+    MESSAGE_IDS,
+    TELEMETRY_RATES_HZ,
+    VELOCITY_YAW_RATE_TYPE_MASK,
+    Autopilot,
+)
+from plugins.mavlink.state import Ack, VehicleState
+from plugins.mavlink.steps import DONE, WAITING, CommandStep, Step, StreamMode, WaitStep
+from plugins.real_drone import (
+    HOLD,
+    SetpointWatchdog,
+    ThreadedCamera,
+    Worker,
+    clip_command,
+    float_option,
+    import_extra,
+    opencv_camera,
+    parse_uri,
+)
+
+log = logging.getLogger("ropescout.drones.mavlink")
+
+DEFAULT_ADDRESS = "udpin:0.0.0.0:14550"
+DEFAULT_OPTIONS = {"camera": "", "takeoff_m": "1.0", "heartbeat_timeout_s": "10", "baud": "57600"}
+SETPOINT_RATE_HZ = 20.0
+GCS_HEARTBEAT_PERIOD_S = 1.0
+RECEIVE_TIMEOUT_S = 0.05
+PX4_STREAM_BEFORE_OFFBOARD_S = 1.0
+"""PX4 accepts OFFBOARD only after setpoints have streamed for more than a second."""
+TAKEOFF_TIMEOUT_S = 30.0
+
+
+def split_address(address: str, baud: int) -> tuple[str, int]:
+    """pymavlink's device and baud rate for ``serial:/dev/ttyACM0:57600`` (or any pymavlink address)."""
+    if address.startswith("serial:"):
+        device, sep, rate = address[len("serial:"):].rpartition(":")
+        if sep and rate.isdigit():
+            return device, int(rate)
+        return address[len("serial:"):], baud
+    return address, baud
+
+
+class MavlinkDrone:
+    """A PX4 or ArduPilot vehicle flown in GUIDED / OFFBOARD with body-velocity setpoints."""
+
+    def __init__(self, mission: Mission, clock: Clock, seed: int = 0) -> None:
+        self._mavutil: Any = import_extra("pymavlink.mavutil", "mavlink", "mavlink")
+        uri = mission.drone.uri
+        address, options = parse_uri(uri, "mavlink", DEFAULT_ADDRESS, DEFAULT_OPTIONS)
+        self._device, self._baud = split_address(address, int(float_option(options, "baud", 1200, 4_000_000, uri)))
+        self._takeoff_m = float_option(options, "takeoff_m", 0.3, 10.0, uri)
+        self._heartbeat_timeout_s = float_option(options, "heartbeat_timeout_s", 0.1, 120.0, uri)
+        self._mission = mission
+        self._clock = clock
+        self._camera: ThreadedCamera | None = (
+            opencv_camera(options["camera"], mission, clock, "mavlink-camera") if options["camera"] else None
+        )
+        self._lock = threading.Lock()
+        self._state = VehicleState()
+        self._setpoint = SetpointWatchdog(clock)
+        self._procedure: deque[Step] = deque()
+        self._procedure_name = ""
+        self._landing = False
+        self._refusal: str | None = None
+        self._stream_on = True
+        self._streaming_since_s: float | None = None
+        self._conn: Any = None
+        self._autopilot: Autopilot | None = None
+        self._target = (1, 1)
+        self._boot_s = clock.now()
+        self._last_heartbeat_s = -math.inf
+        self._rx = Worker("mavlink-rx", 0.0, self._receive)
+        self._tx = Worker("mavlink-tx", 1.0 / SETPOINT_RATE_HZ, self._transmit)
+
+    # ------------------------------------------------------------------------------- Drone interface
+
+    def connect(self) -> None:
+        """Open the link, wait for the autopilot's heartbeat and a battery reading, start the threads."""
+        try:
+            self._conn = self._mavutil.mavlink_connection(
+                self._device, baud=self._baud, source_system=GCS_SYSTEM_ID, source_component=GCS_COMPONENT_ID,
+            )
+        except Exception as exc:
+            raise ConnectionError(f"cannot open the MAVLink link {self._device!r}: {exc}") from exc
+        try:
+            self._wait_for_vehicle()
+        except ConnectionError:
+            self._conn.close()
+            raise
+        self._request_telemetry()
+        self._rx.start()
+        self._tx.start()
+        if self._camera is not None:
+            self._camera.start()
+
+    def close(self) -> None:
+        """Stop the threads and close the link (the autopilot's own failsafe takes over if still flying)."""
+        self._tx.stop()
+        self._rx.stop()
+        if self._camera is not None:
+            self._camera.close()
+        if self._conn is not None:
+            self._conn.close()
+
+    def takeoff(self) -> None:
+        """Start the autopilot's take-off procedure (mode, arming, climb to ``takeoff_m``); returns at once."""
+        with self._lock:
+            if self._procedure_name == "take-off" or self._state.flying() or self._autopilot is None:
+                return
+            self._refusal = None
+            self._stream_on = True
+            self._landing = False
+            self._state.mark_ground()
+            self._start_procedure("take-off", self._takeoff_steps(self._autopilot))
+
+    def land(self) -> None:
+        """Send MAV_CMD_NAV_LAND until the vehicle accepts it or is down; hold meanwhile; returns at once."""
+        with self._lock:
+            if self._landing:
+                return
+            self._landing = True
+            self._start_procedure("land", [CommandStep(
+                "land", MAV_CMD_NAV_LAND, (0.0,) * 7, attempts=None, done_when=lambda: not self._state.flying(),
+            )])
+
+    def hold(self) -> None:
+        """Zero velocity setpoint (refreshes the setpoint watchdog)."""
+        self.set_velocity(0.0, 0.0, 0.0, 0.0)
+
+    def emergency_stop(self) -> None:
+        """Force-disarm (motors stop, in the air too), re-sent until the vehicle reports disarmed."""
+        with self._lock:
+            self._stream_on = False
+            self._landing = True
+            self._start_procedure("emergency stop", [CommandStep(
+                "emergency stop", MAV_CMD_COMPONENT_ARM_DISARM, (0.0, float(FORCE_DISARM_MAGIC), 0, 0, 0, 0, 0),
+                attempts=None, ack_timeout_s=0.2, done_when=lambda: not self._state.armed,
+            )])
+
+    def set_velocity(self, forward_m_s: float, right_m_s: float, down_m_s: float, yaw_rate_rad_s: float) -> None:
+        """Body-frame velocity setpoint within the mission's limits; latest wins (ignored once landing)."""
+        if self._landing:
+            return
+        self._setpoint.set(clip_command(self._mission, Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)))
+
+    def telemetry(self) -> Telemetry:
+        """The latest telemetry; ``link_age_s`` is the time since the vehicle's last message."""
+        with self._lock:
+            return self._state.telemetry(self._clock.now())
+
+    def frame(self) -> Frame | None:
+        """The latest frame of the optional camera (``;camera=SOURCE`` in the URI), or None."""
+        return self._camera.latest() if self._camera is not None else None
+
+    # --------------------------------------------------------------------------------- extra state
+
+    @property
+    def autopilot(self) -> Autopilot | None:
+        """The autopilot found on connect."""
+        return self._autopilot
+
+    @property
+    def takeoff_refusal(self) -> str | None:
+        """Why the last take-off was refused or failed (arming denied, mode refused...), or None."""
+        with self._lock:
+            return self._refusal
+
+    # ------------------------------------------------------------------------------------ connecting
+
+    def _wait_for_vehicle(self) -> None:
+        """Read until an autopilot heartbeat and a battery reading have arrived (heartbeating meanwhile)."""
+        deadline_s = time.monotonic() + self._heartbeat_timeout_s
+        while time.monotonic() < deadline_s:
+            if self._clock.now() - self._last_heartbeat_s >= GCS_HEARTBEAT_PERIOD_S:
+                self._send_heartbeat()  # over udpout/tcp the vehicle only learns of us this way
+            msg = self._conn.recv_match(blocking=True, timeout=0.1)
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            if self._autopilot is None:
+                self._identify(msg)
+            elif msg.get_srcSystem() == self._target[0]:
+                self._state.handle(msg, self._clock.now(), self._target[1])
+                if self._state.battery_fraction is not None:
+                    return
+        if self._autopilot is None:
+            raise ConnectionError(
+                f"no autopilot heartbeat on {self._device!r} within {self._heartbeat_timeout_s:g} s: "
+                "is the vehicle on, and the URI right (e.g. udpin:0.0.0.0:14550, tcp:HOST:5760, serial:/dev/ttyACM0:57600)?"
+            )
+        raise ConnectionError(
+            f"the {self._autopilot.name} vehicle on {self._device!r} sent no battery level (SYS_STATUS or "
+            "BATTERY_STATUS battery_remaining): configure its battery monitor; ropescout will not fly without one"
+        )
+
+    def _identify(self, msg: Any) -> None:
+        """Take the first autopilot heartbeat as the vehicle to fly; refuse autopilots we do not know."""
+        if msg.get_type() != "HEARTBEAT" or msg.type == MAV_TYPE_GCS or msg.autopilot == MAV_AUTOPILOT_INVALID:
+            return
+        autopilot = AUTOPILOTS.get(msg.autopilot)
+        if autopilot is None:
+            raise ConnectionError(f"unsupported autopilot (MAV_AUTOPILOT {msg.autopilot}) on {self._device!r}; "
+                                  "ropescout flies ArduPilot and PX4")
+        self._autopilot = autopilot
+        self._target = (msg.get_srcSystem(), msg.get_srcComponent())
+        if self._device.startswith("udpin:"):
+            self._last_heartbeat_s = -math.inf  # beat again now: the ones before had nowhere to go
+        self._state.handle(msg, self._clock.now(), self._target[1])
+        log.info("connected to %s system %d on %s", autopilot.name, self._target[0], self._device)
+
+    def _request_telemetry(self) -> None:
+        """Ask for the messages the adapter reads at useful rates (vehicles that ignore this stream anyway)."""
+        for name, rate_hz in TELEMETRY_RATES_HZ.items():
+            self.send_command(MAV_CMD_SET_MESSAGE_INTERVAL, (MESSAGE_IDS[name], 1e6 / rate_hz, 0, 0, 0, 0, 0), 0)
+
+    # ----------------------------------------------------------------------------- link threads
+
+    def _receive(self) -> None:
+        """One read: a message from our vehicle goes into the state."""
+        msg = self._conn.recv_match(blocking=True, timeout=RECEIVE_TIMEOUT_S)
+        if msg is None or msg.get_type() == "BAD_DATA" or msg.get_srcSystem() != self._target[0]:
+            return
+        with self._lock:
+            self._state.handle(msg, self._clock.now(), self._target[1])
+
+    def _transmit(self) -> None:
+        """One tick of the sender: heartbeat when due, the current procedure step, the setpoint."""
+        now_s = self._clock.now()
+        if now_s - self._last_heartbeat_s >= GCS_HEARTBEAT_PERIOD_S - 0.5 / SETPOINT_RATE_HZ:  # 1 Hz on average
+            self._send_heartbeat()
+        stream = self._advance_procedure(now_s)
+        command = self._stream_command(stream)
+        if command is None:
+            self._streaming_since_s = None
+            return
+        self._streaming_since_s = now_s if self._streaming_since_s is None else self._streaming_since_s
+        self._send_setpoint(command, now_s)
+
+    def _advance_procedure(self, now_s: float) -> StreamMode:
+        """Run the current step; pop it when done, drop the procedure with its reason when it fails."""
+        with self._lock:
+            step = self._procedure[0] if self._procedure else None
+            name = self._procedure_name
+        if step is None:
+            return "setpoints"
+        outcome = step.run(self, now_s)
+        with self._lock:
+            if not self._procedure or self._procedure[0] is not step:
+                return "setpoints"  # replaced meanwhile (land during take-off)
+            if outcome == DONE:
+                self._procedure.popleft()
+                if not self._procedure:
+                    self._finish_procedure(name)
+            elif outcome != WAITING:
+                self._refusal = f"{name} failed: {outcome}"
+                self._procedure.clear()
+                self._procedure_name = ""
+                log.warning("%s", self._refusal)
+            return step.stream
+
+    def _stream_command(self, stream: StreamMode) -> Command | None:
+        """The setpoint to send this tick, or None to send none."""
+        with self._lock:
+            if not self._stream_on or stream == "quiet":
+                return None
+            landing = self._procedure_name == "land"
+        if landing:
+            return HOLD  # until the vehicle has accepted the land command
+        if stream == "climb" and not self._setpoint.fresh():
+            return Command(down_m_s=-self._mission.drone.max_climb_m_s)
+        return self._setpoint.current()
+
+    # ------------------------------------------------------------------------------- procedures
+
+    def _start_procedure(self, name: str, steps: list[Step]) -> None:
+        """Replace whatever procedure runs (call with the lock held)."""
+        self._procedure = deque(steps)
+        self._procedure_name = name
+
+    def _finish_procedure(self, name: str) -> None:
+        """A procedure completed (lock held): after a landing the setpoint stream stops."""
+        self._procedure_name = ""
+        if name in ("land", "emergency stop"):
+            self._stream_on = False
+        log.info("%s done", name)
+
+    def _takeoff_steps(self, autopilot: Autopilot) -> list[Step]:
+        """Mode, arming and climb, in the order the autopilot wants them."""
+        mode_params = (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), *autopilot.control_mode, 0, 0, 0, 0)
+        set_mode = CommandStep(f"{autopilot.control_mode_name} mode", MAV_CMD_DO_SET_MODE, mode_params)
+        arm = CommandStep("arming", MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0, 0, 0, 0, 0, 0))
+        mode_and_arm: list[Step] = [arm, set_mode] if autopilot.arm_before_mode else [set_mode, arm]
+        climb = f"climb to {self._takeoff_m:g} m"
+        reached = lambda: self._state.height_m(self._clock.now()) >= 0.9 * self._takeoff_m  # noqa: E731
+        if autopilot.takeoff_by_command:
+            takeoff = (0, 0, 0, math.nan, 0, 0, self._takeoff_m)
+            return [
+                *mode_and_arm,
+                CommandStep("take-off command", MAV_CMD_NAV_TAKEOFF, takeoff, stream="quiet"),
+                WaitStep(climb, reached, TAKEOFF_TIMEOUT_S, stream="quiet"),
+            ]
+        streamed = lambda: self._streamed_s() > PX4_STREAM_BEFORE_OFFBOARD_S  # noqa: E731
+        return [
+            WaitStep("setpoint stream before OFFBOARD", streamed, 3 * PX4_STREAM_BEFORE_OFFBOARD_S),
+            *mode_and_arm,
+            WaitStep(climb, reached, TAKEOFF_TIMEOUT_S, stream="climb"),
+        ]
+
+    def _streamed_s(self) -> float:
+        since_s = self._streaming_since_s
+        return 0.0 if since_s is None else self._clock.now() - since_s
+
+    # ----------------------------------------------------------------------- StepLink and sending
+
+    def ack_since(self, command: int, since_s: float) -> Ack | None:
+        """The vehicle's answer to ``command`` if it came at or after ``since_s``."""
+        with self._lock:
+            ack = self._state.acks.get(command)
+        return ack if ack is not None and ack.time_s >= since_s else None
+
+    def status_text(self) -> str:
+        """The vehicle's recent warnings (its reason for refusing, usually)."""
+        with self._lock:
+            return self._state.recent_status_text(self._clock.now())
+
+    def send_command(self, command: int, params: tuple[float, ...], confirmation: int) -> None:
+        """COMMAND_LONG to the autopilot."""
+        system, component = self._target
+        self._conn.mav.command_long_send(system, component, command, confirmation, *params)
+
+    def _send_heartbeat(self) -> None:
+        self._conn.mav.heartbeat_send(MAV_TYPE_GCS, MAV_AUTOPILOT_INVALID, 0, 0, MAV_STATE_ACTIVE)
+        self._last_heartbeat_s = self._clock.now()
+
+    def _send_setpoint(self, command: Command, now_s: float) -> None:
+        """SET_POSITION_TARGET_LOCAL_NED: body velocity and yaw rate in the autopilot's body frame."""
+        assert self._autopilot is not None
+        system, component = self._target
+        time_boot_ms = int(1000 * (now_s - self._boot_s)) & 0xFFFFFFFF
+        self._conn.mav.set_position_target_local_ned_send(
+            time_boot_ms, system, component, self._autopilot.velocity_frame, VELOCITY_YAW_RATE_TYPE_MASK,
+            0.0, 0.0, 0.0, command.forward_m_s, command.right_m_s, command.down_m_s, 0.0, 0.0, 0.0,
+            0.0, command.yaw_rate_rad_s,
+        )

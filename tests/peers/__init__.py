@@ -1,0 +1,1 @@
+"""Loopback peers that speak the real drones' protocols, for the backend tests."""

@@ -1,0 +1,367 @@
+"""A MAVLink multicopter on loopback, written with pymavlink, for testing the "mavlink" backend.
+
+It speaks as an ArduPilot Copter or a PX4 vehicle: answers mode changes (GUIDED / OFFBOARD / LAND),
+arming, take-off and land with COMMAND_ACK; flies the body-velocity setpoints it receives (recording
+each with its arrival time) with a first-order lag; streams HEARTBEAT, SYS_STATUS, BATTERY_STATUS,
+EXTENDED_SYS_STATE, ATTITUDE, LOCAL_POSITION_NED and a downward DISTANCE_SENSOR. It can drain its battery
+fast, refuse to arm with a pre-arm message, and cut its link for a while (silent both ways). Like a real
+autopilot it has a ground-station-loss failsafe: no GCS heartbeat for ``gcs_loss_s`` in the air -> hold
+for ``failsafe_hold_s`` -> LAND. Its thread runs at 100 Hz and stops by itself after ``max_life_s``.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+
+from pymavlink import mavutil
+
+mavlink = mavutil.mavlink
+
+ARDUPILOT_MODES = {"STABILIZE": 0, "GUIDED": 4, "LAND": 9}
+PX4_MODES = {"POSCTL": 3 << 16, "OFFBOARD": 6 << 16, "AUTO.LAND": (4 << 16) | (6 << 24)}
+STEP_S = 0.01
+VELOCITY_LAG_S = 0.15
+RANGE_OFFSET_M = 0.05
+"""The rangefinder sits 5 cm above the ground when the vehicle stands on it."""
+ARDUPILOT_SETPOINT_TIMEOUT_S = 3.0
+PX4_OFFBOARD_LOSS_S = 0.5
+
+
+@dataclass(frozen=True)
+class ReceivedSetpoint:
+    """One SET_POSITION_TARGET_LOCAL_NED as the vehicle received it (time on ``time.monotonic()``)."""
+
+    time_s: float
+    frame: int
+    type_mask: int
+    vx: float
+    vy: float
+    vz: float
+    yaw_rate: float
+
+
+def received_setpoint(msg, now_s: float) -> ReceivedSetpoint:
+    """A SET_POSITION_TARGET_LOCAL_NED message as recorded."""
+    return ReceivedSetpoint(now_s, msg.coordinate_frame, msg.type_mask, msg.vx, msg.vy, msg.vz, msg.yaw_rate)
+
+
+@dataclass
+class Body:
+    """Position (NED, m), velocity (NED, m/s) and heading of the vehicle."""
+
+    x: float = 0.0
+    y: float = 0.0
+    z: float = 0.0
+    vx: float = 0.0
+    vy: float = 0.0
+    vz: float = 0.0
+    yaw: float = 0.0
+
+    @property
+    def height_m(self) -> float:
+        """Height above the ground (NED z is down)."""
+        return -self.z
+
+
+@dataclass
+class Record:
+    """What the vehicle saw of the ground station, for the tests to check."""
+
+    setpoints: list[ReceivedSetpoint] = field(default_factory=list)
+    gcs_heartbeats: list[float] = field(default_factory=list)
+    commands: list[tuple[float, int, tuple[float, ...]]] = field(default_factory=list)
+    events: list[tuple[float, str]] = field(default_factory=list)
+    dropped: Counter = field(default_factory=Counter)
+    dropped_setpoints: list[ReceivedSetpoint] = field(default_factory=list)
+
+
+class LoopbackVehicle:
+    """The vehicle; ``start()`` it before connecting the adapter to ``udpin:127.0.0.1:<gcs_port>``."""
+
+    def __init__(
+        self, gcs_port: int, autopilot: str = "ardupilot", battery_pct: float = 100.0, drain_pct_per_s: float = 0.0,
+        deny_arming: str | None = None, gcs_loss_s: float = 2.5, failsafe_hold_s: float = 1.0,
+        climb_m_s: float = 2.0, land_m_s: float = 1.5, stream_hz: float = 20.0, max_life_s: float = 60.0,
+    ) -> None:
+        self.px4 = autopilot == "px4"
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=1, source_component=1)
+        self.battery_pct = battery_pct
+        self.drain_pct_per_s = drain_pct_per_s
+        self.deny_arming = deny_arming
+        self.gcs_loss_s = gcs_loss_s
+        self.failsafe_hold_s = failsafe_hold_s
+        self.climb_m_s = climb_m_s
+        self.land_m_s = land_m_s
+        self.stream_period_s = 1.0 / stream_hz
+        self.max_life_s = max_life_s
+        self.record = Record()
+        self.body = Body()
+        self.armed = False
+        self.mode = "POSCTL" if self.px4 else "STABILIZE"
+        self.control = "idle"  # idle | takeoff | velocity | hold | land
+        self.takeoff_target_m = 0.0
+        self.target_body = (0.0, 0.0, 0.0, 0.0)
+        self.last_setpoint_s = -math.inf
+        self.stream_start_s = -math.inf
+        self.last_gcs_heartbeat_s = -math.inf
+        self.failsafe_since_s: float | None = None
+        self.cut_until_s = -math.inf
+        self._start_s = time.monotonic()
+        self._next_send_s: dict[str, float] = {}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="loopback-vehicle", daemon=True)
+
+    # --------------------------------------------------------------------------------------- control
+
+    def start(self) -> "LoopbackVehicle":
+        """Start streaming and answering."""
+        self._thread.start()
+        return self
+
+    def close(self) -> None:
+        """Stop the thread and close the socket."""
+        self._stop.set()
+        self._thread.join(2.0)
+        self.conn.close()
+
+    def cut_link(self, seconds: float) -> None:
+        """Go silent both ways for ``seconds``: nothing sent, everything received dropped (and counted)."""
+        self.cut_until_s = time.monotonic() + seconds
+        self._event(f"link cut for {seconds:g} s")
+
+    def link_cut(self) -> bool:
+        """True while the link is cut."""
+        return time.monotonic() < self.cut_until_s
+
+    def events(self) -> list[str]:
+        """The vehicle's events in order, without their times."""
+        return [what for _t, what in list(self.record.events)]
+
+    # ------------------------------------------------------------------------------------------ loop
+
+    def _run(self) -> None:
+        next_s = time.monotonic()
+        while not self._stop.is_set() and time.monotonic() - self._start_s < self.max_life_s:
+            now_s = time.monotonic()
+            self._receive_all(now_s)
+            self._step(now_s)
+            if not self.link_cut():
+                self._stream(now_s)
+            next_s += STEP_S
+            self._stop.wait(max(0.0, next_s - time.monotonic()))
+
+    def _receive_all(self, now_s: float) -> None:
+        while (msg := self.conn.recv_match(blocking=False)) is not None:
+            if msg.get_type() == "BAD_DATA":
+                continue
+            if self.link_cut():
+                self.record.dropped[msg.get_type()] += 1
+                if msg.get_type() == "SET_POSITION_TARGET_LOCAL_NED":
+                    self.record.dropped_setpoints.append(received_setpoint(msg, now_s))
+                continue
+            self._handle(msg, now_s)
+
+    def _handle(self, msg, now_s: float) -> None:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT" and msg.type == mavlink.MAV_TYPE_GCS:
+            self.last_gcs_heartbeat_s = now_s
+            self.record.gcs_heartbeats.append(now_s)
+        elif kind == "SET_POSITION_TARGET_LOCAL_NED":
+            self._on_setpoint(msg, now_s)
+        elif kind == "COMMAND_LONG":
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            self.record.commands.append((now_s, msg.command, params))
+            self._ack(msg.command, self._on_command(msg.command, params, now_s))
+
+    def _on_setpoint(self, msg, now_s: float) -> None:
+        self.record.setpoints.append(received_setpoint(msg, now_s))
+        if now_s - self.last_setpoint_s > PX4_OFFBOARD_LOSS_S:
+            self.stream_start_s = now_s
+        self.last_setpoint_s = now_s
+        if self._accepts_setpoints():
+            self.target_body = (msg.vx, msg.vy, msg.vz, msg.yaw_rate)
+            self.control = "velocity"
+
+    def _accepts_setpoints(self) -> bool:
+        if not self.armed or self.failsafe_since_s is not None:
+            return False
+        if self.px4:
+            return self.mode == "OFFBOARD"
+        return self.mode == "GUIDED" and self.control in ("velocity", "hold")
+
+    # -------------------------------------------------------------------------------------- commands
+
+    def _on_command(self, command: int, p: tuple[float, ...], now_s: float) -> int:
+        """The MAV_RESULT of one command, with its effect."""
+        if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            return mavlink.MAV_RESULT_ACCEPTED
+        if command == mavlink.MAV_CMD_DO_SET_MODE:
+            return self._set_mode(p, now_s)
+        if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self._arm(p[0] == 1.0) if p[1] != 21196 else self._force_disarm()
+        if command == mavlink.MAV_CMD_NAV_TAKEOFF and not self.px4:
+            if not (self.armed and self.mode == "GUIDED" and self.body.height_m < 0.05):
+                return mavlink.MAV_RESULT_FAILED
+            self.control, self.takeoff_target_m = "takeoff", p[6]
+            self._event(f"take-off to {p[6]:g} m")
+            return mavlink.MAV_RESULT_ACCEPTED
+        if command == mavlink.MAV_CMD_NAV_LAND:
+            if not self.armed:
+                return mavlink.MAV_RESULT_DENIED
+            self._land("land command")
+            return mavlink.MAV_RESULT_ACCEPTED
+        return mavlink.MAV_RESULT_UNSUPPORTED
+
+    def _set_mode(self, p: tuple[float, ...], now_s: float) -> int:
+        if self.px4:
+            wanted = {6: "OFFBOARD"}.get(int(p[1]))
+            streaming_s = now_s - self.stream_start_s if now_s - self.last_setpoint_s < PX4_OFFBOARD_LOSS_S else 0.0
+            if wanted is None:
+                return mavlink.MAV_RESULT_UNSUPPORTED
+            if streaming_s < 1.0:
+                self._event("OFFBOARD refused: no setpoint stream")
+                return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
+        else:
+            wanted = {4: "GUIDED", 9: "LAND"}.get(int(p[1]))
+            if wanted is None:
+                return mavlink.MAV_RESULT_UNSUPPORTED
+        self.mode = wanted
+        self._event(f"mode {wanted}")
+        if wanted == "LAND":
+            self._land("LAND mode")
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _arm(self, arm: bool) -> int:
+        if not arm:
+            if self.body.height_m > 0.05:
+                return mavlink.MAV_RESULT_DENIED
+            self._disarm("disarmed")
+            return mavlink.MAV_RESULT_ACCEPTED
+        if self.deny_arming:
+            self.conn.mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL, self.deny_arming.encode())
+            self._event("arming denied")
+            return mavlink.MAV_RESULT_FAILED
+        self.armed = True
+        self._event("armed")
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _force_disarm(self) -> int:
+        self.body.z = 0.0
+        self.body.vx = self.body.vy = self.body.vz = 0.0
+        self._disarm("force disarmed")
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _disarm(self, what: str) -> None:
+        self.armed = False
+        self.control = "idle"
+        self.failsafe_since_s = None
+        self._event(what)
+
+    def _land(self, why: str) -> None:
+        self.mode = "AUTO.LAND" if self.px4 else "LAND"
+        if self.control != "land":
+            self.control = "land"
+            self._event(f"landing ({why})")
+
+    def _ack(self, command: int, result: int) -> None:
+        if not self.link_cut():
+            self.conn.mav.command_ack_send(command, result)
+
+    def _event(self, what: str) -> None:
+        self.record.events.append((time.monotonic(), what))
+
+    # --------------------------------------------------------------------------------------- physics
+
+    def _step(self, now_s: float) -> None:
+        if self.armed:
+            self.battery_pct = max(0.0, self.battery_pct - self.drain_pct_per_s * STEP_S)
+            self._failsafes(now_s)
+        vx, vy, vz, yaw_rate = self._target_ned(now_s)
+        b = self.body
+        k = min(1.0, STEP_S / VELOCITY_LAG_S)
+        b.vx += k * (vx - b.vx)
+        b.vy += k * (vy - b.vy)
+        b.vz += k * (vz - b.vz)
+        b.yaw = math.remainder(b.yaw + yaw_rate * STEP_S, math.tau)
+        b.x, b.y, b.z = b.x + b.vx * STEP_S, b.y + b.vy * STEP_S, min(0.0, b.z + b.vz * STEP_S)
+        if b.z >= 0.0:
+            b.vz = min(b.vz, 0.0)
+            if self.control == "land":
+                self._disarm("landed and disarmed")
+
+    def _failsafes(self, now_s: float) -> None:
+        """Ground-station loss in the air: hold, then land (like FS_GCS_ENABLE / COM_OBL_RC_ACT)."""
+        airborne = self.body.height_m > 0.05 and self.control != "land"
+        gcs_lost = math.isfinite(self.last_gcs_heartbeat_s) and now_s - self.last_gcs_heartbeat_s > self.gcs_loss_s
+        if airborne and self.failsafe_since_s is None and gcs_lost:  # armed once a ground station was heard
+            self.failsafe_since_s = now_s
+            self.control = "hold"
+            self._event("ground station lost: holding")
+        if self.failsafe_since_s is not None and now_s - self.failsafe_since_s > self.failsafe_hold_s and self.control != "land":
+            self._land("ground station lost")
+        if self.control == "velocity":
+            timeout_s = PX4_OFFBOARD_LOSS_S if self.px4 else ARDUPILOT_SETPOINT_TIMEOUT_S
+            if now_s - self.last_setpoint_s > timeout_s:
+                self.control = "hold"
+
+    def _target_ned(self, now_s: float) -> tuple[float, float, float, float]:
+        """The velocity (NED) and yaw rate the vehicle's controller is after."""
+        if not self.armed:
+            return 0.0, 0.0, 0.0, 0.0
+        if self.control == "takeoff":
+            if self.body.height_m >= self.takeoff_target_m:
+                self.control = "hold"
+                return 0.0, 0.0, 0.0, 0.0
+            return 0.0, 0.0, -self.climb_m_s, 0.0
+        if self.control == "land":
+            return 0.0, 0.0, self.land_m_s, 0.0
+        if self.control == "velocity":
+            forward, right, down, yaw_rate = self.target_body
+            c, s = math.cos(self.body.yaw), math.sin(self.body.yaw)
+            return forward * c - right * s, forward * s + right * c, down, yaw_rate
+        return 0.0, 0.0, 0.0, 0.0
+
+    # ------------------------------------------------------------------------------------- telemetry
+
+    def _due(self, name: str, period_s: float, now_s: float) -> bool:
+        if now_s < self._next_send_s.get(name, 0.0):
+            return False
+        self._next_send_s[name] = now_s + period_s
+        return True
+
+    def _stream(self, now_s: float) -> None:
+        mav, b = self.conn.mav, self.body
+        boot_ms = int(1000 * (now_s - self._start_s))
+        if self._due("heartbeat", 1.0, now_s):
+            mav.heartbeat_send(*self._heartbeat_fields())
+        if self._due("fast", self.stream_period_s, now_s):
+            mav.attitude_send(boot_ms, 0.0, 0.0, b.yaw, 0.0, 0.0, 0.0)
+            mav.local_position_ned_send(boot_ms, b.x, b.y, b.z, b.vx, b.vy, b.vz)
+            distance_cm = int(round(100 * (b.height_m + RANGE_OFFSET_M)))
+            mav.distance_sensor_send(boot_ms, 2, 800, distance_cm, 0, 0, mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0)
+        if self._due("slow", 0.5, now_s):
+            remaining = int(round(self.battery_pct))
+            mav.sys_status_send(0, 0, 0, 0, 11100 + 30 * remaining, 1000, remaining, 0, 0, 0, 0, 0, 0)
+            mav.extended_sys_state_send(0, self._landed_state())
+        if self._due("battery", 1.0, now_s):
+            mav.battery_status_send(0, 0, 0, 2500, [3900] * 3 + [65535] * 7, 1000, -1, -1, int(round(self.battery_pct)))
+
+    def _heartbeat_fields(self) -> tuple[int, int, int, int, int]:
+        base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
+        modes = PX4_MODES if self.px4 else ARDUPILOT_MODES
+        autopilot = mavlink.MAV_AUTOPILOT_PX4 if self.px4 else mavlink.MAV_AUTOPILOT_ARDUPILOTMEGA
+        state = mavlink.MAV_STATE_ACTIVE if self.armed else mavlink.MAV_STATE_STANDBY
+        return mavlink.MAV_TYPE_QUADROTOR, autopilot, base_mode, modes[self.mode], state
+
+    def _landed_state(self) -> int:
+        if self.control == "takeoff":
+            return mavlink.MAV_LANDED_STATE_TAKEOFF
+        if not self.armed or (self.body.height_m < 0.02 and self.body.vz > -0.05):
+            return mavlink.MAV_LANDED_STATE_ON_GROUND
+        if self.control == "land":
+            return mavlink.MAV_LANDED_STATE_LANDING
+        return mavlink.MAV_LANDED_STATE_IN_AIR

@@ -1,0 +1,263 @@
+"""The "mavlink" backend against a loopback vehicle written with pymavlink (tests/peers/mavlink_vehicle.py).
+
+Shown here: missions flown by the real executive through the backend (take-off, setpoints at >= 10 Hz,
+the ground-station heartbeat at 1 Hz, a land command on low battery; a link cut mid-flight that ends in
+the vehicle holding, then landing, while the executive keeps ticking), and the adapter's own duties:
+the setpoint watchdog, honest link age, PX4's OFFBOARD order, arming refusals, connection errors.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+import threading
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any, Callable
+
+import cv2
+import numpy as np
+import pytest
+import yaml
+
+pytest.importorskip("pymavlink")
+
+from mission.clock import WallClock  # noqa: E402
+from mission.drone import SETPOINT_TIMEOUT_S, Drone  # noqa: E402
+from mission.executive import Flight, FlightResult  # noqa: E402
+from mission.flight_log import read_jsonl  # noqa: E402
+from mission.mission_file import Mission  # noqa: E402
+from mission.plugins import drone_backends, load_plugins  # noqa: E402
+from peers.mavlink_vehicle import LoopbackVehicle  # noqa: E402
+from peers.polling import poll_through_cut, wait_until  # noqa: E402
+from peers.ports import free_udp_port  # noqa: E402
+from plugins.mavlink.drone import MavlinkDrone  # noqa: E402
+from plugins.mavlink.protocol import MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF  # noqa: E402
+
+SET_POSITION_TARGET_LOCAL_NED = "SET_POSITION_TARGET_LOCAL_NED"
+
+
+
+def stage(name: str, **params: Any) -> dict[str, Any]:
+    """One entry of a mission's ``stages``."""
+    return {"name": name, "params": params}
+
+
+def mission_dict(port: int, uri_options: str = "", drone: dict[str, Any] | None = None,
+                 stages: list[Any] | None = None, **sections: Any) -> dict[str, Any]:
+    """A mission flying the "mavlink" backend on the loopback vehicle at ``port``."""
+    return {
+        "mission": "mavlink loopback",
+        "building": {"rope_length_m": 5},
+        "drone": {"backend": "mavlink", "uri": f"udpin:127.0.0.1:{port};heartbeat_timeout_s=3{uri_options}",
+                  "max_climb_m_s": 1.0, "max_descent_m_s": 1.0, **(drone or {})},
+        "stages": stages or [stage("takeoff", height_m=1.0)],
+        **sections,
+    }
+
+
+@contextlib.contextmanager
+def connected(
+    uri_options: str = "", drone: dict[str, Any] | None = None, **vehicle: Any,
+) -> Iterator[tuple[LoopbackVehicle, MavlinkDrone]]:
+    """A loopback vehicle and a MavlinkDrone connected to it; both closed afterwards."""
+    port = free_udp_port()
+    peer = LoopbackVehicle(port, **vehicle).start()
+    adapter = MavlinkDrone(Mission.model_validate(mission_dict(port, uri_options, drone)), WallClock())
+    try:
+        adapter.connect()
+        yield peer, adapter
+    finally:
+        adapter.close()
+        peer.close()
+
+
+def fly(raw: dict[str, Any], tmp_path: Path, during: Callable[[], None] | None = None) -> FlightResult:
+    """Fly ``raw`` with the real executive (``during`` runs on a helper thread meanwhile)."""
+    helper = threading.Thread(target=during, name="test-helper", daemon=True) if during else None
+    if helper:
+        helper.start()
+    result = Flight(Mission.model_validate(raw), yaml.safe_dump(raw), load_plugins(), tmp_path / "flight", 0).run()
+    if helper:
+        helper.join(10.0)
+    return result
+
+
+def rate_hz(times_s: list[float]) -> float:
+    """Messages per second over the span of ``times_s``."""
+    return (len(times_s) - 1) / (times_s[-1] - times_s[0])
+
+
+def event_time_s(peer: LoopbackVehicle, prefix: str) -> float:
+    """When the vehicle first logged an event starting with ``prefix``."""
+    return next(t for t, what in peer.record.events if what.startswith(prefix))
+
+
+# ---------------------------------------------------------------------------------------------- missions
+
+
+def test_mission_through_mavlink_takes_off_streams_setpoints_keeps_heartbeat_and_lands_on_low_battery(tmp_path: Path) -> None:
+    port = free_udp_port()
+    peer = LoopbackVehicle(port, battery_pct=15.5, drain_pct_per_s=3.0).start()
+    stages = [stage("takeoff", height_m=1.0), stage("acquire_rope", timeout_s=30), stage("land"), stage("inspect")]
+    raw = mission_dict(port, stages=stages, safety={"trigger_hold_s": 0.2})
+    try:
+        result = fly(raw, tmp_path)
+    finally:
+        peer.close()
+
+    summary = result.summary
+    assert summary.landed and summary.outcome == "incomplete"
+    assert summary.landing_reason.startswith("battery"), summary.landing_reason
+    assert summary.max_height_m > 0.9
+    assert json.loads((result.flight_dir / "report.json").read_text())["landed"] is True
+
+    events = peer.events()
+    assert events[:3] == ["mode GUIDED", "armed", "take-off to 1 m"]
+    assert "landing (land command)" in events and events[-1] == "landed and disarmed"
+    assert any(command == MAV_CMD_NAV_LAND for _t, command, _params in peer.record.commands)
+
+    # ArduPilot's own take-off climb is left undisturbed; from its end to the landing the stream runs
+    takeoff_s, landing_s = event_time_s(peer, "take-off to"), event_time_s(peer, "landing")
+    flown = [s for s in peer.record.setpoints if takeoff_s < s.time_s <= landing_s]
+    assert flown[0].time_s - takeoff_s < 1.5  # the climb took well under that
+    times = [s.time_s for s in flown]
+    assert len(flown) > 20
+    assert rate_hz(times) >= 10.0, f"setpoints at {rate_hz(times):.1f} Hz"
+    assert max(b - a for a, b in zip(times, times[1:])) < 0.25
+    assert {(s.frame, s.type_mask) for s in flown} == {(9, 1479)}  # ArduPilot: BODY_OFFSET_NED, velocity + yaw rate
+    beats = peer.record.gcs_heartbeats
+    intervals = [b - a for a, b in zip(beats, beats[1:])]
+    assert len(beats) >= 3 and all(0.8 <= dt <= 1.3 for dt in intervals), intervals
+    print(f"\nsetpoints {rate_hz(times):.1f} Hz over {times[-1] - times[0]:.1f} s; "
+          f"GCS heartbeat {rate_hz(beats):.2f} Hz ({len(beats)} beats)")
+
+
+def test_link_cut_mid_flight_ends_in_hold_then_land_not_a_hang(tmp_path: Path) -> None:
+    port = free_udp_port()
+    peer = LoopbackVehicle(port, gcs_loss_s=1.2, failsafe_hold_s=0.3, land_m_s=2.0).start()  # GCS heartbeats come at 1 Hz
+    stages = [stage("takeoff", height_m=1.0, timeout_s=5), stage("acquire_rope"), stage("land"), stage("inspect")]
+    raw = mission_dict(port, stages=stages, safety={"link": {"hold_after_s": 0.5, "land_after_s": 1.0}})
+    cut_s: list[float] = []
+
+    def cut_when_airborne() -> None:
+        if wait_until(lambda: peer.body.height_m > 0.9, 10.0):
+            time.sleep(0.7)  # the executive is past its take-off stage
+            cut_s.append(time.monotonic())
+            peer.cut_link(2.0)
+
+    started_s = time.monotonic()
+    try:
+        result = fly(raw, tmp_path, during=cut_when_airborne)
+    finally:
+        peer.close()
+    took_s = time.monotonic() - started_s
+
+    summary = result.summary
+    assert summary.landed and summary.landing_reason.startswith("link lost"), summary
+    assert took_s < 10.0
+    # the executive held (zero setpoints through the adapter) once the link was stale, then asked to land
+    dropped = peer.record.dropped_setpoints
+    assert len(dropped) >= 10 * 2.0  # the adapter kept streaming through the cut, at its rate
+    assert all((s.vx, s.vy, s.vz) == (0, 0, 0) for s in dropped if s.time_s > cut_s[0] + 0.8)
+    assert peer.record.dropped["COMMAND_LONG"] >= 1  # the land command, re-sent until it gets through
+    assert peer.record.dropped["HEARTBEAT"] >= 1
+    # the vehicle, not hearing the ground station, held and landed by its own failsafe
+    events = peer.events()
+    cut = events.index("link cut for 2 s")
+    assert events[cut + 1:cut + 4] == ["ground station lost: holding", "landing (ground station lost)", "landed and disarmed"]
+    # the executive kept ticking, and saw the link age grow and fall back
+    ticks = read_jsonl(result.flight_dir / "telemetry.jsonl")
+    link_ages = [tick["link_age_s"] for tick in ticks]
+    assert max(link_ages) >= 1.5 and link_ages[-1] < 0.5
+    assert len(ticks) > 30 * 3
+
+
+# ---------------------------------------------------------------------------------------- the adapter
+
+
+def test_watchdog_holds_a_cut_link_never_blocks_and_emergency_stop_disarms(tmp_path: Path) -> None:
+    video = tmp_path / "camera.avi"
+    writer = cv2.VideoWriter(str(video), cv2.VideoWriter_fourcc(*"MJPG"), 18, (160, 120))
+    for i in range(30):
+        writer.write(np.full((120, 160, 3), (i * 8) % 256, np.uint8))
+    writer.release()
+    with connected(f";camera={video}") as (peer, drone):
+        assert isinstance(drone, Drone)
+        drone.takeoff()
+        assert wait_until(lambda: drone.telemetry().height_m > 0.9, 5.0)
+        drone.set_velocity(0.3, 0.0, 0.0, 0.0)
+        sent_s = time.monotonic()
+        time.sleep(SETPOINT_TIMEOUT_S + 0.3)  # the executive goes quiet
+        after = [s for s in peer.record.setpoints if s.time_s > sent_s + 0.05]
+        moving = [s for s in after if s.time_s < sent_s + SETPOINT_TIMEOUT_S - 0.05]
+        held = [s for s in after if s.time_s > sent_s + SETPOINT_TIMEOUT_S + 0.1]
+        assert moving and all(s.vx == pytest.approx(0.3) for s in moving)
+        assert held and all((s.vx, s.vy, s.vz, s.yaw_rate) == (0, 0, 0, 0) for s in held)
+
+        peer.cut_link(1.2)
+        ages, slowest_call_s = poll_through_cut(drone, 1.2)
+        assert slowest_call_s < 0.05
+        assert ages[-1] > 0.9 and ages == sorted(ages)
+        assert peer.record.dropped[SET_POSITION_TARGET_LOCAL_NED] >= 10 * 1.0
+        assert wait_until(lambda: drone.telemetry().link_age_s < 0.2, 3.0)
+        frame = drone.frame()
+        assert frame is not None and frame.image.shape == (240, 320, 3) and frame.seq > 0
+
+        drone.emergency_stop()
+        assert wait_until(lambda: "force disarmed" in peer.events(), 0.5)
+
+
+def test_px4_streams_setpoints_before_offboard_then_climbs_with_velocity() -> None:
+    with connected(";takeoff_m=0.5", autopilot="px4") as (peer, drone):
+        assert drone.autopilot is not None and drone.autopilot.name == "PX4"
+        drone.takeoff()
+        assert wait_until(lambda: drone.telemetry().height_m > 0.45, 6.0), drone.takeoff_refusal
+        events = peer.events()
+        assert events[:2] == ["armed", "mode OFFBOARD"]
+        offboard_s = event_time_s(peer, "mode OFFBOARD")
+        before = [s.time_s for s in peer.record.setpoints if s.time_s < offboard_s]
+        assert before and offboard_s - before[0] > 1.0 and rate_hz(before) >= 10.0
+        assert {(s.frame, s.type_mask) for s in peer.record.setpoints} == {(8, 1479)}  # PX4: BODY_NED
+        assert not any(command == MAV_CMD_NAV_TAKEOFF for _t, command, _p in peer.record.commands)
+        climbing = [s for s in peer.record.setpoints if s.time_s > offboard_s]
+        assert min(s.vz for s in climbing) == pytest.approx(-1.0)  # the mission's climb limit, down is positive
+
+
+def test_denied_arming_refuses_takeoff_with_the_vehicles_reason() -> None:
+    with connected(deny_arming="PreArm: Compass not calibrated") as (peer, drone):
+        drone.takeoff()
+        assert wait_until(lambda: drone.takeoff_refusal is not None, 3.0)
+        assert drone.takeoff_refusal == ("take-off failed: arming refused by the vehicle (failed): "
+                                         "PreArm: Compass not calibrated")
+        assert not drone.telemetry().flying
+        assert not any(command == MAV_CMD_NAV_TAKEOFF for _t, command, _p in peer.record.commands)
+
+
+# ------------------------------------------------------------------------------------------ connecting
+
+
+def test_no_vehicle_is_a_clear_connection_error() -> None:
+    raw = mission_dict(free_udp_port())
+    raw["drone"]["uri"] = raw["drone"]["uri"].replace("heartbeat_timeout_s=3", "heartbeat_timeout_s=0.3")
+    drone = MavlinkDrone(Mission.model_validate(raw), WallClock())
+    with pytest.raises(ConnectionError, match="no autopilot heartbeat on 'udpin:127.0.0.1:.*' within 0.3 s"):
+        drone.connect()
+
+
+def test_unknown_uri_option_lists_the_known_ones() -> None:
+    raw = mission_dict(free_udp_port(), ";camra=0")
+    with pytest.raises(ConnectionError, match="unknown mavlink option 'camra=0'; known options: baud, camera"):
+        MavlinkDrone(Mission.model_validate(raw), WallClock())
+
+
+def test_plugins_load_without_pymavlink_and_making_the_drone_names_the_extra(monkeypatch: pytest.MonkeyPatch) -> None:
+    for name in [name for name in sys.modules if name.startswith("pymavlink")]:
+        monkeypatch.delitem(sys.modules, name)
+    monkeypatch.setitem(sys.modules, "pymavlink", None)  # import pymavlink now fails
+    backend = drone_backends(load_plugins())["mavlink"]
+    assert not backend.simulated
+    with pytest.raises(ConnectionError, match=r"pip install 'ropescout\[mavlink\]'"):
+        backend.make(Mission.model_validate(mission_dict(14550)), WallClock(), 0)
