@@ -1,0 +1,95 @@
+"""A compiled mission tree on a scripted drone and a fake clock, ticked by hand (used by the tree tests)."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import py_trees
+import pytest
+from py_trees.common import Access, Status
+
+from mission.clock import SimClock
+from mission.compiler import compile_tree
+from mission.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.failsafes import DrainEstimator
+from mission.mission_file import Mission
+from mission.plugins import load_plugins, stage_specs
+from mission.rope_map import RopeMap
+from mission.types import PerceptionResult, RopeDetection, Telemetry
+
+STAGES = ["takeoff", "acquire_rope", "track_up", "land", "inspect"]
+PM = load_plugins()
+
+
+class ScriptedDrone:
+    """A drone whose telemetry the test sets; it remembers every command it was sent."""
+
+    def __init__(self) -> None:
+        self.commands: list[tuple] = []
+
+    def __getattr__(self, name: str):
+        return lambda *args: self.commands.append((name, *args))
+
+
+def flying(height_m: float = 2.0, battery: float = 0.9, link_age_s: float = 0.0) -> Telemetry:
+    """Telemetry of a drone in the air at ``height_m`` (the harness stamps the time)."""
+    return Telemetry(0.0, True, True, 0, 0, 0, 0, 0, 0, height_m, battery, link_age_s)
+
+
+class Harness:
+    """A compiled tree, its blackboard and a fake clock, ticked by hand."""
+
+    def __init__(self, **mission_overrides: object) -> None:
+        raw = {"mission": "unit", "building": {"rope_length_m": 12}, "stages": [{"name": n} for n in STAGES]}
+        raw.update(mission_overrides)
+        self.mission = Mission.model_validate(raw)
+        self.clock = SimClock()
+        self.drone = ScriptedDrone()
+        self.events: list[str] = []
+        self.post_flight_runs = 0
+        self.ctx = FlightContext(
+            self.mission, self.drone, self.clock, RopeMap(),
+            on_event=lambda t, what: self.events.append(what), post_flight=self._post_flight,
+        )
+        py_trees.blackboard.Blackboard.clear()
+        self.bb = py_trees.blackboard.Client(name="test")
+        self.bb.register_key(BLACKBOARD_TELEMETRY, access=Access.WRITE)
+        self.bb.register_key(BLACKBOARD_PERCEPTION, access=Access.WRITE)
+        self.root = compile_tree(self.ctx, stage_specs(PM), DrainEstimator())
+        self.tree = py_trees.trees.BehaviourTree(self.root)
+
+    def _post_flight(self) -> None:
+        self.post_flight_runs += 1
+
+    def node(self, name: str) -> py_trees.behaviour.Behaviour:
+        return next(n for n in self.root.iterate() if n.name == name)
+
+    def tick(self, telemetry: Telemetry, rope: bool = True, dt_s: float = 1 / 30) -> None:
+        """One tick at the clock's time; with ``rope`` the ropes are centred at 25 cm."""
+        perception = None
+        if rope:
+            det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)
+            perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
+            self.ctx.state.rope_last_seen_s = self.clock.now()
+        telemetry = replace(telemetry, time_s=self.clock.now())
+        self.ctx.shaft.integrate_telemetry(telemetry)
+        self.bb.set(BLACKBOARD_TELEMETRY, telemetry)
+        self.bb.set(BLACKBOARD_PERCEPTION, perception)
+        self.tree.tick()
+        self.clock.advance(dt_s)
+
+    def ticks(self, seconds: float, telemetry: Telemetry, rope: bool = True) -> None:
+        for _ in range(round(seconds * 30)):
+            self.tick(telemetry, rope)
+
+    def climb_to_tracking(self) -> None:
+        """Take off and acquire, so that the next ticks are in Track up."""
+        for _ in range(400):
+            self.tick(flying(1.0))
+            if self.node("Track up").status == Status.RUNNING:
+                return
+        pytest.fail("never reached Track up")
+
+    def last(self, command: str) -> tuple:
+        """The latest ``command`` the drone was sent, with its arguments."""
+        return next(c for c in reversed(self.drone.commands) if c[0] == command)
