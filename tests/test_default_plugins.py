@@ -14,7 +14,7 @@ from mission.mission_file import Mission
 from mission.plugins import Pipeline, load_plugins
 from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
 from mission.sim.scene import Distractor, Scene
-from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry
+from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry, position_class
 from plugins.default.options import DefaultOptions, settings_for
 
 CAMERA = CameraIntrinsics.ardrone_front()
@@ -55,6 +55,10 @@ def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, roll_ra
     sim = mission.sim
     image = render_view(scene, pose, CAMERA, sim.lighting, np.random.default_rng(3), sim.camera_noise, sim.jpeg_quality)
     return Frame(image, 0.0, 1, CAMERA), rope_truth_in_view(scene, pose, CAMERA)
+
+
+def label_position_class(label: dict) -> int:
+    return position_class(label["left_px"], label["right_px"], CAMERA.width_px)
 
 
 def matched(detections: list[RopeDetection], label: dict) -> RopeDetection:
@@ -112,6 +116,19 @@ def test_four_ropes_found_left_to_right_where_the_labels_say(plugins, distance_m
         assert detection.center_x_px == pytest.approx(label["center_x_px"], abs=1.0)
         assert detection.left_px == pytest.approx(label["left_px"], abs=1.0)
         assert detection.right_px == pytest.approx(label["right_px"], abs=1.0)
+
+
+def test_clipped_ropes_close_to_the_torch_are_found_one_cut_by_the_border_too(plugins) -> None:
+    """At 11 cm a strong torch clips the steel and no strand shows: the ropes glare; the one the border cuts
+    is completed from the depth the whole ones' widths give at the nominal diameter."""
+    mission = make_mission(torch_power=1.4)
+    frame, labels = render(mission, 0.11, camera_x_m=0.012)
+    assert labels[0]["left_px"] < 0
+    found = pipeline_of(plugins, mission).find_ropes(frame, None)
+    assert len(found) == len(labels) == 4
+    for detection, label in zip(found, labels):
+        assert detection.center_x_px == pytest.approx(label["center_x_px"], abs=1.5)
+        assert detection.position_class == label_position_class(label)
 
 
 @pytest.mark.parametrize("distance_m, torch_power", [(0.12, 0.5), (0.2, 1.0), (0.3, 1.0), (0.4, 1.0)])
