@@ -261,15 +261,16 @@ class EmergencyStop(FlightBehaviour):
         return Status.SUCCESS
 
 
-class Recovery(py_trees.composites.Composite):
+class Recovery(py_trees.composites.Selector):
     """Nav2's RecoveryNode: tick the first child; when it fails, tick the second (the recovery).
 
     When the recovery succeeds the first child starts again; after ``retries`` recoveries, or
-    when the recovery fails, the node fails. Succeeds when the first child succeeds.
+    when the recovery fails, the node fails. Succeeds when the first child succeeds. A selector
+    (a fallback) in spirit, and drawn as one in the tree display.
     """
 
     def __init__(self, name: str, main: py_trees.behaviour.Behaviour, recovery: py_trees.behaviour.Behaviour, retries: int) -> None:
-        super().__init__(name, children=[main, recovery])
+        super().__init__(name, memory=True, children=[main, recovery])
         self.retries = retries
         self.recoveries = 0
 
@@ -304,12 +305,15 @@ class Recovery(py_trees.composites.Composite):
         yield self
 
 
-class PausingSelector(py_trees.composites.Composite):
+class PausingSelector(py_trees.composites.Selector):
     """A priority selector whose first children pause the last one (the mission) instead of cancelling it.
 
     While a first child runs, the mission is not ticked and keeps its state; when they all fail again the
     mission resumes where it was (a plain selector would stop it, and its sequences would start over).
     """
+
+    def __init__(self, name: str, children: list[py_trees.behaviour.Behaviour]) -> None:
+        super().__init__(name, memory=False, children=children)
 
     def tick(self):  # type: ignore[override]
         if self.status != Status.RUNNING:
