@@ -34,6 +34,7 @@ from mission.types import Command, Frame, Telemetry
 from plugins.real_drone import (
     SetpointWatchdog,
     ThreadedCamera,
+    LinkThreads,
     Worker,
     clip_command,
     float_option,
@@ -268,8 +269,9 @@ class ARDroneDrone:
         self._next_comwdg_s = -math.inf
         self._at_sock: socket.socket | None = None
         self._nav_sock: socket.socket | None = None
-        self._rx = Worker("ardrone-rx", 0.0, self._receive)
-        self._tx = Worker("ardrone-tx", 1.0 / COMMAND_RATE_HZ, self._transmit)
+        self._threads = LinkThreads(
+            Worker("ardrone-rx", 0.0, self._receive), Worker("ardrone-tx", 1.0 / COMMAND_RATE_HZ, self._transmit), self._camera
+        )
 
     # ------------------------------------------------------------------------------- Drone interface
 
@@ -290,17 +292,11 @@ class ARDroneDrone:
             self.close()
             raise ConnectionError(f"no navdata from the AR.Drone at {self._address}:{self._navdata_port} within "
                                   f"{self._connect_timeout_s:g} s: joined its Wi-Fi (ardrone2_xxxxxx)?")
-        self._rx.start()
-        self._tx.start()
-        if self._camera is not None:
-            self._camera.start()
+        self._threads.start()
 
     def close(self) -> None:
         """Stop the threads and close the sockets (the drone hovers, then lands, on its own)."""
-        self._tx.stop()
-        self._rx.stop()
-        if self._camera is not None:
-            self._camera.close()
+        self._threads.stop()
         for sock in (self._at_sock, self._nav_sock):
             if sock is not None:
                 sock.close()

@@ -246,6 +246,27 @@ class ThreadedCamera:
             self._latest = _Latest(Frame(image_bgr, self._clock.now(), self._latest.seq, k), self._latest.seq + 1)
 
 
+class LinkThreads:
+    """A backend's receive and transmit workers and its optional camera, started and stopped together."""
+
+    def __init__(self, rx: Worker, tx: Worker, camera: ThreadedCamera | None) -> None:
+        self.rx, self.tx, self.camera = rx, tx, camera
+
+    def start(self) -> None:
+        """Start receiving, then transmitting, then the camera."""
+        self.rx.start()
+        self.tx.start()
+        if self.camera is not None:
+            self.camera.start()
+
+    def stop(self) -> None:
+        """Stop transmitting first (nothing more is sent), then receiving, then the camera."""
+        self.tx.stop()
+        self.rx.stop()
+        if self.camera is not None:
+            self.camera.close()
+
+
 def opencv_camera(source: str, mission: Mission, clock: Clock, name: str) -> ThreadedCamera:
     """A camera on ``cv2.VideoCapture(source)``: a file (paced at the camera's rate), a device number or a stream URL."""
     return ThreadedCamera(name, lambda: OpenCVReader(source), mission, clock, paced=os.path.isfile(source))

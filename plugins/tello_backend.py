@@ -35,6 +35,7 @@ from plugins.real_drone import (
     OpenCVReader,
     SetpointWatchdog,
     ThreadedCamera,
+    LinkThreads,
     Worker,
     clip_command,
     float_option,
@@ -215,8 +216,9 @@ class TelloDrone:
         self._last_command_s = -math.inf
         self._command_sock: socket.socket | None = None
         self._state_sock: socket.socket | None = None
-        self._rx = Worker("tello-rx", 0.0, self._receive)
-        self._tx = Worker("tello-tx", 1.0 / RC_RATE_HZ, self._transmit)
+        self._threads = LinkThreads(
+            Worker("tello-rx", 0.0, self._receive), Worker("tello-tx", 1.0 / RC_RATE_HZ, self._transmit), self._camera
+        )
 
     # ------------------------------------------------------------------------------- Drone interface
 
@@ -233,18 +235,13 @@ class TelloDrone:
         except ConnectionError:
             self.close()
             raise
-        self._rx.start()
-        self._tx.start()
         if self._camera is not None:
             self._enqueue(Request("streamon", 3.0, retries=2))
-            self._camera.start()
+        self._threads.start()
 
     def close(self) -> None:
         """Stop the threads and close the sockets (a flying Tello lands by itself 15 s later)."""
-        self._tx.stop()
-        self._rx.stop()
-        if self._camera is not None:
-            self._camera.close()
+        self._threads.stop()
         for sock in (self._command_sock, self._state_sock):
             if sock is not None:
                 sock.close()

@@ -45,6 +45,7 @@ from plugins.real_drone import (
     HOLD,
     SetpointWatchdog,
     ThreadedCamera,
+    LinkThreads,
     Worker,
     clip_command,
     float_option,
@@ -104,8 +105,9 @@ class MavlinkDrone:
         self._target = (1, 1)
         self._boot_s = clock.now()
         self._last_heartbeat_s = -math.inf
-        self._rx = Worker("mavlink-rx", 0.0, self._receive)
-        self._tx = Worker("mavlink-tx", 1.0 / SETPOINT_RATE_HZ, self._transmit)
+        self._threads = LinkThreads(
+            Worker("mavlink-rx", 0.0, self._receive), Worker("mavlink-tx", 1.0 / SETPOINT_RATE_HZ, self._transmit), self._camera
+        )
 
     # ------------------------------------------------------------------------------- Drone interface
 
@@ -123,17 +125,11 @@ class MavlinkDrone:
             self._conn.close()
             raise
         self._request_telemetry()
-        self._rx.start()
-        self._tx.start()
-        if self._camera is not None:
-            self._camera.start()
+        self._threads.start()
 
     def close(self) -> None:
         """Stop the threads and close the link (the autopilot's own failsafe takes over if still flying)."""
-        self._tx.stop()
-        self._rx.stop()
-        if self._camera is not None:
-            self._camera.close()
+        self._threads.stop()
         if self._conn is not None:
             self._conn.close()
 
