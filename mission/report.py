@@ -4,6 +4,7 @@ with each finding's evidence crop under ``evidence/``. Every file is written ato
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -34,15 +35,7 @@ def header_dict(mission: Mission, summary: FlightSummary | None, inspection: Ins
             "landing_reason": KILLED_REASON,
             "max_height_m": None,
         }
-    return {
-        "mission": summary.mission,
-        "outcome": summary.outcome,
-        "landed": summary.landed,
-        "flight_time_s": summary.flight_time_s,
-        "battery_at_landing_pct": summary.battery_at_landing_pct,
-        "landing_reason": summary.landing_reason,
-        "max_height_m": summary.max_height_m,
-    }
+    return dataclasses.asdict(summary)
 
 
 def coverage_dict(coverage: Coverage) -> dict[str, Any]:
