@@ -8,7 +8,6 @@ Landing commands are repeated every tick: a command lost on a failing link is se
 
 from __future__ import annotations
 
-import math
 from typing import Callable
 
 import numpy as np
@@ -16,6 +15,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from mission.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.frames import body_to_frame, frame_to_body
 from mission.types import PerceptionResult, Telemetry
 
 LAND_HANDOVER_HEIGHT_M = 0.3
@@ -247,12 +247,10 @@ class SearchRope(FlightBehaviour):
         if rope_xy is None:
             return [self.ctx.rope_map.drone_xy_m.copy()]
         yaw = self.ctx.rope_map.yaw_rad
-        forward = np.array([math.sin(yaw), math.cos(yaw)])
-        right = np.array([math.cos(yaw), -math.sin(yaw)])
-        standoff_xy = rope_xy - self.standoff_m * forward
+        standoff_xy = rope_xy - body_to_frame(yaw, self.standoff_m, 0.0)
         step = self.SWEEP_STEP_M
         offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (-2, 0), (2, 0), (0, 1)]
-        return [standoff_xy + step * (r * right + f * forward) for r, f in offsets]
+        return [standoff_xy + body_to_frame(yaw, step * f, step * r) for r, f in offsets]
 
     def update(self) -> Status:
         now = self.ctx.clock.now()
@@ -280,9 +278,7 @@ class SearchRope(FlightBehaviour):
         while len(self._waypoints) > 1 and np.linalg.norm(self._waypoints[0] - here) < 0.02:
             self._waypoints.pop(0)
         error_xy = self._waypoints[0] - here
-        yaw = self.ctx.rope_map.yaw_rad
-        forward_m = error_xy[0] * math.sin(yaw) + error_xy[1] * math.cos(yaw)
-        right_m = error_xy[0] * math.cos(yaw) - error_xy[1] * math.sin(yaw)
+        forward_m, right_m = frame_to_body(self.ctx.rope_map.yaw_rad, error_xy)
         limit = min(0.2, self.ctx.mission.drone.max_horizontal_m_s)
         self.ctx.drone.set_velocity(clip(1.0 * forward_m, limit), clip(1.0 * right_m, limit), 0.0, 0.0)
         self.feedback_message = f"to waypoint {np.linalg.norm(error_xy) * 100:.0f} cm away, {len(self._waypoints)} left"

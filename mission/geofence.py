@@ -16,12 +16,12 @@ carries a sighting through a blind spell. A wrong sighting moves the estimate by
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from mission.frames import body_to_frame, frame_to_body
 from mission.types import Telemetry
 
 if TYPE_CHECKING:
@@ -85,18 +85,6 @@ class CageBox:
             min(max(float(xy_m[0]), x_low), x_high) if x_low <= x_high else (self.x_min_m + self.x_max_m) / 2,
             min(max(float(xy_m[1]), y_low), y_high) if y_low <= y_high else (self.y_min_m + self.y_max_m) / 2,
         ])
-
-
-def body_to_frame(yaw_rad: float, forward: float, right: float) -> np.ndarray:
-    """A body-frame (forward, right) vector in the take-off frame (yaw clockwise from the take-off heading)."""
-    sin_yaw, cos_yaw = math.sin(yaw_rad), math.cos(yaw_rad)
-    return np.array([forward * sin_yaw + right * cos_yaw, forward * cos_yaw - right * sin_yaw])
-
-
-def frame_to_body(yaw_rad: float, xy: np.ndarray) -> tuple[float, float]:
-    """A take-off-frame vector as body-frame (forward, right) components."""
-    sin_yaw, cos_yaw = math.sin(yaw_rad), math.cos(yaw_rad)
-    return float(xy[0] * sin_yaw + xy[1] * cos_yaw), float(xy[0] * cos_yaw - xy[1] * sin_yaw)
 
 
 class ShaftEstimate:

@@ -9,10 +9,9 @@ The search flies to the most likely rope cell first.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from mission.frames import body_to_frame
 from mission.types import Telemetry
 
 
@@ -32,22 +31,14 @@ class RopeMap:
         """Advance the drone's dead-reckoned position by its body velocity since the last call."""
         if self._last_time_s is not None:
             dt_s = max(0.0, telemetry.time_s - self._last_time_s)
-            self.drone_xy_m = self.drone_xy_m + dt_s * self._world_velocity_m_s(telemetry)
+            velocity_xy_m_s = body_to_frame(telemetry.yaw_rad, telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s)
+            self.drone_xy_m = self.drone_xy_m + dt_s * velocity_xy_m_s
         self._last_time_s = telemetry.time_s
         self.yaw_rad = telemetry.yaw_rad
 
-    def _world_velocity_m_s(self, telemetry: Telemetry) -> np.ndarray:
-        """Body velocity rotated into the map frame (x right, y forward at take-off; yaw clockwise)."""
-        sin_yaw, cos_yaw = math.sin(telemetry.yaw_rad), math.cos(telemetry.yaw_rad)
-        forward, right = telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s
-        return np.array([forward * sin_yaw + right * cos_yaw, forward * cos_yaw - right * sin_yaw])
-
     def rope_xy_m(self, distance_m: float, lateral_m: float) -> np.ndarray:
         """Map position of a rope seen ``distance_m`` ahead and ``lateral_m`` to the right of the camera."""
-        sin_yaw, cos_yaw = math.sin(self.yaw_rad), math.cos(self.yaw_rad)
-        forward = np.array([sin_yaw, cos_yaw])
-        right = np.array([cos_yaw, -sin_yaw])
-        return self.drone_xy_m + distance_m * forward + lateral_m * right
+        return self.drone_xy_m + body_to_frame(self.yaw_rad, distance_m, lateral_m)
 
     def observe_rope(self, distance_m: float, lateral_m: float) -> None:
         """Count one sighting of the tracked rope in its cell of grid R."""
