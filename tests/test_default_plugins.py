@@ -16,18 +16,20 @@ from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_v
 from mission.sim.scene import Distractor, Scene
 from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry, position_class
 from plugins.default.options import DefaultOptions, settings_for
+from plugins.default.recognition import GLARING, stands_out
 
 CAMERA = CameraIntrinsics.ardrone_front()
 CAMERA_Z_M = 2.0
 
 
-def make_mission(count: int = 4, defects: tuple[dict, ...] = (), torch_power: float = 1.0, options: dict | None = None) -> Mission:
-    """A mission with ``count`` 10 mm ropes 45 mm apart, the default set doing every job, and the given placed defects."""
+def make_mission(count: int = 4, defects: tuple[dict, ...] = (), torch_power: float = 1.0, options: dict | None = None,
+                 diameter_mm: float = 10.0) -> Mission:
+    """A mission with ``count`` ropes (10 mm, 45 mm apart), the default set doing every job, and the given placed defects."""
     return Mission.model_validate({
         "mission": "default set",
         "building": {"rope_length_m": 12},
         "stages": [{"name": "takeoff"}],
-        "ropes": {"count": count, "nominal_diameter_mm": 10.0, "spacing_mm": 45.0},
+        "ropes": {"count": count, "nominal_diameter_mm": diameter_mm, "spacing_mm": 35.0 + diameter_mm},
         "pipeline": {"recognition": "default", "distance": "default", "diameter": "default", "defects": ["default"],
                      "options": {"default": options or {}}},
         "sim": {"defects": list(defects), "lighting": {"torch_power": torch_power}},
@@ -48,12 +50,14 @@ def pipeline_of(plugins, mission: Mission, unknown_spacing: bool = False) -> Pip
     return pipeline
 
 
-def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, roll_rad: float = 0.0, scene: Scene | None = None) -> tuple[Frame, list[dict]]:
-    """A frame ``distance_m`` in front of the rope plane with the mission's noise and JPEG, and its labels."""
+def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, roll_rad: float = 0.0, scene: Scene | None = None,
+           blur_px: tuple[int, int] | None = None) -> tuple[Frame, list[dict]]:
+    """A frame ``distance_m`` in front of the rope plane with the mission's noise and JPEG (and motion blur
+    ``blur_px``), and its labels."""
     scene = scene or Scene.from_mission(mission)
     pose = Pose(camera_x_m, scene.rope_y_m - distance_m, CAMERA_Z_M, 0.0, roll_rad=roll_rad)
     sim = mission.sim
-    image = render_view(scene, pose, CAMERA, sim.lighting, np.random.default_rng(3), sim.camera_noise, sim.jpeg_quality)
+    image = render_view(scene, pose, CAMERA, sim.lighting, np.random.default_rng(3), sim.camera_noise, sim.jpeg_quality, blur_px)
     return Frame(image, 0.0, 1, CAMERA), rope_truth_in_view(scene, pose, CAMERA)
 
 
@@ -103,6 +107,49 @@ def test_rail_or_cable_alone_is_not_a_rope(plugins, kind: str, width_mm: float) 
     for distance_m in (0.15, 0.3):
         frame, _ = render(mission, distance_m, scene=scene)
         assert pipeline.find_ropes(frame, None) == []
+
+
+def test_a_dull_rail_standing_out_from_a_far_wall_is_not_a_rope(plugins) -> None:
+    """Smeared along its length it shows no texture and stands out of the far wall as far as a glaring rope,
+    but stays dull: rail steel is no rope's bright steel."""
+    mission = make_mission()
+    base = Scene.from_mission(mission)
+    rail = Distractor("rail", 0.0, base.rope_y_m + 0.15, 0.05)
+    scene = replace(base, rope_x_m=(), strand_phase_rad=(), defects=(), distractors=(rail,))
+    frame, _ = render(mission, 0.2, scene=scene, blur_px=(1, 7))
+    assert pipeline_of(plugins, mission).find_ropes(frame, None) == []
+
+
+def test_a_rope_glaring_at_the_border_is_found_whole_in_the_profiles(plugins) -> None:
+    """A lone 15 mm rope 10 cm away, a quarter of it beyond the left border: its band touches the border and
+    must stand out of the wall whole (were the border repeated outward, the rope would read as wall)."""
+    mission = make_mission(count=1, diameter_mm=15.0)
+    frame, [label] = render(mission, 0.10, camera_x_m=0.07)
+    assert label["left_px"] < 0 < label["right_px"]
+    pipeline = pipeline_of(plugins, mission)
+    [found] = pipeline.find_ropes(frame, None)
+    assert found.center_x_px == pytest.approx(label["center_x_px"], abs=3.0)
+    assert found.position_class == label_position_class(label)
+    assert pipeline.diameter_mm(frame, found, None) is None  # one edge is beyond the border
+
+
+def test_an_edge_just_inside_the_border_is_measured_not_completed(plugins) -> None:
+    """The rope's left edge 3 px inside the view: the straightened crop runs past the border, but the wall
+    beside the edge is in view, so the edge is found there rather than completed from the strands."""
+    mission = make_mission(count=1)
+    frame, [label] = render(mission, 0.10, camera_x_m=0.067)
+    assert 0 < label["left_px"] < 5
+    [found] = pipeline_of(plugins, mission).find_ropes(frame, None)
+    assert found.left_px == pytest.approx(label["left_px"], abs=1.0)
+    assert found.right_px == pytest.approx(label["right_px"], abs=1.0)
+
+
+def test_the_wall_beside_a_band_smeared_across_is_its_darkest_margin_column() -> None:
+    """A rope 12 cm away under a 7 px blur across: its edges ramp over the margin columns, so the wall is the
+    darkest of them, and the rope glares 11 times out of it (the ramp's first two columns give 7.9)."""
+    smeared = np.array([15, 23, 45, 79, 113, 144, 170, 196, 216, 222, 218, 212] + [210] * 18
+                       + [213, 214, 215, 212, 200, 177, 147, 118, 90, 62, 36, 20], float)
+    assert stands_out(smeared, GLARING)
 
 
 @pytest.mark.parametrize("distance_m, roll_rad", [(0.2, 0.0), (0.3, 0.05)])
@@ -166,6 +213,19 @@ def test_diameter_within_three_percent(plugins, distance_m: float) -> None:
     found = pipeline.find_ropes(frame, None)
     errors = [pipeline.diameter_mm(frame, matched(found, l), None) / l["diameter_mm"] - 1 for l in labels]
     assert float(np.median(np.abs(errors))) <= 0.03
+
+
+def test_motion_blur_across_the_ropes_neither_widens_them_nor_grows_wires(plugins) -> None:
+    """A 7 px blur across spreads each edge over 7 columns: placed by area over the whole ramp, the edges stay
+    where they were (placed over the first columns only, the ropes read about 20% wide), and the smeared
+    steel beside the ropes is no broken wire."""
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.2, blur_px=(7, 1))
+    found = pipeline.find_ropes(frame, None)
+    errors = [pipeline.diameter_mm(frame, matched(found, l), None) / l["diameter_mm"] - 1 for l in labels]
+    assert float(np.median(np.abs(errors))) <= 0.05
+    assert not [d for l in labels for d in pipeline.defects(frame, matched(found, l), None) if d.kind == "broken_wire"]
 
 
 def test_thin_section_reads_below_the_six_percent_limit_and_a_nominal_rope_does_not(plugins) -> None:

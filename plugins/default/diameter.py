@@ -1,7 +1,7 @@
 """The rope's diameter over the strand crests on the middle rows, from sub-pixel edges and a distance that
 does not come from the width (strand pitch, rope spacing or a range sensor).
 
-The edges are taken on the row-mean profile over at least one lay length around the middle row, so that
+The edges are taken on the row-mean profile over whole lay lengths around the middle row, so that
 every strand has passed each limb; the horizontal chord of a tilted rope is brought back to its
 perpendicular width.
 """
@@ -11,10 +11,9 @@ from __future__ import annotations
 import math
 
 from mission.types import CameraIntrinsics
-from plugins.default.edges import left_edge_px, right_edge_px
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
-from plugins.default.recognition import RopeBand
+from plugins.default.recognition import RopeBand, edges_in_view
 
 MIN_WINDOW_ROWS = 16
 
@@ -35,10 +34,11 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     if last - first < MIN_WINDOW_ROWS:  # the rope does not reach the middle row
         return None
     profile = band.aligned.pixels[first:last].mean(axis=0)
-    left, right = left_edge_px(profile), right_edge_px(profile)
-    if left is None or right is None:
-        return None
     origin_px = band.aligned.image_column_px(0.0, band.line.middle_row_px)
+    left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
+    if left_found is None or right_found is None:  # cut off by the border
+        return None
+    left, right = left_found.px, right_found.px
     chord_rad = bearing_rad(origin_px + right, camera) - bearing_rad(origin_px + left, camera)
     half_angle = chord_rad / 2 / math.hypot(1.0, band.line.slope)
     return 2000 * distance_m * math.sin(half_angle)

@@ -35,7 +35,7 @@ class DefaultOptions(BaseModel):
     texture_modulation_min: float = Field(0.02, ge=0, lt=1, description="Median relative row-to-row deviation a textured band needs (JPEG blocks give a weak periodic one)")
     spacing_weight: float = Field(4.0, ge=0, description="Weight of the rope-spacing distance against each rope's strand-pitch one")
     roundness_min: float = Field(0.05, ge=0, lt=1, description="Limb darkening (1 - limbs / middle) that marks a textureless band as a round rope")
-    diameter_window_lays: float = Field(1.0, gt=0, le=10, description="Rows around the middle row the diameter is measured over, in lay lengths")
+    diameter_window_lays: float = Field(2.0, gt=0, le=10, description="Rows around the middle row the diameter is measured over, in lay lengths")
     colour_sat_min: float = Field(0.12, gt=0, lt=1, description="Chroma, relative to the rope's own grey, that counts as coloured")
     rust_hue_deg: tuple[float, float] = Field((13.0, 40.0), description="[min, max] white-balanced hue of rust")
     rouge_hue_deg: tuple[float, float] = Field((-20.0, 13.0), description="[min, max] white-balanced hue of rouge (red wraps through 0)")

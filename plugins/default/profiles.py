@@ -48,9 +48,15 @@ def strip_profiles(gray: np.ndarray, strips: int) -> np.ndarray:
 
 
 def wall_tophat(profiles: np.ndarray, widest_px: int) -> np.ndarray:
-    """Each profile minus its grey opening ``widest_px`` wide: what stands out of the wall in narrower bands."""
-    kernel = np.ones((1, 2 * (widest_px // 2) + 1), np.uint8)
-    return cv2.morphologyEx(profiles, cv2.MORPH_TOPHAT, kernel, borderType=cv2.BORDER_REPLICATE)
+    """Each profile minus its grey opening ``widest_px`` wide: what stands out of the wall in narrower bands.
+
+    Beyond the image's sides each profile is taken to fall to its own darkest level, so a rope cut by the
+    border stands out whole (with the border repeated outward, the opening would keep it as wall)."""
+    half_px = widest_px // 2
+    kernel = np.ones((1, 2 * half_px + 1), np.uint8)
+    dark = np.repeat(profiles.min(axis=1, keepdims=True), half_px + 1, axis=1)
+    padded = np.hstack([dark, profiles, dark])
+    return cv2.morphologyEx(padded, cv2.MORPH_TOPHAT, kernel, borderType=cv2.BORDER_REPLICATE)[:, half_px + 1 : -half_px - 1]
 
 
 def bright_runs(tophat: np.ndarray, contrast_min: float) -> StripRuns:

@@ -16,7 +16,7 @@ import numpy as np
 
 from mission.types import CameraIntrinsics, Frame, RopeDetection, position_class
 from plugins.default.aligned import AlignedRope, align_rope
-from plugins.default.edges import left_edge_px, right_edge_px
+from plugins.default.edges import Edge, left_edge, right_edge
 from plugins.default.geometry import (axis_column_px, bearing_rad, completed_edges_px, distance_from_period_m,
                                       strand_period_px_at, width_range_px)
 from plugins.default.options import Settings
@@ -34,9 +34,11 @@ STANDING_OUT = 3.0
 FLAT_MODULATION = 0.04
 """Median row-to-row deviation, relative to the local level, below which a band shows no texture."""
 GLARING = 8.0
-"""A textureless band this many times brighter than the wall either side is a rope close to the torch (its
-strands washed out, or smeared by motion blur along it): a rail's face (albedo 0.45 against the wall's
-0.35) or a travelling cable's (black) never stands out so far, a rope's bright steel (0.8) does."""
+"""A textureless band this many times brighter than the wall either side, and at least ``GLARING_LEVEL``, is a
+rope close to the torch (its strands washed out, or smeared by motion blur along it)."""
+GLARING_LEVEL = 150
+"""Gray level a glaring band reaches: a rope's bright steel (albedo 0.8) near the torch does; a rail (0.45) or a
+travelling cable (black) hanging in front of a far wall can stand out as far from it, but stays dull."""
 WALL_MARGIN_PX = 4
 """Columns of wall kept either side of a rope when it is straightened."""
 FACE_FRACTION = 0.85
@@ -62,6 +64,8 @@ class RopeBand:
     aligned: AlignedRope
     face_columns: np.ndarray
     """Crop columns whose strands were timed (matching ``texture.column_frequency``)."""
+    edge_ramp_px: int = 1
+    """The wider of its edges' ramps in view (see ``edges.Edge``): motion blur across the rope spreads them."""
     guessed: bool = False
     """Whether a side cut off by the border was guessed (no strands, no neighbours): its width is no measure."""
 
@@ -80,6 +84,7 @@ class _Candidate:
     texture: StrandTexture
     clipped: bool
     face_columns: np.ndarray
+    edge_ramp_px: int
 
     @property
     def whole(self) -> bool:
@@ -115,10 +120,11 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     aligned = align_rope(gray, line, half_px, line.first_row, line.last_row)
     profile = aligned.pixels.mean(axis=0)
     origin_px = aligned.image_column_px(0.0, line.middle_row_px)
-    left = None if origin_px < 0.5 else left_edge_px(profile)
-    right = None if origin_px + profile.size - 1 > camera.width_px - 1.5 else right_edge_px(profile)
-    if left is None and right is None:
+    left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
+    if left_found is None and right_found is None:
         return None
+    left = None if left_found is None else left_found.px
+    right = None if right_found is None else right_found.px
     columns = face_columns(aligned, line.width_px)
     columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
     face = aligned.pixels[:, columns]
@@ -130,12 +136,29 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     whole = left is not None and right is not None
     round_ = (not (textured or clipped) and whole
               and limb_darkening(profile, left, right) >= options.roundness_min and stands_out(profile))
-    glaring = not (textured or clipped or round_) and whole and stands_out(profile, GLARING)
+    glaring = (not (textured or clipped or round_) and whole and profile.max() >= GLARING_LEVEL
+               and stands_out(profile, GLARING))
     if not (textured or clipped or round_ or glaring):
         return None
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
-    return _Candidate(aligned, left, right, texture, clipped, columns)
+    ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
+    return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px)
+
+
+def edges_in_view(profile: np.ndarray, origin_px: float, width_px: int) -> tuple[Edge | None, Edge | None]:
+    """The band's edges in crop columns (column 0 at image column ``origin_px``), found on the part of the
+    profile inside the image; None for a side cut off by the border: where the crop runs past the border,
+    the side's wall must be in view, darker than half-way from the profile's darkest level to its peak."""
+    first = max(0, math.ceil(0.5 - origin_px))
+    last = min(profile.size - 1, math.floor(width_px - 1.5 - origin_px))
+    seen = profile[first : last + 1]
+    if seen.size < 3:
+        return None, None
+    half_level = (float(profile.min()) + float(profile.max())) / 2
+    left = None if first > 0 and seen[0] >= half_level else left_edge(seen)
+    right = None if last < profile.size - 1 and seen[-1] >= half_level else right_edge(seen)
+    return tuple(None if edge is None else Edge(first + edge.px, edge.ramp_px) for edge in (left, right))
 
 
 def clipped_fraction(image: np.ndarray, line: RopeLine, face_px: int) -> float:
@@ -158,8 +181,10 @@ def dark_beside(profile: np.ndarray, left: float | None, right: float | None) ->
 
 def stands_out(profile: np.ndarray, ratio: float = STANDING_OUT) -> bool:
     """Whether the band is ``ratio`` times brighter than the wall either side, as a torch-lit rope in front of a
-    wall is (a lit patch of the wall itself only rises gently)."""
-    wall = max(float(profile[:2].mean()), float(profile[-2:].mean()), 1.0)
+    wall is (a lit patch of the wall itself only rises gently). The wall on a side is its darkest margin
+    column: motion blur across the rope spreads its edge over the first few."""
+    margin = WALL_MARGIN_PX
+    wall = max(float(profile[:margin].min()), float(profile[-margin:].min()), 1.0)
     return float(profile.max()) >= ratio * wall
 
 
@@ -234,7 +259,7 @@ def _rope_band(c: _Candidate, radius_m: float, depth_m: float | None, options: S
     center_px = axis_column_px(left_px, right_px, camera)
     if not 0 <= center_px <= camera.width_px - 1:
         return None
-    return RopeBand(line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns)
+    return RopeBand(line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, c.edge_ramp_px)
 
 
 def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: CameraIntrinsics) -> RopeBand:
@@ -247,7 +272,8 @@ def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: Cam
     other_px = seen_px + GUESSED_WIDTH * seen_part_px * (1 if seen_is_left else -1)
     left_px, right_px = (seen_px, other_px) if seen_is_left else (other_px, seen_px)
     center_px = axis_column_px(left_px, right_px, camera)
-    return RopeBand(c.aligned.line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, guessed=True)
+    return RopeBand(c.aligned.line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, c.edge_ramp_px,
+                    guessed=True)
 
 
 def face_columns(aligned: AlignedRope, width_px: float) -> np.ndarray:

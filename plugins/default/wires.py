@@ -15,11 +15,16 @@ import numpy as np
 
 from mission.types import Defect
 from plugins.default.aligned import align_rope
+from plugins.default.edges import SHARP_RAMP_PX
 from plugins.default.options import DefaultOptions
 from plugins.default.recognition import RopeBand
 
 EDGE_CLEARANCE_PX = 1.5
-"""Columns next to the edge left out: the rope's own blurred edge and JPEG ringing."""
+"""Columns next to a sharp edge left out: the rope's own soft edge and JPEG ringing."""
+BLUR_CLEARANCE = 0.25
+"""Further columns left out per column of edge ramp beyond a sharp one: motion blur across the rope smears its
+bright steel past the edge, as bright as a wire close in (a quarter kept the most wires and the fewest halos
+on tuning frames)."""
 ROOT_REACH_PX = 2.5
 """A stroke must come this close to the edge clearance: wires grow out of the rope."""
 MIN_STROKE_PX = 2
@@ -34,16 +39,17 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     """One broken_wire Defect per bright stroke beside the rope in frame ``seq`` (``gray``: its gray levels);
     ``neighbours_px`` are the next ropes' axes."""
     half_width_px = band.width_px / 2
+    clearance_px = EDGE_CLEARANCE_PX + BLUR_CLEARANCE * max(0, band.edge_ramp_px - SHARP_RAMP_PX)
     margin_px = options.wire_margin_diameters * band.width_px
     for neighbour in neighbours_px:
         if neighbour is not None:
             margin_px = min(margin_px, abs(neighbour - band.center_px) / 2 - half_width_px)
-    if margin_px <= EDGE_CLEARANCE_PX + 1:
+    if margin_px <= clearance_px + 1:
         return []
     half_px = int(math.ceil(half_width_px + margin_px))
     aligned = align_rope(gray, band.line, half_px, band.line.first_row, band.line.last_row)
     offset_px = np.abs(np.arange(2 * half_px + 1) - half_px - (band.center_px - band.line.column_at_px(band.line.middle_row_px)))
-    beside = (offset_px >= half_width_px + EDGE_CLEARANCE_PX) & (offset_px <= half_width_px + margin_px)
+    beside = (offset_px >= half_width_px + clearance_px) & (offset_px <= half_width_px + margin_px)
     # columns the resampling took from beyond the border repeat the image's last column (the rope's, for a
     # rope cut by the border): not looked at
     rows = np.arange(aligned.pixels.shape[0])[:, None] + aligned.first_row
@@ -59,7 +65,7 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     for label in range(1, count):
         x, y, w, h, area = stats[label]
         reach = offset_px[x : x + w].min()
-        if area < MIN_STROKE_PX or reach > half_width_px + EDGE_CLEARANCE_PX + ROOT_REACH_PX:
+        if area < MIN_STROKE_PX or reach > half_width_px + clearance_px + ROOT_REACH_PX:
             continue
         if h > TALL_STROKE_RATIO * w + TALL_STROKE_PX:  # a strip along the edge (the rope's own steel beside a patch)
             continue
