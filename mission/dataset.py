@@ -31,6 +31,9 @@ ARDRONE_HFOV_DEG, ARDRONE_VFOV_DEG = 73.5, 58.5
 """The camera assumed without ``camera.json`` (the AR.Drone front camera), scaled to the image's size."""
 ABSENT_CONTENTS = ("black", "wall", "rail", "cable")
 """What a rope-absent frame shows, in turn: a black frame, a bare wall, a guide rail, a travelling cable."""
+COLOUR_KINDS = ("rust", "rouge")
+COLOUR_GAP_M = 0.01
+"""Clear rope between a rust and a rouge patch on one rope in a frame."""
 DISTRACTOR_WIDTH_MM = {"rail": (50.0, 90.0), "cable": (30.0, 60.0)}
 
 
@@ -354,7 +357,7 @@ def _placed_defects(rope: int, z_m: float, rng: np.random.Generator, sweep: Swee
     """Each defect kind on ``rope`` with chance ``defect_share``, in view of a camera at height ``z_m``.
 
     Under-size spans the middle row (where the label's diameter is taken); colour patches and broken wires
-    lie within a few centimetres of it."""
+    lie within a few centimetres of it, a rouge patch beside a rust one rather than over it."""
     placed = []
     for kind in DEFECT_KINDS:
         if rng.random() >= sweep.defect_share:
@@ -367,9 +370,22 @@ def _placed_defects(rope: int, z_m: float, rng: np.random.Generator, sweep: Swee
             high_m, severity = low_m + rng.uniform(0.005, 0.03), 0.7
         else:
             centre_m, half_m = z_m + rng.uniform(-0.05, 0.05), rng.uniform(0.01, 0.08)
-            low_m, high_m, severity = centre_m - half_m, centre_m + half_m, rng.uniform(*sweep.colour_severity)
+            low_m, high_m = _clear_of_colour(centre_m - half_m, centre_m + half_m, placed)
+            severity = rng.uniform(*sweep.colour_severity)
         placed.append(PlacedDefect(rope=rope, kind=kind, from_m=max(0.0, float(low_m)), to_m=float(high_m), severity=float(severity)))
     return placed
+
+
+def _clear_of_colour(low_m: float, high_m: float, placed: list[PlacedDefect]) -> tuple[float, float]:
+    """The heights of a colour patch moved just past the colour patch it would overlap: the one painted last
+    covers the other, which no camera could then see, yet its label would say it is there."""
+    for other in placed:
+        if other.kind in COLOUR_KINDS and low_m < other.to_m + COLOUR_GAP_M and high_m > other.from_m - COLOUR_GAP_M:
+            length_m = high_m - low_m
+            above = low_m + high_m >= other.from_m + other.to_m
+            low_m = other.to_m + COLOUR_GAP_M if above else other.from_m - COLOUR_GAP_M - length_m
+            high_m = low_m + length_m
+    return low_m, high_m
 
 
 def _distractor_beside(scene: Scene, rng: np.random.Generator) -> Distractor:

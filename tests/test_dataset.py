@@ -77,6 +77,20 @@ def test_sweep_covers_counts_diameters_distances_and_every_defect_kind() -> None
         min(frame.label["ropes"][-1]["center_x_px"] for frame in frames) / 320 < 0.3
 
 
+def test_a_rust_and_a_rouge_patch_on_one_rope_never_overlap() -> None:
+    """Painted over, the first would be invisible yet labelled: every label must be there to see."""
+    sweep = replace(CLEAN, defect_share=1.0)
+    both = 0
+    for frame in labelled_frames(mission(), 40, seed=11, sweep=sweep):
+        for rope in frame.label["ropes"]:
+            boxes = {d["kind"]: d["box_px"] for d in rope["defects"] if d["kind"] in ("rust", "rouge")}
+            if len(boxes) == 2:
+                both += 1
+                (_, rust_y, _, rust_h), (_, rouge_y, _, rouge_h) = boxes["rust"], boxes["rouge"]
+                assert rust_y + rust_h <= rouge_y or rouge_y + rouge_h <= rust_y
+    assert both >= 10
+
+
 def test_same_seed_same_frames_other_seed_other_frames() -> None:
     first, again, other = (list(labelled_frames(mission(), 6, seed)) for seed in (5, 5, 6))
     assert all(np.array_equal(a.image, b.image) and a.label == b.label for a, b in zip(first, again))
