@@ -134,3 +134,20 @@ def test_nothing_in_view_facing_the_back_wall():
     scene = scene_of(count=4)
     assert rope_truth_in_view(scene, Pose(0.0, 0.4, 1.0, np.pi), CAMERA) == []
     assert len(rope_truth_in_view(scene, facing(scene, 0.5), CAMERA)) == 4
+
+
+@pytest.mark.parametrize("length_px", [4, 7])
+def test_motion_blur_across_spreads_the_rope_about_its_label_without_moving_it(length_px):
+    """The image is taken at mid-exposure, where the labels are: blurred, the rope's brightness spreads but
+    its centroid stays put (a box of even length anchored off-centre moved it half a pixel)."""
+    scene, pose = scene_of(), facing(scene_of(), 0.25)
+    [label] = rope_truth_in_view(scene, pose, CAMERA)
+
+    def centroid_px(blur_px):
+        row = gray_of(render_view(scene, pose, CAMERA, LIGHT, blur_px=blur_px))[MIDDLE_ROW].astype(float)
+        above = np.clip(row - np.median(row), 0, None)
+        return float((above * np.arange(row.size)).sum() / above.sum())
+
+    sharp, blurred = centroid_px(None), centroid_px((length_px, 1))
+    assert sharp == pytest.approx(label["center_x_px"], abs=0.3)
+    assert blurred == pytest.approx(sharp, abs=0.05)

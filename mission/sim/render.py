@@ -225,8 +225,24 @@ def render_view(
                                (intrinsics.width_px, intrinsics.height_px), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_REPLICATE)
     if blur_px is not None:
-        image = cv2.blur(image, blur_px, borderType=cv2.BORDER_REPLICATE)
+        image = _motion_blur(image, blur_px)
     return _sensor(image, rng, noise, jpeg_quality)
+
+
+def _motion_blur(image: np.ndarray, blur_px: tuple[int, int]) -> np.ndarray:
+    """A box ``blur_px`` = (width, height) long centred on each pixel: the image at mid-exposure, where the
+    labels are (an even-length ``cv2.blur`` would shift the image half a pixel off them)."""
+    across, along = (_centred_box(length_px) for length_px in blur_px)
+    return cv2.sepFilter2D(image, -1, across, along, borderType=cv2.BORDER_REPLICATE)
+
+
+def _centred_box(length_px: int) -> np.ndarray:
+    """Taps of a box ``length_px`` long with its centre on the middle tap (an even length halves its end taps)."""
+    if length_px % 2:
+        return np.full(length_px, 1.0 / length_px, np.float32)
+    taps = np.ones(length_px + 1, np.float32)
+    taps[[0, -1]] = 0.5
+    return taps / length_px
 
 
 def blackout_view(intrinsics: CameraIntrinsics, rng: np.random.Generator | None = None, noise: float = 0.0,
