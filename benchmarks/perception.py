@@ -17,7 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from mission.dataset import write_dataset
-from mission.evaluation import evaluate_with_counts, pipeline_for_set
+from mission.evaluation import Evaluation, evaluate_with_counts, pipeline_for_set
 from mission.mission_file import Mission
 from mission.plugins import load_plugins
 
@@ -57,13 +57,13 @@ def figure(figures: dict[str, Any], path: str) -> float | None:
     return value
 
 
-def scored(mission: Mission, frames: int, seed: int) -> tuple[dict[str, dict[str, Any]], float]:
-    """Both sets' figures on one fresh folder of ``frames`` frames, and the seconds it all took."""
+def scored(mission: Mission, frames: int, seed: int) -> tuple[dict[str, Evaluation], float]:
+    """Both sets' evaluations on one fresh folder of ``frames`` frames, and the seconds it all took."""
     start = time.perf_counter()
     pm = load_plugins()
     with tempfile.TemporaryDirectory(prefix="ropescout-bench-") as folder:
         write_dataset(mission, Path(folder), frames, seed)
-        results = {name: evaluate_with_counts(Path(folder), pipeline_for_set(pm, name, mission)).figures for name in ("paper", "default")}
+        results = {name: evaluate_with_counts(Path(folder), pipeline_for_set(pm, name, mission)) for name in ("paper", "default")}
     return results, time.perf_counter() - start
 
 
@@ -82,6 +82,19 @@ def print_table(title: str, results: dict[str, dict[str, Any]]) -> None:
     print(f"  {'distance R^2':<28}{show(figure(results['paper'], 'distance_r2')):>9}{show(figure(results['default'], 'distance_r2')):>9}")
 
 
+def print_undersize_by_width(evaluations: dict[str, Evaluation]) -> None:
+    """Under-size precision / recall of both sets by the labelled rope's width, and the ropes left unmeasured:
+    what the per-frame figure rests on (the same loss is fewer pixels on a narrower rope)."""
+    print(f"  {'undersize by rope width':<28}{'paper':>11}{'default':>11}   labelled")
+    paper, default = (evaluations[name].counts for name in ("paper", "default"))
+    for bucket, scores in default["undersize_by_width_px"].items():
+        cells = [f"{show(c['precision'])[:4]}/{show(c['recall'])[:4]}" for c in (paper["undersize_by_width_px"][bucket], scores)]
+        print(f"    {bucket + ' px':<26}{cells[0]:>11}{cells[1]:>11}   {scores['labelled']:>8}")
+    for name, counts in (("paper", paper), ("default", default)):
+        measured, unanswered = counts["diameter_ropes"], counts["diameter_unanswered"]
+        print(f"  {name} set: no diameter for {unanswered} of {measured + unanswered} matched ropes")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=1000, help="frames at 320x240 (the paper's camera)")
@@ -91,8 +104,10 @@ def main() -> None:
     for (width, height), frames in (((320, 240), args.frames), ((640, 360), args.frames_hd)):
         if frames <= 0:
             continue
-        results, seconds = scored(benchmark_mission(width, height), frames, args.seed)
-        print_table(f"{width}x{height}, {frames} frames, seed {args.seed} ({seconds:.0f} s, one core)", results)
+        evaluations, seconds = scored(benchmark_mission(width, height), frames, args.seed)
+        print_table(f"{width}x{height}, {frames} frames, seed {args.seed} ({seconds:.0f} s, one core)",
+                    {name: evaluation.figures for name, evaluation in evaluations.items()})
+        print_undersize_by_width(evaluations)
         print()
 
 

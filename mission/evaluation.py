@@ -27,6 +27,11 @@ from mission.plugins import Pipeline, plugin_names
 from mission.types import DEFECT_KINDS, Frame, RopeDetection, position_class
 
 MATCH_MIN_PX = 3.0
+UNDERSIZE_WIDTH_BUCKETS_PX = (8, 12, 16)
+"""Labelled rope widths (px) the under-size counts are split at: the same loss is fewer pixels on a narrower rope."""
+UNDERSIZE_WIDTH_BUCKETS = (f"<{UNDERSIZE_WIDTH_BUCKETS_PX[0]}",
+                           *(f"{low}-{high}" for low, high in zip(UNDERSIZE_WIDTH_BUCKETS_PX, UNDERSIZE_WIDTH_BUCKETS_PX[1:])),
+                           f">={UNDERSIZE_WIDTH_BUCKETS_PX[-1]}")
 """A detection matches a labelled rope within half its labelled width, and never less than this."""
 PREFERRED_SET, BASELINE_SET = "default", "paper"
 COLOUR_AND_WIRE_KINDS = ("rust", "rouge", "broken_wire")
@@ -200,7 +205,9 @@ class _Tally:
     distance_read_cm: list[float] = field(default_factory=list)
     distance_unanswered: int = 0
     diameter_error_pct: list[float] = field(default_factory=list)
+    diameter_unanswered: int = 0
     defects: dict[str, _Counts] = field(default_factory=lambda: {kind: _Counts() for kind in DEFECT_KINDS})
+    undersize_by_width: dict[str, _Counts] = field(default_factory=lambda: {name: _Counts() for name in UNDERSIZE_WIDTH_BUCKETS})
     recognition_ms: list[float] = field(default_factory=list)
     defects_ms: list[float] = field(default_factory=list)
 
@@ -274,12 +281,19 @@ def _score_rope(tally: _Tally, truth: RopeTruth, rope: RopeReading | None) -> No
         else:
             tally.distance_true_cm.append(truth.distance_cm)
             tally.distance_read_cm.append(rope.distance_cm)
-    if rope is not None and rope.diameter_mm is not None and truth.diameter_mm:
-        tally.diameter_error_pct.append(100 * abs(rope.diameter_mm - truth.diameter_mm) / truth.diameter_mm)
+    if rope is not None and truth.diameter_mm:
+        if rope.diameter_mm is None:
+            tally.diameter_unanswered += 1
+        else:
+            tally.diameter_error_pct.append(100 * abs(rope.diameter_mm - truth.diameter_mm) / truth.diameter_mm)
     flagged = set() if rope is None else _flagged_kinds(rope, truth.nominal_diameter_mm, tally.undersize_pct)
-    for kind, present in _present_kinds(truth, tally.undersize_pct).items():
+    present_kinds = _present_kinds(truth, tally.undersize_pct)
+    for kind, present in present_kinds.items():
         if present is not None:
             tally.defects[kind].add(present, kind in flagged)
+    if present_kinds["undersize"] is not None and truth.left_px is not None and truth.right_px is not None:
+        bucket = UNDERSIZE_WIDTH_BUCKETS[sum(truth.right_px - truth.left_px >= edge for edge in UNDERSIZE_WIDTH_BUCKETS_PX)]
+        tally.undersize_by_width[bucket].add(present_kinds["undersize"], "undersize" in flagged)
 
 
 def _present_kinds(truth: RopeTruth, undersize_pct: float) -> dict[str, bool | None]:
@@ -346,7 +360,10 @@ def _counts(tally: _Tally) -> dict[str, Any]:
         "distance_ropes": len(tally.distance_true_cm),
         "distance_unanswered": tally.distance_unanswered,
         "diameter_ropes": len(tally.diameter_error_pct),
+        "diameter_unanswered": tally.diameter_unanswered,
         "defects": {kind: {"labelled": c.tp + c.fn, "flagged": c.tp + c.fp} for kind, c in tally.defects.items()},
+        "undersize_by_width_px": {name: {"precision": c.precision(), "recall": c.recall(), "labelled": c.tp + c.fn, "flagged": c.tp + c.fp}
+                                  for name, c in tally.undersize_by_width.items()},
     }
 
 
@@ -387,12 +404,16 @@ def format_table(evaluation: Evaluation) -> str:
         f"  position class   accuracy {_show(f['position_accuracy'])}   ({c['position_frames']} frames)",
         f"  distance         MAE {_show(f['distance_mae_cm'], ' cm')}  R^2 {_show(f['distance_r2'])}"
         f"   ({c['distance_ropes']} ropes; {c['distance_unanswered']} without an answer)",
-        f"  diameter         median error {_show(f['diameter_error_pct_median'], ' %')}   ({c['diameter_ropes']} ropes)",
+        f"  diameter         median error {_show(f['diameter_error_pct_median'], ' %')}"
+        f"   ({c['diameter_ropes']} ropes; {c['diameter_unanswered']} without an answer)",
         f"  defects          {'precision':>9}  {'recall':>6}  {'labelled':>8}  {'flagged':>7}",
     ]
     for kind, scores in f["defects"].items():
         counts = c["defects"][kind]
         lines.append(f"    {kind:<14} {_show(scores['precision']):>9}  {_show(scores['recall']):>6}  {counts['labelled']:>8}  {counts['flagged']:>7}")
+        if kind == "undersize":
+            lines.extend(f"      {bucket + ' px wide':<13}{_show(width['precision']):>9}  {_show(width['recall']):>6}  {width['labelled']:>8}  {width['flagged']:>7}"
+                         for bucket, width in c["undersize_by_width_px"].items() if width["labelled"] or width["flagged"])
     lines.append(
         f"  time per frame   median {_show(f['ms_per_frame_median'], ' ms')}: recognition + distance "
         f"{_show(f['ms_per_frame_recognition_median'], ' ms')}, diameter + defects {_show(f['ms_per_frame_defects_median'], ' ms')} (one core)"

@@ -13,7 +13,7 @@ import pytest
 
 from mission.cli import main
 from mission.dataset import RopeTruth, Sweep, write_dataset
-from mission.evaluation import evaluate, evaluation_mission, match_ropes, pipeline_for_set
+from mission.evaluation import evaluate, evaluate_with_counts, evaluation_mission, match_ropes, pipeline_for_set
 from mission.mission_file import Mission
 from mission.plugins import Pipeline, load_plugins
 from mission.types import Defect, RopeDetection, position_class
@@ -104,6 +104,34 @@ def test_every_figure_on_a_hand_made_folder(tmp_path: Path) -> None:
         "broken_wire": {"precision": None, "recall": 0.0},
     }
     assert fake.nominals_seen == {10.0}  # the detectors see the labelled ropes' nominal, not the mission's 16 mm
+
+
+class WidthSet(FakeSet):
+    """Reads a narrow thin rope thin, a wide thin rope nominal, and gives no diameter for a third."""
+
+    detections = {0: [detection(100.0, half_px=3.0), detection(200.0, half_px=10.0)], 1: [detection(150.0)]}
+    diameters_mm = {100.0: 9.0, 200.0: 9.9, 150.0: None}
+    kinds = {100.0: [], 200.0: [], 150.0: []}
+
+
+def test_under_size_is_split_by_the_labelled_width_and_ropes_without_a_diameter_are_counted(tmp_path: Path) -> None:
+    rope = {"index": 0, "distance_cm": None, "nominal_diameter_mm": 10.0, "defects": []}
+    labels = [
+        {"image": "a.png", "position_class": None, "ropes": [
+            rope | {"center_x_px": 100.0, "left_px": 97.0, "right_px": 103.0, "diameter_mm": 9.0},
+            rope | {"index": 1, "center_x_px": 200.0, "left_px": 190.0, "right_px": 210.0, "diameter_mm": 9.0}]},
+        {"image": "b.png", "position_class": None, "ropes": [
+            rope | {"center_x_px": 150.0, "left_px": 145.0, "right_px": 155.0, "diameter_mm": 10.0}]},
+    ]
+    counts = evaluate_with_counts(write_folder(tmp_path / "widths", labels), WidthSet().pipeline()).counts
+    assert counts["diameter_unanswered"] == 1 and counts["diameter_ropes"] == 2
+    unseen = {"precision": None, "recall": None, "labelled": 0, "flagged": 0}
+    assert counts["undersize_by_width_px"] == {
+        "<8": {"precision": 1.0, "recall": 1.0, "labelled": 1, "flagged": 1},
+        "8-12": unseen,  # the rope without a diameter is not thin, and not flagged
+        "12-16": unseen,
+        ">=16": {"precision": None, "recall": 0.0, "labelled": 1, "flagged": 0},
+    }
 
 
 @pytest.fixture(scope="module")
