@@ -183,8 +183,7 @@ def stands_out(profile: np.ndarray, ratio: float = STANDING_OUT) -> bool:
     """Whether the band is ``ratio`` times brighter than the wall either side, as a torch-lit rope in front of a
     wall is (a lit patch of the wall itself only rises gently). The wall on a side is its darkest margin
     column: motion blur across the rope spreads its edge over the first few."""
-    margin = WALL_MARGIN_PX
-    wall = max(float(profile[:margin].min()), float(profile[-margin:].min()), 1.0)
+    wall = max(float(profile[:WALL_MARGIN_PX].min()), float(profile[-WALL_MARGIN_PX:].min()), 1.0)
     return float(profile.max()) >= ratio * wall
 
 
