@@ -3,6 +3,8 @@ and the torch's white pixels falling with distance (what the paper's distance mo
 
 from __future__ import annotations
 
+import math
+
 import cv2
 import numpy as np
 import pytest
@@ -151,3 +153,18 @@ def test_motion_blur_across_spreads_the_rope_about_its_label_without_moving_it(l
     sharp, blurred = centroid_px(None), centroid_px((length_px, 1))
     assert sharp == pytest.approx(label["center_x_px"], abs=0.3)
     assert blurred == pytest.approx(sharp, abs=0.05)
+
+
+def test_a_rolled_camera_sees_the_scene_in_its_corners_not_the_border_repeated():
+    """A rope across the left border under 4 degrees of roll: lower down its left edge comes into view, and
+    the wall left of it is dark (a turned level image would repeat the level view's border, the rope, there)."""
+    scene = scene_of()
+    roll_rad = math.radians(4.0)
+    pose = facing(scene, 0.3, x_m=0.222, roll_rad=roll_rad)
+    [label] = rope_truth_in_view(scene, pose, CAMERA)
+    gray = gray_of(render_view(scene, pose, CAMERA, LIGHT)).astype(float)
+    rows = np.arange(CAMERA.height_px)
+    left_edge_px = label["left_px"] + math.tan(roll_rad) * (rows - MIDDLE_ROW)
+    clear = [(row, int(edge) - 1) for row, edge in zip(rows, left_edge_px) if edge >= 3]
+    assert len(clear) >= 20
+    assert max(gray[row, :end].max() for row, end in clear) < 0.3 * gray.max()

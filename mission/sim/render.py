@@ -13,7 +13,7 @@ camera clips a pixel's brightness before colouring it, so saturated rust stays r
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from functools import lru_cache
 
 import cv2
@@ -178,6 +178,14 @@ def _attitude_warp(intrinsics: CameraIntrinsics, roll_rad: float, pitch_rad: flo
     return warp
 
 
+def _tilt_margin_px(intrinsics: CameraIntrinsics, pose: Pose) -> int:
+    """Pixels of level view needed beyond each side for the tilted image, in steps of 8 (few distinct canvases,
+    so the torch's gain stays cached): the corners turn by the roll, the rows shift by the pitch."""
+    turned_px = (intrinsics.width_px + intrinsics.height_px) / 2 * abs(math.sin(pose.roll_rad))
+    shifted_px = intrinsics.fy_px * abs(math.tan(pose.pitch_rad))
+    return 8 * math.ceil((turned_px + shifted_px + 2) / 8)
+
+
 def _is_level(pose: Pose) -> bool:
     return abs(pose.roll_rad) < 1e-4 and abs(pose.pitch_rad) < 1e-4
 
@@ -208,9 +216,15 @@ def render_view(
     blur_px: tuple[int, int] | None = None,
 ) -> np.ndarray:
     """The camera image (HxWx3 uint8 BGR) at ``pose``: walls, distractors, ropes, defects, then attitude,
-    motion blur (a box kernel ``blur_px`` = (width, height)), noise and JPEG."""
-    view = _View.of(pose, intrinsics)
-    torch = _torch_gain(intrinsics, lighting.torch_cone_deg, lighting.torch_power)
+    motion blur (a box kernel ``blur_px`` = (width, height)), noise and JPEG.
+
+    A tilted camera's image is the level view turned: the level view is rendered with a margin wide enough
+    that the turned image's corners still see the scene (not the level view's border repeated)."""
+    margin_px = 0 if _is_level(pose) else _tilt_margin_px(intrinsics, pose)
+    level = replace(intrinsics, width_px=intrinsics.width_px + 2 * margin_px, height_px=intrinsics.height_px + 2 * margin_px,
+                    cx_px=intrinsics.cx_px + margin_px, cy_px=intrinsics.cy_px + margin_px)
+    view = _View.of(pose, level)
+    torch = _torch_gain(level, lighting.torch_cone_deg, lighting.torch_power)
     ambient = 255.0 * lighting.ambient
     image = _background(scene, view, torch, ambient)
     for distractor in sorted(scene.distractors, key=lambda d: -view.to_camera(d.x_m, d.y_m)[1]):
@@ -220,9 +234,10 @@ def render_view(
         _paint_bands(image, scene, view, bands, torch, ambient)
     for rope in sorted({d.rope for d in scene.defects if d.kind == "broken_wire"}):
         _paint_wire_ends(image, scene, view, rope, lighting)
-    if not _is_level(pose):
-        image = cv2.warpAffine(image, _attitude_warp(intrinsics, pose.roll_rad, pose.pitch_rad),
-                               (intrinsics.width_px, intrinsics.height_px), flags=cv2.INTER_LINEAR,
+    if margin_px:
+        warp = _attitude_warp(level, pose.roll_rad, pose.pitch_rad)
+        warp[:, 2] -= margin_px  # into the camera's own pixels
+        image = cv2.warpAffine(image, warp, (intrinsics.width_px, intrinsics.height_px), flags=cv2.INTER_LINEAR,
                                borderMode=cv2.BORDER_REPLICATE)
     if blur_px is not None:
         image = _motion_blur(image, blur_px)
