@@ -15,6 +15,7 @@ from mission.plugins import Pipeline, load_plugins
 from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
 from mission.sim.scene import Distractor, Scene
 from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry, position_class
+from plugins.default.analysis import frame_analysis
 from plugins.default.options import DefaultOptions, settings_for
 from plugins.default.recognition import GLARING, stands_out
 
@@ -142,6 +143,18 @@ def test_an_edge_just_inside_the_border_is_measured_not_completed(plugins) -> No
     [found] = pipeline_of(plugins, mission).find_ropes(frame, None)
     assert found.left_px == pytest.approx(label["left_px"], abs=1.0)
     assert found.right_px == pytest.approx(label["right_px"], abs=1.0)
+
+
+def test_a_rope_cut_by_the_border_of_a_rolled_camera_leans_like_the_others(plugins) -> None:
+    """Its runs centre on the part in view, which narrows as the rope leaves the view (a line through them
+    leaned 0.031 against the others' 0.050): it takes the others' lean, as the camera's roll tilts them alike."""
+    mission = make_mission()
+    frame, labels = render(mission, 0.15, camera_x_m=0.086, roll_rad=0.05)
+    assert labels[0]["left_px"] < 0
+    pipeline = pipeline_of(plugins, mission)
+    pipeline.find_ropes(frame, None)
+    slopes = [band.line.slope for band in frame_analysis(frame, settings_for(DefaultOptions(), pipeline.ropes)).bands]
+    assert len(slopes) == len(labels) and max(slopes) - min(slopes) < 0.003
 
 
 def test_the_wall_beside_a_band_smeared_across_is_its_darkest_margin_column() -> None:

@@ -22,7 +22,7 @@ from plugins.default.geometry import (axis_column_px, bearing_rad, completed_edg
 from plugins.default.options import Settings
 from plugins.default.profiles import bright_runs, strip_profiles, wall_tophat
 from plugins.default.strands import StrandTexture, strand_texture
-from plugins.default.tracks import RopeLine, chain_runs, merge_collinear
+from plugins.default.tracks import RopeLine, border_lines_levelled, chain_runs, merge_collinear
 
 CLIPPED_LEVEL = 230
 """A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""
@@ -109,8 +109,8 @@ def rope_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics) ->
     keep = (runs.width_px >= 1.5) & (runs.width_px <= widest_px)
     runs = runs.subset(keep)
     strip_rows = height_px / options.strips
-    lines = merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
-    return [line for line in lines if line.strips >= options.min_strips]
+    lines = [line for line in merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px) if line.strips >= options.min_strips]
+    return border_lines_levelled(lines, camera.width_px, JOIN_PX)
 
 
 def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import statistics
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -82,3 +82,19 @@ def fit_line(runs: StripRuns, chain: np.ndarray, strip_rows: float, height_px: i
     last = int(min(height_px, (max(strips) + 1) * strip_rows)) - 1
     width = statistics.median(runs.width_px[chain].tolist())
     return RopeLine(float(centre), float(slope), middle, first, last, float(width), count)
+
+
+def border_lines_levelled(lines: list[RopeLine], width_px: int, reach_px: float) -> list[RopeLine]:
+    """The lines, those of bands reaching within ``reach_px`` of the image's sides given the median slope of
+    the others: a band cut by the border has its run centres on the part in view, which narrows along the
+    rope as it leaves the view, while the camera's roll tilts every rope alike."""
+    inner = [line for line in lines if not _reaches_border(line, width_px, reach_px)]
+    if not inner or len(inner) == len(lines):
+        return lines
+    slope = statistics.median(line.slope for line in inner)
+    return [line if line in inner else replace(line, slope=slope) for line in lines]
+
+
+def _reaches_border(line: RopeLine, width_px: int, reach_px: float) -> bool:
+    ends = line.column_at_px(np.array([line.first_row, line.last_row], float))
+    return bool(ends.min() - line.width_px / 2 <= reach_px or ends.max() + line.width_px / 2 >= width_px - 1 - reach_px)
