@@ -241,6 +241,19 @@ def test_motion_blur_across_the_ropes_neither_widens_them_nor_grows_wires(plugin
     assert not [d for l in labels for d in pipeline.defects(frame, matched(found, l), None) if d.kind == "broken_wire"]
 
 
+def test_a_rope_cut_by_the_border_has_no_diameter_and_the_whole_ones_have_theirs(plugins) -> None:
+    """Its strands range it, but the straightened crop repeats the border column past its cut edge: measured
+    there it read 6.25 mm on a 10 mm rope, a false under-size call."""
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.2, camera_x_m=0.08)
+    assert labels[0]["left_px"] < 0
+    found = pipeline.find_ropes(frame, None)
+    diameters = [pipeline.diameter_mm(frame, matched(found, label), None) for label in labels]
+    assert diameters[0] is None
+    assert all(d == pytest.approx(10.0, rel=0.03) for d in diameters[1:])
+
+
 def test_thin_section_reads_below_the_six_percent_limit_and_a_nominal_rope_does_not(plugins) -> None:
     mission = make_mission(defects=({"rope": 1, "kind": "undersize", "from_m": 1.8, "to_m": 2.2, "severity": 0.1},))
     pipeline = pipeline_of(plugins, mission)
