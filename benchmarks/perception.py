@@ -71,6 +71,10 @@ def show(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
+def short(value: float | None) -> str:
+    return "n/a" if value is None else f"{value:.2f}"
+
+
 def print_table(title: str, results: dict[str, dict[str, Any]]) -> None:
     """The two sets side by side, with the target and whether the default set meets it."""
     print(title)
@@ -88,7 +92,7 @@ def print_undersize_by_width(evaluations: dict[str, Evaluation]) -> None:
     print(f"  {'undersize by rope width':<28}{'paper':>11}{'default':>11}   labelled")
     paper, default = (evaluations[name].counts for name in ("paper", "default"))
     for bucket, scores in default["undersize_by_width_px"].items():
-        cells = [f"{show(c['precision'])[:4]}/{show(c['recall'])[:4]}" for c in (paper["undersize_by_width_px"][bucket], scores)]
+        cells = [f"{short(c['precision'])}/{short(c['recall'])}" for c in (paper["undersize_by_width_px"][bucket], scores)]
         print(f"    {bucket + ' px':<26}{cells[0]:>11}{cells[1]:>11}   {scores['labelled']:>8}")
     for name, counts in (("paper", paper), ("default", default)):
         measured, unanswered = counts["diameter_ropes"], counts["diameter_unanswered"]
