@@ -88,11 +88,12 @@ def border_lines_levelled(lines: list[RopeLine], width_px: int, reach_px: float)
     """The lines, those of bands reaching within ``reach_px`` of the image's sides given the median slope of
     the others: a band cut by the border has its run centres on the part in view, which narrows along the
     rope as it leaves the view, while the camera's roll tilts every rope alike."""
-    inner = [line for line in lines if not _reaches_border(line, width_px, reach_px)]
-    if not inner or len(inner) == len(lines):
+    at_border = [_reaches_border(line, width_px, reach_px) for line in lines]
+    inner_slopes = [line.slope for line, cut in zip(lines, at_border) if not cut]
+    if not inner_slopes or len(inner_slopes) == len(lines):
         return lines
-    slope = statistics.median(line.slope for line in inner)
-    return [line if line in inner else replace(line, slope=slope) for line in lines]
+    slope = statistics.median(inner_slopes)
+    return [replace(line, slope=slope) if cut else line for line, cut in zip(lines, at_border)]
 
 
 def _reaches_border(line: RopeLine, width_px: int, reach_px: float) -> bool:
