@@ -27,12 +27,12 @@ from mission.plugins import Pipeline, plugin_names
 from mission.types import DEFECT_KINDS, Frame, RopeDetection, position_class
 
 MATCH_MIN_PX = 3.0
+"""A detection matches a labelled rope within half its labelled width, and never less than this."""
 UNDERSIZE_WIDTH_BUCKETS_PX = (8, 12, 16)
 """Labelled rope widths (px) the under-size counts are split at: the same loss is fewer pixels on a narrower rope."""
 UNDERSIZE_WIDTH_BUCKETS = (f"<{UNDERSIZE_WIDTH_BUCKETS_PX[0]}",
                            *(f"{low}-{high}" for low, high in zip(UNDERSIZE_WIDTH_BUCKETS_PX, UNDERSIZE_WIDTH_BUCKETS_PX[1:])),
                            f">={UNDERSIZE_WIDTH_BUCKETS_PX[-1]}")
-"""A detection matches a labelled rope within half its labelled width, and never less than this."""
 PREFERRED_SET, BASELINE_SET = "default", "paper"
 COLOUR_AND_WIRE_KINDS = ("rust", "rouge", "broken_wire")
 """Defect kinds the detectors report; under-size is judged from the diameter, as the host does in flight."""
