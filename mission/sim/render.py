@@ -221,8 +221,9 @@ def render_view(
     A tilted camera's image is the level view turned: the level view is rendered with a margin wide enough
     that the turned image's corners still see the scene (not the level view's border repeated)."""
     margin_px = 0 if _is_level(pose) else _tilt_margin_px(intrinsics, pose)
-    level = replace(intrinsics, width_px=intrinsics.width_px + 2 * margin_px, height_px=intrinsics.height_px + 2 * margin_px,
-                    cx_px=intrinsics.cx_px + margin_px, cy_px=intrinsics.cy_px + margin_px)
+    level = intrinsics if not margin_px else replace(
+        intrinsics, width_px=intrinsics.width_px + 2 * margin_px, height_px=intrinsics.height_px + 2 * margin_px,
+        cx_px=intrinsics.cx_px + margin_px, cy_px=intrinsics.cy_px + margin_px)
     view = _View.of(pose, level)
     torch = _torch_gain(level, lighting.torch_cone_deg, lighting.torch_power)
     ambient = 255.0 * lighting.ambient
