@@ -13,7 +13,7 @@ import argparse
 
 import numpy as np
 
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.sim.render import Pose, render_view, rope_truth_in_view
 from mission.sim.scene import Scene
 from mission.types import CameraIntrinsics, Frame

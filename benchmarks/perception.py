@@ -16,10 +16,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from mission.dataset import write_dataset
-from mission.evaluation import Evaluation, evaluate_with_counts, pipeline_for_set
-from mission.mission_file import Mission
-from mission.plugins import load_plugins
+from mission.sim.dataset import write_dataset
+from mission.tools.evaluation import Evaluation, evaluate_with_counts, pipeline_for_set
+from mission.load.mission_file import Mission
+from mission.host.manager import load_plugins
 
 PAPER_DISTANCE = {"distance_a": -5.751, "distance_b": 61.443}
 """The paper's distance model fitted to the simulator's torch (benchmarks/fit_paper_distance.py): a fair baseline."""

@@ -17,7 +17,7 @@ import cv2
 import numpy as np
 
 from mission.clock import SimClock
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.sim.drone import STEP_S, SimDrone
 from mission.sim.render import Pose, render_view
 from mission.sim.scene import Scene

@@ -15,9 +15,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from mission.executive import Flight
-from mission.loader import load_mission
-from mission.plugins import load_plugins, stage_specs
+from mission.flight.executive import Flight
+from mission.load.loader import load_mission
+from mission.host.manager import load_plugins, stage_specs
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MISSIONS = [ROOT / "missions" / "demo.yaml", ROOT / "missions" / "tower-60m.yaml"]

@@ -1,5 +1,5 @@
 """``python -m mission`` is the ``ropescout`` command."""
 
-from mission.cli import main
+from mission.tools.cli import main
 
 raise SystemExit(main())

@@ -13,7 +13,7 @@ from mission.types import Frame, Telemetry
 
 if TYPE_CHECKING:
     from mission.clock import Clock
-    from mission.mission_file import Mission
+    from mission.load.mission_file import Mission
 
 SETPOINT_TIMEOUT_S = 0.5
 

@@ -30,13 +30,13 @@ import yaml
 from py_trees.common import Access, Status
 
 from mission.clock import SimClock
-from mission.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
-from mission.dataset import write_dataset
-from mission.executive import Flight, new_flight_dir
-from mission.loader import LoadedMission, load_mission, load_mission_text
-from mission.mission_file import Mission
-from mission.plugins import check_hooks, load_plugins, stage_specs
-from mission.rope_map import RopeMap
+from mission.tree.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.sim.dataset import write_dataset
+from mission.flight.executive import Flight, new_flight_dir
+from mission.load.loader import LoadedMission, load_mission, load_mission_text
+from mission.load.mission_file import Mission
+from mission.host.manager import check_hooks, load_plugins, stage_specs
+from mission.state.rope_map import RopeMap
 from mission.sim.drone import SimDrone
 from mission.types import PerceptionResult, Telemetry
 

@@ -29,7 +29,7 @@ import numpy as np
 from mission import hookimpl
 from mission.clock import Clock
 from mission.drone import DroneBackend
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.types import Command, Frame, Telemetry
 from plugins.real_drone import (
     SetpointWatchdog,

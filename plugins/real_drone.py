@@ -21,7 +21,7 @@ import numpy as np
 
 from mission.clock import Clock
 from mission.drone import SETPOINT_TIMEOUT_S
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.types import CameraIntrinsics, Command, Frame
 
 log = logging.getLogger("ropescout.drones")

@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 import yaml
 
-from mission.calibrate import calibrate, options_snippet
-from mission.cli import main
-from mission.dataset import Sweep, write_dataset
-from mission.evaluation import pipeline_for_set
-from mission.loader import load_mission_text
-from mission.mission_file import Mission
-from mission.plugins import Pipeline, load_plugins
+from plugins.paper.calibrate import calibrate, options_snippet
+from mission.tools.cli import main
+from mission.sim.dataset import Sweep, write_dataset
+from mission.tools.evaluation import pipeline_for_set
+from mission.load.loader import load_mission_text
+from mission.load.mission_file import Mission
+from mission.host.pipeline import Pipeline
+from mission.host.manager import load_plugins
 
 TRUE_A, TRUE_B = -4.0, 50.0
 BENCHMARK_A, BENCHMARK_B = -5.751, 61.443

@@ -10,13 +10,13 @@ from pathlib import Path
 
 import pytest
 
-from mission import campaign
-from mission.campaign import FlightScore, defect_counts, error_score, fly_campaign, reason_category, summary_dict
-from mission.cli import main
-from mission.flight_log import TELEMETRY_FILE
-from mission.loader import load_mission, load_mission_text
-from mission.mission_file import PlacedDefect
-from mission.plugins import load_plugins, stage_specs
+from mission.sim import campaign
+from mission.sim.campaign import FlightScore, defect_counts, error_score, fly_campaign, reason_category, summary_dict
+from mission.tools.cli import main
+from mission.record.records import TELEMETRY_FILE
+from mission.load.loader import load_mission, load_mission_text
+from mission.load.mission_file import PlacedDefect
+from mission.host.manager import load_plugins, stage_specs
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = """\

@@ -5,7 +5,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from mission.cli import main
+from mission.tools.cli import main
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

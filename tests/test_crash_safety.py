@@ -14,9 +14,10 @@ from pathlib import Path
 
 import pytest
 
-from mission.executive import new_flight_dir
-from mission.flight_log import DETECTIONS_FILE, TELEMETRY_FILE, VIDEO_FILE, FlightRecorder
-from mission.report import KILLED_REASON
+from mission.flight.executive import new_flight_dir
+from mission.record.records import DETECTIONS_FILE, TELEMETRY_FILE, VIDEO_FILE
+from mission.record.recorder import FlightRecorder
+from mission.post_flight.report import KILLED_REASON
 
 MISSION = """\
 mission: killed

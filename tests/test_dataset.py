@@ -10,9 +10,9 @@ import cv2
 import numpy as np
 import pytest
 
-from mission.cli import main
-from mission.dataset import ABSENT_CONTENTS, Sweep, labelled_frames, write_dataset
-from mission.mission_file import Lighting, Mission
+from mission.tools.cli import main
+from mission.sim.dataset import ABSENT_CONTENTS, Sweep, labelled_frames, write_dataset
+from mission.load.mission_file import Lighting, Mission
 from mission.sim.render import Pose, render_view, rope_truth_in_view
 from mission.sim.scene import Distractor, Scene
 from mission.types import CameraIntrinsics, position_class

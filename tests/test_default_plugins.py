@@ -10,8 +10,9 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from mission.mission_file import Mission
-from mission.plugins import Pipeline, load_plugins
+from mission.load.mission_file import Mission
+from mission.host.pipeline import Pipeline
+from mission.host.manager import load_plugins
 from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
 from mission.sim.scene import Distractor, Scene
 from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry, position_class

@@ -11,11 +11,13 @@ import cv2
 import numpy as np
 import pytest
 
-from mission.cli import main
-from mission.dataset import RopeTruth, Sweep, write_dataset
-from mission.evaluation import evaluate, evaluate_with_counts, evaluation_mission, match_ropes, pipeline_for_set
-from mission.mission_file import Mission
-from mission.plugins import Pipeline, load_plugins
+from mission.tools.cli import main
+from mission.tools.labelled_frames import RopeTruth
+from mission.sim.dataset import Sweep, write_dataset
+from mission.tools.evaluation import evaluate, evaluate_with_counts, evaluation_mission, match_ropes, pipeline_for_set
+from mission.load.mission_file import Mission
+from mission.host.pipeline import Pipeline
+from mission.host.manager import load_plugins
 from mission.types import Defect, RopeDetection, position_class
 
 DESIGN_KEYS = {"frames", "pipeline", "ms_per_frame_median", "detection", "position_accuracy", "distance_mae_cm",

@@ -19,14 +19,14 @@ import pytest
 import yaml
 from py_trees.common import Status
 
-from mission import compiler
-from mission.executive import Flight, TickOverruns
-from mission.failsafes import DrainEstimator
-from mission.geofence import ShaftEstimate
-from mission.loader import load_mission_text
-from mission.mission_file import Mission
-from mission.perception import GuardedPerception, PerceptionStep
-from mission.plugins import stage_specs
+from mission.tree import compiler
+from mission.flight.executive import Flight, TickOverruns
+from mission.state.drain import DrainEstimator
+from mission.state.pose import ShaftEstimate
+from mission.load.loader import load_mission_text
+from mission.load.mission_file import Mission
+from mission.flight.perception import GuardedPerception, PerceptionStep
+from mission.host.manager import stage_specs
 from mission.types import CameraIntrinsics, Frame, RopeDetection, Telemetry
 from tree_harness import PM, STAGES, Harness, flying
 

@@ -16,7 +16,7 @@ import yaml
 from pydantic import ValidationError
 
 from mission.clock import SimClock
-from mission.mission_file import FaultKind, Mission, Safety
+from mission.load.mission_file import FaultKind, Mission, Safety
 from mission.sim import SimDrone
 from mission.sim.drone import LINK_LOSS_LAND_S
 from mission.sim.faults import FaultLog, FaultSchedule, FaultWindow, InjectedPluginError, PluginFaults

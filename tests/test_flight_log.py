@@ -12,15 +12,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mission.flight_log import (
-    DETECTIONS_FILE,
-    VIDEO_FILE,
-    FlightEvent,
-    FlightFolderError,
-    FlightRecorder,
-    FlightRecording,
-    FlightSummary,
-)
+from mission.record.records import DETECTIONS_FILE, VIDEO_FILE, FlightEvent, FlightFolderError, FlightSummary
+from mission.record.recorder import FlightRecorder
+from mission.record.recording import FlightRecording
 from mission.types import CameraIntrinsics, Command, Frame, PerceptionResult, RopeDetection, Telemetry
 
 CAMERA = CameraIntrinsics.ardrone_front()
@@ -153,7 +147,7 @@ import sys
 from pathlib import Path
 sys.path.insert(0, sys.argv[2])
 from test_flight_log import CAMERA, MISSION_TEXT, perception, synthetic_image, telemetry
-from mission.flight_log import FlightRecorder
+from mission.record.recorder import FlightRecorder
 from mission.types import Frame
 recorder = FlightRecorder(Path(sys.argv[1]), MISSION_TEXT)
 seq = 0

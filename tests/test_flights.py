@@ -7,8 +7,8 @@ from pathlib import Path
 
 import pytest
 
-from mission.cli import main
-from mission.loader import load_mission
+from mission.tools.cli import main
+from mission.load.loader import load_mission
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

@@ -12,8 +12,9 @@ from typing import Callable
 import numpy as np
 import pytest
 
-from mission.cli import main
-from mission.flight_log import DETECTIONS_FILE, EVENTS_FILE, MISSION_FILE, SUMMARY_FILE, VIDEO_FILE, FlightRecorder, FlightSummary
+from mission.tools.cli import main
+from mission.record.records import DETECTIONS_FILE, EVENTS_FILE, MISSION_FILE, SUMMARY_FILE, VIDEO_FILE, FlightSummary
+from mission.record.recorder import FlightRecorder
 from mission.types import CameraIntrinsics, Frame, PerceptionResult, RopeDetection, Telemetry
 
 CAMERA = CameraIntrinsics.ardrone_front()

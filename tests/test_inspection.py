@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from mission.flight_log import FlightRecorder, FlightRecording
-from mission.inspection import (
+from mission.record.recorder import FlightRecorder
+from mission.record.recording import FlightRecording
+from mission.post_flight.inspection import (
     Finding,
     Inspection,
     box_span_m,
@@ -17,8 +18,8 @@ from mission.inspection import (
     merge_spans_m,
     rope_verdict,
 )
-from mission.mission_file import Mission
-from mission.plugins import Pipeline
+from mission.load.mission_file import Mission
+from mission.host.pipeline import Pipeline
 from mission.types import CameraIntrinsics, Defect, Frame, PerceptionResult, RopeDetection, Telemetry
 
 # fy = 2 * cy, so a frame taken from 0.4 m sees the rope over its height +- 0.2 m

@@ -10,10 +10,11 @@ import pytest
 from pydantic import BaseModel, ConfigDict, Field
 
 from mission.drone import DroneBackend
-from mission import PROJECT, hookimpl, hookspecs
-from mission.loader import MissionError, Problem, apply_overrides, load_mission, load_mission_text
-from mission.schema import mission_json_schema
-from mission.stages import StageParams, StageSpec
+from mission import PROJECT, hookimpl
+from mission.host import hookspecs
+from mission.load.loader import MissionError, Problem, apply_overrides, load_mission, load_mission_text
+from mission.load.schema import mission_json_schema
+from mission.tree.stages import StageParams, StageSpec
 
 MISSIONS = sorted((Path(__file__).resolve().parent.parent / "missions").glob("*.yaml"))
 
@@ -583,7 +584,7 @@ def test_schema_rejects_unknown_keys() -> None:
 def test_example_missions_validate_against_the_schema(path: Path) -> None:
     import yaml
 
-    from mission.plugins import load_plugins, stage_specs
+    from mission.host.manager import load_plugins, stage_specs
 
     validator = _validator(stage_specs(load_plugins()))
     errors = [

@@ -26,10 +26,10 @@ pytest.importorskip("pymavlink")
 
 from mission.clock import WallClock  # noqa: E402
 from mission.drone import SETPOINT_TIMEOUT_S, Drone  # noqa: E402
-from mission.executive import Flight, FlightResult  # noqa: E402
-from mission.flight_log import read_jsonl  # noqa: E402
-from mission.mission_file import Mission  # noqa: E402
-from mission.plugins import drone_backends, load_plugins  # noqa: E402
+from mission.flight.executive import Flight, FlightResult  # noqa: E402
+from mission.record.jsonio import read_jsonl  # noqa: E402
+from mission.load.mission_file import Mission  # noqa: E402
+from mission.host.manager import drone_backends, load_plugins  # noqa: E402
 from peers.mavlink_vehicle import LoopbackVehicle  # noqa: E402
 from peers.polling import poll_through_cut, wait_until  # noqa: E402
 from peers.ports import free_udp_port  # noqa: E402

@@ -20,8 +20,8 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from mission.loader import LoadedMission, MissionError, load_mission, load_mission_text
-from mission.plugins import load_plugins, stage_specs
+from mission.load.loader import LoadedMission, MissionError, load_mission, load_mission_text
+from mission.host.manager import load_plugins, stage_specs
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE = """\

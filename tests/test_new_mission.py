@@ -9,10 +9,10 @@ import pytest
 import yaml
 from pydantic import Field
 
-from mission.loader import load_mission
-from mission.new_mission import new_mission
-from mission.schema import mission_json_schema
-from mission.stages import StageParams, StageSpec
+from mission.load.loader import load_mission
+from mission.tools.new_mission import new_mission
+from mission.load.schema import mission_json_schema
+from mission.tree.stages import StageParams, StageSpec
 
 
 class TakeoffParams(StageParams):

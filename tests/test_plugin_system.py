@@ -17,11 +17,18 @@ import pytest
 from py_trees.common import Status
 
 from mission import hookimpl
-from mission.behaviours import TakeOff
-from mission.cli import main
-from mission.dataset import read_camera, read_labels
-from mission.plugins import (
-    BLOCK_ENV, LOAD_ENV, TRACE_ENV, PluginError, load_plugins, plugin_listing, stage_specs, trace_hook_calls,
+from mission.tree.behaviours import TakeOff
+from mission.tools.cli import main
+from mission.tools.labelled_frames import read_camera, read_labels
+from mission.host.manager import (
+    BLOCK_ENV,
+    LOAD_ENV,
+    TRACE_ENV,
+    PluginError,
+    load_plugins,
+    plugin_listing,
+    stage_specs,
+    trace_hook_calls,
 )
 from mission.testing import LABELLED_FRAME_COUNT, Flown, SimShaft, mission_text, plugin_manager, small_shaft
 
@@ -38,8 +45,8 @@ from py_trees.common import Status
 from pydantic import Field
 
 from mission import hookimpl
-from mission.behaviours import FlightBehaviour
-from mission.stages import StageParams, StageSpec
+from mission.tree.behaviours import FlightBehaviour
+from mission.tree.stages import StageParams, StageSpec
 
 __version__ = "2.5.0"
 

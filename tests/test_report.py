@@ -10,10 +10,10 @@ import cv2
 import numpy as np
 import pytest
 
-from mission.flight_log import FlightEvent, FlightSummary
-from mission.inspection import Coverage, DiameterProfile, Finding, Inspection, RopeInspection
-from mission.mission_file import Mission
-from mission.report import write_report
+from mission.record.records import FlightEvent, FlightSummary
+from mission.post_flight.inspection import Coverage, DiameterProfile, Finding, Inspection, RopeInspection
+from mission.load.mission_file import Mission
+from mission.post_flight.report import write_report
 
 NASTY = "<script>alert(1)</script>"
 ROPE_LENGTH_M = 10.0

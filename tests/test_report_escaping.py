@@ -12,11 +12,13 @@ from typing import Any
 import numpy as np
 
 from mission import hookimpl
-from mission.executive import inspect_and_report
-from mission.flight_log import FlightRecorder, FlightSummary
-from mission.loader import load_mission_text
-from mission.plugins import Pipeline, load_plugins, stage_specs
-from mission.report_html import render_html
+from mission.flight.executive import inspect_and_report
+from mission.record.recorder import FlightRecorder
+from mission.record.records import FlightSummary
+from mission.load.loader import load_mission_text
+from mission.host.pipeline import Pipeline
+from mission.host.manager import load_plugins, stage_specs
+from mission.post_flight.report_html import render_html
 from mission.types import CameraIntrinsics, Defect, Frame, PerceptionResult, RopeDetection, Telemetry
 
 SCRIPT = "<script>alert(1)</script>"

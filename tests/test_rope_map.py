@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 
-from mission.rope_map import RopeMap
+from mission.state.rope_map import RopeMap
 from mission.types import Telemetry
 
 

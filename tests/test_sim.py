@@ -9,7 +9,7 @@ import pytest
 
 from mission.clock import SimClock
 from mission.drone import SETPOINT_TIMEOUT_S, Drone
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.sim import SimDrone
 
 TICK_S = 1 / 30
@@ -226,7 +226,7 @@ def test_labels_of_a_flown_frame_match_its_image():
 
 
 def test_sim_backend_is_offered_through_the_hook():
-    from plugins.sim_backend import ropescout_drone_backends
+    from mission.sim import ropescout_drone_backends
 
     backend = ropescout_drone_backends()["sim"]
     drone = backend.make(make_mission(), SimClock(), 0)

@@ -4,7 +4,7 @@ import io
 
 import py_trees
 
-from mission.status import CLEAR_SCREEN, StatusView, telemetry_line
+from mission.flight.status import CLEAR_SCREEN, StatusView, telemetry_line
 from mission.types import PerceptionResult, RopeDetection, Telemetry
 
 

@@ -16,8 +16,8 @@ import pytest
 
 from mission.clock import WallClock
 from mission.drone import SETPOINT_TIMEOUT_S, Drone
-from mission.mission_file import Mission
-from mission.plugins import drone_backends, load_plugins
+from mission.load.mission_file import Mission
+from mission.host.manager import drone_backends, load_plugins
 from mission.types import Command
 from peers.polling import poll_through_cut, wait_until
 from peers.ports import free_udp_port

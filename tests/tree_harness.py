@@ -9,12 +9,12 @@ import pytest
 from py_trees.common import Access, Status
 
 from mission.clock import SimClock
-from mission.compiler import compile_tree
-from mission.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
-from mission.failsafes import DrainEstimator
-from mission.mission_file import Mission
-from mission.plugins import load_plugins, stage_specs
-from mission.rope_map import RopeMap
+from mission.tree.compiler import compile_tree
+from mission.tree.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.state.drain import DrainEstimator
+from mission.load.mission_file import Mission
+from mission.host.manager import load_plugins, stage_specs
+from mission.state.rope_map import RopeMap
 from mission.types import PerceptionResult, RopeDetection, Telemetry
 
 STAGES = ["takeoff", "acquire_rope", "track_up", "land", "inspect"]

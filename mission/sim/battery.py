@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mission.mission_file import Battery as BatterySpec
+from mission.load.mission_file import Battery as BatterySpec
 
 POWER_EXPONENT = 1.5
 """Rotor power ~ thrust^1.5 (momentum theory): climbing and accelerating cost a little more than hover."""

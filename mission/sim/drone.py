@@ -23,7 +23,7 @@ import numpy as np
 
 from mission.clock import Clock
 from mission.drone import SETPOINT_TIMEOUT_S
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.sim.battery import Battery
 from mission.sim.dynamics import MAX_YAW_RATE_RAD_S, BodyState, FlightMode, Quadrotor, StateEstimator, obstacle_hit
 from mission.sim.faults import FaultSchedule

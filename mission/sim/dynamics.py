@@ -15,7 +15,7 @@ from typing import Iterable
 
 import numpy as np
 
-from mission.mission_file import Turbulence
+from mission.load.mission_file import Turbulence
 from mission.sim.scene import Scene
 from mission.types import Command
 

@@ -16,11 +16,11 @@ from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
-from mission.mission_file import INSTANT_FAULTS, Fault, Mission
+from mission.load.mission_file import INSTANT_FAULTS, Fault, Mission
 from mission.types import Frame, RopeDetection, Telemetry
 
 if TYPE_CHECKING:
-    from mission.perception import RopePlugins
+    from mission.flight.perception import RopePlugins
 
 FAULT_STREAM = 0xFA17
 """Seed-sequence key of the random onsets, apart from the flight's, the sensors' and the camera's streams."""

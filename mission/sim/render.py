@@ -19,7 +19,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from mission.mission_file import Lighting
+from mission.load.mission_file import Lighting
 from mission.sim.scene import Distractor, Scene, SceneDefect
 from mission.types import CameraIntrinsics
 

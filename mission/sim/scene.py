@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.mission_file import Mission, PlacedDefect
+from mission.load.mission_file import Mission, PlacedDefect
 
 ROPE_BOTTOM_M = -1.0
 """Lowest rope height (below the take-off point, into the pit)."""

@@ -12,8 +12,8 @@ from __future__ import annotations
 from typing import Any
 
 from mission import hookimpl
-from mission.mission_file import Mission
-from mission.plugins import rope_geometry
+from mission.load.mission_file import Mission
+from mission.host.pipeline import rope_geometry
 from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
 from plugins.default.analysis import frame_analysis, known_analysis
 from plugins.default.colour import colour_defects

@@ -13,7 +13,7 @@ from mission.drone import DroneBackend
 
 if TYPE_CHECKING:
     from mission.clock import Clock
-    from mission.mission_file import Mission
+    from mission.load.mission_file import Mission
     from plugins.mavlink.drone import MavlinkDrone
 
 

@@ -18,7 +18,7 @@ from collections import deque
 from typing import Any
 
 from mission.clock import Clock
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.types import Command, Frame, Telemetry
 from plugins.mavlink.protocol import (
     AUTOPILOTS,

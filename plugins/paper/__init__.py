@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from mission import hookimpl
-from mission.mission_file import Mission
+from mission.load.mission_file import Mission
 from mission.types import Defect, Frame, RopeDetection, Telemetry
 from plugins.paper.colour import rouge_defect, rust_defect
 from plugins.paper.distance import estimate_distance_cm

@@ -7,8 +7,8 @@ Select it in a mission file with ``pipeline.defects: [paper, example]`` (options
 from __future__ import annotations
 
 from mission import hookimpl
-from mission.mission_file import Mission
-from mission.stages import StageSpec
+from mission.load.mission_file import Mission
+from mission.tree.stages import StageSpec
 from mission.types import Defect, Frame, RopeDetection
 from ropescout_example_plugin.doors import LANDING_DOORS
 from ropescout_example_plugin.wires import WireOptions, broken_wire

@@ -14,10 +14,10 @@ import py_trees
 from py_trees.common import Status
 from pydantic import Field
 
-from mission.behaviours import HoldStandoff, clip
-from mission.builtin_stages import search_recovery
-from mission.context import FlightContext
-from mission.stages import StageParams, StageSpec
+from mission.tree.behaviours import HoldStandoff, clip
+from mission.tree.builtin_stages import search_recovery
+from mission.tree.context import FlightContext
+from mission.tree.stages import StageParams, StageSpec
 from mission.types import PerceptionResult
 
 AT_DOOR_M = 0.05

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.dataset import read_camera, read_image, read_labels
+from mission.tools.labelled_frames import read_camera, read_image, read_labels
 from mission.sim.render import Pose, render_view
 from mission.sim.scene import Scene
 from mission.testing import load_small_shaft

@@ -1,0 +1,86 @@
+"""Hook specifications: what a ropescout plugin may implement.
+
+Every hook carries the ``ropescout_`` prefix. Perception hooks are called on the one plugin the
+mission file names for that job (``pipeline.recognition``, ``pipeline.distance``); defect hooks are
+called on every plugin named in ``pipeline.defects`` and all of them answer; the diameter hook
+on the plugin named in ``pipeline.diameter``. Plugins see only
+frames, telemetry and detections, never the simulator's truth.
+
+A plugin is a module (or object) with functions marked ``@mission.hookimpl``, registered through an
+entry point in the ``ropescout`` group; the entry point's name is the plugin's name. An implementation
+may take fewer arguments than its specification, never others. How plugins are found, selected and
+traced: ``mission.plugins``; a walk-through: ``docs/writing-plugins.md``.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
+import pluggy
+
+from mission import PROJECT
+
+if TYPE_CHECKING:
+    from pydantic import BaseModel
+
+    from mission.drone import DroneBackend
+    from mission.load.mission_file import Mission
+    from mission.tree.stages import StageSpec
+    from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+
+hookspec = pluggy.HookspecMarker(PROJECT)
+
+
+@hookspec(firstresult=True)
+def ropescout_options_model() -> "type[BaseModel] | None":
+    """The pydantic model of this plugin's ``pipeline.options.<name>`` section, or None if it has none."""
+
+
+@hookspec(firstresult=True)
+def ropescout_recognise_ropes(
+    frame: "Frame", telemetry: "Telemetry | None", ropes: "RopeGeometry", options: Any
+) -> "list[RopeDetection] | None":
+    """Find the ropes in a frame, left to right. An empty list means "no rope in view"."""
+
+
+@hookspec(firstresult=True)
+def ropescout_estimate_distance(
+    frame: "Frame", detection: "RopeDetection", telemetry: "Telemetry | None", ropes: "RopeGeometry", options: Any
+) -> "float | None":
+    """Horizontal distance from the camera to the rope's axis, in cm, or None if it cannot tell."""
+
+
+@hookspec(firstresult=True)
+def ropescout_measure_diameter(
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any
+) -> "float | None":
+    """The rope's diameter over the strand crests in mm on this frame (post-flight), or None if it cannot tell.
+
+    The host builds each rope's diameter profile from these and judges under-size against the
+    mission's reference diameter and ``inspection.undersize_pct``, so every plugin set is judged alike.
+    """
+
+
+@hookspec
+def ropescout_detect_defects(
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", mission: "Mission", options: Any
+) -> "list[Defect]":
+    """Defects on one detected rope in one recorded frame (post-flight). Every selected plugin answers."""
+
+
+@hookspec
+def ropescout_drone_backends() -> "dict[str, DroneBackend]":
+    """Drone backends by name, as ``mission.drone.DroneBackend(make, simulated)``; a name two plugins offer is an error."""
+
+
+@hookspec
+def ropescout_tree_stages() -> "list[StageSpec]":
+    """Tree stages a mission file may name in ``stages``; a name two plugins offer is an error.
+
+    Each is a ``mission.stages.StageSpec``: its parameters are a ``StageParams`` model (validated by the
+    loader, with line and column), and ``build(ctx, params)`` returns the behaviour. ``build`` also runs for
+    ``ropescout tree``, without a drone, so only the behaviour's ``initialise``/``update`` may command it.
+    The behaviour reaches the flight through ``ctx`` (``mission.context.FlightContext``: mission, drone,
+    clock, rope map, state, ``event()``) and the blackboard (keys ``telemetry`` and ``perception``; see
+    ``mission.behaviours.FlightBehaviour``).
+    """

@@ -1,0 +1,113 @@
+"""The perception pipeline a mission selects by name: each job bound to its plugin, with the plugin's options."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Callable
+
+import pluggy
+from pydantic import BaseModel, ValidationError
+
+from mission.load.mission_file import Mission, Ropes
+from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+from mission.host.manager import PluginError, _only, drone_backends, plugin_names, unknown_name_message
+
+
+def options_for(pm: pluggy.PluginManager, name: str, raw: dict[str, Any]) -> Any:
+    """Validate ``pipeline.options.<name>`` against the plugin's own model (raises ``ValidationError``)."""
+    model: type[BaseModel] | None = _only(pm, "ropescout_options_model", name)()
+    if model is None:
+        return dict(raw)
+    return model.model_validate(raw)
+
+
+def rope_geometry(ropes: Ropes) -> RopeGeometry:
+    """The mission's rope section as perception sees it."""
+    return RopeGeometry(
+        count=ropes.count, nominal_diameter_mm=ropes.nominal_diameter_mm, reference_diameter_mm=ropes.reference_mm,
+        spacing_mm=ropes.spacing_mm, lay_length_mm=ropes.lay_length_mm, strands=ropes.strands,
+    )
+
+
+@dataclass
+class Pipeline:
+    """The perception jobs of one mission, each bound to the plugin the mission names for it."""
+
+    mission: Mission
+    recognise: Callable[..., list[RopeDetection] | None]
+    distance: Callable[..., float | None]
+    diameter: Callable[..., float | None]
+    defect_callers: list[tuple[str, Callable[..., list[list[Defect]]], Any]]
+    recognition_options: Any
+    distance_options: Any
+    diameter_options: Any
+    ropes: RopeGeometry = RopeGeometry()
+
+    @classmethod
+    def from_mission(cls, pm: pluggy.PluginManager, mission: Mission) -> "Pipeline":
+        """Bind each job to its named plugin. Raises ``PluginError`` for an unknown name."""
+        spec = mission.pipeline
+        problems = check_pipeline_names(pm, mission)
+        if problems:
+            raise PluginError("; ".join(message for _path, message in problems))
+
+        def options(name: str) -> Any:
+            try:
+                return options_for(pm, name, spec.options.get(name, {}))
+            except ValidationError as exc:
+                raise PluginError(f"pipeline.options.{name}: {exc.errors()[0]['msg']}") from exc
+
+        return cls(
+            mission=mission,
+            recognise=_only(pm, "ropescout_recognise_ropes", spec.recognition),
+            distance=_only(pm, "ropescout_estimate_distance", spec.distance),
+            diameter=_only(pm, "ropescout_measure_diameter", spec.diameter),
+            defect_callers=[(name, _only(pm, "ropescout_detect_defects", name), options(name)) for name in spec.defects],
+            recognition_options=options(spec.recognition),
+            distance_options=options(spec.distance),
+            diameter_options=options(spec.diameter),
+            ropes=rope_geometry(mission.ropes),
+        )
+
+    def find_ropes(self, frame: Frame, telemetry: Telemetry | None) -> list[RopeDetection]:
+        """The ropes the recognition plugin finds in ``frame``, left to right."""
+        return list(self.recognise(frame=frame, telemetry=telemetry, ropes=self.ropes, options=self.recognition_options) or [])
+
+    def distance_cm(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> float | None:
+        """The distance plugin's range to ``detection`` in cm, or None."""
+        return self.distance(frame=frame, detection=detection, telemetry=telemetry, ropes=self.ropes, options=self.distance_options)
+
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+        """The diameter plugin's reading of ``detection`` in mm, or None."""
+        return self.diameter(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=self.diameter_options)
+
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        """Every selected defect detector's findings on one rope in one frame."""
+        found: list[Defect] = []
+        for _name, caller, options in self.defect_callers:
+            for result in caller(frame=frame, detection=detection, distance_cm=distance_cm, mission=self.mission, options=options):
+                found.extend(result or [])
+        return found
+
+
+def check_pipeline_names(pm: pluggy.PluginManager, mission: Mission) -> list[tuple[tuple[str | int, ...], str]]:
+    """Problems with the plugin names of ``mission.pipeline`` as (path in the file, message); raises nothing."""
+    spec = mission.pipeline
+    jobs: list[tuple[tuple[str | int, ...], str, str]] = [
+        (("pipeline", "recognition"), spec.recognition, "ropescout_recognise_ropes"),
+        (("pipeline", "distance"), spec.distance, "ropescout_estimate_distance"),
+        (("pipeline", "diameter"), spec.diameter, "ropescout_measure_diameter"),
+    ]
+    jobs += [(("pipeline", "defects", i), name, "ropescout_detect_defects") for i, name in enumerate(spec.defects)]
+    problems = []
+    for path, name, hook in jobs:
+        known = plugin_names(pm, hook)
+        if name not in known:
+            problems.append((path, unknown_name_message(f"{path[1]} plugin", name, known)))
+    backends = drone_backends(pm)
+    if mission.drone.backend not in backends:
+        problems.append((("drone", "backend"), unknown_name_message("drone backend", mission.drone.backend, sorted(backends))))
+    return problems
+
+
+# -- what plugins contribute --------------------------------------------------------------------------

@@ -1,0 +1,305 @@
+"""The mission file model: what a YAML mission may say, with units in the names and ranges checked.
+
+Every model forbids unknown keys so that a misspelt key is an error with its line and column
+(see ``mission.loader``). ``ropescout schema`` prints the JSON Schema of ``Mission``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+
+class Strict(BaseModel):
+    """Base of every mission-file section: unknown keys are errors, values are frozen."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Shaft(Strict):
+    """The lift shaft in front of the ropes, in metres."""
+
+    width_m: float = Field(1.8, gt=0.3, le=10, description="Shaft width, across the camera's view")
+    depth_m: float = Field(1.6, gt=0.3, le=10, description="Shaft depth, from the drone's back wall to the ropes' wall")
+
+
+class Building(Strict):
+    """The building: how much rope there is to inspect, and the shaft around it."""
+
+    name: str = Field("", description="Free text for the report")
+    rope_length_m: float = Field(..., gt=0.5, le=500, description="Length of rope to inspect above the take-off point")
+    shaft: Shaft = Shaft()
+
+
+class Ropes(Strict):
+    """The hoist ropes, all alike, hanging side by side in a plane facing the drone."""
+
+    count: int = Field(4, ge=1, le=12)
+    nominal_diameter_mm: float = Field(10.0, ge=4, le=40, description="Catalogue diameter")
+    reference_diameter_mm: float | None = Field(
+        None, ge=4, le=40, description="Diameter measured at installation; under-size is judged against it (default: nominal)"
+    )
+    spacing_mm: float = Field(45.0, ge=5, le=500, description="Centre-to-centre distance of neighbouring ropes")
+    lay_length_mm: float = Field(65.0, ge=10, le=500, description="Length along the rope of one full turn of a strand")
+    strands: int = Field(8, ge=3, le=12)
+
+    @property
+    def reference_mm(self) -> float:
+        return self.reference_diameter_mm or self.nominal_diameter_mm
+
+    @model_validator(mode="after")
+    def _ropes_do_not_touch(self) -> "Ropes":
+        if self.count > 1 and self.spacing_mm <= self.nominal_diameter_mm:
+            raise ValueError("spacing_mm must be larger than nominal_diameter_mm, or the ropes touch")
+        return self
+
+
+class Camera(Strict):
+    """The front camera. Defaults are the paper's AR.Drone camera."""
+
+    width_px: int = Field(320, ge=64, le=4096)
+    height_px: int = Field(240, ge=48, le=4096)
+    hfov_deg: float = Field(73.5, gt=10, lt=170)
+    vfov_deg: float = Field(58.5, gt=10, lt=170)
+    fps: float = Field(18.0, gt=1, le=120)
+
+
+class Battery(Strict):
+    """Battery failsafe levels. *Return* is computed from the measured drain; these are the fixed floors."""
+
+    critical_pct: float = Field(8.0, ge=0, le=50, description="Land where you are at or below this charge")
+    reserve_pct: float = Field(10.0, ge=0, le=50, description="Charge that must be left after the descent")
+    start_pct: float = Field(100.0, gt=0, le=100, description="Charge at take-off (simulator)")
+    hover_minutes: float = Field(25.0, gt=0.5, le=120, description="Hover time of a full battery (simulator)")
+
+
+class Drone(Strict):
+    """The drone: which backend flies it, its camera, its limits and its budget."""
+
+    backend: str = Field("sim", description="Drone backend plugin name, e.g. 'sim'")
+    uri: str = Field("", description="Backend-specific connection string")
+    camera: Camera = Camera()
+    control_hz: float = Field(30.0, ge=5, le=200, description="Tree tick rate")
+    flight_budget_min: float = Field(25.0, gt=0, le=120, description="Maximum flight time, descent included")
+    battery: Battery = Battery()
+    max_climb_m_s: float = Field(0.5, gt=0, le=3)
+    max_descent_m_s: float = Field(0.5, gt=0, le=3)
+    max_horizontal_m_s: float = Field(0.5, gt=0, le=3)
+
+
+class Stage(Strict):
+    """One entry of ``stages``: a stage name and its parameters (validated by the stage's own model)."""
+
+    name: str
+    params: dict[str, Any] = Field(default_factory=dict)
+
+
+class Pipeline(Strict):
+    """Which plugin does each perception job. Names are plugin names (``ropescout plugins``)."""
+
+    recognition: str = "default"
+    distance: str = "default"
+    diameter: str = "default"
+    defects: list[str] = Field(default_factory=lambda: ["default"])
+    options: dict[str, dict[str, Any]] = Field(
+        default_factory=dict, description="Per-plugin options, keyed by plugin name, validated by that plugin"
+    )
+
+
+class Inspection(Strict):
+    """Post-flight thresholds."""
+
+    undersize_pct: float = Field(6.0, gt=0, le=50, description="Diameter loss against the reference that condemns a rope (lifts 6, cranes 10)")
+    merge_gap_m: float = Field(0.3, ge=0, le=10, description="Findings closer than this along a rope are one finding")
+    min_frames: int = Field(2, ge=1, le=100, description="Frames a finding must appear in to be reported")
+    height_step_cm: float = Field(2.0, ge=0, le=50, description="Inspect one recorded frame per this much height (0: every frame)")
+
+
+class RopeMapSettings(Strict):
+    """The paper's two grids (drone cell D, rope histogram R)."""
+
+    cells: int = Field(11, ge=3, le=101, description="Cells along each side (odd keeps the origin in a cell centre)")
+    cell_cm: float = Field(5.0, gt=0.5, le=100, description="Cell size")
+
+
+class RopeLost(Strict):
+    """What the compiler does when the rope is lost: search with the map, a limited number of times."""
+
+    lost_after_s: float = Field(1.0, gt=0, le=60, description="Rope unseen this long counts as lost")
+    search_timeout_s: float = Field(20.0, gt=0, le=600, description="Give one search this long")
+    retries: int = Field(3, ge=0, le=20, description="Searches allowed before giving up and descending")
+
+
+class Cage(Strict):
+    """The geofence: a box inside the shaft walls and in front of the rope plane, in the take-off frame."""
+
+    wall_margin_m: float = Field(0.3, ge=0.15, le=2, description="Distance the drone must keep from every wall")
+    rope_margin_m: float = Field(0.12, ge=0.08, le=1, description="Distance it must keep in front of the rope plane")
+    hysteresis_m: float = Field(0.1, ge=0.02, le=1, description="How far back inside it must come before the mission resumes")
+    back_off_m_s: float = Field(0.15, gt=0, le=1, description="Top speed of the back-off into the cage")
+    fix_within_m: float = Field(
+        0.32, gt=0, le=5, description="Rope sightings nearer than this correct the position (where the distance model is trusted)"
+    )
+
+
+class Link(Strict):
+    """Link-loss failsafe: hold while the telemetry is stale, land when it stays stale."""
+
+    hold_after_s: float = Field(0.5, gt=0, le=30, description="Link age (telemetry.link_age_s) that makes the drone hold")
+    land_after_s: float = Field(5.0, gt=0, le=300, description="Land once the link has been that old for this long")
+
+
+class Safety(Strict):
+    """Failsafes the compiler wraps around every flight."""
+
+    rope_lost: RopeLost = RopeLost()
+    descent_margin: float = Field(1.3, ge=1, le=5, description="Factor on the estimated descent time and charge")
+    trigger_hold_s: float = Field(1.0, ge=0, le=30, description="A battery level must hold this long to trigger (hysteresis)")
+    cage: Cage = Cage()
+    link: Link = Link()
+    perception_timeout_s: float = Field(
+        0.5, gt=0.01, le=10, description="Wall time perception may take on one frame before the frame is given up"
+    )
+
+
+class Output(Strict):
+    dir: str = Field("flights", description="Folder under which each flight gets its own folder")
+
+
+class Turbulence(Strict):
+    gust_m_s2: float = Field(0.15, ge=0, le=20, description="RMS of the random gust acceleration")
+    correlation_s: float = Field(1.5, gt=0, le=60, description="How long a gust lasts")
+
+
+class Lighting(Strict):
+    torch_power: float = Field(1.0, gt=0, le=10, description="Relative torch brightness")
+    torch_cone_deg: float = Field(70.0, gt=5, le=180)
+    ambient: float = Field(0.02, ge=0, le=1, description="Ambient light, as a fraction of white")
+
+
+FaultKind = Literal[
+    "camera_blackout", "frame_drop", "torch_failure", "telemetry_freeze", "telemetry_delay", "command_link_loss",
+    "gust", "velocity_bias", "battery_sag", "plugin_error", "plugin_hang",
+]
+FAULT_MAGNITUDES: dict[str, tuple[str, float]] = {
+    "telemetry_delay": ("s", 60.0),
+    "gust": ("m/s^2", 20.0),
+    "velocity_bias": ("m/s", 2.0),
+    "battery_sag": ("fraction of a full charge", 1.0),
+    "plugin_hang": ("s", 600.0),
+}
+"""The kinds that take a ``magnitude``: its unit and its largest value."""
+DIRECTED_FAULTS = ("gust", "velocity_bias")
+INSTANT_FAULTS = ("battery_sag",)
+
+
+class Fault(Strict):
+    """A fault the simulator injects: at a flight time (``at_s``) or at random onsets (``rate_per_min``, from the seed)."""
+
+    kind: FaultKind
+    at_s: float | None = Field(None, ge=0, le=36000, description="Flight time (seconds since take-off) of the onset")
+    rate_per_min: float | None = Field(None, gt=0, le=60, description="Random onsets per minute of flight, instead of at_s")
+    duration_s: float | None = Field(None, gt=0, le=3600, description="How long each onset lasts (not for battery_sag)")
+    magnitude: float | None = Field(None, gt=0, description="Strength, in the unit of the kind (see docs/safety.md)")
+    direction_deg: float | None = Field(
+        None, ge=-360, le=360, description="gust, velocity_bias: degrees clockwise from the camera's view at take-off (default: random)"
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> "Fault":
+        if (self.at_s is None) == (self.rate_per_min is None):
+            raise ValueError("give either at_s or rate_per_min")
+        if self.kind in INSTANT_FAULTS and self.duration_s is not None:
+            raise ValueError(f"{self.kind} is instantaneous: it takes no duration_s")
+        if self.kind not in INSTANT_FAULTS and self.duration_s is None:
+            raise ValueError(f"{self.kind} needs duration_s")
+        self._check_magnitude()
+        if self.direction_deg is not None and self.kind not in DIRECTED_FAULTS:
+            raise ValueError(f"{self.kind} takes no direction_deg (only {', '.join(DIRECTED_FAULTS)} do)")
+        return self
+
+    def _check_magnitude(self) -> None:
+        if self.kind not in FAULT_MAGNITUDES:
+            if self.magnitude is not None:
+                raise ValueError(f"{self.kind} takes no magnitude")
+            return
+        unit, largest = FAULT_MAGNITUDES[self.kind]
+        if self.magnitude is None:
+            raise ValueError(f"{self.kind} needs a magnitude ({unit})")
+        if self.magnitude > largest:
+            raise ValueError(f"{self.kind} magnitude must be at most {largest:g} {unit}")
+
+
+class PlacedDefect(Strict):
+    """A defect the simulator paints on a rope, for the inspection to find."""
+
+    rope: int = Field(..., ge=0)
+    kind: Literal["rust", "rouge", "undersize", "broken_wire"]
+    from_m: float = Field(..., ge=0)
+    to_m: float = Field(..., ge=0)
+    severity: float = Field(0.7, gt=0, le=1, description="Colour strength for rust/rouge; diameter loss fraction for undersize")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "PlacedDefect":
+        if self.to_m < self.from_m:
+            raise ValueError("to_m must not be below from_m")
+        return self
+
+
+class Sim(Strict):
+    """The simulated shaft. Ignored by real drones."""
+
+    seed: int = Field(0, ge=0)
+    randomise: bool = Field(
+        False, description="Draw the shaft, ropes, turbulence, starting charge and faults from the seed (docs/campaign.md)"
+    )
+    turbulence: Turbulence = Turbulence()
+    lighting: Lighting = Lighting()
+    camera_noise: float = Field(0.02, ge=0, le=0.5, description="Sensor noise standard deviation, fraction of white")
+    jpeg_quality: int = Field(80, ge=10, le=100)
+    faults: list[Fault] = Field(default_factory=list, description="Faults to inject (see docs/safety.md)")
+    defects: list[PlacedDefect] = Field(default_factory=list)
+    start_distance_m: float = Field(
+        0.4, gt=0.1, le=5, description="Camera-to-rope distance at take-off (the cage reads it too: where the drone was put)"
+    )
+    start_offset_m: float = Field(
+        0.0, ge=-5, le=5, description="Lateral offset from the rope group's centre at take-off (the cage reads it too)"
+    )
+
+
+class Mission(Strict):
+    """A whole mission file."""
+
+    mission: str = Field(..., min_length=1, description="Mission name, used for the flight folder and the report")
+    building: Building
+    ropes: Ropes = Ropes()
+    drone: Drone = Drone()
+    stages: list[Stage] = Field(..., min_length=1)
+    pipeline: Pipeline = Pipeline()
+    inspection: Inspection = Inspection()
+    safety: Safety = Safety()
+    rope_map: RopeMapSettings = RopeMapSettings()
+    output: Output = Output()
+    sim: Sim = Sim()
+
+    @model_validator(mode="after")
+    def _defects_on_existing_ropes(self) -> "Mission":
+        for defect in self.sim.defects:
+            if defect.rope >= self.ropes.count:
+                raise ValueError(f"sim.defects names rope {defect.rope} but there are {self.ropes.count} ropes (0..{self.ropes.count - 1})")
+        return self
+
+    @model_validator(mode="after")
+    def _cage_has_room(self) -> "Mission":
+        shaft, cage = self.building.shaft, self.safety.cage
+        needed_m = cage.hysteresis_m
+        across_m = shaft.width_m - 2 * cage.wall_margin_m
+        along_m = shaft.depth_m / 2 - cage.rope_margin_m - cage.wall_margin_m
+        if min(across_m, along_m) < needed_m:
+            raise ValueError(
+                f"building.shaft leaves the safety.cage {across_m:.2f} m across and {along_m:.2f} m from the back wall "
+                f"to the rope plane after its margins; each must be at least its hysteresis_m, {needed_m:g} m"
+            )
+        return self

@@ -1,0 +1,1 @@
+"""Post-flight: the inspection of a recorded flight and its report."""

@@ -1,0 +1,1 @@
+"""State: what the flight knows between ticks, each piece with one owner (pose, cage, rope map, drain, flight facts)."""

@@ -1,0 +1,75 @@
+"""The cage (geofence) inside the shaft, and the drone's position estimate that is checked against it.
+
+Frame: the take-off frame, metres, origin at the take-off spot, x to the right and y forward as the camera
+looked at take-off. The technician places the drone facing the ropes, ``sim.start_distance_m`` in front of
+the rope group's centre and ``sim.start_offset_m`` to its right, so the walls of ``building.shaft`` are
+known in this frame: that placement is the one thing the executive is told about the shaft.
+
+The position is dead reckoning of the telemetry's body velocity, pulled towards the position that a rope
+sighting gives (the ropes hang still, where the technician said), with the velocity-estimate bias learned
+while the rope is in sight. Only sightings nearer than ``safety.cage.fix_within_m`` count: the torch-lit
+distance model is calibrated about the stand-off and reads 40 cm as 53. Pure dead reckoning drifts tens of centimetres in half a minute, and its bias is
+the autopilot's own, so the drone drifts blind exactly where the integration cannot see it; the learned bias
+carries a sighting through a blind spell. A wrong sighting moves the estimate by at most
+``MAX_FIX_SPEED_M_S``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+
+if TYPE_CHECKING:
+    from mission.load.mission_file import Mission
+
+@dataclass(frozen=True)
+class CageBox:
+    """The box the drone must stay in: the shaft minus a margin from each wall, and the space in front of the ropes."""
+
+    x_min_m: float
+    x_max_m: float
+    y_min_m: float
+    y_max_m: float
+
+    @classmethod
+    def from_mission(cls, mission: "Mission") -> "CageBox":
+        """The cage of ``mission`` in the take-off frame."""
+        shaft, cage, sim = mission.building.shaft, mission.safety.cage, mission.sim
+        takeoff_x_m = sim.start_offset_m
+        takeoff_y_m = shaft.depth_m / 2 - sim.start_distance_m
+        return cls(
+            x_min_m=-shaft.width_m / 2 + cage.wall_margin_m - takeoff_x_m,
+            x_max_m=shaft.width_m / 2 - cage.wall_margin_m - takeoff_x_m,
+            y_min_m=cage.wall_margin_m - takeoff_y_m,
+            y_max_m=shaft.depth_m / 2 - cage.rope_margin_m - takeoff_y_m,
+        )
+
+    def clearances_m(self, xy_m: np.ndarray) -> dict[str, float]:
+        """Distance inside each bound (negative when past it), by the wall it keeps the drone from."""
+        x_m, y_m = float(xy_m[0]), float(xy_m[1])
+        return {
+            "left wall": x_m - self.x_min_m,
+            "right wall": self.x_max_m - x_m,
+            "back wall": y_m - self.y_min_m,
+            "rope plane": self.y_max_m - y_m,
+        }
+
+    def nearest_bound(self, xy_m: np.ndarray) -> tuple[str, float]:
+        """The bound nearest to ``xy_m`` and the distance inside it (negative: outside the cage)."""
+        return min(self.clearances_m(xy_m).items(), key=lambda item: item[1])
+
+    def deepest_inset_m(self) -> float:
+        """How far inside every bound a point can be: half the cage's smaller side."""
+        return min(self.x_max_m - self.x_min_m, self.y_max_m - self.y_min_m) / 2
+
+    def nearest_point_inside_m(self, xy_m: np.ndarray, inset_m: float) -> np.ndarray:
+        """The point nearest ``xy_m`` that lies at least ``inset_m`` inside every bound."""
+        x_low, x_high = self.x_min_m + inset_m, self.x_max_m - inset_m
+        y_low, y_high = self.y_min_m + inset_m, self.y_max_m - inset_m
+        return np.array([
+            min(max(float(xy_m[0]), x_low), x_high) if x_low <= x_high else (self.x_min_m + self.x_max_m) / 2,
+            min(max(float(xy_m[1]), y_low), y_high) if y_low <= y_high else (self.y_min_m + self.y_max_m) / 2,
+        ])

@@ -1,0 +1,82 @@
+"""The paper's rope map (its "SLAM"): where the drone is and where the rope has been, on two small grids.
+
+Grid D holds the drone's cell, from the telemetry's body velocity integrated over time (dead
+reckoning, so it drifts as a real drone's estimate does). Grid R is a histogram of where the
+tracked rope was seen. Both are ``cells x cells`` squares of ``cell_m`` in the horizontal plane,
+centred on the first place the rope was seen; positions beyond the edge fall in the edge cell.
+The search flies to the most likely rope cell first.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from mission.state.pose import body_to_frame
+from mission.types import Telemetry
+
+
+class RopeMap:
+    """Dead-reckoned drone position and a histogram of rope sightings in a horizontal grid."""
+
+    def __init__(self, cells: int = 11, cell_m: float = 0.05) -> None:
+        self.cells = cells
+        self.cell_m = cell_m
+        self.rope_counts = np.zeros((cells, cells), dtype=np.float64)
+        self.drone_xy_m = np.zeros(2)
+        self.yaw_rad = 0.0
+        self.origin_xy_m: np.ndarray | None = None
+        self._last_time_s: float | None = None
+
+    def integrate_telemetry(self, telemetry: Telemetry) -> None:
+        """Advance the drone's dead-reckoned position by its body velocity since the last call."""
+        if self._last_time_s is not None:
+            dt_s = max(0.0, telemetry.time_s - self._last_time_s)
+            velocity_xy_m_s = body_to_frame(telemetry.yaw_rad, telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s)
+            self.drone_xy_m = self.drone_xy_m + dt_s * velocity_xy_m_s
+        self._last_time_s = telemetry.time_s
+        self.yaw_rad = telemetry.yaw_rad
+
+    def rope_xy_m(self, distance_m: float, lateral_m: float) -> np.ndarray:
+        """Map position of a rope seen ``distance_m`` ahead and ``lateral_m`` to the right of the camera."""
+        return self.drone_xy_m + body_to_frame(self.yaw_rad, distance_m, lateral_m)
+
+    def observe_rope(self, distance_m: float, lateral_m: float) -> None:
+        """Count one sighting of the tracked rope in its cell of grid R."""
+        rope_xy = self.rope_xy_m(distance_m, lateral_m)
+        if self.origin_xy_m is None:
+            self.origin_xy_m = rope_xy
+        row, col = self.cell_of(rope_xy)
+        self.rope_counts[row, col] += 1.0
+
+    def cell_of(self, xy_m: np.ndarray) -> tuple[int, int]:
+        """Grid cell (row = forward, col = right) of a map position, clipped to the grid."""
+        origin = self.origin_xy_m if self.origin_xy_m is not None else self.drone_xy_m
+        half = self.cells // 2
+        col, row = np.floor((np.asarray(xy_m) - origin) / self.cell_m + 0.5).astype(int) + half
+        return int(np.clip(row, 0, self.cells - 1)), int(np.clip(col, 0, self.cells - 1))
+
+    def cell_centre_m(self, row: int, col: int) -> np.ndarray:
+        """Map position of a cell's centre."""
+        origin = self.origin_xy_m if self.origin_xy_m is not None else self.drone_xy_m
+        half = self.cells // 2
+        return origin + self.cell_m * np.array([col - half, row - half], dtype=float)
+
+    def drone_cell(self) -> tuple[int, int]:
+        """Grid D: the drone's cell."""
+        return self.cell_of(self.drone_xy_m)
+
+    def likely_rope_cells(self) -> list[tuple[int, int]]:
+        """Cells where the rope was seen, most sightings first (ties: nearest the drone first)."""
+        rows, cols = np.nonzero(self.rope_counts)
+        drone_xy = self.drone_xy_m
+
+        def rank(cell: tuple[int, int]) -> tuple[float, float]:
+            distance_m = float(np.linalg.norm(self.cell_centre_m(*cell) - drone_xy))
+            return (-self.rope_counts[cell], distance_m)
+
+        return sorted(zip(rows.tolist(), cols.tolist()), key=rank)
+
+    def most_likely_rope_m(self) -> np.ndarray | None:
+        """Map position of the most likely rope cell, or None before the rope was ever seen."""
+        cells = self.likely_rope_cells()
+        return self.cell_centre_m(*cells[0]) if cells else None

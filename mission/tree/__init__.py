@@ -1,0 +1,1 @@
+"""Tree: the stages a mission may list, the behaviours and failsafes, and the compiler that builds the tree."""

@@ -1,0 +1,370 @@
+"""The flight behaviours: take off, acquire the rope, track it upward, search for it, land, and the
+failsafes' actions (hold, back off into the cage).
+
+Each is a py_trees behaviour that reads the latest telemetry and perception from the blackboard,
+sends one setpoint per tick to the drone, and never blocks. Time comes from the flight's clock.
+Landing commands are repeated every tick: a command lost on a failing link is sent again.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+import numpy as np
+import py_trees
+from py_trees.common import Access, Status
+
+from mission.tree.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.state.pose import body_to_frame, frame_to_body
+from mission.types import PerceptionResult, Telemetry
+
+LAND_HANDOVER_HEIGHT_M = 0.3
+"""Below this height a descent hands over to the drone's own landing."""
+CAGE_GAIN_PER_S = 1.0
+"""Speed per metre of distance to the point the drone steers to inside the cage."""
+CAGE_OVERSHOOT_M = 0.03
+"""A back-off aims this far beyond the hysteresis, so that it ends."""
+
+
+def clip(value: float, limit: float) -> float:
+    return max(-limit, min(limit, value))
+
+
+class FlightBehaviour(py_trees.behaviour.Behaviour):
+    """Base: gives a behaviour the flight context and read access to telemetry and perception."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name)
+        self.ctx = ctx
+        self.blackboard = self.attach_blackboard_client(name=name)
+        self.blackboard.register_key(BLACKBOARD_TELEMETRY, access=Access.READ)
+        self.blackboard.register_key(BLACKBOARD_PERCEPTION, access=Access.READ)
+
+    @property
+    def telemetry(self) -> Telemetry:
+        return self.blackboard.get(BLACKBOARD_TELEMETRY)
+
+    @property
+    def perception(self) -> PerceptionResult | None:
+        return self.blackboard.get(BLACKBOARD_PERCEPTION) if self.blackboard.exists(BLACKBOARD_PERCEPTION) else None
+
+    def rope_seen_within_s(self, seconds: float) -> bool:
+        """True if the rope was in sight at some time in the last ``seconds``."""
+        seen = self.ctx.state.rope_last_seen_s
+        return seen is not None and self.ctx.clock.now() - seen <= seconds
+
+    def contained_command_m_s(self, inset_m: float) -> tuple[float, float]:
+        """Body (forward, right) setpoint that holds the drone where it is in the shaft (the learned velocity
+        bias cancelled) or, if it is not ``inset_m`` inside the cage, takes it back in."""
+        here_m = self.ctx.shaft.xy_m
+        error_m = self.ctx.cage.nearest_point_inside_m(here_m, inset_m) - here_m
+        velocity_m_s = CAGE_GAIN_PER_S * error_m
+        speed_m_s, limit_m_s = float(np.linalg.norm(velocity_m_s)), self.ctx.mission.safety.cage.back_off_m_s
+        if speed_m_s > limit_m_s:
+            velocity_m_s *= limit_m_s / speed_m_s
+        return self.ctx.shaft.command_for_m_s(velocity_m_s)
+
+    def rope_fix(self) -> PerceptionResult | None:
+        """The latest perception if it has the rope in sight and is fresh (within two camera periods)."""
+        p = self.perception
+        fresh_s = 2.0 / self.ctx.mission.drone.camera.fps
+        if p is None or not p.rope_in_sight or self.ctx.clock.now() - p.time_s > fresh_s:
+            return None
+        return p
+
+
+class TakeOff(FlightBehaviour):
+    """Arm and climb to the hover height. Fails if the drone is not flying within the timeout."""
+
+    def __init__(self, name: str, ctx: FlightContext, height_m: float, timeout_s: float) -> None:
+        super().__init__(name, ctx)
+        self.height_m = height_m
+        self.timeout_s = timeout_s
+        self._start_s = 0.0
+
+    def initialise(self) -> None:
+        self._start_s = self.ctx.clock.now()
+        self.ctx.drone.takeoff()
+        self.ctx.state.takeoff_time_s = self._start_s
+        self.ctx.event("take-off")
+
+    def update(self) -> Status:
+        t = self.telemetry
+        if t.flying and t.height_m >= 0.9 * self.height_m:
+            self.feedback_message = f"at {t.height_m:.2f} m"
+            return Status.SUCCESS
+        if t.flying and t.height_m < self.height_m:
+            self.ctx.drone.set_velocity(0.0, 0.0, -0.4, 0.0)
+        if self.ctx.clock.now() - self._start_s > self.timeout_s:
+            self.feedback_message = "not airborne in time"
+            return Status.FAILURE
+        self.feedback_message = f"climbing, {t.height_m:.2f} m"
+        return Status.RUNNING
+
+
+class HoldStandoff(FlightBehaviour):
+    """Base for behaviours that keep the rope group centred at a stand-off distance."""
+
+    def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, gain_per_s: float = 1.2) -> None:
+        super().__init__(name, ctx)
+        self.standoff_m = standoff_cm / 100
+        self.gain_per_s = gain_per_s
+
+    def errors_m(self, fix: PerceptionResult) -> tuple[float, float]:
+        """(lateral error right, range error forward) of the rope group from where it should be."""
+        assert fix.distance_cm is not None and fix.group_lateral_m is not None
+        return fix.group_lateral_m, fix.distance_cm / 100 - self.standoff_m
+
+    def hold_command(self, fix: PerceptionResult, down_m_s: float = 0.0) -> None:
+        """Steer towards the stand-off: proportional on both errors, capped at the horizontal speed limit."""
+        lateral_m, range_m = self.errors_m(fix)
+        limit = self.ctx.mission.drone.max_horizontal_m_s
+        self.ctx.drone.set_velocity(clip(self.gain_per_s * range_m, limit), clip(self.gain_per_s * lateral_m, limit), down_m_s, 0.0)
+
+
+class AcquireRope(HoldStandoff):
+    """Approach the rope group until it is centred at the stand-off distance for a few frames.
+
+    With no rope in sight it creeps forward, no farther than ``approach_m`` from where it started
+    (the ropes are ahead at take-off, but a torch-lit rope shows only within about 40 cm).
+    """
+
+    CREEP_M_S = 0.05
+
+    def __init__(
+        self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, tolerance_cm: float, settle_s: float,
+        approach_m: float,
+    ) -> None:
+        super().__init__(name, ctx, standoff_cm)
+        self.timeout_s = timeout_s
+        self.tolerance_m = tolerance_cm / 100
+        self.settle_s = settle_s
+        self.approach_m = approach_m
+        self._start_s = 0.0
+        self._start_xy_m = np.zeros(2)
+        self._settled_since_s: float | None = None
+
+    def initialise(self) -> None:
+        self._start_s = self.ctx.clock.now()
+        self._start_xy_m = self.ctx.rope_map.drone_xy_m.copy()
+        self._settled_since_s = None
+
+    def _creep_forward(self) -> None:
+        """Edge towards where the ropes should be, within the approach limit."""
+        travelled_m = float(np.linalg.norm(self.ctx.rope_map.drone_xy_m - self._start_xy_m))
+        forward_m_s = self.CREEP_M_S if travelled_m < self.approach_m else 0.0
+        self.ctx.drone.set_velocity(forward_m_s, 0.0, 0.0, 0.0)
+
+    def update(self) -> Status:
+        now = self.ctx.clock.now()
+        if now - self._start_s > self.timeout_s:
+            self.feedback_message = "rope not acquired in time"
+            return Status.FAILURE
+        fix = self.rope_fix()
+        if fix is None:
+            self._creep_forward()
+            self._settled_since_s = None
+            self.feedback_message = "looking for the rope"
+            return Status.RUNNING
+        self.hold_command(fix)
+        lateral_m, range_m = self.errors_m(fix)
+        if max(abs(lateral_m), abs(range_m)) > self.tolerance_m:
+            self._settled_since_s = None
+        elif self._settled_since_s is None:
+            self._settled_since_s = now
+        self.feedback_message = f"rope at {fix.distance_cm:.0f} cm, {lateral_m * 100:+.0f} cm"
+        if self._settled_since_s is not None and now - self._settled_since_s >= self.settle_s:
+            self.ctx.event(f"rope acquired at {fix.distance_cm:.0f} cm")
+            return Status.SUCCESS
+        return Status.RUNNING
+
+
+class TrackUp(HoldStandoff):
+    """Climb along the rope, holding it centred at the stand-off, to the top of the rope length.
+
+    Fails when the rope has been out of sight for ``lost_after_s`` (the recovery searches for it).
+    Climbs at full speed only while the errors are small, so the camera never outruns the rope.
+    """
+
+    def __init__(
+        self, name: str, ctx: FlightContext, standoff_cm: float, climb_m_s: float, top_m: float, lost_after_s: float
+    ) -> None:
+        super().__init__(name, ctx, standoff_cm)
+        self.climb_m_s = climb_m_s
+        self.top_m = top_m
+        self.lost_after_s = lost_after_s
+
+    def update(self) -> Status:
+        height_m = self.telemetry.height_m
+        if height_m >= self.top_m:
+            self.ctx.drone.hold()
+            self.ctx.event(f"top of the rope reached at {height_m:.2f} m")
+            self.feedback_message = "top reached"
+            return Status.SUCCESS
+        fix = self.rope_fix()
+        if fix is None:
+            self.ctx.drone.hold()
+            if not self.rope_seen_within_s(self.lost_after_s):
+                self.ctx.event(f"rope lost at {height_m:.2f} m")
+                self.feedback_message = "rope lost"
+                return Status.FAILURE
+            self.feedback_message = "rope out of sight, holding"
+            return Status.RUNNING
+        lateral_m, range_m = self.errors_m(fix)
+        worst_m = max(abs(lateral_m), abs(range_m))
+        climb_m_s = self.climb_m_s * max(0.0, 1.0 - worst_m / 0.08)
+        self.hold_command(fix, down_m_s=-climb_m_s)
+        self.feedback_message = f"{height_m:.2f} of {self.top_m:.1f} m"
+        return Status.RUNNING
+
+
+class SearchRope(FlightBehaviour):
+    """Find the lost rope with the rope map: fly to the most likely rope cell, then sweep around it.
+
+    Succeeds once the rope has been in sight for ``confirm_s``; fails after ``timeout_s``.
+    """
+
+    SWEEP_STEP_M = 0.05
+
+    def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, confirm_s: float = 0.3) -> None:
+        super().__init__(name, ctx)
+        self.standoff_m = standoff_cm / 100
+        self.timeout_s = timeout_s
+        self.confirm_s = confirm_s
+        self._start_s = 0.0
+        self._seen_since_s: float | None = None
+        self._waypoints: list[np.ndarray] = []
+
+    def initialise(self) -> None:
+        self._start_s = self.ctx.clock.now()
+        self._seen_since_s = None
+        self._waypoints = self._plan_waypoints_m()
+        self.ctx.event(f"searching for the rope ({len(self._waypoints)} waypoints from the rope map)")
+
+    def _plan_waypoints_m(self) -> list[np.ndarray]:
+        """Drone positions to visit: in front of the most likely rope cell, then a small square around it."""
+        rope_xy = self.ctx.rope_map.most_likely_rope_m()
+        if rope_xy is None:
+            return [self.ctx.rope_map.drone_xy_m.copy()]
+        yaw = self.ctx.rope_map.yaw_rad
+        standoff_xy = rope_xy - body_to_frame(yaw, self.standoff_m, 0.0)
+        step = self.SWEEP_STEP_M
+        offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (-2, 0), (2, 0), (0, 1)]
+        return [standoff_xy + body_to_frame(yaw, step * f, step * r) for r, f in offsets]
+
+    def update(self) -> Status:
+        now = self.ctx.clock.now()
+        if self.rope_fix() is not None:
+            self._seen_since_s = self._seen_since_s if self._seen_since_s is not None else now
+            self.ctx.drone.hold()
+            if now - self._seen_since_s >= self.confirm_s:
+                self.ctx.event("rope found again")
+                self.feedback_message = "rope found"
+                return Status.SUCCESS
+            self.feedback_message = "rope in sight, confirming"
+            return Status.RUNNING
+        self._seen_since_s = None
+        if now - self._start_s > self.timeout_s:
+            self.ctx.drone.hold()
+            self.ctx.event("search timed out")
+            self.feedback_message = "search timed out"
+            return Status.FAILURE
+        self._fly_to_next_waypoint()
+        return Status.RUNNING
+
+    def _fly_to_next_waypoint(self) -> None:
+        """Proportional flight to the current waypoint in the map; the next one once within 2 cm."""
+        here = self.ctx.rope_map.drone_xy_m
+        while len(self._waypoints) > 1 and np.linalg.norm(self._waypoints[0] - here) < 0.02:
+            self._waypoints.pop(0)
+        error_xy = self._waypoints[0] - here
+        forward_m, right_m = frame_to_body(self.ctx.rope_map.yaw_rad, error_xy)
+        limit = min(0.2, self.ctx.mission.drone.max_horizontal_m_s)
+        self.ctx.drone.set_velocity(clip(1.0 * forward_m, limit), clip(1.0 * right_m, limit), 0.0, 0.0)
+        self.feedback_message = f"to waypoint {np.linalg.norm(error_xy) * 100:.0f} cm away, {len(self._waypoints)} left"
+
+
+class DescendAndLand(HoldStandoff):
+    """Come straight down (keeping off the rope if it is in sight), then let the drone land itself."""
+
+    def __init__(
+        self, name: str, ctx: FlightContext, reason: str | Callable[[], str], descent_m_s: float, standoff_cm: float = 25.0
+    ) -> None:
+        super().__init__(name, ctx, standoff_cm)
+        self.reason = reason
+        self.descent_m_s = descent_m_s
+        self._landing = False
+
+    def initialise(self) -> None:
+        self._landing = False
+        reason = self.reason() if callable(self.reason) else self.reason
+        self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+        self.ctx.event(f"descending: {reason}")
+
+    def update(self) -> Status:
+        t = self.telemetry
+        if not t.flying:
+            self.feedback_message = "landed"
+            return Status.SUCCESS
+        if t.height_m <= LAND_HANDOVER_HEIGHT_M or self._landing:
+            self.ctx.drone.land()
+            self._landing = True
+            self.feedback_message = "landing"
+            return Status.RUNNING
+        fix = self.rope_fix()
+        if fix is not None:
+            self.hold_command(fix, down_m_s=self.descent_m_s)
+        else:
+            forward_m_s, right_m_s = self.contained_command_m_s(inset_m=0.0)
+            self.ctx.drone.set_velocity(forward_m_s, right_m_s, self.descent_m_s, 0.0)
+        self.feedback_message = f"descending, {t.height_m:.2f} m"
+        return Status.RUNNING
+
+
+class LandNow(FlightBehaviour):
+    """Land where the drone is, at once (critical battery, lost link)."""
+
+    def __init__(self, name: str, ctx: FlightContext, reason: str) -> None:
+        super().__init__(name, ctx)
+        self.reason = reason
+
+    def initialise(self) -> None:
+        self.ctx.state.landing_reason = self.ctx.state.landing_reason or self.reason
+        self.ctx.event(f"landing now: {self.reason}")
+
+    def update(self) -> Status:
+        if self.telemetry.flying:
+            self.ctx.drone.land()
+            self.feedback_message = f"landing, {self.telemetry.height_m:.2f} m"
+            return Status.RUNNING
+        self.feedback_message = "landed"
+        return Status.SUCCESS
+
+
+class Hold(FlightBehaviour):
+    """Hold position with a zero setpoint, every tick (the link-loss hold: no estimate is fresh enough to steer by)."""
+
+    def update(self) -> Status:
+        self.ctx.drone.hold()
+        self.feedback_message = f"holding, link {self.telemetry.link_age_s:.1f} s old"
+        return Status.RUNNING
+
+
+class BackOffIntoCage(FlightBehaviour):
+    """Fly back inside the cage, past its hysteresis, at the cage's back-off speed, holding the height."""
+
+    def update(self) -> Status:
+        inset_m = min(self.ctx.mission.safety.cage.hysteresis_m + CAGE_OVERSHOOT_M, self.ctx.cage.deepest_inset_m())
+        forward_m_s, right_m_s = self.contained_command_m_s(inset_m)
+        self.ctx.drone.set_velocity(forward_m_s, right_m_s, 0.0, 0.0)
+        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        self.feedback_message = f"{clearance_m:+.2f} m inside the {bound} margin"
+        return Status.RUNNING
+
+
+class MarkMissionComplete(FlightBehaviour):
+    """Records that the mission's own stages all succeeded (the report's "complete" outcome)."""
+
+    def update(self) -> Status:
+        self.ctx.state.mission_complete = True
+        return Status.SUCCESS

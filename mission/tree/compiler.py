@@ -1,0 +1,127 @@
+"""Compile a mission's stages into a py_trees tree wrapped in failsafes no mission file can leave out.
+
+    Mission [sequence]
+    ├── Flight [selector: the first branch that fires wins, and preempts those below]
+    │   ├── Crashed          -> emergency stop
+    │   ├── Operator stop    -> descend and land       (Ctrl-C or SIGTERM; before take-off: never take off)
+    │   ├── Battery critical -> land now
+    │   ├── Link lost        -> land now               (telemetry stale for safety.link.land_after_s)
+    │   ├── Return required  -> descend and land       (battery for the descent, or the flight budget)
+    │   ├── Fly [pausing selector: a hold pauses the stages, which resume where they were]
+    │   │   ├── Link stale   -> hold                   (telemetry older than safety.link.hold_after_s)
+    │   │   ├── Cage         -> back off into the cage (outside the shaft minus safety.cage's margins)
+    │   │   └── Stages       -> the airborne stages in file order, then "mission complete"
+    │   └── Abort            -> descend and land       (a stage failed: rope lost for good, timeout)
+    └── Post-flight [sequence] -> the post-flight stages (inspection), run whatever happened in the air
+
+Landing outranks holding (PX4 learned in its PR #12057 that a low battery must beat the geofence): a
+battery, budget or link failsafe lands the drone even outside the cage. Link stale outranks the cage
+because the cage is checked on the telemetry the stale link no longer brings. See docs/safety.md.
+"""
+
+from __future__ import annotations
+
+import pluggy
+import py_trees
+from py_trees.common import OneShotPolicy
+
+from mission.tree.behaviours import BackOffIntoCage, DescendAndLand, Hold, LandNow, MarkMissionComplete
+from mission.clock import SimClock
+from mission.tree.context import FlightContext
+from mission.tree.failsafes import (
+    BatteryCritical,
+    Crashed,
+    EmergencyStop,
+    LinkLost,
+    LinkStale,
+    OperatorStop,
+    OutsideCage,
+    ReturnRequired,
+)
+from mission.state.drain import DrainEstimator
+from mission.tree.composites import PausingSelector
+from mission.load.mission_file import Mission
+from mission.state.rope_map import RopeMap
+from mission.tree.stages import StageSpec
+
+
+class CompileError(Exception):
+    """A stage the mission names is not installed (the loader reports this with its line first)."""
+
+
+def failsafe(name: str, condition: py_trees.behaviour.Behaviour, action: py_trees.behaviour.Behaviour) -> py_trees.composites.Sequence:
+    """A branch that runs ``action`` once ``condition`` fires."""
+    return py_trees.composites.Sequence(name, memory=False, children=[condition, action])
+
+
+def failed_stage_reason(sequence: py_trees.composites.Sequence) -> str:
+    """Why the stages gave up, from the failed stage's name and its last feedback message."""
+    for node in reversed(list(sequence.iterate())):
+        if node is not sequence and node.status == py_trees.common.Status.FAILURE and node.feedback_message:
+            return f"{node.name}: {node.feedback_message}"
+    failed = [child.name for child in sequence.children if child.status == py_trees.common.Status.FAILURE]
+    return f"{failed[0]} failed" if failed else "a stage failed"
+
+
+def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainEstimator) -> py_trees.composites.Sequence:
+    """The whole tree of a mission: failsafes over the airborne stages, then the post-flight stages."""
+    airborne, post_flight = [], []
+    for stage in ctx.mission.stages:
+        spec = stages.get(stage.name)
+        if spec is None:
+            raise CompileError(f"unknown stage {stage.name!r}; installed: {', '.join(sorted(stages))}")
+        behaviour = spec.build(ctx, spec.params_model.model_validate(stage.params))
+        (airborne if spec.airborne else post_flight).append(behaviour)
+    hold_s = ctx.mission.safety.trigger_hold_s
+    descent = ctx.mission.drone.max_descent_m_s
+    stages_sequence = py_trees.composites.Sequence(
+        "Inspection flight", memory=True, children=[*airborne, MarkMissionComplete("Mission complete", ctx)]
+    )
+    fly = PausingSelector(
+        "Fly",
+        children=[
+            failsafe("Link stale", LinkStale("Link stale?", ctx), Hold("Hold for the link", ctx)),
+            failsafe("Cage", OutsideCage("Outside the cage?", ctx), BackOffIntoCage("Back off into the cage", ctx)),
+            py_trees.decorators.OneShot("Stages", stages_sequence, policy=OneShotPolicy.ON_COMPLETION),
+        ],
+    )
+    flight = py_trees.composites.Selector(
+        "Flight",
+        memory=False,
+        children=[
+            failsafe("Crash", Crashed("Crashed?", ctx), EmergencyStop("Emergency stop", ctx)),
+            failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent)),
+            failsafe("Battery critical", BatteryCritical("Battery critical?", ctx, hold_s), LandNow("Land now", ctx, "battery critical")),
+            failsafe("Link lost", LinkLost("Link lost?", ctx), LandNow("Land for the link", ctx, "link lost")),
+            failsafe(
+                "Return",
+                ReturnRequired("Return required?", ctx, hold_s, drain),
+                DescendAndLand("Return and land", ctx, "return required", descent),
+            ),
+            fly,
+            DescendAndLand("Abort and land", ctx, lambda: failed_stage_reason(stages_sequence), descent),
+        ],
+    )
+    return py_trees.composites.Sequence(
+        "Mission",
+        memory=True,
+        children=[
+            py_trees.decorators.FailureIsSuccess("Flight over", flight),
+            py_trees.composites.Sequence("Post-flight", memory=True, children=post_flight),
+        ],
+    )
+
+
+class PreviewDrone:
+    """Stands in for the drone while a tree is only compiled for display; any command is a bug."""
+
+    def __getattr__(self, name: str) -> object:
+        raise RuntimeError(f"the tree preview has no drone (called {name})")
+
+
+def preview_tree(mission: Mission, pm: pluggy.PluginManager) -> py_trees.behaviour.Behaviour:
+    """The tree ``mission`` compiles to, built without a drone, for ``ropescout tree``."""
+    from mission.host.manager import stage_specs
+
+    ctx = FlightContext(mission, PreviewDrone(), SimClock(), RopeMap())  # type: ignore[arg-type]
+    return compile_tree(ctx, stage_specs(pm), DrainEstimator())

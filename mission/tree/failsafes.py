@@ -1,0 +1,223 @@
+"""Failsafe conditions the compiler places above every mission, the node that pauses the mission for
+them, and the rope-lost recovery node.
+
+Conditions return SUCCESS when their failsafe must act, FAILURE otherwise, so that a priority
+selector runs the first failsafe that fires and preempts the mission below it. The landing ones
+stay fired once fired (latched): a battery that recovers a little under less load must not resume
+the climb. The holding ones (a stale link, the cage) release when their cause has gone, and
+``PausingSelector`` then resumes the mission where it was paused.
+"""
+
+from __future__ import annotations
+
+
+from py_trees.common import Status
+
+from mission.tree.behaviours import FlightBehaviour
+from mission.tree.context import FlightContext
+from mission.state.drain import DrainEstimator
+
+LANDING_TIME_S = 5.0
+"""Time from the hand-over height to the ground, added to every descent estimate."""
+class Latched(FlightBehaviour):
+    """A condition that must hold for ``hold_s`` before it fires, and stays fired once it has."""
+
+    def __init__(self, name: str, ctx: FlightContext, hold_s: float) -> None:
+        super().__init__(name, ctx)
+        self.hold_s = hold_s
+        self.fired = False
+        self._true_since_s: float | None = None
+
+    def check(self) -> str | None:
+        """The reason to act now, or None. Subclasses say when."""
+        raise NotImplementedError
+
+    def update(self) -> Status:
+        if self.fired:
+            return Status.SUCCESS
+        reason = self.check() if self.telemetry.flying else None
+        now = self.ctx.clock.now()
+        if reason is None:
+            self._true_since_s = None
+            return Status.FAILURE
+        self._true_since_s = now if self._true_since_s is None else self._true_since_s
+        self.feedback_message = reason
+        if now - self._true_since_s < self.hold_s:
+            return Status.FAILURE
+        self.fired = True
+        self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+        self.ctx.event(f"failsafe: {reason}")
+        return Status.SUCCESS
+
+
+class BatteryCritical(Latched):
+    """Fires at or below the critical charge: land where you are."""
+
+    def check(self) -> str | None:
+        pct = 100 * self.telemetry.battery_fraction
+        critical = self.ctx.mission.drone.battery.critical_pct
+        return f"battery critical ({pct:.1f}% <= {critical:g}%)" if pct <= critical else None
+
+
+def descent_time_s(height_m: float, descent_m_s: float) -> float:
+    """Time to come down from ``height_m`` and land."""
+    return max(height_m, 0.0) / descent_m_s + LANDING_TIME_S
+
+
+class ReturnRequired(Latched):
+    """Fires when the charge left, or the flight budget, no longer covers the descent plus its margin.
+
+    The charge the descent needs is the measured drain times the descent time times the margin,
+    plus the reserve: a heavier drone or a colder battery returns earlier, not at a fixed level.
+    """
+
+    def __init__(self, name: str, ctx: FlightContext, hold_s: float, drain: DrainEstimator) -> None:
+        super().__init__(name, ctx, hold_s)
+        self.drain = drain
+
+    def check(self) -> str | None:
+        return self._battery_reason() or self._budget_reason()
+
+    def descent_s(self) -> float:
+        drone = self.ctx.mission.drone
+        return descent_time_s(self.telemetry.height_m, drone.max_descent_m_s) * self.ctx.mission.safety.descent_margin
+
+    def needed_fraction(self) -> float:
+        """Charge needed to come down from here and still hold the reserve."""
+        return self.drain.per_s() * self.descent_s() + self.ctx.mission.drone.battery.reserve_pct / 100
+
+    def _battery_reason(self) -> str | None:
+        left, needed = self.telemetry.battery_fraction, self.needed_fraction()
+        if left > needed:
+            return None
+        return f"battery low: {100 * left:.1f}% left, descent needs {100 * needed:.1f}%"
+
+    def _budget_reason(self) -> str | None:
+        budget_s = 60 * self.ctx.mission.drone.flight_budget_min
+        elapsed_s = self.ctx.flight_time_s()
+        if elapsed_s + self.descent_s() < budget_s:
+            return None
+        return f"flight budget: {elapsed_s:.0f} s flown of {budget_s:.0f} s, descent needs {self.descent_s():.0f} s"
+
+
+class LinkLost(Latched):
+    """Fires when the link has been older than ``safety.link.hold_after_s`` for ``land_after_s``: land now."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx, ctx.mission.safety.link.land_after_s)
+
+    def check(self) -> str | None:
+        age_s, hold_after_s = self.telemetry.link_age_s, self.ctx.mission.safety.link.hold_after_s
+        if age_s <= hold_after_s:
+            return None
+        return f"link lost: telemetry older than {hold_after_s:g} s for {self.hold_s:g} s"
+
+
+class OperatorStop(FlightBehaviour):
+    """Fires once the operator asked the flight to end (Ctrl-C, SIGTERM), on the ground too: then it never starts."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx)
+        self.fired = False
+
+    def update(self) -> Status:
+        signal_name = self.ctx.state.stop_requested
+        if signal_name is None:
+            return Status.FAILURE
+        if not self.fired:
+            self.fired = True
+            reason = f"operator stop ({signal_name})"
+            self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+            self.ctx.event(f"failsafe: {reason}")
+        return Status.SUCCESS
+
+
+class Holding(FlightBehaviour):
+    """Base of the conditions that hold the mission while their cause lasts, and release it after."""
+
+    what = "hold"
+    """What the events call the cause."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx)
+        self.active = False
+        self._since_s = 0.0
+
+    def starts(self) -> str | None:
+        """Why the hold must start now, or None. Subclasses say when."""
+        raise NotImplementedError
+
+    def ends(self) -> bool:
+        """True when the cause of an active hold has gone. Subclasses say when."""
+        raise NotImplementedError
+
+    def update(self) -> Status:
+        now_s = self.ctx.clock.now()
+        if not self.active and self.telemetry.flying:
+            reason = self.starts()
+            if reason is not None:
+                self.active, self._since_s = True, now_s
+                self.feedback_message = reason
+                self.ctx.event(f"failsafe: {reason}")
+        elif self.active and (self.ends() or not self.telemetry.flying):
+            self.active = False
+            self.ctx.event(f"failsafe over: {self.what}, after {now_s - self._since_s:.1f} s; the mission resumes")
+        return Status.SUCCESS if self.active else Status.FAILURE
+
+
+class LinkStale(Holding):
+    """Holds while the link is older than ``safety.link.hold_after_s`` (the drone may not hear the hold either:
+    its own setpoint watchdog then holds it)."""
+
+    what = "link stale"
+
+    def starts(self) -> str | None:
+        age_s, hold_after_s = self.telemetry.link_age_s, self.ctx.mission.safety.link.hold_after_s
+        return f"link stale: telemetry {age_s:.2f} s old (> {hold_after_s:g} s); holding" if age_s > hold_after_s else None
+
+    def ends(self) -> bool:
+        return self.telemetry.link_age_s <= self.ctx.mission.safety.link.hold_after_s
+
+
+class OutsideCage(Holding):
+    """Holds the mission while the drone's shaft position is outside the cage, until it is back inside by
+    ``release_inset_m``."""
+
+    what = "outside the cage"
+
+    def starts(self) -> str | None:
+        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        if clearance_m >= 0:
+            return None
+        return f"outside the cage: {-clearance_m:.2f} m past the {bound} margin; backing off"
+
+    def ends(self) -> bool:
+        _bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        return clearance_m >= release_inset_m(self.ctx)
+
+
+def release_inset_m(ctx: FlightContext) -> float:
+    """How far back inside the cage the drone must be for the mission to resume: the hysteresis, or less in a
+    cage too small to be that far inside every bound."""
+    return min(ctx.mission.safety.cage.hysteresis_m, 0.8 * ctx.cage.deepest_inset_m())
+
+
+class Crashed(FlightBehaviour):
+    """Fires when the drone reports a crash: nothing is left to do in the air."""
+
+    def update(self) -> Status:
+        if self.telemetry.crashed:
+            self.ctx.state.landing_reason = self.ctx.state.landing_reason or "crashed"
+            return Status.SUCCESS
+        return Status.FAILURE
+
+
+class EmergencyStop(FlightBehaviour):
+    """Cut the motors once; the flight is over."""
+
+    def initialise(self) -> None:
+        self.ctx.event("emergency stop")
+        self.ctx.drone.emergency_stop()
+
+    def update(self) -> Status:
+        return Status.SUCCESS

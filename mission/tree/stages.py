@@ -1,0 +1,34 @@
+"""What a tree stage is: a name a mission file can use, its parameter model, and a behaviour factory."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
+
+from pydantic import BaseModel, ConfigDict
+
+if TYPE_CHECKING:
+    import py_trees
+
+    from mission.tree.context import FlightContext
+
+
+class StageParams(BaseModel):
+    """Base of every stage's parameter model: unknown parameters are errors."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+@dataclass(frozen=True)
+class StageSpec:
+    """A stage: ``build(context, params)`` returns the behaviour (or subtree) the compiler places in the tree.
+
+    ``airborne`` stages fly (take-off to landing) and run under the failsafes; the others run after
+    landing (post-flight inspection).
+    """
+
+    name: str
+    params_model: type[StageParams]
+    build: "Callable[[FlightContext, StageParams], py_trees.behaviour.Behaviour]"
+    description: str
+    airborne: bool = True
