@@ -47,6 +47,10 @@ class Drone(Protocol):
     def frame(self) -> Frame | None:
         """The latest camera frame, or None if none has arrived yet."""
 
+    def messages(self) -> list[str]:
+        """What the vehicle said since the last call, oldest first, in its own words (an autopilot's status texts,
+        the simulator's injected faults); the executive writes each into the flight's events."""
+
 
 @dataclass(frozen=True)
 class DroneBackend:

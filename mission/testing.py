@@ -30,7 +30,8 @@ import yaml
 from py_trees.common import Access, Status
 
 from mission.clock import SimClock
-from mission.tree.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.flight.commands import send_command
+from mission.tree.context import BLACKBOARD_COMMAND, BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
 from mission.sim.dataset import write_dataset
 from mission.flight.executive import Flight, new_flight_dir
 from mission.load.loader import LoadedMission, load_mission, load_mission_text
@@ -102,8 +103,7 @@ class SimShaft:
         drone = SimDrone(mission, clock, seed)
         drone.connect()
         events: list[tuple[float, str]] = []
-        rope_map = RopeMap(mission.rope_map.cells, mission.rope_map.cell_cm / 100)
-        context = FlightContext(mission, drone, clock, rope_map, on_event=lambda t_s, what: events.append((t_s, what)))
+        context = FlightContext(mission, clock, on_event=lambda t_s, what: events.append((t_s, what)))
         return cls(mission, clock, drone, context, events)
 
     @property
@@ -118,13 +118,17 @@ class SimShaft:
 
     def tick(self, behaviour: py_trees.behaviour.Behaviour, perception: PerceptionResult | None = None) -> Status:
         """Publish telemetry (and ``perception``) on the blackboard as the executive does, tick ``behaviour``
-        once, then let one control period pass."""
+        once, send the command it asked for, then let one control period pass."""
         board = py_trees.blackboard.Client(name="sim_drone")
-        board.register_key(BLACKBOARD_TELEMETRY, access=Access.WRITE)
-        board.register_key(BLACKBOARD_PERCEPTION, access=Access.WRITE)
-        board.set(BLACKBOARD_TELEMETRY, self.drone.telemetry())
+        for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND):
+            board.register_key(key, access=Access.WRITE)
+        telemetry = self.drone.telemetry()
+        self.context.pose.integrate_telemetry(telemetry)
+        board.set(BLACKBOARD_TELEMETRY, telemetry)
         board.set(BLACKBOARD_PERCEPTION, perception)
+        board.set(BLACKBOARD_COMMAND, None)
         behaviour.tick_once()
+        send_command(self.drone, self.mission.drone, board.get(BLACKBOARD_COMMAND))
         self.clock.advance(self.period_s)
         return behaviour.status
 

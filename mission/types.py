@@ -122,14 +122,39 @@ class RopeGeometry:
     strands: int | None = None
 
 
+CommandKind = Literal["velocity", "hold", "takeoff", "land", "emergency_stop"]
+
+
 @dataclass(frozen=True)
 class Command:
-    """A velocity setpoint in the body frame (m/s, rad/s); ``down`` is positive downward."""
+    """What the tree asks of the drone in one tick: a body-frame velocity setpoint (m/s, rad/s; ``down`` is
+    positive downward), or one of the drone's actions (``kind``). The executive clips, sends and records it."""
 
     forward_m_s: float = 0.0
     right_m_s: float = 0.0
     down_m_s: float = 0.0
     yaw_rate_rad_s: float = 0.0
+    kind: CommandKind = "velocity"
+
+    @classmethod
+    def hold(cls) -> "Command":
+        """Hold position (the drone's own zero-velocity hold)."""
+        return cls(kind="hold")
+
+    @classmethod
+    def takeoff(cls) -> "Command":
+        """Arm and take off to the backend's hover height."""
+        return cls(kind="takeoff")
+
+    @classmethod
+    def land(cls) -> "Command":
+        """Land where the drone is."""
+        return cls(kind="land")
+
+    @classmethod
+    def emergency_stop(cls) -> "Command":
+        """Cut the motors."""
+        return cls(kind="emergency_stop")
 
 
 def position_class(left_px: float, right_px: float, width_px: int) -> int:

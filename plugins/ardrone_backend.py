@@ -36,7 +36,6 @@ from plugins.real_drone import (
     ThreadedCamera,
     LinkThreads,
     Worker,
-    clip_command,
     float_option,
     import_extra,
     parse_uri,
@@ -335,7 +334,7 @@ class ARDroneDrone:
     def set_velocity(self, forward_m_s: float, right_m_s: float, down_m_s: float, yaw_rate_rad_s: float) -> None:
         """Body-frame velocity setpoint within the mission's limits, mapped onto the sticks (forward = negative
         pitch); latest wins."""
-        self._setpoint.set(clip_command(self._mission, Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)))
+        self._setpoint.set(Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s))
 
     def set_stick(self, roll: float, pitch: float, vz: float, yaw_rate: float) -> None:
         """The AR.Drone's own command: sticks in [-1, 1], pitch < 0 forward, vz > 0 up, yaw_rate > 0 clockwise."""
@@ -347,6 +346,10 @@ class ARDroneDrone:
         """The latest navdata as telemetry; ``link_age_s`` is the time since the last packet."""
         with self._lock:
             return telemetry_from(self._navdata, self._heard_s, self._clock.now())
+
+    def messages(self) -> list[str]:
+        """Nothing: this backend passes on no messages of the vehicle's own."""
+        return []
 
     def frame(self) -> Frame | None:
         """The latest video frame (BGR, resized to the mission's camera), or None."""

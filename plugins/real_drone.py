@@ -70,19 +70,6 @@ def float_option(options: dict[str, str], key: str, low: float, high: float, uri
     return value
 
 
-def clip_command(mission: Mission, command: Command) -> Command:
-    """A setpoint within the mission's speed limits (horizontal speed scaled, not clipped per axis)."""
-    drone = mission.drone
-    sideways = math.hypot(command.forward_m_s, command.right_m_s)
-    scale = min(1.0, drone.max_horizontal_m_s / sideways) if sideways > 0 else 1.0
-    return Command(
-        forward_m_s=command.forward_m_s * scale,
-        right_m_s=command.right_m_s * scale,
-        down_m_s=max(-drone.max_climb_m_s, min(drone.max_descent_m_s, command.down_m_s)),
-        yaw_rate_rad_s=max(-MAX_YAW_RATE_RAD_S, min(MAX_YAW_RATE_RAD_S, command.yaw_rate_rad_s)),
-    )
-
-
 class SetpointWatchdog:
     """The executive's latest setpoint ("latest wins"), which turns into a hold once it is older than
     ``SETPOINT_TIMEOUT_S``."""

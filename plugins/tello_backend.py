@@ -37,7 +37,6 @@ from plugins.real_drone import (
     ThreadedCamera,
     LinkThreads,
     Worker,
-    clip_command,
     float_option,
     parse_uri,
     rgb_to_bgr,
@@ -280,12 +279,16 @@ class TelloDrone:
     def set_velocity(self, forward_m_s: float, right_m_s: float, down_m_s: float, yaw_rate_rad_s: float) -> None:
         """Body-frame velocity setpoint within the mission's limits; latest wins (ignored once landing)."""
         if not self._landing:
-            self._setpoint.set(clip_command(self._mission, Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)))
+            self._setpoint.set(Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s))
 
     def telemetry(self) -> Telemetry:
         """The latest state; ``link_age_s`` is the time since the Tello was last heard."""
         with self._lock:
             return self._state.telemetry(self._clock.now())
+
+    def messages(self) -> list[str]:
+        """Nothing: this backend passes on no messages of the vehicle's own."""
+        return []
 
     def frame(self) -> Frame | None:
         """The latest video frame (BGR, resized to the mission's camera), or None."""

@@ -22,7 +22,7 @@ from py_trees.common import Status
 from mission.tree import compiler
 from mission.flight.executive import Flight, TickOverruns
 from mission.state.drain import DrainEstimator
-from mission.state.pose import ShaftEstimate
+from mission.state.pose import PoseEstimate
 from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
 from mission.flight.perception import GuardedPerception, PerceptionStep
@@ -45,14 +45,14 @@ def test_the_failsafes_run_in_the_documented_order() -> None:
 def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was() -> None:
     h = Harness()
     h.climb_to_tracking()
-    h.ctx.shaft.xy_m = np.array([h.ctx.cage.x_max_m + 0.05, 0.15])  # drifted past the right wall's margin
+    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_max_m + 0.05, 0.15])  # drifted past the right wall's margin
     h.ticks(0.5, flying(3.0))
     assert h.node("Back off into the cage").status == Status.RUNNING
     assert h.node("Track up").status == Status.RUNNING  # paused, not cancelled
     _, forward, right, down, _yaw = h.last("set_velocity")
     assert right < -0.1 and down == 0.0
     assert any(e.startswith("failsafe: outside the cage") and "right wall" in e for e in h.events)
-    h.ctx.shaft.xy_m = np.array([h.ctx.cage.x_max_m - 0.15, 0.15])  # back inside by more than the hysteresis
+    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_max_m - 0.15, 0.15])  # back inside by more than the hysteresis
     h.ticks(0.5, flying(3.0))
     assert h.node("Cage").status == Status.FAILURE and h.node("Track up").status == Status.RUNNING
     assert h.events.count("take-off") == 1 and any(e.startswith("failsafe over: outside the cage") for e in h.events)
@@ -62,7 +62,7 @@ def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was(
 def test_battery_outranks_the_cage() -> None:
     h = Harness()
     h.climb_to_tracking()
-    h.ctx.shaft.xy_m = np.array([h.ctx.cage.x_min_m - 0.05, 0.15])
+    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_min_m - 0.05, 0.15])
     h.ticks(2.0, flying(10.0, battery=0.105))
     assert h.node("Return and land").status == Status.RUNNING
     assert h.node("Back off into the cage").status == Status.INVALID
@@ -112,7 +112,7 @@ def test_an_operator_stop_before_take_off_never_takes_off() -> None:
 
 
 def test_the_shaft_position_learns_the_velocity_bias_in_sight_and_carries_it_blind() -> None:
-    shaft = ShaftEstimate(rope_group_xy_m=(0.0, 0.4), fix_within_m=0.32)
+    shaft = PoseEstimate(rope_group_xy_m=(0.0, 0.4), fix_within_m=0.32)
     biased = Telemetry(0.0, True, True, 0, 0, 0, 0, 0.1, 0, 1.0, 0.9, 0.0)  # reads 0.1 m/s right, truly still
     for tick in range(30 * 15):  # 15 s holding 25 cm in front of the ropes, in sight
         t_s = tick / 30
@@ -171,7 +171,7 @@ def test_a_plugin_that_raises_costs_its_frames_and_is_logged_once_with_a_count()
     assert not any(perceive(frame(seq), None).rope_in_sight for seq in range(1, 6))
     plugins.mode = "answer"
     assert perceive(frame(6), None).rope_in_sight
-    perceive.close()
+    events += perceive.summary_lines()
     assert events == [
         "perception: recognition plugin 'paper' raised ValueError: bad frame on frame 1 (later ones are counted)",
         "perception: recognition plugin 'paper' raised on 5 frames",
@@ -191,7 +191,7 @@ def test_a_plugin_that_hangs_is_cut_off_at_the_limit_and_skipped_until_it_return
     plugins.release.set()
     time.sleep(0.1)
     assert perceive(frame(2), None).rope_in_sight
-    perceive.close()
+    events += perceive.summary_lines()
     assert events[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s on frame 0")
     assert events[-1] == "perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, 1 frames skipped while it was still busy"
 
@@ -202,7 +202,7 @@ def test_ticks_that_overrun_their_period_are_counted() -> None:
     for compute_s in (0.01, 0.05, 0.02, 0.08):
         overruns.add(compute_s)
     assert events == ["tick overran its period: 50 ms > 33 ms (later ones are counted)"]
-    assert overruns.summary() == "ticks that overran the 33 ms period: 2 of 4 (longest 80 ms)"
+    assert overruns.summary_lines() == ["ticks that overran the 33 ms period: 2 of 4 (longest 80 ms)"]
 
 
 # ----------------------------------------------------------------------------------- simulated flights
@@ -269,14 +269,14 @@ def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None
     assert report["battery_at_landing_pct"] > 8.0  # above the land-now level
 
 
-def test_the_cage_keeps_a_drone_drifting_blind_off_the_wall(tmp_path: Path) -> None:
+def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_wall(tmp_path: Path) -> None:
     faults = [{"kind": "velocity_bias", "at_s": 8, "duration_s": 40, "magnitude": 0.15, "direction_deg": 90},
               {"kind": "camera_blackout", "at_s": 14, "duration_s": 10}]
     watched = Watched(tmp_path, short_mission(**{"building.rope_length_m": 5, "sim.faults": faults,
                                                  "safety.rope_lost": {"search_timeout_s": 4, "retries": 1}}))
     report, events = watched.run()
-    assert any(e.startswith("failsafe: outside the cage") and "left wall" in e for e in events)
-    assert watched.tree_ran("Back off into the cage")
+    assert "searching for the rope (7 waypoints from the rope map)" in events  # the search flew blind, by the pose
+    assert watched.flight.ctx.pose.bias_m_s[1] == pytest.approx(0.15, abs=0.05)  # the bias learned before the blackout
     assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
 
 

@@ -11,11 +11,14 @@ from pathlib import Path
 from typing import get_args
 
 import numpy as np
+import pluggy
 import pytest
 import yaml
 from pydantic import ValidationError
 
+from mission import PROJECT, hookimpl
 from mission.clock import SimClock
+from mission.host import hookspecs
 from mission.load.mission_file import FaultKind, Mission, Safety
 from mission.sim import SimDrone
 from mission.sim.drone import LINK_LOSS_LAND_S
@@ -180,12 +183,25 @@ def test_a_torch_failure_leaves_the_frame_lit_by_the_ambient_light_only() -> Non
 # ----------------------------------------------------------------------------------------- plugin faults
 
 
-class Plugins:
-    def find_ropes(self, frame, telemetry):
+class Recognition:
+    """A recognition plugin that always finds one rope."""
+
+    @hookimpl
+    def ropescout_recognise_ropes(self, frame: Frame) -> list[str]:
         return ["rope"]
 
-    def distance_cm(self, frame, detection, telemetry):
-        return 25.0
+
+def recognition_under(faults: PluginFaults) -> pluggy.PluginManager:
+    """A plugin manager with the recognition plugin and the faults wrapped around it, as in a simulated flight."""
+    pm = pluggy.PluginManager(PROJECT)
+    pm.add_hookspecs(hookspecs)
+    pm.register(Recognition(), name="recognition")
+    pm.register(faults, name="sim: flight plugin 0")
+    return pm
+
+
+def recognise(pm: pluggy.PluginManager, time_s: float) -> list:
+    return pm.hook.ropescout_recognise_ropes(frame=frame_at(time_s), telemetry=None, ropes=None, options=None)
 
 
 def frame_at(time_s: float) -> Frame:
@@ -194,20 +210,21 @@ def frame_at(time_s: float) -> Frame:
 
 def test_plugin_faults_raise_or_hang_recognition_only_in_their_windows() -> None:
     schedule = FaultSchedule([FaultWindow("plugin_error", 2.0, 3.0), FaultWindow("plugin_hang", 5.0, 6.0, magnitude=30.0)])
-    faults = PluginFaults(Plugins(), schedule, takeoff_time_s=lambda: 10.0)
-    assert faults.find_ropes(frame_at(11.0), None) == ["rope"]
+    faults = PluginFaults(schedule, takeoff_time_s=lambda: 10.0)
+    pm = recognition_under(faults)
+    assert recognise(pm, 11.0) == ["rope"]
     with pytest.raises(InjectedPluginError):
-        faults.find_ropes(frame_at(12.5), None)
+        recognise(pm, 12.5)
     answered: list = []
-    hung = threading.Thread(target=lambda: answered.append(faults.find_ropes(frame_at(15.5), None)))
+    hung = threading.Thread(target=lambda: answered.append(recognise(pm, 15.5)))
     hung.start()
     time.sleep(0.1)
-    assert hung.is_alive() and faults.distance_cm(frame_at(15.5), None, None) == 25.0
-    faults.release()
+    assert hung.is_alive()
+    pm.hook.ropescout_flight_finished()
     hung.join(timeout=2.0)
     assert answered == [["rope"]]
 
 
 def test_plugin_faults_wait_for_the_take_off() -> None:
-    faults = PluginFaults(Plugins(), FaultSchedule([FaultWindow("plugin_error", 0.0, math.inf)]), takeoff_time_s=lambda: None)
-    assert faults.find_ropes(frame_at(1.0), None) == ["rope"]
+    faults = PluginFaults(FaultSchedule([FaultWindow("plugin_error", 0.0, math.inf)]), takeoff_time_s=lambda: None)
+    assert recognise(recognition_under(faults), 1.0) == ["rope"]

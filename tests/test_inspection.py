@@ -89,6 +89,9 @@ class FakeDetector:
     def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
         return THIN_AT_M.get(PLAN[frame.seq][0], 10.0) if detection.index == 0 else None
 
+    def defect_sources(self) -> list[tuple[str, "FakeDetector"]]:
+        return [(type(self).__name__, self)]
+
 
 def test_a_rust_patch_becomes_one_finding_at_its_height(recording: FlightRecording) -> None:
     inspection = inspect_flight(recording, mission(), FakeDetector())
@@ -110,13 +113,16 @@ def test_min_frames_drops_a_one_frame_blip(recording: FlightRecording) -> None:
     assert blip.from_m == pytest.approx(BLIP_M, abs=0.05)
 
 
-class TwoSpots:
+class TwoSpots(FakeDetector):
     """Pipeline-like: two small rust spots on rope 1, at 1.0 m and 1.4 m (0.38 m apart)."""
 
     def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
         if detection.index == 1 and PLAN[frame.seq][0] in (1.0, 1.4):
             return [Defect("rust", 0.4, box_px=(int(detection.left_px), 118, 10, 4))]
         return []
+
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+        return None
 
 
 @pytest.mark.parametrize(("merge_gap_m", "spans_m"), [(0.3, [(1.0, 1.0), (1.4, 1.4)]), (0.5, [(1.0, 1.4)])])
@@ -204,9 +210,12 @@ def test_a_failing_plugin_is_reported_once_and_the_others_go_on(recording: Fligh
 
 
 def test_a_failing_pipeline_like_object_does_not_stop_the_inspection(recording: FlightRecording) -> None:
-    class Exploding:
+    class Exploding(FakeDetector):
         def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
             raise RuntimeError("boom")
+
+        def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+            return None
 
     inspection = inspect_flight(recording, mission(), Exploding())
     assert [e.what for e in inspection.events] == ["defect plugin Exploding failed on frame 0: RuntimeError: boom"]

@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import replace
+from pathlib import Path
 
 import py_trees
 import pytest
@@ -10,10 +12,16 @@ from py_trees.common import Access, Status
 
 from mission.clock import SimClock
 from mission.tree.compiler import compile_tree
-from mission.tree.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.flight.commands import send_command
+from mission.tree.context import (
+    BLACKBOARD_COMMAND, BLACKBOARD_PERCEPTION, BLACKBOARD_REPORT, BLACKBOARD_SUMMARY, BLACKBOARD_TELEMETRY, FlightContext,
+    PostFlightServices,
+)
 from mission.state.drain import DrainEstimator
 from mission.load.mission_file import Mission
 from mission.host.manager import load_plugins, stage_specs
+from mission.host.pipeline import Pipeline
+from mission.record.recorder import FlightRecorder
 from mission.state.rope_map import RopeMap
 from mission.types import PerceptionResult, RopeDetection, Telemetry
 
@@ -46,20 +54,23 @@ class Harness:
         self.clock = SimClock()
         self.drone = ScriptedDrone()
         self.events: list[str] = []
-        self.post_flight_runs = 0
+        self.flight_dir = Path(tempfile.mkdtemp(prefix="tree-harness-")) / "flight"
+        self.recorder = FlightRecorder(self.flight_dir, "mission: unit\n")
         self.ctx = FlightContext(
-            self.mission, self.drone, self.clock, RopeMap(),
-            on_event=lambda t, what: self.events.append(what), post_flight=self._post_flight,
+            self.mission, self.clock, on_event=lambda t, what: self.events.append(what),
+            post_flight=PostFlightServices(self.recorder, Pipeline.from_mission(PM, self.mission)),
         )
         py_trees.blackboard.Blackboard.clear()
         self.bb = py_trees.blackboard.Client(name="test")
-        self.bb.register_key(BLACKBOARD_TELEMETRY, access=Access.WRITE)
-        self.bb.register_key(BLACKBOARD_PERCEPTION, access=Access.WRITE)
+        for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND, BLACKBOARD_SUMMARY, BLACKBOARD_REPORT):
+            self.bb.register_key(key, access=Access.WRITE)
         self.root = compile_tree(self.ctx, stage_specs(PM), DrainEstimator())
         self.tree = py_trees.trees.BehaviourTree(self.root)
 
-    def _post_flight(self) -> None:
-        self.post_flight_runs += 1
+    @property
+    def post_flight_runs(self) -> int:
+        """How many reports the post-flight branch wrote (0 or 1)."""
+        return int((self.flight_dir / "report.json").exists())
 
     def node(self, name: str) -> py_trees.behaviour.Behaviour:
         return next(n for n in self.root.iterate() if n.name == name)
@@ -70,12 +81,14 @@ class Harness:
         if rope:
             det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)
             perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
-            self.ctx.state.rope_last_seen_s = self.clock.now()
+            self.ctx.state.rope_sighted(self.clock.now())
         telemetry = replace(telemetry, time_s=self.clock.now())
-        self.ctx.shaft.integrate_telemetry(telemetry)
+        self.ctx.pose.integrate_telemetry(telemetry)
         self.bb.set(BLACKBOARD_TELEMETRY, telemetry)
         self.bb.set(BLACKBOARD_PERCEPTION, perception)
+        self.bb.set(BLACKBOARD_COMMAND, None)
         self.tree.tick()
+        send_command(self.drone, self.mission.drone, self.bb.get(BLACKBOARD_COMMAND))
         self.clock.advance(dt_s)
 
     def ticks(self, seconds: float, telemetry: Telemetry, rope: bool = True) -> None:

@@ -1,15 +1,17 @@
-"""The flight loop: poll the drone, run perception, update the rope map, tick the tree, record, repeat.
+"""The flight loop: poll the drone, run perception, update the flight's state, tick the tree, send its command.
 
 One tick, in the order data flows::
 
-    drone.telemetry()/frame() -> perception hooks -> blackboard -> rope map -> tree tick -> drone setpoints
-                                                                             \\-> flight folder, status view
+    drone.telemetry()/messages()/frame() -> perception hooks -> pose estimate, rope map -> blackboard
+        -> tree tick -> the tick's command: clipped, sent to the drone, recorded -> flight folder, status view
 
-Around the loop: Ctrl-C or SIGTERM asks the tree to land (its "Operator stop" failsafe) and the flight
-ends as usual, report and all; a second one stops the loop at once, sends one last landing command and
-closes the flight folder without the inspection. A tick that takes longer than the control period (wall
-time: always on a real drone, with ``--realtime`` in the simulator) is counted and reported in the events.
-In the simulator, the mission's faults are written into the events as they start and end.
+The tree does the rest: its failsafes decide, its stages fly, and its post-flight branch closes the flight
+record and inspects it. Around the loop: Ctrl-C or SIGTERM asks the tree to land (its "Operator stop"
+failsafe) and the flight ends as usual, report and all; a second one stops the loop at once, sends one last
+landing command and closes the flight folder without the inspection. A tick that takes longer than the
+control period (wall time: always on a real drone, with ``--realtime`` in the simulator) is counted and
+reported in the events. What the drone says (an autopilot's status texts, the simulator's injected faults)
+goes into the events as it arrives.
 """
 
 from __future__ import annotations
@@ -29,23 +31,29 @@ import py_trees
 from py_trees.common import Access, Status
 
 from mission.clock import Clock, SimClock, WallClock
-from mission.tree.compiler import compile_tree
-from mission.tree.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
 from mission.drone import Drone
-from mission.state.drain import DrainEstimator
-from mission.record.recorder import FlightRecorder
-from mission.record.recording import FlightRecording
-from mission.record.records import FlightSummary
-from mission.post_flight.inspection import inspect_flight
-from mission.load.mission_file import Mission
+from mission.flight.commands import send_command
 from mission.flight.perception import GuardedPerception, PerceptionStep
-from mission.host.pipeline import Pipeline
-from mission.host.manager import drone_backends, stage_specs
-from mission.post_flight.report import write_report
-from mission.state.rope_map import RopeMap
-from mission.sim.faults import FaultLog, FaultSchedule, PluginFaults
 from mission.flight.status import StatusView, telemetry_line, tree_statuses
-from mission.types import PerceptionResult, Telemetry
+from mission.host.manager import drone_backends, flight_plugins, stage_specs
+from mission.host.pipeline import Pipeline
+from mission.load.mission_file import Mission
+from mission.post_flight import inspect_and_report
+from mission.record.recorder import FlightRecorder
+from mission.record.records import FlightSummary
+from mission.state.drain import DrainEstimator
+from mission.tree.compiler import compile_tree
+from mission.tree.context import (
+    BLACKBOARD_COMMAND,
+    BLACKBOARD_PERCEPTION,
+    BLACKBOARD_REPORT,
+    BLACKBOARD_SUMMARY,
+    BLACKBOARD_TELEMETRY,
+    FlightContext,
+    PostFlightServices,
+)
+from mission.tree.post_flight_nodes import close_flight_record
+from mission.types import Command, PerceptionResult, Telemetry
 
 EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE = 0, 3, 4
 OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE}
@@ -77,14 +85,6 @@ def new_flight_dir(out_dir: Path, mission_name: str, seed: int) -> Path:
     return candidate
 
 
-def outcome_of(ctx: FlightContext, telemetry: Telemetry) -> str:
-    """complete: the stages finished and the drone is down; incomplete: down early; unsafe: not down."""
-    landed = not telemetry.flying and not telemetry.crashed
-    if not landed:
-        return "unsafe"
-    return "complete" if ctx.state.mission_complete else "incomplete"
-
-
 class TickOverruns:
     """Counts the ticks whose compute took longer than the control period; the first is an event."""
 
@@ -105,12 +105,12 @@ class TickOverruns:
         if self.overruns == 1:
             self.on_event(f"tick overran its period: {1000 * compute_s:.0f} ms > {1000 * self.period_s:.0f} ms (later ones are counted)")
 
-    def summary(self) -> str | None:
-        """One line for the events, or None if no tick overran."""
+    def summary_lines(self) -> list[str]:
+        """One line for the events if any tick overran (a ``Tally``)."""
         if not self.overruns:
-            return None
-        return (f"ticks that overran the {1000 * self.period_s:.0f} ms period: {self.overruns} of {self.ticks} "
-                f"(longest {1000 * self.longest_s:.0f} ms)")
+            return []
+        return [f"ticks that overran the {1000 * self.period_s:.0f} ms period: {self.overruns} of {self.ticks} "
+                f"(longest {1000 * self.longest_s:.0f} ms)"]
 
 
 @contextmanager
@@ -138,6 +138,7 @@ class Flight:
         realtime: bool = False, status: StatusView | None = None,
     ) -> None:
         self.mission = mission
+        self.pm = pm
         self.pipeline = Pipeline.from_mission(pm, mission)
         backend = drone_backends(pm)[mission.drone.backend]
         self.simulated = backend.simulated
@@ -151,27 +152,23 @@ class Flight:
         self.recorder = FlightRecorder(flight_dir, mission_text)
         self.events: list[tuple[float, str]] = []
         self.drain = DrainEstimator(prior_per_s=1 / (60 * mission.drone.battery.hover_minutes))
-        cell_m = mission.rope_map.cell_cm / 100
-        self.ctx = FlightContext(
-            mission, self.drone, self.clock, RopeMap(mission.rope_map.cells, cell_m),
-            on_event=self._record_event, post_flight=self._post_flight,
+        self.perceive = GuardedPerception(
+            PerceptionStep(mission, self.pipeline), mission.safety.perception_timeout_s, self._event_now
         )
-        faults = FaultSchedule.from_mission(mission, seed) if self.simulated else FaultSchedule(())
-        self.fault_log = FaultLog(faults)
-        self.plugin_faults = PluginFaults(self.pipeline, faults, lambda: self.ctx.state.takeoff_time_s)
-        step = PerceptionStep(mission, self.plugin_faults)
-        self.perceive = GuardedPerception(step, mission.safety.perception_timeout_s, self.ctx.event)
-        self.overruns = TickOverruns(1.0 / mission.drone.control_hz, self.ctx.event)
+        self.overruns = TickOverruns(1.0 / mission.drone.control_hz, self._event_now)
+        self.ctx = FlightContext(
+            mission, self.clock, on_event=self._record_event,
+            post_flight=PostFlightServices(self.recorder, self.pipeline, (self.perceive, self.overruns)),
+        )
+        self.flight_plugins = flight_plugins(pm, self.drone)
         py_trees.blackboard.Blackboard.clear()
         self.blackboard = py_trees.blackboard.Client(name="executive")
-        self.blackboard.register_key(BLACKBOARD_TELEMETRY, access=Access.WRITE)
-        self.blackboard.register_key(BLACKBOARD_PERCEPTION, access=Access.WRITE)
+        for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND, BLACKBOARD_SUMMARY, BLACKBOARD_REPORT):
+            self.blackboard.register_key(key, access=Access.WRITE)
         self.root = compile_tree(self.ctx, stage_specs(pm), self.drain)
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.perception: PerceptionResult | None = None
         self.telemetry: Telemetry | None = None
-        self.summary: FlightSummary | None = None
-        self.report: dict[str, Any] | None = None
         self.signals: list[str] = []
         self._last_frame_seq: int | None = None
         self._last_statuses: dict[str, str] = {}
@@ -179,6 +176,9 @@ class Flight:
     def _record_event(self, t_s: float, what: str) -> None:
         self.events.append((t_s, what))
         self.recorder.record_event(t_s, what)
+
+    def _event_now(self, what: str) -> None:
+        self.ctx.event(what)
 
     def request_stop(self, signal_name: str) -> None:
         """The operator asked the flight to end: land on the first request, stop the loop on the second.
@@ -203,31 +203,42 @@ class Flight:
                     self._wait_for_next_tick(period_s, tick_start_wall_s)
         finally:
             self._end_flight()
-        if self.summary is None:  # the tree never reached its post-flight stage
-            self._post_flight(inspect=not self._stop_at_once())
+        summary, report = self._left_behind()
         self.recorder.close()
-        assert self.summary is not None and self.report is not None
-        return FlightResult(self.flight_dir, self.summary, self.report)
+        return FlightResult(self.flight_dir, summary, report)
 
     def _stop_at_once(self) -> bool:
         """True after the operator's second stop request."""
         return len(self.signals) >= 2
 
     def _end_flight(self) -> None:
-        """Release abandoned plugin calls and close the drone, after a last landing command if stopped at once."""
-        self.plugin_faults.release()
+        """End the flight plugins, and close the drone, after a last landing command if stopped at once."""
+        self.pm.hook.ropescout_flight_finished()
+        for plugin in self.flight_plugins:
+            self.pm.unregister(plugin)
         if self._stop_at_once():
             self.ctx.event("operator stop, again: stopped at once with a last landing command; "
                            "the inspection is skipped (run `ropescout inspect` on this folder)")
-            self.drone.land()
+            send_command(self.drone, self.mission.drone, Command.land())
         self.drone.close()
 
-    def _sum_up_trouble(self) -> None:
-        """The events that count what went wrong all flight: failing plugins, overrunning ticks."""
-        self.perceive.close()
-        overruns = self.overruns.summary()
-        if overruns:
-            self.ctx.event(overruns)
+    def _left_behind(self) -> tuple[FlightSummary, dict[str, Any]]:
+        """The summary and report the tree's post-flight branch wrote; when the loop stopped before the tree got
+        there (a second operator stop, the executive's time limit), the record is closed here, and inspected
+        unless the operator stopped at once."""
+        summary = self._board(BLACKBOARD_SUMMARY)
+        if summary is None:
+            assert self.ctx.post_flight is not None
+            summary = close_flight_record(self.ctx, self.ctx.post_flight, self.telemetry or self.drone.telemetry())
+            if not self._stop_at_once():
+                return summary, inspect_and_report(self.flight_dir, self.flight_dir, self.mission, self.pipeline)
+        report = self._board(BLACKBOARD_REPORT)
+        if report is None:  # no inspection stage ran, or it failed: the report holds the header and the events
+            report = {**asdict(summary), "events": [{"t_s": t_s, "what": what} for t_s, what in self.events]}
+        return summary, report
+
+    def _board(self, key: str) -> Any:
+        return self.blackboard.get(key) if self.blackboard.exists(key) else None
 
     def _count_overrun(self, compute_s: float) -> None:
         """Count an airborne tick that overran its period: on a real drone always, in the simulator with --realtime."""
@@ -250,32 +261,28 @@ class Flight:
         time.sleep(max(0.0, period_s - (self.wall.now() - tick_start_wall_s)))
 
     def tick(self) -> None:
-        """One control period: sense, perceive, map, decide, record."""
+        """One control period: sense, perceive, update the state, decide, command, record."""
         self._take_stop_request()
         telemetry = self.drone.telemetry()
         self.telemetry = telemetry
-        self._log_faults()
+        for what in self.drone.messages():
+            self.ctx.event(what)
         self.drain.add(telemetry.time_s, telemetry.battery_fraction)
-        self.ctx.rope_map.integrate_telemetry(telemetry)
-        self.ctx.shaft.integrate_telemetry(telemetry)
-        self.ctx.state.max_height_m = max(self.ctx.state.max_height_m, telemetry.height_m)
+        self.ctx.pose.integrate_telemetry(telemetry)
+        self.ctx.state.reached(telemetry.height_m)
         self._perceive_new_frame(telemetry)
         self.blackboard.set(BLACKBOARD_TELEMETRY, telemetry)
         self.blackboard.set(BLACKBOARD_PERCEPTION, self.perception)
+        self.blackboard.set(BLACKBOARD_COMMAND, None)
         self.tree.tick()
-        self._record_tick(telemetry)
+        sent = send_command(self.drone, self.mission.drone, self.blackboard.get(BLACKBOARD_COMMAND))
+        self._record_tick(telemetry, sent)
 
     def _take_stop_request(self) -> None:
         """Hand the operator's first stop request to the tree (its Operator stop failsafe lands the drone)."""
         if self.signals and self.ctx.state.stop_requested is None:
-            self.ctx.state.stop_requested = self.signals[0]
+            self.ctx.state.operator_stop(self.signals[0])
             self.ctx.event(f"operator stop: {self.signals[0]} received; landing (send it again to stop at once)")
-
-    def _log_faults(self) -> None:
-        """Write the injected faults that started or ended since the last tick into the events."""
-        if self.ctx.state.takeoff_time_s is not None:
-            for what in self.fault_log.events_until(self.ctx.flight_time_s()):
-                self.ctx.event(what)
 
     def _perceive_new_frame(self, telemetry: Telemetry) -> None:
         """Run perception on a frame not seen before; a failing plugin costs the frame, not the flight."""
@@ -287,46 +294,18 @@ class Flight:
         self.perception = perception
         if perception.rope_in_sight:
             assert perception.distance_cm is not None and perception.group_lateral_m is not None
-            self.ctx.state.rope_last_seen_s = self.clock.now()
+            self.ctx.state.rope_sighted(self.clock.now())
+            self.ctx.pose.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, frame.time_s)
             self.ctx.rope_map.observe_rope(perception.distance_cm / 100, perception.group_lateral_m)
-            self.ctx.shaft.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, frame.time_s)
         self.recorder.record_frame(frame, telemetry, perception)
 
-    def _record_tick(self, telemetry: Telemetry) -> None:
+    def _record_tick(self, telemetry: Telemetry, sent: Command | None) -> None:
         statuses = tree_statuses(self.root)
         if statuses != self._last_statuses:
             self._last_statuses = statuses
             self.recorder.record_tree(self.clock.now(), statuses, py_trees.display.unicode_tree(self.root, show_status=True))
-        shaft_xy_m = [round(float(v), 4) for v in self.ctx.shaft.xy_m]
-        self.recorder.record_tick(telemetry, {"tree": self.root.status.value, "shaft_xy_m": shaft_xy_m})
+        pose_xy_m = [round(float(v), 4) for v in self.ctx.pose.xy_m]
+        command = None if sent is None else asdict(sent)
+        self.recorder.record_tick(telemetry, {"tree": self.root.status.value, "shaft_xy_m": pose_xy_m, "command": command})
         budget_left_s = 60 * self.mission.drone.flight_budget_min - self.ctx.flight_time_s()
         self.status.update(self.root, telemetry_line(telemetry, self.perception, budget_left_s, self.clock.now()))
-
-    def _post_flight(self, inspect: bool = True) -> None:
-        """Close the flight record, inspect the recorded video and write the report (once); without
-        ``inspect`` only the summary is written and the report holds the header and the events."""
-        if self.summary is not None:
-            return
-        self._sum_up_trouble()
-        telemetry = self.telemetry or self.drone.telemetry()
-        self.summary = FlightSummary(
-            mission=self.mission.mission,
-            outcome=outcome_of(self.ctx, telemetry),
-            landed=not telemetry.flying and not telemetry.crashed,
-            flight_time_s=round(self.ctx.flight_time_s(), 2),
-            battery_at_landing_pct=round(100 * telemetry.battery_fraction, 2),
-            landing_reason=self.ctx.state.landing_reason or ("crashed" if telemetry.crashed else "did not land"),
-            max_height_m=round(self.ctx.state.max_height_m, 3),
-        )
-        self.recorder.finish(self.summary)
-        if inspect:
-            self.report = inspect_and_report(self.flight_dir, self.flight_dir, self.mission, self.pipeline)
-        else:
-            self.report = {**asdict(self.summary), "events": [{"t_s": t_s, "what": what} for t_s, what in self.events]}
-
-
-def inspect_and_report(flight_dir: Path, out_dir: Path, mission: Mission, pipeline: Pipeline) -> dict[str, Any]:
-    """Post-flight inspection of a recorded flight, written as report.json and report.html in ``out_dir``."""
-    recording = FlightRecording.open(flight_dir)
-    inspection = inspect_flight(recording, mission, pipeline)
-    return write_report(out_dir, mission, recording.summary, inspection, recording.events())

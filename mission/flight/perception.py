@@ -71,7 +71,7 @@ class RopeIndexer:
 
 
 class RopePlugins(Protocol):
-    """The plugin jobs perception calls in flight (``mission.plugins.Pipeline`` is one)."""
+    """The plugin jobs perception calls in flight (``mission.host.pipeline.Pipeline`` is one)."""
 
     def find_ropes(self, frame: Frame, telemetry: Telemetry | None) -> list[RopeDetection]:
         """The ropes the recognition plugin finds in ``frame``."""
@@ -168,7 +168,7 @@ class GuardedPerception:
 
     Each frame runs on its own daemon thread and is waited for at most ``timeout_s`` of wall time (a compute
     limit, like the tick's period, not a flight budget). The first failure of each kind of each job is an
-    event; the later ones are counted and summed up in one event per job by ``close()``.
+    event; the later ones are counted and summed up in one event per job by ``summary_lines()``.
     """
 
     def __init__(self, step: PerceptionStep, timeout_s: float, on_event: Callable[[str], None]) -> None:
@@ -231,7 +231,6 @@ class GuardedPerception:
         if count == 1:
             self.on_event(f"perception: {job} {what} (later ones are counted)")
 
-    def close(self) -> None:
-        """One event per plugin job that failed: how many frames it cost."""
-        for job, trouble in self.trouble.items():
-            self.on_event(trouble.summary(job, self.timeout_s))
+    def summary_lines(self) -> list[str]:
+        """One event line per plugin job that failed: how many frames it cost (a ``Tally``)."""
+        return [trouble.summary(job, self.timeout_s) for job, trouble in self.trouble.items()]

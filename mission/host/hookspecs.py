@@ -23,7 +23,7 @@ from mission import PROJECT
 if TYPE_CHECKING:
     from pydantic import BaseModel
 
-    from mission.drone import DroneBackend
+    from mission.drone import Drone, DroneBackend
     from mission.load.mission_file import Mission
     from mission.tree.stages import StageSpec
     from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
@@ -71,6 +71,18 @@ def ropescout_detect_defects(
 @hookspec
 def ropescout_drone_backends() -> "dict[str, DroneBackend]":
     """Drone backends by name, as ``mission.drone.DroneBackend(make, simulated)``; a name two plugins offer is an error."""
+
+
+@hookspec
+def ropescout_flight_plugins(drone: "Drone") -> "list[object]":
+    """Objects that implement hooks for the length of one flight with ``drone``; the executive registers them
+    after connecting and unregisters them when the flight ends. The simulator wraps the recognition hook this
+    way to inject its ``plugin_error`` and ``plugin_hang`` faults."""
+
+
+@hookspec
+def ropescout_flight_finished() -> None:
+    """The flight is over (the drone is down or lost): release what the flight held, e.g. calls kept waiting."""
 
 
 @hookspec

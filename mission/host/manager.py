@@ -28,7 +28,7 @@ import pluggy
 from mission import PROJECT, __version__
 from mission.host import hookspecs
 from mission.tree import builtin_stages
-from mission.drone import DroneBackend
+from mission.drone import Drone, DroneBackend
 from mission.tree.stages import StageParams, StageSpec
 
 LOAD_ENV = "ROPESCOUT_LOAD_PLUGINS"
@@ -190,9 +190,9 @@ def trace_hook_calls(pm: pluggy.PluginManager, write: Callable[[str], None] = _t
 # -- the pipeline -------------------------------------------------------------------------------------
 
 
-def _contributions(pm: pluggy.PluginManager, hook_name: str) -> list[tuple[str, Any]]:
+def _contributions(pm: pluggy.PluginManager, hook_name: str, **kwargs: Any) -> list[tuple[str, Any]]:
     """(plugin name, answer) of every plugin implementing a contribution hook, in name order."""
-    return [(name, answer) for name in plugin_names(pm, hook_name) for answer in _only(pm, hook_name, name)()]
+    return [(name, answer) for name in plugin_names(pm, hook_name) for answer in _only(pm, hook_name, name)(**kwargs)]
 
 
 def drone_backends(pm: pluggy.PluginManager) -> dict[str, DroneBackend]:
@@ -204,6 +204,17 @@ def drone_backends(pm: pluggy.PluginManager) -> dict[str, DroneBackend]:
             _claim(owners, "drone backend", name, plugin)
             backends[name] = backend
     return backends
+
+
+def flight_plugins(pm: pluggy.PluginManager, drone: Drone) -> list[object]:
+    """Register every plugin's objects for one flight with ``drone`` (``ropescout_flight_plugins``); returns them,
+    for the executive to unregister when the flight ends."""
+    registered = []
+    for plugin, provided in _contributions(pm, "ropescout_flight_plugins", drone=drone):
+        for number, obj in enumerate(provided or []):
+            pm.register(obj, name=f"{plugin}: flight plugin {number}")
+            registered.append(obj)
+    return registered
 
 
 def stage_specs(pm: pluggy.PluginManager) -> dict[str, StageSpec]:
@@ -276,6 +287,10 @@ def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
 
 
 def _only(pm: pluggy.PluginManager, hook_name: str, name: str) -> Any:
-    """A caller of ``hook_name`` restricted to the plugin called ``name``."""
-    others = [plugin for plugin_name, plugin in pm.list_name_plugin() if plugin_name != name and plugin is not None]
+    """A caller of ``hook_name`` answered by the plugin called ``name`` alone; the hook's wrappers (those a flight
+    plugin adds, for one) still wrap it."""
+    others = [
+        impl.plugin for impl in getattr(pm.hook, hook_name).get_hookimpls()
+        if impl.plugin_name != name and not (impl.wrapper or impl.hookwrapper)
+    ]
     return pm.subset_hook_caller(hook_name, remove_plugins=others)

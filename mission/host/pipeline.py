@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Callable
 
 import pluggy
@@ -80,6 +80,10 @@ class Pipeline:
     def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
         """The diameter plugin's reading of ``detection`` in mm, or None."""
         return self.diameter(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=self.diameter_options)
+
+    def defect_sources(self) -> list[tuple[str, "Pipeline"]]:
+        """One pipeline per defect plugin, by its name, so that the inspection can pin a failure on its plugin."""
+        return [(entry[0], replace(self, defect_callers=[entry])) for entry in self.defect_callers]
 
     def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
         """Every selected defect detector's findings on one rope in one frame."""

@@ -7,7 +7,6 @@ image row ``r`` lies at height ``h + d * (cy - r) / fy`` (rows above the princip
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import statistics
 from collections import defaultdict
@@ -20,7 +19,6 @@ import numpy as np
 from mission.record.records import FlightEvent, detection_from_dict
 from mission.record.recording import FlightRecording
 from mission.load.mission_file import Mission
-from mission.host.pipeline import Pipeline
 from mission.types import CameraIntrinsics, Defect, Frame, RopeDetection
 
 Span = tuple[float, float]  # (from_m, to_m), heights above take-off
@@ -32,9 +30,18 @@ MIN_INSPECTED_FRACTION = 0.5
 
 
 class DefectSource(Protocol):
-    """Anything that answers ``defects(frame, detection, distance_cm)`` like ``Pipeline`` does."""
+    """One defect detector: its findings on one rope in one recorded frame."""
 
     def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]: ...
+
+
+class InspectionPlugins(Protocol):
+    """The post-flight plugin jobs (``mission.host.pipeline.Pipeline`` is one): each defect detector by name, so
+    that a failure can be pinned on its plugin, and the diameter measurement."""
+
+    def defect_sources(self) -> list[tuple[str, DefectSource]]: ...
+
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None: ...
 
 
 UNDERSIZE_WINDOW_M = 0.1
@@ -221,13 +228,6 @@ def diameter_profile(samples: Sequence[tuple[float, float]]) -> DiameterProfile:
 
 
 
-def defect_sources(pipeline: Pipeline | DefectSource) -> list[tuple[str, DefectSource]]:
-    """One (plugin name, source) per defect plugin, so that a failure can be pinned on its plugin."""
-    if isinstance(pipeline, Pipeline):
-        return [(entry[0], dataclasses.replace(pipeline, defect_callers=[entry])) for entry in pipeline.defect_callers]
-    return [(getattr(pipeline, "name", type(pipeline).__name__), pipeline)]
-
-
 @dataclass
 class _Collector:
     """What the frame loop accumulates."""
@@ -236,7 +236,7 @@ class _Collector:
     reference_mm: float
     undersize_limit_mm: float
     sources: list[tuple[str, DefectSource]]
-    diameter: Callable[[Frame, RopeDetection, float | None], float | None] | None
+    diameter: Callable[[Frame, RopeDetection, float | None], float | None]
     seen_any: list[Span] = field(default_factory=list)
     seen_by_rope: dict[int, list[Span]] = field(default_factory=lambda: defaultdict(list))
     diameters: dict[int, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
@@ -282,8 +282,6 @@ class _Collector:
 
     def _add_diameter(self, frame: Frame, detection: RopeDetection, rope: int, recorded_cm: float | None, height_m: float) -> None:
         """One diameter sample at the middle row's height; below the limit it is an under-size observation."""
-        if self.diameter is None:
-            return
         try:
             diameter_mm = self.diameter(frame, detection, recorded_cm)
         except Exception as exc:  # a plugin's bug must not end the inspection
@@ -356,12 +354,11 @@ def mission_camera(mission: Mission) -> CameraIntrinsics:
     return CameraIntrinsics.from_fov(spec.width_px, spec.height_px, spec.hfov_deg, spec.vfov_deg)
 
 
-def inspect_flight(recording: FlightRecording, mission: Mission, pipeline: Pipeline | DefectSource) -> Inspection:
+def inspect_flight(recording: FlightRecording, mission: Mission, plugins: InspectionPlugins) -> Inspection:
     """Run every defect detector over every recorded rope and conclude per rope: findings, diameter, coverage, verdict."""
     camera = recording.camera or mission_camera(mission)  # no camera.json only when no frame was recorded
     limit_mm = mission.ropes.reference_mm * (1 - mission.inspection.undersize_pct / 100)
-    diameter = getattr(pipeline, "diameter_mm", None)
-    collector = _Collector(camera, mission.ropes.reference_mm, limit_mm, defect_sources(pipeline), diameter)
+    collector = _Collector(camera, mission.ropes.reference_mm, limit_mm, plugins.defect_sources(), plugins.diameter_mm)
     sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100)
     for record, image in recording.frames(decode=sampler):
         collector.add_frame(record, image)

@@ -24,3 +24,9 @@ __all__ = ["Pose", "Scene", "SimDrone", "SimTruth", "render_view", "rope_truth_i
 def ropescout_drone_backends() -> dict[str, DroneBackend]:
     """The "sim" backend: a SimDrone in the mission's simulated shaft, on simulated time."""
     return {"sim": DroneBackend(make=SimDrone, simulated=True)}
+
+
+@hookimpl
+def ropescout_flight_plugins(drone: object) -> list[object]:
+    """A simulated flight's plugin faults, wrapping the recognition hook."""
+    return [drone.plugin_faults] if isinstance(drone, SimDrone) else []

@@ -25,8 +25,8 @@ from mission.clock import Clock
 from mission.drone import SETPOINT_TIMEOUT_S
 from mission.load.mission_file import Mission
 from mission.sim.battery import Battery
-from mission.sim.dynamics import MAX_YAW_RATE_RAD_S, BodyState, FlightMode, Quadrotor, StateEstimator, obstacle_hit
-from mission.sim.faults import FaultSchedule
+from mission.sim.dynamics import BodyState, FlightMode, Quadrotor, StateEstimator, obstacle_hit
+from mission.sim.faults import FaultLog, FaultSchedule, PluginFaults
 from mission.sim.render import Pose, blackout_view, jpeg_round_trip, render_view
 from mission.sim.scene import Scene
 from mission.sim.truth import SimTruth
@@ -72,6 +72,8 @@ class SimDrone:
         self._estimator = StateEstimator(np.random.default_rng(sensor_seed))
         self._battery = Battery(mission.drone.battery)
         self._faults = FaultSchedule.from_mission(mission, seed)
+        self._fault_log = FaultLog(self._faults)
+        self._plugin_faults = PluginFaults(self._faults, lambda: self._takeoff_s)
         delay_steps = math.ceil(self._faults.largest_magnitude("telemetry_delay") / (STEP_S * TELEMETRY_EVERY_STEPS))
         self._published: deque[Telemetry] = deque(maxlen=delay_steps + 2)
         self._sagged_until_s = -math.inf
@@ -124,19 +126,11 @@ class SimDrone:
             self._body.cut_motors()
 
     def set_velocity(self, forward_m_s: float, right_m_s: float, down_m_s: float, yaw_rate_rad_s: float) -> None:
-        """Body-frame velocity setpoint, clipped to the mission's limits; latest wins."""
+        """Body-frame velocity setpoint (the executive has clipped it to the mission's limits); latest wins."""
         self._advance()
         if self._uplink_lost():
             return
-        drone = self._mission.drone
-        sideways = math.hypot(forward_m_s, right_m_s)
-        scale = min(1.0, drone.max_horizontal_m_s / sideways) if sideways > 0 else 1.0
-        self._command = Command(
-            forward_m_s=forward_m_s * scale,
-            right_m_s=right_m_s * scale,
-            down_m_s=max(-drone.max_climb_m_s, min(drone.max_descent_m_s, down_m_s)),
-            yaw_rate_rad_s=max(-MAX_YAW_RATE_RAD_S, min(MAX_YAW_RATE_RAD_S, yaw_rate_rad_s)),
-        )
+        self._command = Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)
         self._command_s = self._clock.now()
 
     def telemetry(self) -> Telemetry:
@@ -154,6 +148,17 @@ class SimDrone:
         if self._exposure is not None and (self._frame is None or self._frame.seq != self._exposure.seq):
             self._frame = self._render(self._exposure)
         return self._frame
+
+    def messages(self) -> list[str]:
+        """The injected faults that started or ended since the last call, as the flight's events say them."""
+        self._advance()
+        flight_s = self._flight_s(self._clock.now())
+        return [] if flight_s is None else self._fault_log.events_until(flight_s)
+
+    @property
+    def plugin_faults(self) -> PluginFaults:
+        """The hook wrapper that makes the recognition plugin fail as ``plugin_error``/``plugin_hang`` faults say."""
+        return self._plugin_faults
 
     # ---------------------------------------------------------------------------------- truth channel
 

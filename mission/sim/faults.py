@@ -2,9 +2,10 @@
 it, and the two that strike the executive's plugin calls rather than the simulated drone.
 
 A fault is simulator truth. The simulated drone (``mission.sim.drone``) shows only its honest effects in its
-telemetry and frames; the executive reads this schedule only to write each fault's start and end into the
-flight's events (the record of what was done to the flight) and, for ``plugin_error`` and ``plugin_hang``,
-to make the recognition plugin misbehave. Times are flight times: seconds since take-off.
+telemetry and frames, and says each fault's start and end as its messages, which the executive writes into
+the flight's events (the record of what was done to the flight). ``plugin_error`` and ``plugin_hang``
+strike the recognition hook through ``PluginFaults``, a hook wrapper the simulator registers for the
+flight. Times are flight times: seconds since take-off.
 """
 
 from __future__ import annotations
@@ -12,15 +13,13 @@ from __future__ import annotations
 import math
 import threading
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Iterable
+from typing import Callable, Generator, Iterable
 
 import numpy as np
 
 from mission.load.mission_file import INSTANT_FAULTS, Fault, Mission
-from mission.types import Frame, RopeDetection, Telemetry
-
-if TYPE_CHECKING:
-    from mission.flight.perception import RopePlugins
+from mission import hookimpl
+from mission.types import Frame, RopeDetection
 
 FAULT_STREAM = 0xFA17
 """Seed-sequence key of the random onsets, apart from the flight's, the sensors' and the camera's streams."""
@@ -146,17 +145,18 @@ class InjectedPluginError(RuntimeError):
 
 
 class PluginFaults:
-    """The mission's recognition and distance plugins, with ``plugin_error`` and ``plugin_hang`` injected into
-    recognition by the flight time of each frame. A hang waits on an event that ``release()`` sets, so that
-    calls abandoned by the executive end with the flight."""
+    """A flight plugin (``ropescout_flight_plugins``) that wraps the recognition hook: it raises while a
+    ``plugin_error`` fault is active at the frame's flight time and waits while a ``plugin_hang`` is, whichever
+    plugin the mission names. A hang waits on an event that the end of the flight sets, so that calls the
+    executive abandoned end with it."""
 
-    def __init__(self, plugins: RopePlugins, schedule: FaultSchedule, takeoff_time_s: Callable[[], float | None]) -> None:
-        self.plugins = plugins
+    def __init__(self, schedule: FaultSchedule, takeoff_time_s: Callable[[], float | None]) -> None:
         self.schedule = schedule
         self.takeoff_time_s = takeoff_time_s
         self._released = threading.Event()
 
-    def find_ropes(self, frame: Frame, telemetry: Telemetry | None) -> list[RopeDetection]:
+    @hookimpl(wrapper=True)
+    def ropescout_recognise_ropes(self, frame: Frame) -> Generator[None, list[RopeDetection] | None, list[RopeDetection] | None]:
         """The recognition plugin's answer, unless a plugin fault is active at the frame's flight time."""
         takeoff_s = self.takeoff_time_s()
         flight_s = None if takeoff_s is None else frame.time_s - takeoff_s
@@ -165,13 +165,9 @@ class PluginFaults:
         hang = self.schedule.active("plugin_hang", flight_s)
         if hang is not None:
             self._released.wait(hang.magnitude)
-        return self.plugins.find_ropes(frame, telemetry)
+        return (yield)
 
-    def distance_cm(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> float | None:
-        """The distance plugin's answer (no faults are injected here)."""
-        return self.plugins.distance_cm(frame, detection, telemetry)
-
-    def release(self) -> None:
+    @hookimpl
+    def ropescout_flight_finished(self) -> None:
         """End every injected hang at once (the flight is over)."""
         self._released.set()
-

@@ -1,16 +1,30 @@
-"""The two horizontal frames the executive works in, and the rotation between them.
+"""The pose estimate: where the drone is in the shaft, the one estimate the rope map, the cage, the search
+and the stages all steer by.
 
-The take-off frame: x to the right and y forward as the drone faced at take-off. The body frame:
-forward and right as the drone faces now. Yaw is clockwise seen from above, from the take-off heading.
+Two horizontal frames: the take-off frame (metres, origin at the take-off spot, x to the right and y forward
+as the camera looked at take-off) and the body frame (forward and right as the drone faces now). Yaw is
+clockwise seen from above, from the take-off heading.
+
+The position is dead reckoning of the telemetry's body velocity, pulled towards the position that a rope
+sighting gives (the ropes hang still, where the technician said the drone was put in front of them), with
+the velocity-estimate bias learned while the rope is in sight. Only sightings nearer than
+``safety.cage.fix_within_m`` count: the torch-lit distance models are trusted about the stand-off. Pure dead
+reckoning drifts tens of centimetres in half a minute, and its bias is the autopilot's own, so the drone
+drifts blind exactly where the integration cannot see it; the learned bias carries a sighting through a
+blind spell. A wrong sighting moves the estimate by at most ``MAX_FIX_SPEED_M_S``.
 """
 
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
-from mission.load.mission_file import Mission
+
 from mission.types import Telemetry
+
+if TYPE_CHECKING:
+    from mission.load.mission_file import Mission
 
 
 def body_to_frame(yaw_rad: float, forward: float, right: float) -> np.ndarray:
@@ -35,7 +49,7 @@ MAX_FIX_GAP_S = 0.2
 """A sighting after a longer gap corrects as if it came this soon after the last one."""
 
 
-class ShaftEstimate:
+class PoseEstimate:
     """Where the drone is in the take-off frame: dead reckoning, corrected by rope sightings, with a learned bias."""
 
     def __init__(self, rope_group_xy_m: tuple[float, float], fix_within_m: float) -> None:
@@ -49,7 +63,7 @@ class ShaftEstimate:
         self._last_fix_s: float | None = None
 
     @classmethod
-    def from_mission(cls, mission: "Mission") -> "ShaftEstimate":
+    def from_mission(cls, mission: "Mission") -> "PoseEstimate":
         """An estimate that knows where the technician placed the drone in front of the ropes."""
         return cls((-mission.sim.start_offset_m, mission.sim.start_distance_m), mission.safety.cage.fix_within_m)
 
@@ -82,6 +96,10 @@ class ShaftEstimate:
         forward_m, right_m = frame_to_body(self.yaw_rad, residual_m)
         learned = self.bias_m_s - BIAS_GAIN_PER_S2 * gap_s * np.array([forward_m, right_m])
         self.bias_m_s = np.clip(learned, -MAX_BIAS_M_S, MAX_BIAS_M_S)
+
+    def rope_xy_m(self, distance_m: float, lateral_m: float) -> np.ndarray:
+        """Where a rope seen ``distance_m`` ahead and ``lateral_m`` to the right of the camera is, in the take-off frame."""
+        return self.xy_m + body_to_frame(self.yaw_rad, distance_m, lateral_m)
 
     def command_for_m_s(self, velocity_xy_m_s: np.ndarray) -> tuple[float, float]:
         """The body (forward, right) setpoint that moves the drone at ``velocity_xy_m_s`` despite the learned bias."""

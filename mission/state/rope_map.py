@@ -1,48 +1,37 @@
 """The paper's rope map (its "SLAM"): where the drone is and where the rope has been, on two small grids.
 
-Grid D holds the drone's cell, from the telemetry's body velocity integrated over time (dead
-reckoning, so it drifts as a real drone's estimate does). Grid R is a histogram of where the
-tracked rope was seen. Both are ``cells x cells`` squares of ``cell_m`` in the horizontal plane,
-centred on the first place the rope was seen; positions beyond the edge fall in the edge cell.
-The search flies to the most likely rope cell first.
+Grid D holds the drone's cell, from the flight's pose estimate (``mission.state.pose``: dead reckoning
+corrected by rope sightings). Grid R is a histogram of where the tracked rope was seen, placed from the
+same estimate. Both are ``cells x cells`` squares of ``cell_m`` in the horizontal plane, centred on the
+first place the rope was seen; positions beyond the edge fall in the edge cell. The search flies to the
+most likely rope cell first.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from mission.state.pose import body_to_frame
-from mission.types import Telemetry
+from mission.state.pose import PoseEstimate
 
 
 class RopeMap:
-    """Dead-reckoned drone position and a histogram of rope sightings in a horizontal grid."""
+    """The drone's cell and a histogram of rope sightings in a horizontal grid, both on the pose estimate."""
 
-    def __init__(self, cells: int = 11, cell_m: float = 0.05) -> None:
+    def __init__(self, pose: PoseEstimate, cells: int = 11, cell_m: float = 0.05) -> None:
+        self.pose = pose
         self.cells = cells
         self.cell_m = cell_m
         self.rope_counts = np.zeros((cells, cells), dtype=np.float64)
-        self.drone_xy_m = np.zeros(2)
-        self.yaw_rad = 0.0
         self.origin_xy_m: np.ndarray | None = None
-        self._last_time_s: float | None = None
 
-    def integrate_telemetry(self, telemetry: Telemetry) -> None:
-        """Advance the drone's dead-reckoned position by its body velocity since the last call."""
-        if self._last_time_s is not None:
-            dt_s = max(0.0, telemetry.time_s - self._last_time_s)
-            velocity_xy_m_s = body_to_frame(telemetry.yaw_rad, telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s)
-            self.drone_xy_m = self.drone_xy_m + dt_s * velocity_xy_m_s
-        self._last_time_s = telemetry.time_s
-        self.yaw_rad = telemetry.yaw_rad
-
-    def rope_xy_m(self, distance_m: float, lateral_m: float) -> np.ndarray:
-        """Map position of a rope seen ``distance_m`` ahead and ``lateral_m`` to the right of the camera."""
-        return self.drone_xy_m + body_to_frame(self.yaw_rad, distance_m, lateral_m)
+    @property
+    def drone_xy_m(self) -> np.ndarray:
+        """Where the drone is, by the pose estimate."""
+        return self.pose.xy_m
 
     def observe_rope(self, distance_m: float, lateral_m: float) -> None:
-        """Count one sighting of the tracked rope in its cell of grid R."""
-        rope_xy = self.rope_xy_m(distance_m, lateral_m)
+        """Count one sighting of the tracked rope, ``distance_m`` ahead and ``lateral_m`` right of the camera, in grid R."""
+        rope_xy = self.pose.rope_xy_m(distance_m, lateral_m)
         if self.origin_xy_m is None:
             self.origin_xy_m = rope_xy
         row, col = self.cell_of(rope_xy)

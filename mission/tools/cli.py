@@ -16,7 +16,8 @@ import py_trees
 
 from mission import __version__
 from mission.tree.compiler import preview_tree
-from mission.flight.executive import EXIT_COMPLETE, Flight, inspect_and_report, new_flight_dir
+from mission.flight.executive import EXIT_COMPLETE, Flight, new_flight_dir
+from mission.post_flight import inspect_and_report
 from mission.record.records import FlightFolderError
 from mission.record.recording import FlightRecording
 from mission.load.loader import LoadedMission, MissionError, load_mission, load_mission_text
@@ -130,7 +131,7 @@ def cmd_validate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 
 
 def cmd_tree(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    root = preview_tree(load_for(pm, args.mission).mission, pm)
+    root = preview_tree(load_for(pm, args.mission).mission, stage_specs(pm))
     print(py_trees.display.unicode_tree(root))
     return EXIT_COMPLETE
 

@@ -1,9 +1,11 @@
 """The flight behaviours: take off, acquire the rope, track it upward, search for it, land, and the
 failsafes' actions (hold, back off into the cage).
 
-Each is a py_trees behaviour that reads the latest telemetry and perception from the blackboard,
-sends one setpoint per tick to the drone, and never blocks. Time comes from the flight's clock.
-Landing commands are repeated every tick: a command lost on a failing link is sent again.
+Each is a py_trees behaviour that reads the latest telemetry and perception from the blackboard, asks for
+at most one command per tick by putting it on the blackboard (the executive clips it to the mission's limits,
+sends it and records it), and never blocks. Time comes from the flight's clock. Landing commands are asked
+for every tick: a command lost on a failing link is sent again. Positions come from the flight's one pose
+estimate (``ctx.pose``).
 """
 
 from __future__ import annotations
@@ -14,9 +16,9 @@ import numpy as np
 import py_trees
 from py_trees.common import Access, Status
 
-from mission.tree.context import BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
+from mission.tree.context import BLACKBOARD_COMMAND, BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
 from mission.state.pose import body_to_frame, frame_to_body
-from mission.types import PerceptionResult, Telemetry
+from mission.types import Command, PerceptionResult, Telemetry
 
 LAND_HANDOVER_HEIGHT_M = 0.3
 """Below this height a descent hands over to the drone's own landing."""
@@ -31,7 +33,7 @@ def clip(value: float, limit: float) -> float:
 
 
 class FlightBehaviour(py_trees.behaviour.Behaviour):
-    """Base: gives a behaviour the flight context and read access to telemetry and perception."""
+    """Base: gives a behaviour the flight context, read access to telemetry and perception, and ``command()``."""
 
     def __init__(self, name: str, ctx: FlightContext) -> None:
         super().__init__(name)
@@ -39,6 +41,7 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
         self.blackboard = self.attach_blackboard_client(name=name)
         self.blackboard.register_key(BLACKBOARD_TELEMETRY, access=Access.READ)
         self.blackboard.register_key(BLACKBOARD_PERCEPTION, access=Access.READ)
+        self.blackboard.register_key(BLACKBOARD_COMMAND, access=Access.WRITE)
 
     @property
     def telemetry(self) -> Telemetry:
@@ -48,6 +51,10 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
     def perception(self) -> PerceptionResult | None:
         return self.blackboard.get(BLACKBOARD_PERCEPTION) if self.blackboard.exists(BLACKBOARD_PERCEPTION) else None
 
+    def command(self, command: Command) -> None:
+        """Ask for ``command`` this tick (the latest asked for in a tick is the one sent)."""
+        self.blackboard.set(BLACKBOARD_COMMAND, command)
+
     def rope_seen_within_s(self, seconds: float) -> bool:
         """True if the rope was in sight at some time in the last ``seconds``."""
         seen = self.ctx.state.rope_last_seen_s
@@ -56,13 +63,13 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
     def contained_command_m_s(self, inset_m: float) -> tuple[float, float]:
         """Body (forward, right) setpoint that holds the drone where it is in the shaft (the learned velocity
         bias cancelled) or, if it is not ``inset_m`` inside the cage, takes it back in."""
-        here_m = self.ctx.shaft.xy_m
+        here_m = self.ctx.pose.xy_m
         error_m = self.ctx.cage.nearest_point_inside_m(here_m, inset_m) - here_m
         velocity_m_s = CAGE_GAIN_PER_S * error_m
         speed_m_s, limit_m_s = float(np.linalg.norm(velocity_m_s)), self.ctx.mission.safety.cage.back_off_m_s
         if speed_m_s > limit_m_s:
             velocity_m_s *= limit_m_s / speed_m_s
-        return self.ctx.shaft.command_for_m_s(velocity_m_s)
+        return self.ctx.pose.command_for_m_s(velocity_m_s)
 
     def rope_fix(self) -> PerceptionResult | None:
         """The latest perception if it has the rope in sight and is fresh (within two camera periods)."""
@@ -81,11 +88,12 @@ class TakeOff(FlightBehaviour):
         self.height_m = height_m
         self.timeout_s = timeout_s
         self._start_s = 0.0
+        self._asked = False
 
     def initialise(self) -> None:
         self._start_s = self.ctx.clock.now()
-        self.ctx.drone.takeoff()
-        self.ctx.state.takeoff_time_s = self._start_s
+        self._asked = False
+        self.ctx.state.took_off(self._start_s)
         self.ctx.event("take-off")
 
     def update(self) -> Status:
@@ -93,8 +101,11 @@ class TakeOff(FlightBehaviour):
         if t.flying and t.height_m >= 0.9 * self.height_m:
             self.feedback_message = f"at {t.height_m:.2f} m"
             return Status.SUCCESS
-        if t.flying and t.height_m < self.height_m:
-            self.ctx.drone.set_velocity(0.0, 0.0, -0.4, 0.0)
+        if not self._asked:
+            self.command(Command.takeoff())
+            self._asked = True
+        elif t.flying and t.height_m < self.height_m:
+            self.command(Command(down_m_s=-0.4))
         if self.ctx.clock.now() - self._start_s > self.timeout_s:
             self.feedback_message = "not airborne in time"
             return Status.FAILURE
@@ -119,7 +130,7 @@ class HoldStandoff(FlightBehaviour):
         """Steer towards the stand-off: proportional on both errors, capped at the horizontal speed limit."""
         lateral_m, range_m = self.errors_m(fix)
         limit = self.ctx.mission.drone.max_horizontal_m_s
-        self.ctx.drone.set_velocity(clip(self.gain_per_s * range_m, limit), clip(self.gain_per_s * lateral_m, limit), down_m_s, 0.0)
+        self.command(Command(clip(self.gain_per_s * range_m, limit), clip(self.gain_per_s * lateral_m, limit), down_m_s))
 
 
 class AcquireRope(HoldStandoff):
@@ -146,14 +157,14 @@ class AcquireRope(HoldStandoff):
 
     def initialise(self) -> None:
         self._start_s = self.ctx.clock.now()
-        self._start_xy_m = self.ctx.rope_map.drone_xy_m.copy()
+        self._start_xy_m = self.ctx.pose.xy_m.copy()
         self._settled_since_s = None
 
     def _creep_forward(self) -> None:
         """Edge towards where the ropes should be, within the approach limit."""
-        travelled_m = float(np.linalg.norm(self.ctx.rope_map.drone_xy_m - self._start_xy_m))
+        travelled_m = float(np.linalg.norm(self.ctx.pose.xy_m - self._start_xy_m))
         forward_m_s = self.CREEP_M_S if travelled_m < self.approach_m else 0.0
-        self.ctx.drone.set_velocity(forward_m_s, 0.0, 0.0, 0.0)
+        self.command(Command(forward_m_s, 0.0, 0.0, 0.0))
 
     def update(self) -> Status:
         now = self.ctx.clock.now()
@@ -197,13 +208,13 @@ class TrackUp(HoldStandoff):
     def update(self) -> Status:
         height_m = self.telemetry.height_m
         if height_m >= self.top_m:
-            self.ctx.drone.hold()
+            self.command(Command.hold())
             self.ctx.event(f"top of the rope reached at {height_m:.2f} m")
             self.feedback_message = "top reached"
             return Status.SUCCESS
         fix = self.rope_fix()
         if fix is None:
-            self.ctx.drone.hold()
+            self.command(Command.hold())
             if not self.rope_seen_within_s(self.lost_after_s):
                 self.ctx.event(f"rope lost at {height_m:.2f} m")
                 self.feedback_message = "rope lost"
@@ -245,8 +256,8 @@ class SearchRope(FlightBehaviour):
         """Drone positions to visit: in front of the most likely rope cell, then a small square around it."""
         rope_xy = self.ctx.rope_map.most_likely_rope_m()
         if rope_xy is None:
-            return [self.ctx.rope_map.drone_xy_m.copy()]
-        yaw = self.ctx.rope_map.yaw_rad
+            return [self.ctx.pose.xy_m.copy()]
+        yaw = self.ctx.pose.yaw_rad
         standoff_xy = rope_xy - body_to_frame(yaw, self.standoff_m, 0.0)
         step = self.SWEEP_STEP_M
         offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (-2, 0), (2, 0), (0, 1)]
@@ -256,7 +267,7 @@ class SearchRope(FlightBehaviour):
         now = self.ctx.clock.now()
         if self.rope_fix() is not None:
             self._seen_since_s = self._seen_since_s if self._seen_since_s is not None else now
-            self.ctx.drone.hold()
+            self.command(Command.hold())
             if now - self._seen_since_s >= self.confirm_s:
                 self.ctx.event("rope found again")
                 self.feedback_message = "rope found"
@@ -265,7 +276,7 @@ class SearchRope(FlightBehaviour):
             return Status.RUNNING
         self._seen_since_s = None
         if now - self._start_s > self.timeout_s:
-            self.ctx.drone.hold()
+            self.command(Command.hold())
             self.ctx.event("search timed out")
             self.feedback_message = "search timed out"
             return Status.FAILURE
@@ -274,13 +285,13 @@ class SearchRope(FlightBehaviour):
 
     def _fly_to_next_waypoint(self) -> None:
         """Proportional flight to the current waypoint in the map; the next one once within 2 cm."""
-        here = self.ctx.rope_map.drone_xy_m
+        here = self.ctx.pose.xy_m
         while len(self._waypoints) > 1 and np.linalg.norm(self._waypoints[0] - here) < 0.02:
             self._waypoints.pop(0)
         error_xy = self._waypoints[0] - here
-        forward_m, right_m = frame_to_body(self.ctx.rope_map.yaw_rad, error_xy)
+        forward_m, right_m = frame_to_body(self.ctx.pose.yaw_rad, error_xy)
         limit = min(0.2, self.ctx.mission.drone.max_horizontal_m_s)
-        self.ctx.drone.set_velocity(clip(1.0 * forward_m, limit), clip(1.0 * right_m, limit), 0.0, 0.0)
+        self.command(Command(clip(1.0 * forward_m, limit), clip(1.0 * right_m, limit), 0.0, 0.0))
         self.feedback_message = f"to waypoint {np.linalg.norm(error_xy) * 100:.0f} cm away, {len(self._waypoints)} left"
 
 
@@ -298,7 +309,7 @@ class DescendAndLand(HoldStandoff):
     def initialise(self) -> None:
         self._landing = False
         reason = self.reason() if callable(self.reason) else self.reason
-        self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+        self.ctx.state.landing(reason)
         self.ctx.event(f"descending: {reason}")
 
     def update(self) -> Status:
@@ -307,7 +318,7 @@ class DescendAndLand(HoldStandoff):
             self.feedback_message = "landed"
             return Status.SUCCESS
         if t.height_m <= LAND_HANDOVER_HEIGHT_M or self._landing:
-            self.ctx.drone.land()
+            self.command(Command.land())
             self._landing = True
             self.feedback_message = "landing"
             return Status.RUNNING
@@ -316,7 +327,7 @@ class DescendAndLand(HoldStandoff):
             self.hold_command(fix, down_m_s=self.descent_m_s)
         else:
             forward_m_s, right_m_s = self.contained_command_m_s(inset_m=0.0)
-            self.ctx.drone.set_velocity(forward_m_s, right_m_s, self.descent_m_s, 0.0)
+            self.command(Command(forward_m_s, right_m_s, self.descent_m_s, 0.0))
         self.feedback_message = f"descending, {t.height_m:.2f} m"
         return Status.RUNNING
 
@@ -329,12 +340,12 @@ class LandNow(FlightBehaviour):
         self.reason = reason
 
     def initialise(self) -> None:
-        self.ctx.state.landing_reason = self.ctx.state.landing_reason or self.reason
+        self.ctx.state.landing(self.reason)
         self.ctx.event(f"landing now: {self.reason}")
 
     def update(self) -> Status:
         if self.telemetry.flying:
-            self.ctx.drone.land()
+            self.command(Command.land())
             self.feedback_message = f"landing, {self.telemetry.height_m:.2f} m"
             return Status.RUNNING
         self.feedback_message = "landed"
@@ -345,7 +356,7 @@ class Hold(FlightBehaviour):
     """Hold position with a zero setpoint, every tick (the link-loss hold: no estimate is fresh enough to steer by)."""
 
     def update(self) -> Status:
-        self.ctx.drone.hold()
+        self.command(Command.hold())
         self.feedback_message = f"holding, link {self.telemetry.link_age_s:.1f} s old"
         return Status.RUNNING
 
@@ -356,8 +367,8 @@ class BackOffIntoCage(FlightBehaviour):
     def update(self) -> Status:
         inset_m = min(self.ctx.mission.safety.cage.hysteresis_m + CAGE_OVERSHOOT_M, self.ctx.cage.deepest_inset_m())
         forward_m_s, right_m_s = self.contained_command_m_s(inset_m)
-        self.ctx.drone.set_velocity(forward_m_s, right_m_s, 0.0, 0.0)
-        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        self.command(Command(forward_m_s, right_m_s, 0.0, 0.0))
+        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.pose.xy_m)
         self.feedback_message = f"{clearance_m:+.2f} m inside the {bound} margin"
         return Status.RUNNING
 
@@ -366,5 +377,5 @@ class MarkMissionComplete(FlightBehaviour):
     """Records that the mission's own stages all succeeded (the report's "complete" outcome)."""
 
     def update(self) -> Status:
-        self.ctx.state.mission_complete = True
+        self.ctx.state.stages_completed()
         return Status.SUCCESS

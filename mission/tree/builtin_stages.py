@@ -9,7 +9,7 @@ from mission import hookimpl
 from mission.tree.behaviours import AcquireRope, DescendAndLand, SearchRope, TakeOff, TrackUp
 from mission.tree.context import FlightContext
 from mission.tree.composites import Recovery
-from mission.tree.inspect_stage import InspectFlight
+from mission.tree.post_flight_nodes import InspectRecording
 from mission.tree.stages import StageParams, StageSpec
 
 
@@ -69,7 +69,7 @@ def build_land(ctx: FlightContext, p: LandParams) -> py_trees.behaviour.Behaviou
 
 
 def build_inspect(ctx: FlightContext, p: InspectParams) -> py_trees.behaviour.Behaviour:
-    return InspectFlight("Inspect recording", ctx)
+    return InspectRecording("Inspect recording", ctx)
 
 
 BUILTIN_STAGES = [

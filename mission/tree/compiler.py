@@ -12,7 +12,8 @@
     │   │   ├── Cage         -> back off into the cage (outside the shaft minus safety.cage's margins)
     │   │   └── Stages       -> the airborne stages in file order, then "mission complete"
     │   └── Abort            -> descend and land       (a stage failed: rope lost for good, timeout)
-    └── Post-flight [sequence] -> the post-flight stages (inspection), run whatever happened in the air
+    └── Post-flight [sequence] -> close the flight record, then the post-flight stages (inspection), run
+                                  whatever happened in the air
 
 Landing outranks holding (PX4 learned in its PR #12057 that a low battery must beat the geofence): a
 battery, budget or link failsafe lands the drone even outside the cage. Link stale outranks the cage
@@ -21,13 +22,13 @@ because the cage is checked on the telemetry the stale link no longer brings. Se
 
 from __future__ import annotations
 
-import pluggy
 import py_trees
 from py_trees.common import OneShotPolicy
 
 from mission.tree.behaviours import BackOffIntoCage, DescendAndLand, Hold, LandNow, MarkMissionComplete
 from mission.clock import SimClock
 from mission.tree.context import FlightContext
+from mission.tree.post_flight_nodes import CloseFlightRecord
 from mission.tree.failsafes import (
     BatteryCritical,
     Crashed,
@@ -41,7 +42,6 @@ from mission.tree.failsafes import (
 from mission.state.drain import DrainEstimator
 from mission.tree.composites import PausingSelector
 from mission.load.mission_file import Mission
-from mission.state.rope_map import RopeMap
 from mission.tree.stages import StageSpec
 
 
@@ -107,21 +107,13 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
         memory=True,
         children=[
             py_trees.decorators.FailureIsSuccess("Flight over", flight),
-            py_trees.composites.Sequence("Post-flight", memory=True, children=post_flight),
+            py_trees.composites.Sequence(
+                "Post-flight", memory=True, children=[CloseFlightRecord("Close the flight record", ctx), *post_flight]
+            ),
         ],
     )
 
 
-class PreviewDrone:
-    """Stands in for the drone while a tree is only compiled for display; any command is a bug."""
-
-    def __getattr__(self, name: str) -> object:
-        raise RuntimeError(f"the tree preview has no drone (called {name})")
-
-
-def preview_tree(mission: Mission, pm: pluggy.PluginManager) -> py_trees.behaviour.Behaviour:
-    """The tree ``mission`` compiles to, built without a drone, for ``ropescout tree``."""
-    from mission.host.manager import stage_specs
-
-    ctx = FlightContext(mission, PreviewDrone(), SimClock(), RopeMap())  # type: ignore[arg-type]
-    return compile_tree(ctx, stage_specs(pm), DrainEstimator())
+def preview_tree(mission: Mission, stages: dict[str, StageSpec]) -> py_trees.behaviour.Behaviour:
+    """The tree ``mission`` compiles to, built without a drone or a flight record, for ``ropescout tree``."""
+    return compile_tree(FlightContext(mission, SimClock()), stages, DrainEstimator())

@@ -1,43 +1,70 @@
-"""What every behaviour of a flight shares: the mission, the drone, the clock, the rope map, the events.
+"""What every behaviour of a flight shares: the mission, the clock, the flight's state, and the blackboard keys.
 
-The per-tick values (telemetry, perception) live on the py_trees blackboard under ``BLACKBOARD``;
-this object carries the services that do not change during a flight, and the drone's position in the
-shaft that the cage is checked against (``mission.geofence``).
+The per-tick values live on the py_trees blackboard: the executive writes ``telemetry`` and ``perception``
+before each tick, and a behaviour that wants the drone to do something writes this tick's ``command``
+(behaviours never call the drone: the executive clips, sends and records the one command of each tick).
+The post-flight branch writes the flight's ``summary`` and ``report``. This object carries what does not
+change from tick to tick: the mission, the clock, and the state the flight builds up (the pose estimate, the
+rope map, the cage, the flight's facts), each with its one owner (see docs/architecture.md).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Callable
+from typing import Callable, Protocol
 
 from mission.clock import Clock
-from mission.drone import Drone
-from mission.state.cage import CageBox
-from mission.state.pose import ShaftEstimate
 from mission.load.mission_file import Mission
-from mission.state.rope_map import RopeMap
+from mission.post_flight.inspection import InspectionPlugins
+from mission.record.recorder import FlightRecorder
+from mission.state.cage import CageBox
 from mission.state.flight_state import FlightState
+from mission.state.pose import PoseEstimate
+from mission.state.rope_map import RopeMap
 
 BLACKBOARD_TELEMETRY = "telemetry"
 BLACKBOARD_PERCEPTION = "perception"
+BLACKBOARD_COMMAND = "command"
+BLACKBOARD_SUMMARY = "summary"
+BLACKBOARD_REPORT = "report"
+
+
+class Tally(Protocol):
+    """Something that counts trouble all flight (failing plugins, overrunning ticks) and sums it up at the end."""
+
+    def summary_lines(self) -> list[str]:
+        """One event line per kind of trouble seen, or none."""
+
+
+@dataclass(frozen=True)
+class PostFlightServices:
+    """What the post-flight branch works with: the recorder it closes, the plugins that inspect the
+    recording, and the flight-long tallies it sums up into the events first."""
+
+    recorder: FlightRecorder
+    plugins: InspectionPlugins
+    tallies: tuple[Tally, ...] = ()
 
 
 @dataclass
 class FlightContext:
-    """Services shared by the behaviours of one flight."""
+    """What the behaviours of one flight share; the flight's state is built from the mission."""
 
     mission: Mission
-    drone: Drone
     clock: Clock
-    rope_map: RopeMap
-    state: FlightState = field(default_factory=FlightState)
     on_event: Callable[[float, str], None] = lambda t_s, what: None
-    post_flight: Callable[[], None] = lambda: None
-    shaft: ShaftEstimate = field(init=False)
+    post_flight: PostFlightServices | None = None
+    """None when the tree is only compiled for display (``ropescout tree``)."""
+    state: FlightState = field(init=False)
+    pose: PoseEstimate = field(init=False)
+    rope_map: RopeMap = field(init=False)
     cage: CageBox = field(init=False)
 
     def __post_init__(self) -> None:
-        self.shaft = ShaftEstimate.from_mission(self.mission)
+        self.state = FlightState()
+        self.pose = PoseEstimate.from_mission(self.mission)
+        settings = self.mission.rope_map
+        self.rope_map = RopeMap(self.pose, settings.cells, settings.cell_cm / 100)
         self.cage = CageBox.from_mission(self.mission)
 
     def event(self, what: str) -> None:
@@ -46,5 +73,4 @@ class FlightContext:
 
     def flight_time_s(self) -> float:
         """Seconds since take-off, or 0 before it."""
-        start = self.state.takeoff_time_s
-        return 0.0 if start is None else self.clock.now() - start
+        return self.state.flight_time_s(self.clock.now())

@@ -16,6 +16,7 @@ from py_trees.common import Status
 from mission.tree.behaviours import FlightBehaviour
 from mission.tree.context import FlightContext
 from mission.state.drain import DrainEstimator
+from mission.types import Command
 
 LANDING_TIME_S = 5.0
 """Time from the hand-over height to the ground, added to every descent estimate."""
@@ -45,7 +46,7 @@ class Latched(FlightBehaviour):
         if now - self._true_since_s < self.hold_s:
             return Status.FAILURE
         self.fired = True
-        self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+        self.ctx.state.landing(reason)
         self.ctx.event(f"failsafe: {reason}")
         return Status.SUCCESS
 
@@ -127,7 +128,7 @@ class OperatorStop(FlightBehaviour):
         if not self.fired:
             self.fired = True
             reason = f"operator stop ({signal_name})"
-            self.ctx.state.landing_reason = self.ctx.state.landing_reason or reason
+            self.ctx.state.landing(reason)
             self.ctx.event(f"failsafe: {reason}")
         return Status.SUCCESS
 
@@ -186,13 +187,13 @@ class OutsideCage(Holding):
     what = "outside the cage"
 
     def starts(self) -> str | None:
-        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.pose.xy_m)
         if clearance_m >= 0:
             return None
         return f"outside the cage: {-clearance_m:.2f} m past the {bound} margin; backing off"
 
     def ends(self) -> bool:
-        _bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.shaft.xy_m)
+        _bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.pose.xy_m)
         return clearance_m >= release_inset_m(self.ctx)
 
 
@@ -207,7 +208,7 @@ class Crashed(FlightBehaviour):
 
     def update(self) -> Status:
         if self.telemetry.crashed:
-            self.ctx.state.landing_reason = self.ctx.state.landing_reason or "crashed"
+            self.ctx.state.landing("crashed")
             return Status.SUCCESS
         return Status.FAILURE
 
@@ -217,7 +218,7 @@ class EmergencyStop(FlightBehaviour):
 
     def initialise(self) -> None:
         self.ctx.event("emergency stop")
-        self.ctx.drone.emergency_stop()
+        self.command(Command.emergency_stop())
 
     def update(self) -> Status:
         return Status.SUCCESS

@@ -47,7 +47,6 @@ from plugins.real_drone import (
     ThreadedCamera,
     LinkThreads,
     Worker,
-    clip_command,
     float_option,
     import_extra,
     opencv_camera,
@@ -172,12 +171,16 @@ class MavlinkDrone:
         """Body-frame velocity setpoint within the mission's limits; latest wins (ignored once landing)."""
         if self._landing:
             return
-        self._setpoint.set(clip_command(self._mission, Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s)))
+        self._setpoint.set(Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s))
 
     def telemetry(self) -> Telemetry:
         """The latest telemetry; ``link_age_s`` is the time since the vehicle's last message."""
         with self._lock:
             return self._state.telemetry(self._clock.now())
+
+    def messages(self) -> list[str]:
+        """Nothing: this backend passes on no messages of the vehicle's own."""
+        return []
 
     def frame(self) -> Frame | None:
         """The latest frame of the optional camera (``;camera=SOURCE`` in the URI), or None."""

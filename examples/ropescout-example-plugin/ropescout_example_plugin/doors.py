@@ -18,7 +18,7 @@ from mission.tree.behaviours import HoldStandoff, clip
 from mission.tree.builtin_stages import search_recovery
 from mission.tree.context import FlightContext
 from mission.tree.stages import StageParams, StageSpec
-from mission.types import PerceptionResult
+from mission.types import Command, PerceptionResult
 
 AT_DOOR_M = 0.05
 """Within this of a door's height the drone is at the door."""
@@ -68,7 +68,7 @@ class VisitLandingDoors(HoldStandoff):
 
     def _without_rope(self) -> Status:
         """Hover while the rope is briefly out of sight; fail once it counts as lost."""
-        self.ctx.drone.hold()
+        self.command(Command.hold())
         if not self.rope_seen_within_s(self.ctx.mission.safety.rope_lost.lost_after_s):
             self.ctx.event(f"rope lost at {self.telemetry.height_m:.2f} m on the way to a landing door")
             self.feedback_message = "rope lost"

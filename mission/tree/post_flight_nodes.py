@@ -1,0 +1,76 @@
+"""The post-flight branch: close the flight record once the drone is down, then inspect the recording.
+
+The branch runs whatever happened in the air. Closing the record waits one tick, so that the airborne
+branch's last command (an emergency stop, a landing) is sent and recorded before the record is closed and
+the slow post-flight work starts; then it sums up the flight-long tallies into the events and writes
+``flight.json``. The inspection reads the closed folder back, as ``ropescout inspect`` does, and writes the
+report.
+"""
+
+from __future__ import annotations
+
+from py_trees.common import Access, Status
+
+from mission.post_flight import inspect_and_report
+from mission.record.records import FlightSummary
+from mission.tree.behaviours import FlightBehaviour
+from mission.tree.context import BLACKBOARD_REPORT, BLACKBOARD_SUMMARY, FlightContext, PostFlightServices
+from mission.types import Telemetry
+
+
+def close_flight_record(ctx: FlightContext, services: PostFlightServices, telemetry: Telemetry) -> FlightSummary:
+    """Sum up the tallies into the events, then write ``flight.json`` with how the flight ended."""
+    for tally in services.tallies:
+        for line in tally.summary_lines():
+            ctx.event(line)
+    summary = ctx.state.summary(ctx.mission.mission, telemetry, ctx.clock.now())
+    services.recorder.finish(summary)
+    return summary
+
+
+class PostFlightNode(FlightBehaviour):
+    """Base of the post-flight nodes: the post-flight services, and write access to the summary and the report."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx)
+        self.blackboard.register_key(BLACKBOARD_SUMMARY, access=Access.WRITE)
+        self.blackboard.register_key(BLACKBOARD_REPORT, access=Access.WRITE)
+
+    @property
+    def services(self) -> PostFlightServices:
+        if self.ctx.post_flight is None:
+            raise RuntimeError(f"{self.name} ran in a tree built for display only")
+        return self.ctx.post_flight
+
+
+class CloseFlightRecord(PostFlightNode):
+    """Write ``flight.json`` (how the flight ended), one tick after the airborne branch finished."""
+
+    def initialise(self) -> None:
+        self._waited = False
+
+    def update(self) -> Status:
+        if not self._waited:
+            self._waited = True
+            self.feedback_message = "the last command goes out"
+            return Status.RUNNING
+        summary = close_flight_record(self.ctx, self.services, self.telemetry)
+        self.blackboard.set(BLACKBOARD_SUMMARY, summary)
+        self.feedback_message = f"{summary.outcome}: {summary.landing_reason}"
+        return Status.SUCCESS
+
+
+class InspectRecording(PostFlightNode):
+    """Run the defect detectors over the recorded flight and write the report; a failure is an event, not a crash."""
+
+    def update(self) -> Status:
+        folder = self.services.recorder.flight_dir
+        try:
+            report = inspect_and_report(folder, folder, self.ctx.mission, self.services.plugins)
+        except Exception as exc:  # the report of a flight must never crash the executive
+            self.ctx.event(f"inspection failed: {type(exc).__name__}: {exc}")
+            self.feedback_message = "inspection failed"
+            return Status.FAILURE
+        self.blackboard.set(BLACKBOARD_REPORT, report)
+        self.feedback_message = "report written"
+        return Status.SUCCESS
