@@ -16,6 +16,7 @@ import numpy as np
 from mission.load.mission_file import Mission
 from mission.sim.render import Pose, render_view, rope_truth_in_view
 from mission.sim.scene import Scene
+from mission.sim.settings import SimSettings
 from mission.types import CameraIntrinsics, Frame
 from plugins.paper.distance import rope_white_count_px
 from plugins.paper.options import PaperOptions
@@ -43,7 +44,7 @@ def samples(step_cm: float, heights: int, seed: int) -> tuple[np.ndarray, np.nda
     for distance_cm in np.arange(10.0, 40.0 + 1e-9, step_cm):
         for z_m in np.linspace(1.0, 3.0, heights):
             pose = Pose(0.0, rope_y_m - distance_cm / 100, float(z_m), 0.0)
-            image = render_view(scene, pose, intrinsics, mission.sim.lighting, rng=rng, noise=mission.sim.camera_noise, jpeg_quality=mission.sim.jpeg_quality)
+            image = render_view(scene, pose, intrinsics, SimSettings.of(mission).lighting, rng=rng, noise=SimSettings.of(mission).camera_noise, jpeg_quality=SimSettings.of(mission).jpeg_quality)
             truth = rope_truth_in_view(scene, pose, intrinsics)
             frame = Frame(image, 0.0, 0, intrinsics)
             found = recognise_ropes(frame, options)

@@ -1,8 +1,8 @@
 """Perception accuracy and speed: the ``paper`` baseline and the ``default`` set on the same fresh frames.
 
-Generates labelled frames with ``mission.dataset`` (the sweep of issue 3: 10-40 cm, 1-6 ropes of 8-16 mm,
+Generates labelled frames with ``mission.sim.dataset`` (the sweep of issue 3: 10-40 cm, 1-6 ropes of 8-16 mm,
 tilt, blur, noise, JPEG, torch power, one frame in five without a rope, defects placed) from seeds that
-were never used while tuning, scores both plugin sets with ``mission.evaluation`` on one core, and
+were never used while tuning, scores both plugin sets with ``mission.tools.evaluation`` on one core, and
 prints them side by side with the targets the default set must meet. Then does the same at 640x360.
 
     python benchmarks/perception.py [--frames 1000] [--frames-hd 300] [--seed 7301]

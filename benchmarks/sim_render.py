@@ -21,6 +21,7 @@ from mission.load.mission_file import Mission
 from mission.sim.drone import STEP_S, SimDrone
 from mission.sim.render import Pose, render_view
 from mission.sim.scene import Scene
+from mission.sim.settings import SimSettings
 from mission.types import CameraIntrinsics
 
 
@@ -41,11 +42,11 @@ def median_render_ms(mission: Mission, frames: int, sensor: bool) -> float:
     intrinsics = CameraIntrinsics.from_fov(camera.width_px, camera.height_px, camera.hfov_deg, camera.vfov_deg)
     pose = Pose(0.02, scene.rope_y_m - 0.25, 1.0, 0.03, roll_rad=0.02, pitch_rad=-0.03)
     rng = np.random.default_rng(0)
-    noise, quality = (mission.sim.camera_noise, mission.sim.jpeg_quality) if sensor else (0.0, None)
+    noise, quality = (SimSettings.of(mission).camera_noise, SimSettings.of(mission).jpeg_quality) if sensor else (0.0, None)
     times_s = []
     for _ in range(frames):
         start = time.perf_counter()
-        render_view(scene, pose, intrinsics, mission.sim.lighting, rng, noise, quality)
+        render_view(scene, pose, intrinsics, SimSettings.of(mission).lighting, rng, noise, quality)
         times_s.append(time.perf_counter() - start)
     return 1000 * float(np.median(times_s))
 
@@ -73,7 +74,7 @@ def main() -> None:
     mission = benchmark_mission()
     camera = mission.drone.camera
     print(f"camera {camera.width_px}x{camera.height_px}, one core")
-    for sensor, what in ((False, "render only"), (True, f"render + noise {mission.sim.camera_noise} + JPEG q{mission.sim.jpeg_quality}")):
+    for sensor, what in ((False, "render only"), (True, f"render + noise {SimSettings.of(mission).camera_noise} + JPEG q{SimSettings.of(mission).jpeg_quality}")):
         ms = median_render_ms(mission, args.frames, sensor)
         print(f"{what:40s} median {ms:.3f} ms/frame  {1000 / ms:.0f} frames/s")
     steps = physics_steps_per_s(mission, args.seconds)

@@ -17,7 +17,8 @@ from pathlib import Path
 
 from mission.flight.executive import Flight
 from mission.load.loader import load_mission
-from mission.host.manager import load_plugins, stage_specs
+from mission.host.catalogue import plugin_catalogue
+from mission.host.manager import load_plugins
 
 ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MISSIONS = [ROOT / "missions" / "demo.yaml", ROOT / "missions" / "tower-60m.yaml"]
@@ -26,8 +27,8 @@ DEFAULT_MISSIONS = [ROOT / "missions" / "demo.yaml", ROOT / "missions" / "tower-
 def fly_timed(path: Path, out_dir: Path) -> tuple[float, float, float, str]:
     """(simulated flight s, wall s of the flight loop, wall s of the inspection, outcome) of one flight."""
     pm = load_plugins()
-    loaded = load_mission(path, stages=stage_specs(pm), pm=pm)
-    flight = Flight(loaded.mission, loaded.text, pm, out_dir / "flight", loaded.mission.sim.seed)
+    loaded = load_mission(path, plugin_catalogue(pm))
+    flight = Flight(loaded.mission, loaded.text, pm, out_dir / "flight")
     post_flight = flight.ctx.post_flight
     inspection_wall_s = 0.0
 

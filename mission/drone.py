@@ -54,7 +54,10 @@ class Drone(Protocol):
 
 @dataclass(frozen=True)
 class DroneBackend:
-    """A way to get a drone: ``make(mission, clock, seed)``. A ``simulated`` one runs on simulated time."""
+    """A way to get a drone: ``make(mission, clock)`` returns it, not yet connected. A ``simulated`` one runs on
+    simulated time. ``prepare(mission)``, if given, returns the mission as this backend will fly it; the loader
+    applies it to every mission that names the backend (the simulator draws a randomised shaft there)."""
 
-    make: "Callable[[Mission, Clock, int], Drone]"
+    make: "Callable[[Mission, Clock], Drone]"
     simulated: bool = False
+    prepare: "Callable[[Mission], Mission] | None" = None

@@ -32,13 +32,12 @@ from py_trees.common import Access, Status
 from mission.clock import SimClock
 from mission.flight.commands import send_command
 from mission.tree.context import BLACKBOARD_COMMAND, BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
-from mission.sim.dataset import write_dataset
 from mission.flight.executive import Flight, new_flight_dir
 from mission.load.loader import LoadedMission, load_mission, load_mission_text
 from mission.load.mission_file import Mission
-from mission.host.manager import check_hooks, load_plugins, stage_specs
-from mission.state.rope_map import RopeMap
-from mission.sim.drone import SimDrone
+from mission.host.catalogue import plugin_catalogue
+from mission.host.manager import check_hooks, load_plugins
+from mission.sim import SimDrone, write_dataset
 from mission.types import PerceptionResult, Telemetry
 
 SMALL_SHAFT: dict[str, Any] = {
@@ -180,8 +179,8 @@ def load_for_flight(mission: Mapping[str, Any] | Path | str, pm: pluggy.PluginMa
     overrides = [] if seed is None else [f"sim.seed={seed}"]
     if isinstance(mission, Mapping):
         name = Path(f"{mission.get('mission', 'mission')}.yaml")
-        return load_mission_text(mission_text(mission), name, stages=stage_specs(pm), pm=pm, overrides=overrides)
-    return load_mission(Path(mission), stages=stage_specs(pm), pm=pm, overrides=overrides)
+        return load_mission_text(mission_text(mission), name, plugin_catalogue(pm), overrides)
+    return load_mission(Path(mission), plugin_catalogue(pm), overrides)
 
 
 def fly(mission: Mapping[str, Any] | Path | str, out_dir: Path, plugins: Mapping[str, object] = NO_PLUGINS, seed: int | None = None) -> Flown:
@@ -189,8 +188,8 @@ def fly(mission: Mapping[str, Any] | Path | str, out_dir: Path, plugins: Mapping
     pm = plugin_manager(plugins)
     loaded = load_for_flight(mission, pm, seed)
     flown = loaded.mission
-    flight_dir = new_flight_dir(Path(out_dir), flown.mission, flown.sim.seed)
-    result = Flight(flown, loaded.flown_text, pm, flight_dir, flown.sim.seed).run()
+    flight_dir = new_flight_dir(Path(out_dir), flown.mission)
+    result = Flight(flown, loaded.flown_text, pm, flight_dir).run()
     return Flown(result.exit_code, result.report, result.flight_dir)
 
 

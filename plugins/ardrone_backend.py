@@ -27,14 +27,11 @@ from typing import Any
 import numpy as np
 
 from mission import hookimpl
-from mission.clock import Clock
-from mission.drone import DroneBackend
-from mission.load.mission_file import Mission
-from mission.types import Command, Frame, Telemetry
+from mission.api import Clock, Command, DroneBackend, Frame, Mission, Telemetry
 from plugins.real_drone import (
+    LinkThreads,
     SetpointWatchdog,
     ThreadedCamera,
-    LinkThreads,
     Worker,
     float_option,
     import_extra,
@@ -234,7 +231,7 @@ class PaVEReader:
 class ARDroneDrone:
     """An AR.Drone 2.0 behind ``mission.drone.Drone``, plus ``set_stick`` (its own command)."""
 
-    def __init__(self, mission: Mission, clock: Clock, seed: int = 0, video_decoder: Any = None) -> None:
+    def __init__(self, mission: Mission, clock: Clock, video_decoder: Any = None) -> None:
         uri = mission.drone.uri
         self._address, options = parse_uri(uri, "ardrone", DEFAULT_ADDRESS, DEFAULT_OPTIONS | {
             "full_stick_m_s": str(mission.drone.max_horizontal_m_s)})

@@ -19,10 +19,14 @@ from typing import Callable, Protocol
 import cv2
 import numpy as np
 
-from mission.clock import Clock
-from mission.drone import SETPOINT_TIMEOUT_S
-from mission.load.mission_file import Mission
-from mission.types import CameraIntrinsics, Command, Frame
+from mission.api import (
+    SETPOINT_TIMEOUT_S,
+    CameraIntrinsics,
+    Clock,
+    Command,
+    Frame,
+    Mission,
+)
 
 log = logging.getLogger("ropescout.drones")
 

@@ -27,15 +27,12 @@ from typing import Any
 import numpy as np
 
 from mission import hookimpl
-from mission.clock import Clock
-from mission.drone import DroneBackend
-from mission.load.mission_file import Mission
-from mission.types import Command, Frame, Telemetry
+from mission.api import Clock, Command, DroneBackend, Frame, Mission, Telemetry
 from plugins.real_drone import (
+    LinkThreads,
     OpenCVReader,
     SetpointWatchdog,
     ThreadedCamera,
-    LinkThreads,
     Worker,
     float_option,
     parse_uri,
@@ -185,7 +182,7 @@ def video_reader(local_host: str, port: int) -> DjiTelloReader | OpenCVReader:
 class TelloDrone:
     """A Tello behind ``mission.drone.Drone``: rc sticks from velocity setpoints, answers read off the link."""
 
-    def __init__(self, mission: Mission, clock: Clock, seed: int = 0) -> None:
+    def __init__(self, mission: Mission, clock: Clock) -> None:
         uri = mission.drone.uri
         self._address, options = parse_uri(uri, "tello", DEFAULT_ADDRESS, default_options(mission))
         self._local_host = "127.0.0.1" if self._address.startswith("127.") else "0.0.0.0"

@@ -44,7 +44,7 @@ def connected(video: str = "off", decoder: Any = None, **peer_options: Any) -> I
     at_port, navdata_port, video_port = free_udp_port(), free_udp_port(), free_tcp_port()
     peer = LoopbackARDrone(at_port, navdata_port, video_port if video == "on" else None, **peer_options).start()
     uri = f"127.0.0.1;at_port={at_port};navdata_port={navdata_port};video_port={video_port};video={video};connect_timeout_s=2"
-    drone = ARDroneDrone(ardrone_mission(uri), WallClock(), 0, video_decoder=decoder)
+    drone = ARDroneDrone(ardrone_mission(uri), WallClock(), video_decoder=decoder)
     try:
         drone.connect()
         yield peer, drone

@@ -21,6 +21,7 @@ from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
 from mission.host.manager import load_plugins
+from mission.host.catalogue import plugin_catalogue
 
 TRUE_A, TRUE_B = -4.0, 50.0
 BENCHMARK_A, BENCHMARK_B = -5.751, 61.443
@@ -70,7 +71,7 @@ def test_cli_prints_the_fit_and_a_snippet_the_mission_file_takes(tmp_path: Path,
     snippet = out[out.index("pipeline:"):]
     pm = load_plugins()
     mission_text = "mission: m\nbuilding: {rope_length_m: 10}\nstages: [takeoff]\n" + snippet
-    mission = load_mission_text(mission_text, Path("m.yaml"), pm=pm).mission
+    mission = load_mission_text(mission_text, Path("m.yaml"), plugin_catalogue(pm)).mission
     options = Pipeline.from_mission(pm, mission).distance_options
     assert (options.distance_a, options.distance_b) == (-4.0, 50.0)
     assert yaml.safe_load(snippet) == yaml.safe_load(options_snippet(calibrate(folder, pipeline_for_set(pm, "paper"))))

@@ -15,8 +15,10 @@ from mission.sim.campaign import FlightScore, defect_counts, error_score, fly_ca
 from mission.tools.cli import main
 from mission.record.records import TELEMETRY_FILE
 from mission.load.loader import load_mission, load_mission_text
-from mission.load.mission_file import PlacedDefect
-from mission.host.manager import load_plugins, stage_specs
+from mission.sim.settings import PlacedDefect
+from mission.host.manager import load_plugins
+from mission.sim.settings import SimSettings
+from mission.host.catalogue import plugin_catalogue
 
 ROOT = Path(__file__).resolve().parent.parent
 SMALL = """\
@@ -34,7 +36,7 @@ PM = load_plugins()
 
 
 def load(text: str, *overrides: str):
-    return load_mission_text(text, Path("small.yaml"), stage_specs(PM), PM, overrides)
+    return load_mission_text(text, Path("small.yaml"), plugin_catalogue(PM), overrides)
 
 
 def test_a_seed_draws_the_same_mission_every_time_and_seeds_differ() -> None:
@@ -47,14 +49,14 @@ def test_a_seed_draws_the_same_mission_every_time_and_seeds_differ() -> None:
 
 def test_the_draw_keeps_placed_defects_on_existing_ropes_and_stays_valid() -> None:
     for path in sorted((ROOT / "missions").glob("*.yaml")):
-        plain = load_mission(path, stage_specs(PM), PM).mission
+        plain = load_mission(path, plugin_catalogue(PM)).mission
         for seed in range(40):
-            mission = load_mission(path, stage_specs(PM), PM, [f"sim.seed={seed}", "sim.randomise=true"]).mission
-            assert mission.sim.defects == plain.sim.defects
-            assert all(defect.rope < mission.ropes.count for defect in mission.sim.defects)
-            assert mission.sim.faults[: len(plain.sim.faults)] == plain.sim.faults
+            mission = load_mission(path, plugin_catalogue(PM), [f"sim.seed={seed}", "sim.randomise=true"]).mission
+            assert SimSettings.of(mission).defects == SimSettings.of(plain).defects
+            assert all(defect.rope < mission.ropes.count for defect in SimSettings.of(mission).defects)
+            assert SimSettings.of(mission).faults[: len(SimSettings.of(plain).faults)] == SimSettings.of(plain).faults
             assert mission.drone.battery.start_pct <= plain.drone.battery.start_pct
-            assert not mission.sim.randomise
+            assert not SimSettings.of(mission).randomise
 
 
 def test_extreme_missions_still_draw_valid_missions() -> None:
@@ -68,7 +70,7 @@ def test_the_flown_text_is_the_mission_as_flown() -> None:
     plain = load(SMALL)
     assert plain.flown_text == SMALL
     drawn = load(SMALL, "sim.seed=3", "sim.randomise=true")
-    again = load_mission_text(drawn.flown_text, Path("flight/mission.yaml"), stage_specs(PM), PM)
+    again = load_mission_text(drawn.flown_text, Path("flight/mission.yaml"), plugin_catalogue(PM))
     assert again.mission == drawn.mission and "randomise: false" in drawn.flown_text
 
 

@@ -91,7 +91,7 @@ def test_a_flight_killed_mid_air_is_inspected_into_a_report(tmp_path: Path) -> N
 def test_new_flight_dir_never_names_an_existing_folder(tmp_path: Path) -> None:
     taken = []
     for _ in range(3):
-        folder = new_flight_dir(tmp_path, "demo", 3)
+        folder = new_flight_dir(tmp_path, "demo", "seed3")
         assert not folder.exists() and folder not in taken
         folder.mkdir()
         taken.append(folder)

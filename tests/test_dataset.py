@@ -12,7 +12,8 @@ import pytest
 
 from mission.tools.cli import main
 from mission.sim.dataset import ABSENT_CONTENTS, Sweep, labelled_frames, write_dataset
-from mission.load.mission_file import Lighting, Mission
+from mission.load.mission_file import Mission
+from mission.sim.settings import Lighting
 from mission.sim.render import Pose, render_view, rope_truth_in_view
 from mission.sim.scene import Distractor, Scene
 from mission.types import CameraIntrinsics, position_class

@@ -26,8 +26,8 @@ from mission.state.pose import PoseEstimate
 from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
 from mission.flight.perception import GuardedPerception, PerceptionStep
-from mission.host.manager import stage_specs
 from mission.types import CameraIntrinsics, Frame, RopeDetection, Telemetry
+from mission.host.catalogue import plugin_catalogue
 from tree_harness import PM, STAGES, Harness, flying
 
 def test_the_failsafes_run_in_the_documented_order() -> None:
@@ -229,8 +229,8 @@ class Watched:
     """A flight in the simulator, watched through the truth channel: the closest it came to a wall or a rope."""
 
     def __init__(self, tmp_path: Path, raw: dict) -> None:
-        loaded = load_mission_text(yaml.safe_dump(raw), Path("failsafe.yaml"), stages=stage_specs(PM), pm=PM)
-        self.flight = Flight(loaded.mission, loaded.text, PM, tmp_path / "flight", seed=1)
+        loaded = load_mission_text(yaml.safe_dump(raw), Path("failsafe.yaml"), plugin_catalogue(PM))
+        self.flight = Flight(loaded.mission, loaded.text, PM, tmp_path / "flight")
         self.closest_m = np.inf
         self.longest_airborne_tick_s = 0.0
         self._tick = self.flight.tick

@@ -19,11 +19,13 @@ from pydantic import ValidationError
 from mission import PROJECT, hookimpl
 from mission.clock import SimClock
 from mission.host import hookspecs
-from mission.load.mission_file import FaultKind, Mission, Safety
+from mission.load.mission_file import Mission, Safety
+from mission.sim.settings import FaultKind
 from mission.sim import SimDrone
 from mission.sim.drone import LINK_LOSS_LAND_S
 from mission.sim.faults import FaultLog, FaultSchedule, FaultWindow, InjectedPluginError, PluginFaults
 from mission.types import CameraIntrinsics, Frame
+from mission.sim.settings import SimSettings
 
 TICK_S = 1 / 30
 SAFETY_PAGE = Path(__file__).resolve().parent.parent / "docs" / "safety.md"
@@ -86,12 +88,12 @@ def test_the_safety_page_shows_the_defaults_and_an_example_that_loads() -> None:
     sections = documented_sections()
     assert Safety.model_validate(sections["safety"]) == Safety()
     example = mission_with(sections["sim"]["faults"])
-    assert {fault.kind for fault in example.sim.faults} == set(get_args(FaultKind))  # every kind is shown
+    assert {fault.kind for fault in SimSettings.of(example).faults} == set(get_args(FaultKind))  # every kind is shown
 
 
 def test_random_onsets_follow_the_seed_and_the_rate() -> None:
     mission = mission_with([{"kind": "frame_drop", "rate_per_min": 2, "duration_s": 0.5}])
-    first, again, other = (FaultSchedule.from_mission(mission, seed) for seed in (4, 4, 5))
+    first, again, other = (FaultSchedule.from_mission(mission, SimSettings.of(mission).faults, seed) for seed in (4, 4, 5))
     assert first.windows == again.windows and first.windows != other.windows
     horizon_min = (25 * 60 + 300) / 60
     assert len(first.windows) == pytest.approx(2 * horizon_min, rel=0.3)

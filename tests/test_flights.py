@@ -9,6 +9,7 @@ import pytest
 
 from mission.tools.cli import main
 from mission.load.loader import load_mission
+from mission.sim.settings import SimSettings
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 
@@ -44,9 +45,9 @@ def test_demo_completes_with_full_coverage(demo):
 
 def test_demo_finds_every_placed_patch_on_its_rope_at_its_height(demo):
     _code, report, _dir = demo
-    placed = [p for p in load_mission(MISSIONS / "demo.yaml").mission.sim.defects if p.kind in ("rust", "rouge")]
+    placed = [p for p in SimSettings.of(load_mission(MISSIONS / "demo.yaml").mission).defects if p.kind in ("rust", "rouge")]
     if report["mission"] == "demo":  # the default set finds the 10% thin section too; the paper's misses it
-        placed = load_mission(MISSIONS / "demo.yaml").mission.sim.defects
+        placed = SimSettings.of(load_mission(MISSIONS / "demo.yaml").mission).defects
     found = {(rope["index"], d["kind"], d["from_m"], d["to_m"]) for rope in report["ropes"] for d in rope["defects"]}
     for defect in placed:
         matches = [
@@ -60,7 +61,7 @@ def test_demo_finds_every_placed_patch_on_its_rope_at_its_height(demo):
 
 def test_demo_reports_nothing_where_nothing_was_placed(demo):
     _code, report, _dir = demo
-    placed = load_mission(MISSIONS / "demo.yaml").mission.sim.defects
+    placed = SimSettings.of(load_mission(MISSIONS / "demo.yaml").mission).defects
     for rope in report["ropes"]:
         for finding in rope["defects"]:
             assert any(

@@ -195,7 +195,7 @@ def test_a_failing_plugin_is_reported_once_and_the_others_go_on(recording: Fligh
         return [fake.defects(frame, detection, distance_cm)]
 
     pipeline = Pipeline(
-        mission=mission(),
+        name="broken+fake",
         recognise=lambda **_: [],
         distance=lambda **_: None,
         diameter=lambda frame, detection, distance_cm, **_kwargs: fake.diameter_mm(frame, detection, distance_cm),

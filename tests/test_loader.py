@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import textwrap
+from dataclasses import replace
 from pathlib import Path
 
 import pluggy
@@ -12,9 +13,11 @@ from pydantic import BaseModel, ConfigDict, Field
 from mission.drone import DroneBackend
 from mission import PROJECT, hookimpl
 from mission.host import hookspecs
-from mission.load.loader import MissionError, Problem, apply_overrides, load_mission, load_mission_text
+from mission.host.catalogue import plugin_catalogue
+from mission.load.loader import Catalogue, MissionError, Problem, apply_overrides, load_mission, load_mission_text
 from mission.load.schema import mission_json_schema
-from mission.tree.stages import StageParams, StageSpec
+from mission.stages import StageParams, StageSpec
+from mission.sim.settings import SimSettings
 
 MISSIONS = sorted((Path(__file__).resolve().parent.parent / "missions").glob("*.yaml"))
 
@@ -95,12 +98,12 @@ class FakePaper:
         return None
 
     @hookimpl
-    def ropescout_detect_defects(self, frame, detection, distance_cm, mission, options):
+    def ropescout_detect_defects(self, frame, detection, distance_cm, ropes, options):
         return []
 
     @hookimpl
     def ropescout_drone_backends(self):
-        return {"sim": DroneBackend(make=lambda mission, clock, seed: None)}
+        return {"sim": DroneBackend(make=lambda mission, clock: None)}
 
 
 @pytest.fixture
@@ -125,10 +128,20 @@ def write(text: str | bytes, name: str = "m.yaml") -> Path:
     return path
 
 
-def problems(text: str | bytes, **kwargs) -> list[str]:
+def catalogue(stages: dict | None = None, pm: pluggy.PluginManager | None = None) -> Catalogue:
+    """What the loader checks against: ``pm``'s plugins and the simulator's settings, and ``stages`` (if any)."""
+    if pm is None:
+        return Catalogue(stages=stages, options_model=lambda name: SimSettings if name == "sim" else None)
+    plugins = plugin_catalogue(pm)
+    assert plugins.options_model is not None
+    options = plugins.options_model
+    return replace(plugins, stages=stages, options_model=lambda name: SimSettings if name == "sim" else options(name))
+
+
+def problems(text: str | bytes, stages: dict | None = None, pm: pluggy.PluginManager | None = None) -> list[str]:
     """The problem lines of loading ``text``, which must fail."""
     with pytest.raises(MissionError) as caught:
-        load_mission(write(text), **kwargs)
+        load_mission(write(text), catalogue(stages, pm))
     lines = str(caught.value).splitlines()
     assert lines == [str(problem) for problem in caught.value.problems]
     return lines
@@ -143,7 +156,7 @@ def demo_with(old: str, new: str) -> str:
 
 
 def test_valid_file_loads(pm: pluggy.PluginManager) -> None:
-    loaded = load_mission(write(DEMO), STAGES, pm)
+    loaded = load_mission(write(DEMO), catalogue(STAGES, pm))
     mission = loaded.mission
     assert mission.mission == "demo"
     assert [(stage.name, stage.params) for stage in mission.stages] == [
@@ -155,7 +168,7 @@ def test_valid_file_loads(pm: pluggy.PluginManager) -> None:
     ]
     assert loaded.stage_params[0] == TakeoffParams(height_m=1.0)
     assert loaded.stage_params[1] == AcquireParams(timeout_s=20)
-    assert mission.sim.defects[0].kind == "rust"
+    assert SimSettings.of(mission).defects[0].kind == "rust"
     assert loaded.text == DEMO
 
 
@@ -172,9 +185,9 @@ def test_null_parameters_and_aliases_are_fine() -> None:
         )
         + "    - *rust\n"
     )
-    mission = load_mission(write(text), STAGES).mission
+    mission = load_mission(write(text), Catalogue(stages=STAGES)).mission
     assert [stage.name for stage in mission.stages] == ["takeoff", "acquire_rope", "track_up", "land", "track_up", "inspect"]
-    assert mission.sim.defects[0] == mission.sim.defects[1]
+    assert SimSettings.of(mission).defects[0] == SimSettings.of(mission).defects[1]
 
 
 def test_load_mission_text_names_the_given_path() -> None:
@@ -320,7 +333,7 @@ def test_any_text_gives_problems_not_a_traceback() -> None:
         insert = data.draw(strategies.text(alphabet=" :-{}[],&*!|>'\"#\t\n0123456789.abc\x00\xe9", max_size=4))
         text = DEMO[:at] + insert + DEMO[at + cut :]
         try:
-            load_mission_text(text, Path("f.yaml"), STAGES)
+            load_mission_text(text, Path("f.yaml"), Catalogue(stages=STAGES))
         except MissionError as exc:
             assert all(line.startswith("f.yaml:") for line in str(exc).splitlines())
 
@@ -466,7 +479,7 @@ def test_unknown_plugin_and_backend(pm: pluggy.PluginManager) -> None:
 def test_plugin_options_are_checked_by_the_plugin(pm: pluggy.PluginManager) -> None:
     assert problems(demo_with("distance_b: 38.6", "distance_b: -1, distance_c: 2"), pm=pm) == [
         "m.yaml:15:132: pipeline.options.paper.distance_b: must be greater than 0 (got -1)",
-        "m.yaml:15:136: unknown key 'distance_c' in pipeline.options.paper",
+        "m.yaml:15:136: unknown key 'distance_c' in pipeline.options.paper (did you mean 'distance_b'?); known: distance_a, distance_b",
     ]
 
 
@@ -481,10 +494,10 @@ def test_options_for_a_plugin_the_pipeline_does_not_use() -> None:
 
 def test_overrides_are_applied_before_validation() -> None:
     loaded = load_mission(
-        write(DEMO), STAGES, overrides=["drone.flight_budget_min=3", "sim.seed=7", "stages.0.takeoff.height_m=2"]
+        write(DEMO), catalogue(STAGES), overrides=["drone.flight_budget_min=3", "sim.seed=7", "stages.0.takeoff.height_m=2"]
     )
     assert loaded.mission.drone.flight_budget_min == 3
-    assert loaded.mission.sim.seed == 7
+    assert SimSettings.of(loaded.mission).seed == 7
     assert loaded.stage_params[0] == TakeoffParams(height_m=2)
 
 
@@ -492,7 +505,7 @@ def test_override_creates_missing_sections_and_reads_yaml_values() -> None:
     loaded = load_mission(
         write(DEMO), overrides=["sim.turbulence.gust_m_s2=0.5", "pipeline.defects=[paper, paper]", "mission=2024-05-01"]
     )
-    assert loaded.mission.sim.turbulence.gust_m_s2 == 0.5
+    assert SimSettings.of(loaded.mission).turbulence.gust_m_s2 == 0.5
     assert loaded.mission.pipeline.defects == ["paper", "paper"]
     assert loaded.mission.mission == "2024-05-01"
 
@@ -501,7 +514,7 @@ def test_override_errors_name_the_override() -> None:
     with pytest.raises(MissionError) as caught:
         load_mission(
             write(DEMO),
-            STAGES,
+            catalogue(STAGES),
             overrides=["drone.flight_budget_min=-3", "drone.flight_budget=3", "stages.1.acquire_rope.timeout_s=0"],
         )
     assert str(caught.value).splitlines() == [

@@ -79,7 +79,7 @@ def fly(raw: dict[str, Any], tmp_path: Path, during: Callable[[], None] | None =
     helper = threading.Thread(target=during, name="test-helper", daemon=True) if during else None
     if helper:
         helper.start()
-    result = Flight(Mission.model_validate(raw), yaml.safe_dump(raw), load_plugins(), tmp_path / "flight", 0).run()
+    result = Flight(Mission.model_validate(raw), yaml.safe_dump(raw), load_plugins(), tmp_path / "flight").run()
     if helper:
         helper.join(10.0)
     return result
@@ -260,4 +260,4 @@ def test_plugins_load_without_pymavlink_and_making_the_drone_names_the_extra(mon
     backend = drone_backends(load_plugins())["mavlink"]
     assert not backend.simulated
     with pytest.raises(ConnectionError, match=r"pip install 'ropescout\[mavlink\]'"):
-        backend.make(Mission.model_validate(mission_dict(14550)), WallClock(), 0)
+        backend.make(Mission.model_validate(mission_dict(14550)), WallClock())

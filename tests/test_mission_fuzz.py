@@ -22,6 +22,8 @@ from hypothesis import strategies as st
 
 from mission.load.loader import LoadedMission, MissionError, load_mission, load_mission_text
 from mission.host.manager import load_plugins, stage_specs
+from mission.sim.settings import SimSettings
+from mission.host.catalogue import plugin_catalogue
 
 ROOT = Path(__file__).resolve().parent.parent
 SAMPLE = """\
@@ -104,7 +106,7 @@ def problem_lines_match(error: MissionError, file: str) -> None:
 def check_text(text: str) -> LoadedMission | None:
     """Load ``text``: a mission, or None after checking the MissionError's lines."""
     try:
-        return load_mission_text(text, Path("fuzz.yaml"), STAGES, PM)
+        return load_mission_text(text, Path("fuzz.yaml"), plugin_catalogue(PM))
     except MissionError as error:
         problem_lines_match(error, "fuzz.yaml")
         return None
@@ -236,7 +238,7 @@ def test_odd_and_binary_files_fail_with_file_line_col(raw: bytes) -> None:
     path = WORK / "fuzz-file.yaml"
     path.write_bytes(raw)
     try:
-        load_mission(path, STAGES, PM)
+        load_mission(path, plugin_catalogue(PM))
     except MissionError as error:
         problem_lines_match(error, str(path))
 
@@ -256,5 +258,5 @@ def test_the_command_line_says_file_line_col_and_exits_2(raw: bytes) -> None:
 
 @pytest.mark.parametrize("seed", range(3))
 def test_a_randomised_sample_loads_for_any_seed(seed: int) -> None:
-    loaded = load_mission_text(SAMPLE.replace("seed: 7", f"seed: {seed}"), Path("sample.yaml"), STAGES, PM)
-    assert not loaded.mission.sim.randomise and loaded.mission.ropes.count >= 5
+    loaded = load_mission_text(SAMPLE.replace("seed: 7", f"seed: {seed}"), Path("sample.yaml"), plugin_catalogue(PM))
+    assert not SimSettings.of(loaded.mission).randomise and loaded.mission.ropes.count >= 5

@@ -12,7 +12,8 @@ from pydantic import Field
 from mission.load.loader import load_mission
 from mission.tools.new_mission import new_mission
 from mission.load.schema import mission_json_schema
-from mission.tree.stages import StageParams, StageSpec
+from mission.stages import StageParams, StageSpec
+from mission.load.loader import Catalogue
 
 
 class TakeoffParams(StageParams):
@@ -56,7 +57,7 @@ def interview(answers: Iterable[str], tmp_path: Path) -> tuple[Technician, Path]
 
 def test_scripted_answers_give_a_mission_that_loads(tmp_path: Path) -> None:
     technician, path = interview(["Tower B lift 2", "6", "13", "40", "2.2", "1.9", "out/flights"], tmp_path)
-    mission = load_mission(path, STAGES).mission
+    mission = load_mission(path, Catalogue(stages=STAGES)).mission
     assert mission.mission == "Tower B lift 2"
     assert (mission.ropes.count, mission.ropes.nominal_diameter_mm) == (6, 13)
     assert mission.building.rope_length_m == 40
@@ -69,7 +70,7 @@ def test_scripted_answers_give_a_mission_that_loads(tmp_path: Path) -> None:
 def test_every_question_shows_a_default_and_empty_answers_take_it(tmp_path: Path) -> None:
     technician, path = interview([""] * 7, tmp_path)
     assert all(default for _question, default in technician.asked)
-    mission = load_mission(path, STAGES).mission
+    mission = load_mission(path, Catalogue(stages=STAGES)).mission
     assert (mission.mission, mission.ropes.count, mission.building.rope_length_m) == ("shaft-inspection", 4, 12)
 
 
@@ -79,7 +80,7 @@ def test_a_bad_answer_is_asked_again_with_the_reason(tmp_path: Path) -> None:
     assert questions[1] == "Number of hoist ropes"
     assert questions[2] == "That will not do: must be a whole number (got 'four').\nNumber of hoist ropes"
     assert questions[3] == "That will not do: must be less than or equal to 12 (got '40').\nNumber of hoist ropes"
-    assert load_mission(path, STAGES).mission.ropes.count == 3
+    assert load_mission(path, Catalogue(stages=STAGES)).mission.ropes.count == 3
 
 
 def test_a_rope_too_long_for_one_flight_is_asked_again(tmp_path: Path) -> None:
@@ -87,12 +88,12 @@ def test_a_rope_too_long_for_one_flight_is_asked_again(tmp_path: Path) -> None:
     assert technician.asked[4][0].startswith(
         "That will not do: one 25-minute flight can climb and come down at most 375 m of rope"
     )
-    assert load_mission(path, STAGES).mission.building.rope_length_m == 300
+    assert load_mission(path, Catalogue(stages=STAGES)).mission.building.rope_length_m == 300
 
 
 def test_names_that_need_quoting_survive(tmp_path: Path) -> None:
     _technician, path = interview(['Büro "A": lift #2', "", "", "", "", "", "C:\\flights"], tmp_path)
-    mission = load_mission(path, STAGES).mission
+    mission = load_mission(path, Catalogue(stages=STAGES)).mission
     assert mission.mission == 'Büro "A": lift #2'
     assert mission.output.dir == "C:\\flights"
 

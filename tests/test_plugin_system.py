@@ -34,9 +34,9 @@ from mission.testing import LABELLED_FRAME_COUNT, Flown, SimShaft, mission_text,
 
 BUILTIN_PLUGINS = {
     "builtin": ["ropescout_tree_stages"],
-    "paper": ["ropescout_detect_defects", "ropescout_estimate_distance", "ropescout_measure_diameter",
+    "paper": ["ropescout_cli_commands", "ropescout_detect_defects", "ropescout_estimate_distance", "ropescout_measure_diameter",
               "ropescout_options_model", "ropescout_recognise_ropes"],
-    "sim": ["ropescout_drone_backends"],
+    "sim": ["ropescout_cli_commands", "ropescout_drone_backends", "ropescout_flight_plugins", "ropescout_options_model"],
 }
 
 HOVER_PLUGIN = '''
@@ -46,7 +46,7 @@ from pydantic import Field
 
 from mission import hookimpl
 from mission.tree.behaviours import FlightBehaviour
-from mission.tree.stages import StageParams, StageSpec
+from mission.stages import StageParams, StageSpec
 
 __version__ = "2.5.0"
 
@@ -143,7 +143,7 @@ def test_plugins_json_gives_a_third_party_plugins_distribution_and_version(site:
 def test_plugins_text_names_each_plugin_its_source_and_hooks(capsys: pytest.CaptureFixture[str]) -> None:
     code, out, _ = run_cli(capsys, "plugins")
     assert code == 0
-    assert "paper 0.1.0 (ropescout)\n    hooks: ropescout_detect_defects, " in out
+    assert "paper 0.1.0 (ropescout)\n    hooks: ropescout_cli_commands, ropescout_detect_defects, " in out
     assert "not loaded" not in out
 
 
@@ -342,7 +342,7 @@ def test_a_stage_that_is_not_a_stage_spec_is_an_error() -> None:
         def ropescout_tree_stages(self) -> list:
             return [{"name": "hover"}]
 
-    with pytest.raises(PluginError, match=re.escape("ropescout_tree_stages returned {'name': 'hover'}, not a mission.stages.StageSpec")):
+    with pytest.raises(PluginError, match=re.escape("ropescout_tree_stages returned {'name': 'hover'}, not a mission.api.StageSpec")):
         stage_specs(plugin_manager({"wrong": Wrong()}))
 
 

@@ -12,14 +12,15 @@ from typing import Any
 import numpy as np
 
 from mission import hookimpl
-from mission.flight.executive import inspect_and_report
+from mission.post_flight import inspect_and_report
 from mission.record.recorder import FlightRecorder
 from mission.record.records import FlightSummary
 from mission.load.loader import load_mission_text
 from mission.host.pipeline import Pipeline
-from mission.host.manager import load_plugins, stage_specs
+from mission.host.manager import load_plugins
 from mission.post_flight.report_html import render_html
 from mission.types import CameraIntrinsics, Defect, Frame, PerceptionResult, RopeDetection, Telemetry
+from mission.host.catalogue import plugin_catalogue
 
 SCRIPT = "<script>alert(1)</script>"
 IMG = '"><img src=x onerror=alert(2)>'
@@ -37,7 +38,7 @@ class HostileDefects:
     """A third-party defect plugin whose output is markup."""
 
     @hookimpl
-    def ropescout_detect_defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None, mission: Any, options: Any) -> list[Defect]:
+    def ropescout_detect_defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: Any, options: Any) -> list[Defect]:
         return [Defect(kind=KIND, severity=0.9, box_px=(150, 60, 20, 40))]  # type: ignore[arg-type]
 
 
@@ -45,7 +46,7 @@ class BrokenDefects:
     """A third-party defect plugin that fails with markup in its message."""
 
     @hookimpl
-    def ropescout_detect_defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None, mission: Any, options: Any) -> list[Defect]:
+    def ropescout_detect_defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: Any, options: Any) -> list[Defect]:
         raise ValueError(ERROR)
 
 
@@ -102,7 +103,7 @@ def test_mission_names_plugin_output_and_events_are_escaped_in_report_html(tmp_p
     pm = load_plugins()
     pm.register(HostileDefects(), name="hostile")
     pm.register(BrokenDefects(), name="broken")
-    mission = load_mission_text(MISSION, tmp_path / "hostile.yaml", stage_specs(pm), pm).mission
+    mission = load_mission_text(MISSION, tmp_path / "hostile.yaml", plugin_catalogue(pm)).mission
     folder = tmp_path / "flight"
     record_flight(folder, MISSION)
     report = inspect_and_report(folder, folder, mission, Pipeline.from_mission(pm, mission))

@@ -229,5 +229,5 @@ def test_sim_backend_is_offered_through_the_hook():
     from mission.sim import ropescout_drone_backends
 
     backend = ropescout_drone_backends()["sim"]
-    drone = backend.make(make_mission(), SimClock(), 0)
+    drone = backend.make(make_mission(), SimClock())
     assert backend.simulated and isinstance(drone, Drone) and isinstance(drone, SimDrone)

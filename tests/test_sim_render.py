@@ -9,7 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from mission.load.mission_file import Lighting, Mission
+from mission.load.mission_file import Mission
+from mission.sim.settings import Lighting
 from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
 from mission.sim.scene import Scene
 from mission.types import CameraIntrinsics

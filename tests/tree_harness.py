@@ -22,7 +22,6 @@ from mission.load.mission_file import Mission
 from mission.host.manager import load_plugins, stage_specs
 from mission.host.pipeline import Pipeline
 from mission.record.recorder import FlightRecorder
-from mission.state.rope_map import RopeMap
 from mission.types import PerceptionResult, RopeDetection, Telemetry
 
 STAGES = ["takeoff", "acquire_rope", "track_up", "land", "inspect"]

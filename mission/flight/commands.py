@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 
 from mission.drone import Drone
-from mission.load.mission_file import Drone as DroneSettings
+from mission.load.mission_file import DroneSettings
 from mission.types import Command
 
 MAX_YAW_RATE_RAD_S = math.radians(100.0)

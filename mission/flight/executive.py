@@ -74,10 +74,10 @@ class FlightResult:
         return OUTCOME_EXIT_CODES[self.summary.outcome]
 
 
-def new_flight_dir(out_dir: Path, mission_name: str, seed: int) -> Path:
-    """A folder for this flight that did not exist before: ``<mission>-<date-time>-seed<N>[-k]``."""
+def new_flight_dir(out_dir: Path, mission_name: str, label: str = "") -> Path:
+    """A folder for this flight that did not exist before: ``<mission>-<date-time>[-<label>][-k]``."""
     slug = re.sub(r"[^A-Za-z0-9_.-]+", "-", mission_name).strip("-") or "mission"
-    stem = f"{slug}-{datetime.now().strftime('%Y%m%d-%H%M%S')}-seed{seed}"
+    stem = f"{slug}-{datetime.now().strftime('%Y%m%d-%H%M%S')}" + (f"-{label}" if label else "")
     candidate, k = out_dir / stem, 1
     while candidate.exists():
         k += 1
@@ -134,7 +134,7 @@ class Flight:
     """One flight of a mission: the drone, the tree, the recorder and the loop that ties them."""
 
     def __init__(
-        self, mission: Mission, mission_text: str, pm: pluggy.PluginManager, flight_dir: Path, seed: int,
+        self, mission: Mission, mission_text: str, pm: pluggy.PluginManager, flight_dir: Path,
         realtime: bool = False, status: StatusView | None = None,
     ) -> None:
         self.mission = mission
@@ -144,7 +144,7 @@ class Flight:
         self.simulated = backend.simulated
         self.clock: Clock = SimClock() if self.simulated else WallClock()
         self.wall = WallClock()
-        self.drone: Drone = backend.make(mission, self.clock, seed)
+        self.drone: Drone = backend.make(mission, self.clock)
         self.drone.connect()  # before anything is written: a drone that does not answer leaves no folder
         self.realtime = realtime
         self.status = status or StatusView(quiet=True)

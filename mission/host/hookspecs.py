@@ -3,13 +3,14 @@
 Every hook carries the ``ropescout_`` prefix. Perception hooks are called on the one plugin the
 mission file names for that job (``pipeline.recognition``, ``pipeline.distance``); defect hooks are
 called on every plugin named in ``pipeline.defects`` and all of them answer; the diameter hook
-on the plugin named in ``pipeline.diameter``. Plugins see only
-frames, telemetry and detections, never the simulator's truth.
+on the plugin named in ``pipeline.diameter``. Plugins see only frames, telemetry, detections and the
+mission's rope geometry (``ropes``), never the simulator's truth nor the mission's ``sim`` section.
 
 A plugin is a module (or object) with functions marked ``@mission.hookimpl``, registered through an
 entry point in the ``ropescout`` group; the entry point's name is the plugin's name. An implementation
-may take fewer arguments than its specification, never others. How plugins are found, selected and
-traced: ``mission.plugins``; a walk-through: ``docs/writing-plugins.md``.
+may take fewer arguments than its specification, never others. Everything a plugin may import is in
+``mission.api``. How plugins are found, selected and traced: ``mission.host.manager``; a walk-through:
+``docs/writing-plugins.md``.
 """
 
 from __future__ import annotations
@@ -24,8 +25,8 @@ if TYPE_CHECKING:
     from pydantic import BaseModel
 
     from mission.drone import Drone, DroneBackend
-    from mission.load.mission_file import Mission
-    from mission.tree.stages import StageSpec
+    from mission.subcommands import CliCommand
+    from mission.stages import StageSpec
     from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
 
 hookspec = pluggy.HookspecMarker(PROJECT)
@@ -63,7 +64,7 @@ def ropescout_measure_diameter(
 
 @hookspec
 def ropescout_detect_defects(
-    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", mission: "Mission", options: Any
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any
 ) -> "list[Defect]":
     """Defects on one detected rope in one recorded frame (post-flight). Every selected plugin answers."""
 
@@ -86,13 +87,19 @@ def ropescout_flight_finished() -> None:
 
 
 @hookspec
+def ropescout_cli_commands() -> "list[CliCommand]":
+    """Subcommands of ``ropescout`` this plugin adds, as ``mission.api.CliCommand(name, help, add_arguments,
+    run)``; a name that a built-in command or another plugin has is an error."""
+
+
+@hookspec
 def ropescout_tree_stages() -> "list[StageSpec]":
     """Tree stages a mission file may name in ``stages``; a name two plugins offer is an error.
 
-    Each is a ``mission.stages.StageSpec``: its parameters are a ``StageParams`` model (validated by the
+    Each is a ``mission.api.StageSpec``: its parameters are a ``StageParams`` model (validated by the
     loader, with line and column), and ``build(ctx, params)`` returns the behaviour. ``build`` also runs for
-    ``ropescout tree``, without a drone, so only the behaviour's ``initialise``/``update`` may command it.
-    The behaviour reaches the flight through ``ctx`` (``mission.context.FlightContext``: mission, drone,
-    clock, rope map, state, ``event()``) and the blackboard (keys ``telemetry`` and ``perception``; see
-    ``mission.behaviours.FlightBehaviour``).
+    ``ropescout tree``, without a flight. The behaviour reads the flight through ``ctx``
+    (``mission.api.FlightContext``: mission, clock, state, pose, rope map, cage, ``event()``) and the
+    blackboard (telemetry and perception), and asks for the drone's command of the tick with
+    ``self.command(...)`` (see ``mission.api.FlightBehaviour``).
     """

@@ -29,7 +29,7 @@ from mission import PROJECT, __version__
 from mission.host import hookspecs
 from mission.tree import builtin_stages
 from mission.drone import Drone, DroneBackend
-from mission.tree.stages import StageParams, StageSpec
+from mission.stages import StageParams, StageSpec
 
 LOAD_ENV = "ROPESCOUT_LOAD_PLUGINS"
 BLOCK_ENV = "ROPESCOUT_BLOCK_PLUGINS"
@@ -217,6 +217,11 @@ def flight_plugins(pm: pluggy.PluginManager, drone: Drone) -> list[object]:
     return registered
 
 
+def contributed_commands(pm: pluggy.PluginManager) -> list[tuple[str, Any]]:
+    """(plugin name, command) of every subcommand a plugin adds through ``ropescout_cli_commands``."""
+    return [(plugin, command) for plugin, provided in _contributions(pm, "ropescout_cli_commands") for command in provided or []]
+
+
 def stage_specs(pm: pluggy.PluginManager) -> dict[str, StageSpec]:
     """Every installed tree stage, by name (built-in and plugin-contributed alike), each checked."""
     specs: dict[str, StageSpec] = {}
@@ -232,7 +237,7 @@ def stage_specs(pm: pluggy.PluginManager) -> dict[str, StageSpec]:
 def _check_stage_spec(plugin: str, spec: Any) -> None:
     """A plugin's stage must be a ``StageSpec`` whose parameters are a ``StageParams`` model."""
     if not isinstance(spec, StageSpec):
-        raise PluginError(f"plugin {plugin!r}: ropescout_tree_stages returned {spec!r}, not a mission.stages.StageSpec")
+        raise PluginError(f"plugin {plugin!r}: ropescout_tree_stages returned {spec!r}, not a mission.api.StageSpec")
     if not (isinstance(spec.params_model, type) and issubclass(spec.params_model, StageParams)):
         raise PluginError(f"plugin {plugin!r}: stage {spec.name!r} has params_model {spec.params_model!r}, not a StageParams subclass")
 

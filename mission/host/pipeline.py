@@ -13,12 +13,18 @@ from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
 from mission.host.manager import PluginError, _only, drone_backends, plugin_names, unknown_name_message
 
 
-def options_for(pm: pluggy.PluginManager, name: str, raw: dict[str, Any]) -> Any:
-    """Validate ``pipeline.options.<name>`` against the plugin's own model (raises ``ValidationError``)."""
-    model: type[BaseModel] | None = _only(pm, "ropescout_options_model", name)()
+def options_model(pm: pluggy.PluginManager, name: str) -> type[BaseModel] | None:
+    """The pydantic model of plugin ``name``'s options, or None if it has none."""
+    return _only(pm, "ropescout_options_model", name)()
+
+
+def options_for(pm: pluggy.PluginManager, name: str, raw: dict[str, Any], mission: Mission) -> Any:
+    """Validate ``pipeline.options.<name>`` against the plugin's own model, with the mission as the validation's
+    context (raises ``ValidationError``)."""
+    model = options_model(pm, name)
     if model is None:
         return dict(raw)
-    return model.model_validate(raw)
+    return model.model_validate(raw, context={"mission": mission})
 
 
 def rope_geometry(ropes: Ropes) -> RopeGeometry:
@@ -31,9 +37,10 @@ def rope_geometry(ropes: Ropes) -> RopeGeometry:
 
 @dataclass
 class Pipeline:
-    """The perception jobs of one mission, each bound to the plugin the mission names for it."""
+    """The perception jobs of one mission, each bound to the plugin the mission names for it, with the
+    mission's rope geometry (what every job is told of the ropes) and a name for the set."""
 
-    mission: Mission
+    name: str
     recognise: Callable[..., list[RopeDetection] | None]
     distance: Callable[..., float | None]
     diameter: Callable[..., float | None]
@@ -53,12 +60,12 @@ class Pipeline:
 
         def options(name: str) -> Any:
             try:
-                return options_for(pm, name, spec.options.get(name, {}))
+                return options_for(pm, name, spec.options.get(name, {}), mission)
             except ValidationError as exc:
                 raise PluginError(f"pipeline.options.{name}: {exc.errors()[0]['msg']}") from exc
 
         return cls(
-            mission=mission,
+            name=pipeline_name(mission),
             recognise=_only(pm, "ropescout_recognise_ropes", spec.recognition),
             distance=_only(pm, "ropescout_estimate_distance", spec.distance),
             diameter=_only(pm, "ropescout_measure_diameter", spec.diameter),
@@ -89,9 +96,18 @@ class Pipeline:
         """Every selected defect detector's findings on one rope in one frame."""
         found: list[Defect] = []
         for _name, caller, options in self.defect_callers:
-            for result in caller(frame=frame, detection=detection, distance_cm=distance_cm, mission=self.mission, options=options):
+            for result in caller(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=options):
                 found.extend(result or [])
         return found
+
+
+def pipeline_name(mission: Mission) -> str:
+    """The plugin set's name when one set does every job, else each job's plugin."""
+    spec = mission.pipeline
+    names = [spec.recognition, spec.distance, spec.diameter, *spec.defects]
+    if len(set(names)) == 1:
+        return names[0]
+    return f"recognition={spec.recognition},distance={spec.distance},diameter={spec.diameter},defects={'+'.join(spec.defects)}"
 
 
 def check_pipeline_names(pm: pluggy.PluginManager, mission: Mission) -> list[tuple[tuple[str | int, ...], str]]:

@@ -12,23 +12,37 @@ import copy
 import difflib
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, get_args
 
-import pluggy
 import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
-from mission.load.mission_file import Drone, Mission
-from mission.host.pipeline import check_pipeline_names, options_for
-from mission.sim.randomise import mission_yaml, randomised
-from mission.tree.stages import StageParams, StageSpec
+from mission.load.mission_file import DroneSettings, Mission
+from mission.stages import StageParams, StageSpec
 
 Loc = tuple[str | int, ...]
 """A place in the mission as users write it, e.g. ("sim", "defects", 0, "to_m")."""
+SIM_SECTION = "sim"
+"""The top-level section that belongs to the simulator plugin of that name, validated by its options model."""
+
+
+@dataclass(frozen=True)
+class Catalogue:
+    """What the installed plugins offer a mission, as the loader checks it (``mission.host.catalogue`` makes one
+    from a plugin manager). The empty catalogue checks the mission file's own model only."""
+
+    stages: Mapping[str, StageSpec] | None = None
+    """The stages a mission may list; None: the stages are not checked."""
+    options_model: Callable[[str], type[BaseModel] | None] | None = None
+    """A plugin's options model by its name (None for no model); None: plugin options are not checked."""
+    name_problems: Callable[[Mission], list[tuple[Loc, str]]] = lambda mission: []
+    """Unknown plugin names and drone backend, as (place, message)."""
+    prepare: Callable[[Mission], Mission] = lambda mission: mission
+    """The mission as its drone backend will fly it (the simulator draws a randomised shaft for sim.randomise)."""
 
 _YAML_TAG = "tag:yaml.org,2002:"
 _STR_TAG = _YAML_TAG + "str"
@@ -205,21 +219,13 @@ class _Builder:
         self.marks.unreadable.add(loc)
 
 
-def load_mission(
-    path: Path, stages: dict[str, StageSpec] | None = None, pm: pluggy.PluginManager | None = None, overrides: Sequence[str] = ()
-) -> LoadedMission:
+def load_mission(path: Path, catalogue: Catalogue = Catalogue(), overrides: Sequence[str] = ()) -> LoadedMission:
     """Load and check a mission file; raises ``MissionError`` listing every problem found."""
     path = Path(path)
-    return load_mission_text(_read(path), path, stages, pm, overrides)
+    return load_mission_text(_read(path), path, catalogue, overrides)
 
 
-def load_mission_text(
-    text: str,
-    path: Path,
-    stages: dict[str, StageSpec] | None = None,
-    pm: pluggy.PluginManager | None = None,
-    overrides: Sequence[str] = (),
-) -> LoadedMission:
+def load_mission_text(text: str, path: Path, catalogue: Catalogue = Catalogue(), overrides: Sequence[str] = ()) -> LoadedMission:
     """Check a mission given as text (``path`` names it in the problems); raises ``MissionError``."""
     data, marks, problems = _compose(text, str(path))
     data, overridden = _apply(data, overrides)
@@ -228,21 +234,28 @@ def load_mission_text(
     entries, entry_problems = _stage_entries(data.get("stages"), marks)
     problems += entry_problems
     params: list[StageParams] = []
-    if stages is not None:
-        params, stage_problems = _check_stages(entries, stages, marks)
+    if catalogue.stages is not None:
+        params, stage_problems = _check_stages(entries, catalogue.stages, marks)
         problems += stage_problems
     try:
         mission = Mission.model_validate(_with_model_stages(data, entries))
     except ValidationError as exc:
-        raise MissionError(problems + _from_validation(exc, (), Mission, marks)) from None
-    problems += _whole_mission_problems(mission, pm, marks)
+        plugin_sections = _section_problems(data, catalogue, marks, None)
+        raise MissionError(problems + _from_validation(exc, (), Mission, marks) + plugin_sections) from None
+    problems += _whole_mission_problems(mission, catalogue, marks)
     if problems:
         raise MissionError(problems)
-    randomise = mission.sim.randomise
-    if randomise:
-        mission = _randomised(mission, marks)
-    flown_text = mission_yaml(mission) if overrides or randomise else text
-    return LoadedMission(path=Path(path), text=text, mission=mission, stage_params=tuple(params), flown_text=flown_text)
+    flown = _prepared(mission, catalogue, marks)
+    flown_text = mission_yaml(flown) if overrides or flown != mission else text
+    return LoadedMission(path=Path(path), text=text, mission=flown, stage_params=tuple(params), flown_text=flown_text)
+
+
+def mission_yaml(mission: Mission) -> str:
+    """The mission as YAML that loads back to the same mission (stages in the file's ``name: params`` form)."""
+    data = mission.model_dump()
+    data["stages"] = [{stage.name: stage.params} for stage in mission.stages]
+    header = "# The mission as flown: every value, after --set overrides and what the drone backend drew (sim.randomise).\n"
+    return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
 
 
 def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
@@ -250,7 +263,7 @@ def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str,
     return _apply(data, overrides)[0]
 
 
-def shortest_flight_min(rope_length_m: float, drone: Drone) -> float:
+def shortest_flight_min(rope_length_m: float, drone: DroneSettings) -> float:
     """Minutes needed to climb the rope and come back down at the drone's top speeds, with no stops."""
     return rope_length_m * (1 / drone.max_climb_m_s + 1 / drone.max_descent_m_s) / 60
 
@@ -258,7 +271,7 @@ def shortest_flight_min(rope_length_m: float, drone: Drone) -> float:
 def error_text(error: ErrorDetails) -> str:
     """A pydantic error as plain words for a lift engineer, e.g. ``must be greater than 0 (got -5)``."""
     text = _PLAIN.get(error["type"]) or _plain_words(error["msg"])
-    shown = _show(error.get("input"))
+    shown = None if error["type"] == "value_error" else _show(error.get("input"))  # a rule's own words name the value
     return f"{text} (got {shown})" if shown is not None else text
 
 
@@ -468,22 +481,21 @@ def _check_stages(
 # -- whole-mission checks -----------------------------------------------------------------------------
 
 
-def _randomised(mission: Mission, marks: _Marks) -> Mission:
-    """The mission drawn from its seed (``sim.randomise``); a draw the model refuses is a problem there."""
+def _prepared(mission: Mission, catalogue: Catalogue, marks: _Marks) -> Mission:
+    """The mission as its backend will fly it; a variant the model refuses (a randomised shaft that cannot be
+    flown) is a problem at ``sim.randomise``, where the drawing was asked for."""
     try:
-        return randomised(mission)
+        return catalogue.prepare(mission)
     except ValidationError as exc:
         error = exc.errors(include_url=False)[0]
-        message = f"seed {mission.sim.seed} draws a mission that cannot be flown: {_at(tuple(error['loc']))}{error_text(error)}"
-        raise MissionError([marks.value(("sim", "randomise")).problem(f"sim.randomise: {message}")]) from None
+        message = f"the drone backend drew a mission that cannot be flown: {_at(tuple(error['loc']))}{error_text(error)}"
+        raise MissionError([marks.value((SIM_SECTION, "randomise")).problem(f"sim.randomise: {message}")]) from None
 
 
-def _whole_mission_problems(mission: Mission, pm: pluggy.PluginManager | None, marks: _Marks) -> list[Problem]:
+def _whole_mission_problems(mission: Mission, catalogue: Catalogue, marks: _Marks) -> list[Problem]:
     """Checks that need the whole validated mission."""
-    problems = _budget_problems(mission, marks) + _defect_height_problems(mission, marks) + _unused_options(mission, marks)
-    if pm is not None:
-        problems += _plugin_problems(mission, pm, marks)
-    return problems
+    problems = _budget_problems(mission, marks) + _unused_options(mission, marks)
+    return problems + _plugin_problems(mission, catalogue, marks)
 
 
 def _budget_problems(mission: Mission, marks: _Marks) -> list[Problem]:
@@ -501,19 +513,6 @@ def _budget_problems(mission: Mission, marks: _Marks) -> list[Problem]:
     return [marks.value(("drone", "flight_budget_min")).problem(message)]
 
 
-def _defect_height_problems(mission: Mission, marks: _Marks) -> list[Problem]:
-    """Defects placed in the simulator must be on the rope that is inspected."""
-    top = mission.building.rope_length_m
-    problems = []
-    for index, defect in enumerate(mission.sim.defects):
-        key = "from_m" if defect.from_m > top else "to_m" if defect.to_m > top else None
-        if key:
-            loc = ("sim", "defects", index, key)
-            message = f"{_dotted(loc)}: {getattr(defect, key):g} m is above the rope to inspect (building.rope_length_m: {top:g})"
-            problems.append(marks.value(loc).problem(message))
-    return problems
-
-
 def _unused_options(mission: Mission, marks: _Marks) -> list[Problem]:
     """Options given for a plugin that the pipeline does not use are a misspelling or left-over."""
     spec = mission.pipeline
@@ -529,16 +528,34 @@ def _unused_options(mission: Mission, marks: _Marks) -> list[Problem]:
     return problems
 
 
-def _plugin_problems(mission: Mission, pm: pluggy.PluginManager, marks: _Marks) -> list[Problem]:
-    """Unknown plugin names and drone backend, and plugin options their plugin rejects."""
-    problems = [marks.value(loc).problem(_at(loc) + message) for loc, message in check_pipeline_names(pm, mission)]
-    if problems:
-        return problems
-    for name, raw in mission.pipeline.options.items():
+def _plugin_problems(mission: Mission, catalogue: Catalogue, marks: _Marks) -> list[Problem]:
+    """Unknown plugin names and drone backend, and plugin settings their plugin rejects in the context of the
+    whole mission (each plugin's ``pipeline.options`` and the simulator's ``sim`` section)."""
+    problems = [marks.value(loc).problem(_at(loc) + message) for loc, message in catalogue.name_problems(mission)]
+    return problems + _section_problems(mission.model_dump(), catalogue, marks, mission)
+
+
+def _section_problems(data: dict[str, Any], catalogue: Catalogue, marks: _Marks, mission: Mission | None) -> list[Problem]:
+    """Problems the plugins' own models find in their sections of the mission data, validated with ``mission`` as
+    context when it is known (rules that need the whole mission check it then) or on their own when it is not."""
+    if catalogue.options_model is None:
+        return []
+    pipeline, sim = data.get("pipeline"), data.get(SIM_SECTION)
+    options = pipeline.get("options") if isinstance(pipeline, dict) else None
+    sections: list[tuple[Loc, str, Any]] = []
+    if isinstance(options, dict):
+        sections += [(("pipeline", "options", name), name, raw) for name, raw in options.items()]
+    if sim:
+        sections.append(((SIM_SECTION,), SIM_SECTION, sim))
+    problems: list[Problem] = []
+    for loc, name, raw in sections:
+        model = catalogue.options_model(str(name))
+        if model is None:
+            continue
         try:
-            options_for(pm, name, raw)
+            model.model_validate(raw, context={"mission": mission} if mission is not None else None)
         except ValidationError as exc:
-            problems += _from_validation(exc, ("pipeline", "options", name), None, marks)
+            problems += _from_validation(exc, loc, model, marks)
     return problems
 
 

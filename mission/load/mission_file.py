@@ -1,12 +1,12 @@
 """The mission file model: what a YAML mission may say, with units in the names and ranges checked.
 
 Every model forbids unknown keys so that a misspelt key is an error with its line and column
-(see ``mission.loader``). ``ropescout schema`` prints the JSON Schema of ``Mission``.
+(see ``mission.load.loader``). ``ropescout schema`` prints the JSON Schema of ``Mission``.
 """
 
 from __future__ import annotations
 
-from typing import Any, Literal
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -25,12 +25,20 @@ class Shaft(Strict):
     depth_m: float = Field(1.6, gt=0.3, le=10, description="Shaft depth, from the drone's back wall to the ropes' wall")
 
 
+class Takeoff(Strict):
+    """Where the technician puts the drone for take-off: facing the ropes, in front of the rope group's centre."""
+
+    distance_m: float = Field(0.4, gt=0.1, le=5, description="Camera-to-rope-plane distance at take-off")
+    offset_m: float = Field(0.0, ge=-5, le=5, description="How far right of the rope group's centre the drone stands")
+
+
 class Building(Strict):
     """The building: how much rope there is to inspect, and the shaft around it."""
 
     name: str = Field("", description="Free text for the report")
     rope_length_m: float = Field(..., gt=0.5, le=500, description="Length of rope to inspect above the take-off point")
     shaft: Shaft = Shaft()
+    takeoff: Takeoff = Takeoff()
 
 
 class Ropes(Strict):
@@ -66,7 +74,7 @@ class Camera(Strict):
     fps: float = Field(18.0, gt=1, le=120)
 
 
-class Battery(Strict):
+class BatterySettings(Strict):
     """Battery failsafe levels. *Return* is computed from the measured drain; these are the fixed floors."""
 
     critical_pct: float = Field(8.0, ge=0, le=50, description="Land where you are at or below this charge")
@@ -75,7 +83,7 @@ class Battery(Strict):
     hover_minutes: float = Field(25.0, gt=0.5, le=120, description="Hover time of a full battery (simulator)")
 
 
-class Drone(Strict):
+class DroneSettings(Strict):
     """The drone: which backend flies it, its camera, its limits and its budget."""
 
     backend: str = Field("sim", description="Drone backend plugin name, e.g. 'sim'")
@@ -83,7 +91,7 @@ class Drone(Strict):
     camera: Camera = Camera()
     control_hz: float = Field(30.0, ge=5, le=200, description="Tree tick rate")
     flight_budget_min: float = Field(25.0, gt=0, le=120, description="Maximum flight time, descent included")
-    battery: Battery = Battery()
+    battery: BatterySettings = BatterySettings()
     max_climb_m_s: float = Field(0.5, gt=0, le=3)
     max_descent_m_s: float = Field(0.5, gt=0, le=3)
     max_horizontal_m_s: float = Field(0.5, gt=0, le=3)
@@ -96,7 +104,7 @@ class Stage(Strict):
     params: dict[str, Any] = Field(default_factory=dict)
 
 
-class Pipeline(Strict):
+class PipelineSettings(Strict):
     """Which plugin does each perception job. Names are plugin names (``ropescout plugins``)."""
 
     recognition: str = "default"
@@ -108,7 +116,7 @@ class Pipeline(Strict):
     )
 
 
-class Inspection(Strict):
+class InspectionSettings(Strict):
     """Post-flight thresholds."""
 
     undersize_pct: float = Field(6.0, gt=0, le=50, description="Diameter loss against the reference that condemns a rope (lifts 6, cranes 10)")
@@ -168,128 +176,23 @@ class Output(Strict):
     dir: str = Field("flights", description="Folder under which each flight gets its own folder")
 
 
-class Turbulence(Strict):
-    gust_m_s2: float = Field(0.15, ge=0, le=20, description="RMS of the random gust acceleration")
-    correlation_s: float = Field(1.5, gt=0, le=60, description="How long a gust lasts")
-
-
-class Lighting(Strict):
-    torch_power: float = Field(1.0, gt=0, le=10, description="Relative torch brightness")
-    torch_cone_deg: float = Field(70.0, gt=5, le=180)
-    ambient: float = Field(0.02, ge=0, le=1, description="Ambient light, as a fraction of white")
-
-
-FaultKind = Literal[
-    "camera_blackout", "frame_drop", "torch_failure", "telemetry_freeze", "telemetry_delay", "command_link_loss",
-    "gust", "velocity_bias", "battery_sag", "plugin_error", "plugin_hang",
-]
-FAULT_MAGNITUDES: dict[str, tuple[str, float]] = {
-    "telemetry_delay": ("s", 60.0),
-    "gust": ("m/s^2", 20.0),
-    "velocity_bias": ("m/s", 2.0),
-    "battery_sag": ("fraction of a full charge", 1.0),
-    "plugin_hang": ("s", 600.0),
-}
-"""The kinds that take a ``magnitude``: its unit and its largest value."""
-DIRECTED_FAULTS = ("gust", "velocity_bias")
-INSTANT_FAULTS = ("battery_sag",)
-
-
-class Fault(Strict):
-    """A fault the simulator injects: at a flight time (``at_s``) or at random onsets (``rate_per_min``, from the seed)."""
-
-    kind: FaultKind
-    at_s: float | None = Field(None, ge=0, le=36000, description="Flight time (seconds since take-off) of the onset")
-    rate_per_min: float | None = Field(None, gt=0, le=60, description="Random onsets per minute of flight, instead of at_s")
-    duration_s: float | None = Field(None, gt=0, le=3600, description="How long each onset lasts (not for battery_sag)")
-    magnitude: float | None = Field(None, gt=0, description="Strength, in the unit of the kind (see docs/safety.md)")
-    direction_deg: float | None = Field(
-        None, ge=-360, le=360, description="gust, velocity_bias: degrees clockwise from the camera's view at take-off (default: random)"
-    )
-
-    @model_validator(mode="after")
-    def _consistent(self) -> "Fault":
-        if (self.at_s is None) == (self.rate_per_min is None):
-            raise ValueError("give either at_s or rate_per_min")
-        if self.kind in INSTANT_FAULTS and self.duration_s is not None:
-            raise ValueError(f"{self.kind} is instantaneous: it takes no duration_s")
-        if self.kind not in INSTANT_FAULTS and self.duration_s is None:
-            raise ValueError(f"{self.kind} needs duration_s")
-        self._check_magnitude()
-        if self.direction_deg is not None and self.kind not in DIRECTED_FAULTS:
-            raise ValueError(f"{self.kind} takes no direction_deg (only {', '.join(DIRECTED_FAULTS)} do)")
-        return self
-
-    def _check_magnitude(self) -> None:
-        if self.kind not in FAULT_MAGNITUDES:
-            if self.magnitude is not None:
-                raise ValueError(f"{self.kind} takes no magnitude")
-            return
-        unit, largest = FAULT_MAGNITUDES[self.kind]
-        if self.magnitude is None:
-            raise ValueError(f"{self.kind} needs a magnitude ({unit})")
-        if self.magnitude > largest:
-            raise ValueError(f"{self.kind} magnitude must be at most {largest:g} {unit}")
-
-
-class PlacedDefect(Strict):
-    """A defect the simulator paints on a rope, for the inspection to find."""
-
-    rope: int = Field(..., ge=0)
-    kind: Literal["rust", "rouge", "undersize", "broken_wire"]
-    from_m: float = Field(..., ge=0)
-    to_m: float = Field(..., ge=0)
-    severity: float = Field(0.7, gt=0, le=1, description="Colour strength for rust/rouge; diameter loss fraction for undersize")
-
-    @model_validator(mode="after")
-    def _ordered(self) -> "PlacedDefect":
-        if self.to_m < self.from_m:
-            raise ValueError("to_m must not be below from_m")
-        return self
-
-
-class Sim(Strict):
-    """The simulated shaft. Ignored by real drones."""
-
-    seed: int = Field(0, ge=0)
-    randomise: bool = Field(
-        False, description="Draw the shaft, ropes, turbulence, starting charge and faults from the seed (docs/campaign.md)"
-    )
-    turbulence: Turbulence = Turbulence()
-    lighting: Lighting = Lighting()
-    camera_noise: float = Field(0.02, ge=0, le=0.5, description="Sensor noise standard deviation, fraction of white")
-    jpeg_quality: int = Field(80, ge=10, le=100)
-    faults: list[Fault] = Field(default_factory=list, description="Faults to inject (see docs/safety.md)")
-    defects: list[PlacedDefect] = Field(default_factory=list)
-    start_distance_m: float = Field(
-        0.4, gt=0.1, le=5, description="Camera-to-rope distance at take-off (the cage reads it too: where the drone was put)"
-    )
-    start_offset_m: float = Field(
-        0.0, ge=-5, le=5, description="Lateral offset from the rope group's centre at take-off (the cage reads it too)"
-    )
-
-
 class Mission(Strict):
     """A whole mission file."""
 
     mission: str = Field(..., min_length=1, description="Mission name, used for the flight folder and the report")
     building: Building
     ropes: Ropes = Ropes()
-    drone: Drone = Drone()
+    drone: DroneSettings = DroneSettings()
     stages: list[Stage] = Field(..., min_length=1)
-    pipeline: Pipeline = Pipeline()
-    inspection: Inspection = Inspection()
+    pipeline: PipelineSettings = PipelineSettings()
+    inspection: InspectionSettings = InspectionSettings()
     safety: Safety = Safety()
     rope_map: RopeMapSettings = RopeMapSettings()
     output: Output = Output()
-    sim: Sim = Sim()
-
-    @model_validator(mode="after")
-    def _defects_on_existing_ropes(self) -> "Mission":
-        for defect in self.sim.defects:
-            if defect.rope >= self.ropes.count:
-                raise ValueError(f"sim.defects names rope {defect.rope} but there are {self.ropes.count} ropes (0..{self.ropes.count - 1})")
-        return self
+    sim: dict[str, Any] = Field(
+        default_factory=dict,
+        description="The simulated shaft: settings of the simulator plugin 'sim', validated by it (ignored by real drones)",
+    )
 
     @model_validator(mode="after")
     def _cage_has_room(self) -> "Mission":

@@ -12,7 +12,7 @@ from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
 from mission.load.mission_file import Mission, Stage
-from mission.tree.stages import StageSpec
+from mission.stages import StageSpec
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from mission.load.mission_file import Battery as BatterySpec
+from mission.api import BatterySettings
 
 POWER_EXPONENT = 1.5
 """Rotor power ~ thrust^1.5 (momentum theory): climbing and accelerating cost a little more than hover."""
@@ -11,7 +11,7 @@ POWER_EXPONENT = 1.5
 class Battery:
     """Charge as a fraction of full; a full battery lasts ``hover_minutes`` in hover, nothing on the ground."""
 
-    def __init__(self, spec: BatterySpec) -> None:
+    def __init__(self, spec: BatterySettings) -> None:
         self.fraction = spec.start_pct / 100
         self._hover_drain_per_s = 1 / (spec.hover_minutes * 60)
 

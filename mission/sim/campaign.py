@@ -2,14 +2,16 @@
 simulator's truth and summed up in one table (or one JSON object).
 
 Seed S of a campaign is the mission loaded with ``--set sim.seed=S --set sim.randomise=true`` (see
-``mission.randomise``): nothing else varies, so ``ropescout run MISSION --seed S --set sim.randomise=true``
+``mission.sim.randomise``): nothing else varies, so ``ropescout run MISSION --seed S --set sim.randomise=true``
 replays it exactly. Each flight gets its own flight folder under one campaign folder. This module is
 evaluation code: it reads the simulator's truth (collisions, placed defects), which plugins never see.
 """
 
 from __future__ import annotations
 
+import argparse
 import functools
+import json
 import re
 import shlex
 import statistics
@@ -24,13 +26,26 @@ from typing import Any, Callable, Iterable
 
 import pluggy
 
-from mission.tree.builtin_stages import TrackUpParams
-from mission.flight.executive import EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, Flight, new_flight_dir
-from mission.tree.failsafes import descent_time_s
-from mission.load.loader import LoadedMission, load_mission_text
-from mission.load.mission_file import Mission, PlacedDefect
-from mission.host.manager import load_plugins, stage_specs
-from mission.flight.status import StatusView
+from mission.api import (
+    EXIT_COMPLETE,
+    EXIT_INCOMPLETE,
+    EXIT_UNSAFE,
+    CliCommand,
+    Flight,
+    LoadedMission,
+    Mission,
+    StatusView,
+    TrackUpParams,
+    UsageError,
+    descent_time_s,
+    drone_backends,
+    load_mission,
+    load_mission_text,
+    load_plugins,
+    new_flight_dir,
+    plugin_catalogue,
+)
+from mission.sim.settings import PlacedDefect, SimSettings
 
 RANDOMISE = "sim.randomise=true"
 MATCH_M = 0.5
@@ -88,7 +103,7 @@ def completion_allowed(loaded: LoadedMission) -> bool:
 
 def sagged_pct(mission: Mission, flight_s: float) -> float:
     """The charge the mission's battery_sag faults take (at their rate, on average) in ``flight_s`` of flight."""
-    sags = [fault for fault in mission.sim.faults if fault.kind == "battery_sag"]
+    sags = [fault for fault in SimSettings.of(mission).faults if fault.kind == "battery_sag"]
     return sum(100 * (fault.magnitude or 0.0) * (1.0 if fault.at_s is not None else (fault.rate_per_min or 0.0) * flight_s / 60) for fault in sags)
 
 
@@ -139,21 +154,21 @@ def is_collision(hit: str | None) -> bool:
 
 def load_seed(mission_text: str, mission_path: Path, seed: int, pm: pluggy.PluginManager) -> LoadedMission:
     """The mission of one campaign seed: the file with the seed set and the randomisation on."""
-    return load_mission_text(mission_text, mission_path, stage_specs(pm), pm, [f"sim.seed={seed}", RANDOMISE])
+    return load_mission_text(mission_text, mission_path, plugin_catalogue(pm), [f"sim.seed={seed}", RANDOMISE])
 
 
 def _fly(mission_text: str, mission_path: Path, campaign_dir: Path, seed: int) -> FlightScore:
     pm = _plugins()
     loaded = load_seed(mission_text, mission_path, seed, pm)
     mission = loaded.mission
-    flight_dir = new_flight_dir(campaign_dir, mission.mission, seed)
-    flight = Flight(mission, loaded.flown_text, pm, flight_dir, seed, status=StatusView(quiet=True))
+    flight_dir = new_flight_dir(campaign_dir, mission.mission, f"seed{seed}")
+    flight = Flight(mission, loaded.flown_text, pm, flight_dir, status=StatusView(quiet=True))
     result = flight.run()
     hit = flight.drone.truth().hit  # type: ignore[attr-defined]  # the campaign flies the simulator only
     summary = result.summary
     crashed = f"crashed: {hit}" if hit else None
     detail = crashed if summary.outcome == "unsafe" and crashed else summary.landing_reason
-    placed, found, false = defect_counts(result.report, mission.sim.defects)
+    placed, found, false = defect_counts(result.report, SimSettings.of(mission).defects)
     return FlightScore(
         seed=seed, outcome=summary.outcome, landed=summary.landed, reason=reason_category(detail), detail=detail,
         collided=is_collision(hit), battery_at_landing_pct=summary.battery_at_landing_pct if summary.landed else None,
@@ -301,3 +316,31 @@ def campaign_exit_code(scores: list[FlightScore]) -> int:
     if any(s.outcome == "unsafe" or s.collided for s in failed):
         return EXIT_UNSAFE
     return EXIT_INCOMPLETE if failed else EXIT_COMPLETE
+
+
+def _campaign_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", type=Path, metavar="MISSION.yaml")
+    parser.add_argument("--seeds", type=int, required=True, metavar="N", help="fly seeds 0..N-1")
+    parser.add_argument("--jobs", type=int, default=1, metavar="K", help="flights in parallel processes (default 1)")
+    parser.add_argument("--out", type=Path, help="folder for the campaign folder (default: the mission's output.dir)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+
+
+def _run_campaign(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    if args.seeds < 1 or args.jobs < 1:
+        raise UsageError("--seeds and --jobs must be at least 1")
+    loaded = load_mission(args.mission, plugin_catalogue(pm))
+    if not drone_backends(pm)[loaded.mission.drone.backend].simulated:
+        raise UsageError(f"drone.backend {loaded.mission.drone.backend!r} is not simulated; a campaign flies only the simulator")
+    out_dir = args.out if args.out is not None else Path(loaded.mission.output.dir)
+    campaign = run_campaign(args.mission, loaded, pm, args.seeds, args.jobs, out_dir)
+    if args.json:
+        print(json.dumps(campaign.summary))
+    else:
+        print(f"{table_text(campaign.summary, campaign.scores, args.mission)}\nflights: {campaign.campaign_dir}")
+    return campaign_exit_code(campaign.scores)
+
+
+CAMPAIGN_COMMAND = CliCommand(
+    "campaign", "fly many randomised seeds of a mission in the simulator and sum them up", _campaign_arguments, _run_campaign
+)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 from collections.abc import Iterator
@@ -11,13 +12,26 @@ from typing import Any
 
 import cv2
 import numpy as np
+import pluggy
 
-from mission.load.mission_file import Camera, Lighting, Mission, PlacedDefect
+from mission.api import (
+    CAMERA_FILE,
+    DEFECT_KINDS,
+    EXIT_COMPLETE,
+    LABELS_FILE,
+    Camera,
+    CameraIntrinsics,
+    CliCommand,
+    Mission,
+    UsageError,
+    camera_record,
+    load_mission,
+    plugin_catalogue,
+    position_class,
+)
 from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
 from mission.sim.scene import Distractor, Scene
-from mission.types import DEFECT_KINDS, CameraIntrinsics, position_class
-from mission.tools.labelled_frames import CAMERA_FILE, LABELS_FILE, camera_record
-
+from mission.sim.settings import Lighting, PlacedDefect, SimSettings
 
 SWEEP_FILE = "sweep.jsonl"
 ABSENT_CONTENTS = ("black", "wall", "rail", "cable")
@@ -138,14 +152,15 @@ def _labelled_frame(mission: Mission, name: str, content: str, rng: np.random.Ge
 
 def _draw_sensor(mission: Mission, rng: np.random.Generator, sweep: Sweep) -> _Sensor:
     """Torch power, noise, JPEG quality and motion blur of one frame."""
-    torch_power = mission.sim.lighting.torch_power * float(rng.uniform(*sweep.torch_factor))
+    lighting = SimSettings.of(mission).lighting
+    torch_power = lighting.torch_power * float(rng.uniform(*sweep.torch_factor))
     noise = float(rng.choice(sweep.noise_levels))
     quality = None if sweep.jpeg_quality is None else int(rng.integers(sweep.jpeg_quality[0], sweep.jpeg_quality[1] + 1))
     blur_px = None
     if rng.random() < sweep.blur_share:
         length_px = int(rng.integers(sweep.blur_px[0], sweep.blur_px[1] + 1))
         blur_px = (length_px, 1) if rng.random() < 0.5 else (1, length_px)
-    return _Sensor(mission.sim.lighting.model_copy(update={"torch_power": min(10.0, torch_power)}), noise, quality, blur_px)
+    return _Sensor(lighting.model_copy(update={"torch_power": min(10.0, torch_power)}), noise, quality, blur_px)
 
 
 def _ropes_scene(mission: Mission, rng: np.random.Generator, sweep: Sweep,
@@ -159,7 +174,7 @@ def _ropes_scene(mission: Mission, rng: np.random.Generator, sweep: Sweep,
     ropes = mission.ropes.model_copy(update={"count": count, "nominal_diameter_mm": diameter_mm,
                                             "reference_diameter_mm": None, "spacing_mm": spacing_mm})
     defects = [d for rope in range(count) for d in _placed_defects(rope, z_m, rng, sweep)]
-    frame_mission = mission.model_copy(update={"ropes": ropes, "sim": mission.sim.model_copy(update={"defects": defects})})
+    frame_mission = mission.model_copy(update={"ropes": ropes, "sim": {**mission.sim, "defects": [d.model_dump() for d in defects]}})
     scene = Scene.from_mission(frame_mission, seed=int(rng.integers(2**31)))
     if rng.random() < sweep.distractor_share:
         scene = replace(scene, distractors=(_distractor_beside(scene, rng),))
@@ -267,3 +282,25 @@ def _centre_position_class(ropes: list[dict[str, Any]], intrinsics: CameraIntrin
         return None
     nearest = min(ropes, key=lambda rope: abs(rope["center_x_px"] - intrinsics.cx_px))
     return position_class(nearest["left_px"], nearest["right_px"], intrinsics.width_px)
+
+
+def _dataset_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("mission", type=Path, metavar="MISSION.yaml", help="gives the camera, the ropes' lay and the shaft")
+    parser.add_argument("--out", type=Path, required=True, help="new folder for the images, labels.jsonl and camera.json")
+    parser.add_argument("--frames", type=int, default=500, help="how many frames (default 500)")
+    parser.add_argument("--seed", type=int, help="sweep seed (default: the mission's sim.seed)")
+    parser.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="override a mission value")
+
+
+def _run_dataset(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    if args.frames < 1:
+        raise UsageError(f"--frames must be at least 1, not {args.frames}")
+    mission = load_mission(args.mission, plugin_catalogue(pm), overrides=args.set).mission
+    seed = SimSettings.of(mission).seed if args.seed is None else args.seed
+    count = write_dataset(mission, args.out, args.frames, seed)
+    camera = mission.drone.camera
+    print(f"wrote {count} labelled frames ({camera.width_px}x{camera.height_px}, seed {seed}) to {args.out}")
+    return EXIT_COMPLETE
+
+
+DATASET_COMMAND = CliCommand("dataset", "export labelled frames from the simulator", _dataset_arguments, _run_dataset)

@@ -21,16 +21,28 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.clock import Clock
-from mission.drone import SETPOINT_TIMEOUT_S
-from mission.load.mission_file import Mission
+from mission.api import (
+    SETPOINT_TIMEOUT_S,
+    CameraIntrinsics,
+    Clock,
+    Command,
+    Frame,
+    Mission,
+    Telemetry,
+)
 from mission.sim.battery import Battery
-from mission.sim.dynamics import BodyState, FlightMode, Quadrotor, StateEstimator, obstacle_hit
+from mission.sim.dynamics import (
+    BodyState,
+    FlightMode,
+    Quadrotor,
+    StateEstimator,
+    obstacle_hit,
+)
 from mission.sim.faults import FaultLog, FaultSchedule, PluginFaults
 from mission.sim.render import Pose, blackout_view, jpeg_round_trip, render_view
 from mission.sim.scene import Scene
+from mission.sim.settings import SimSettings
 from mission.sim.truth import SimTruth
-from mission.types import CameraIntrinsics, Command, Frame, Telemetry
 
 STEP_S = 1 / 120
 TELEMETRY_EVERY_STEPS = 2
@@ -57,21 +69,24 @@ class SimDrone:
     """A simulated drone in a simulated shaft, implementing ``mission.drone.Drone``; ``truth()`` is the
     separate channel of what really happened."""
 
-    def __init__(self, mission: Mission, clock: Clock, seed: int) -> None:
+    def __init__(self, mission: Mission, clock: Clock, seed: int | None = None) -> None:
+        """A drone on the floor of ``mission``'s simulated shaft; ``seed`` defaults to the mission's ``sim.seed``."""
         self._mission = mission
+        self._sim = sim = SimSettings.of(mission)
         self._clock = clock
-        self._seed = seed
+        self._seed = seed = sim.seed if seed is None else seed
         flight_seed, sensor_seed = np.random.SeedSequence(seed).spawn(2)
         self._scene = Scene.from_mission(mission, seed)
         camera = mission.drone.camera
         self._intrinsics = CameraIntrinsics.from_fov(camera.width_px, camera.height_px, camera.hfov_deg, camera.vfov_deg)
         self._frame_period_s = 1 / camera.fps
-        start = BodyState(x_m=mission.sim.start_offset_m, y_m=self._scene.rope_y_m - mission.sim.start_distance_m,
+        start_x_m, start_distance_m = sim.start_xy_m(mission)
+        start = BodyState(x_m=start_x_m, y_m=self._scene.rope_y_m - start_distance_m,
                           z_m=0.0, yaw_rad=0.0)
-        self._body = Quadrotor(start, mission.sim.turbulence, np.random.default_rng(flight_seed))
+        self._body = Quadrotor(start, sim.turbulence, np.random.default_rng(flight_seed))
         self._estimator = StateEstimator(np.random.default_rng(sensor_seed))
         self._battery = Battery(mission.drone.battery)
-        self._faults = FaultSchedule.from_mission(mission, seed)
+        self._faults = FaultSchedule.from_mission(mission, sim.faults, seed)
         self._fault_log = FaultLog(self._faults)
         self._plugin_faults = PluginFaults(self._faults, lambda: self._takeoff_s)
         delay_steps = math.ceil(self._faults.largest_magnitude("telemetry_delay") / (STEP_S * TELEMETRY_EVERY_STEPS))
@@ -322,7 +337,7 @@ class SimDrone:
 
     def _render(self, exposure: _Exposure) -> Frame:
         """Render an exposure; its noise depends only on the seed and the frame number."""
-        sim = self._mission.sim
+        sim = self._sim
         rng = np.random.default_rng([self._seed, CAMERA_STREAM, exposure.seq])
         if exposure.blackout:
             image = blackout_view(self._intrinsics, rng, sim.camera_noise)

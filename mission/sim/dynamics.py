@@ -15,9 +15,9 @@ from typing import Iterable
 
 import numpy as np
 
-from mission.load.mission_file import Turbulence
+from mission.api import Command
 from mission.sim.scene import Scene
-from mission.types import Command
+from mission.sim.settings import Turbulence
 
 GRAVITY_M_S2 = 9.81
 MAX_TILT_RAD = math.radians(12.0)

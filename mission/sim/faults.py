@@ -17,9 +17,9 @@ from typing import Callable, Generator, Iterable
 
 import numpy as np
 
-from mission.load.mission_file import INSTANT_FAULTS, Fault, Mission
 from mission import hookimpl
-from mission.types import Frame, RopeDetection
+from mission.api import Frame, Mission, RopeDetection
+from mission.sim.settings import INSTANT_FAULTS, Fault
 
 FAULT_STREAM = 0xFA17
 """Seed-sequence key of the random onsets, apart from the flight's, the sensors' and the camera's streams."""
@@ -95,10 +95,10 @@ class FaultSchedule:
             self._by_kind[kind] = tuple(w for w in self.windows if w.kind == kind)
 
     @classmethod
-    def from_mission(cls, mission: Mission, seed: int) -> "FaultSchedule":
-        """The schedule of ``mission.sim.faults``; random onsets follow ``seed``, so a seed replays its faults."""
+    def from_mission(cls, mission: Mission, faults: Iterable[Fault], seed: int) -> "FaultSchedule":
+        """The schedule of the mission's ``sim.faults``; random onsets follow ``seed``, so a seed replays its faults."""
         horizon_s = 60 * mission.drone.flight_budget_min + HORIZON_EXTRA_S
-        return cls(w for i, fault in enumerate(mission.sim.faults) for w in fault_windows(fault, i, seed, horizon_s))
+        return cls(w for i, fault in enumerate(faults) for w in fault_windows(fault, i, seed, horizon_s))
 
     def covering(self, kind: str, flight_s: float | None) -> list[FaultWindow]:
         """The onsets of ``kind`` active at ``flight_s``, earliest first (none before take-off)."""

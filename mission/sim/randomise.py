@@ -3,8 +3,8 @@
 Drawn: the shaft's width and depth, the ropes' count, diameter and spacing, the turbulence, the starting
 charge, and up to three extra ``sim.faults`` of any kind (see ``FAULT_RANGES``).
 
-``randomised(mission)`` is a pure function of the mission and ``mission.sim.seed``. The loader applies it
-whenever ``sim.randomise`` is true, so ``ropescout run MISSION --seed S --set sim.randomise=true`` flies
+``randomised(mission, sim)`` is a pure function of the mission and its ``sim.seed``. The simulator applies it
+to every mission it is about to fly with ``sim.randomise`` true (``DroneBackend.prepare``), so ``ropescout run MISSION --seed S --set sim.randomise=true`` flies
 exactly the flight a campaign flew for seed S. Each aspect draws from its own random stream, keyed by
 (seed, aspect), so adding an aspect never changes what the others draw. See docs/campaign.md.
 """
@@ -14,9 +14,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-import yaml
 
-from mission.load.mission_file import Mission, Ropes, Shaft, Turbulence
+from mission.api import Mission, Ropes, Shaft
+from mission.sim.settings import SimSettings, Turbulence
 
 STREAM = 0x7A2D
 """Seed-sequence key of the randomisation, apart from the simulator's own streams."""
@@ -53,26 +53,18 @@ FAULT_RANGES: dict[str, tuple[tuple[float, float] | None, tuple[float, float] | 
 ASPECTS = ("shaft", "ropes", "turbulence", "battery", "faults")
 
 
-def randomised(mission: Mission) -> Mission:
+def randomised(mission: Mission, sim: SimSettings) -> Mission:
     """``mission`` with its shaft, ropes, turbulence, starting charge and extra faults drawn from its seed."""
-    data = mission.model_dump()
-    seed = mission.sim.seed
-    draws = {aspect: np.random.default_rng([seed, STREAM, index]) for index, aspect in enumerate(ASPECTS)}
-    data["ropes"] = _ropes(mission, draws["ropes"])
+    data, sim_data = mission.model_dump(), sim.model_dump(exclude_none=True)
+    draws = {aspect: np.random.default_rng([sim.seed, STREAM, index]) for index, aspect in enumerate(ASPECTS)}
+    data["ropes"] = _ropes(mission, sim, draws["ropes"])
     data["building"]["shaft"] = _shaft(mission, data["ropes"], draws["shaft"])
-    data["sim"]["turbulence"] = _turbulence(mission, draws["turbulence"])
+    sim_data["turbulence"] = _turbulence(sim, draws["turbulence"])
     data["drone"]["battery"]["start_pct"] = _start_pct(mission, draws["battery"])
-    data["sim"]["faults"] = data["sim"]["faults"] + _faults(mission, draws["faults"])
-    data["sim"]["randomise"] = False
+    sim_data["faults"] = sim_data["faults"] + _faults(mission, draws["faults"])
+    sim_data["randomise"] = False
+    data["sim"] = sim_data
     return Mission.model_validate(data)
-
-
-def mission_yaml(mission: Mission) -> str:
-    """The mission as YAML that loads back to the same mission (stages in the file's ``name: params`` form)."""
-    data = mission.model_dump()
-    data["stages"] = [{stage.name: stage.params} for stage in mission.stages]
-    header = "# The mission as flown: every value, after --set overrides and sim.randomise.\n"
-    return header + yaml.safe_dump(data, sort_keys=False, allow_unicode=True)
 
 
 def _uniform(rng: np.random.Generator, value: float, scale: tuple[float, float], low: float, high: float) -> float:
@@ -87,21 +79,21 @@ def _kept(value: float, low: float, high: float) -> float:
 
 def _shaft(mission: Mission, ropes: dict[str, Any], rng: np.random.Generator) -> dict[str, float]:
     """Width and depth around the mission's, never so small that the rope group or the take-off spot crowds a wall."""
-    shaft, cage, sim = mission.building.shaft, mission.safety.cage, mission.sim
+    shaft, cage, takeoff = mission.building.shaft, mission.safety.cage, mission.building.takeoff
     room_m = cage.wall_margin_m + cage.hysteresis_m + CAGE_SLACK_M  # from the take-off spot to a wall, at least
     group_m = (ropes["count"] - 1) * ropes["spacing_mm"] / 1000 + 2 * SIDE_ROOM_M
-    narrowest_m = max(group_m, 2 * (abs(sim.start_offset_m) + room_m))
-    shallowest_m = max(MIN_DEPTH_M, 2 * (sim.start_distance_m + room_m))
+    narrowest_m = max(group_m, 2 * (abs(takeoff.offset_m) + room_m))
+    shallowest_m = max(MIN_DEPTH_M, 2 * (takeoff.distance_m + room_m))
     return {
         "width_m": _uniform(rng, shaft.width_m, SHAFT_SCALE["width_m"], min(shaft.width_m, narrowest_m), _limit(Shaft, "width_m")),
         "depth_m": _uniform(rng, shaft.depth_m, SHAFT_SCALE["depth_m"], min(shaft.depth_m, shallowest_m), _limit(Shaft, "depth_m")),
     }
 
 
-def _ropes(mission: Mission, rng: np.random.Generator) -> dict[str, Any]:
+def _ropes(mission: Mission, sim: SimSettings, rng: np.random.Generator) -> dict[str, Any]:
     """Count, diameter and spacing around the mission's; every placed defect keeps its rope."""
     ropes = mission.ropes
-    fewest = max([1, ropes.count - ROPE_COUNT_SPREAD] + [defect.rope + 1 for defect in mission.sim.defects])
+    fewest = max([1, ropes.count - ROPE_COUNT_SPREAD] + [defect.rope + 1 for defect in sim.defects])
     most = max(fewest, min(ropes.count + ROPE_COUNT_SPREAD, _limit(Ropes, "count")))
     top_mm = _limit(Ropes, "nominal_diameter_mm")
     diameter_mm = _uniform(rng, ropes.nominal_diameter_mm, DIAMETER_SCALE, 4.0, top_mm)
@@ -115,9 +107,9 @@ def _ropes(mission: Mission, rng: np.random.Generator) -> dict[str, Any]:
     }
 
 
-def _turbulence(mission: Mission, rng: np.random.Generator) -> dict[str, float]:
+def _turbulence(sim: SimSettings, rng: np.random.Generator) -> dict[str, float]:
     """Gust strength and length around the mission's."""
-    turbulence = mission.sim.turbulence
+    turbulence = sim.turbulence
     return {
         "gust_m_s2": _uniform(rng, turbulence.gust_m_s2, GUST_SCALE, 0.0, _limit(Turbulence, "gust_m_s2")),
         "correlation_s": _uniform(rng, turbulence.correlation_s, CORRELATION_SCALE, 0.01, _limit(Turbulence, "correlation_s")),

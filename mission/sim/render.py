@@ -19,9 +19,9 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from mission.load.mission_file import Lighting
+from mission.api import CameraIntrinsics
 from mission.sim.scene import Distractor, Scene, SceneDefect
-from mission.types import CameraIntrinsics
+from mission.sim.settings import Lighting
 
 TORCH_GAIN = 27.0
 """Gray level of a white Lambertian surface facing the torch at 1 m, at torch_power 1."""

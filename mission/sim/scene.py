@@ -12,7 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.load.mission_file import Mission, PlacedDefect
+from mission.api import Mission
+from mission.sim.settings import PlacedDefect, SimSettings
 
 ROPE_BOTTOM_M = -1.0
 """Lowest rope height (below the take-off point, into the pit)."""
@@ -93,9 +94,10 @@ class Scene:
     @classmethod
     def from_mission(cls, mission: Mission, seed: int | None = None) -> "Scene":
         """The scene of ``mission``; random details (strand phases, patch and wire placement) follow ``seed``
-        (default ``mission.sim.seed``)."""
+        (default the mission's ``sim.seed``)."""
+        sim = SimSettings.of(mission)
         ropes = mission.ropes
-        rng = np.random.default_rng([mission.sim.seed if seed is None else seed, 0x5CE4E])
+        rng = np.random.default_rng([sim.seed if seed is None else seed, 0x5CE4E])
         shaft = mission.building.shaft
         spacing_m = ropes.spacing_mm / 1000
         return cls(
@@ -109,7 +111,7 @@ class Scene:
             strands=ropes.strands,
             lay_length_m=ropes.lay_length_mm / 1000,
             strand_phase_rad=tuple(float(p) for p in rng.uniform(0, 2 * math.pi, ropes.count)),
-            defects=tuple(_place_defect(placed, rng) for placed in mission.sim.defects),
+            defects=tuple(_place_defect(placed, rng) for placed in sim.defects),
         )
 
     @property

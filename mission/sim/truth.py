@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from mission.api import CameraIntrinsics
 from mission.sim.render import Pose, rope_truth_in_view
 from mission.sim.scene import Scene
-from mission.types import CameraIntrinsics
 
 
 @dataclass(frozen=True)

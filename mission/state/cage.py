@@ -1,17 +1,10 @@
-"""The cage (geofence) inside the shaft, and the drone's position estimate that is checked against it.
+"""The cage (geofence): a box inside the shaft walls and in front of the rope plane, in the take-off frame.
 
 Frame: the take-off frame, metres, origin at the take-off spot, x to the right and y forward as the camera
-looked at take-off. The technician places the drone facing the ropes, ``sim.start_distance_m`` in front of
-the rope group's centre and ``sim.start_offset_m`` to its right, so the walls of ``building.shaft`` are
-known in this frame: that placement is the one thing the executive is told about the shaft.
-
-The position is dead reckoning of the telemetry's body velocity, pulled towards the position that a rope
-sighting gives (the ropes hang still, where the technician said), with the velocity-estimate bias learned
-while the rope is in sight. Only sightings nearer than ``safety.cage.fix_within_m`` count: the torch-lit
-distance model is calibrated about the stand-off and reads 40 cm as 53. Pure dead reckoning drifts tens of centimetres in half a minute, and its bias is
-the autopilot's own, so the drone drifts blind exactly where the integration cannot see it; the learned bias
-carries a sighting through a blind spell. A wrong sighting moves the estimate by at most
-``MAX_FIX_SPEED_M_S``.
+looked at take-off. The technician places the drone facing the ropes, ``building.takeoff.distance_m`` in
+front of the rope group's centre and ``building.takeoff.offset_m`` to its right, so the walls of
+``building.shaft`` are known in this frame: that placement is the one thing the executive is told about the
+shaft. The drone's position in this frame is the pose estimate's (``mission.state.pose``).
 """
 
 from __future__ import annotations
@@ -21,9 +14,9 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-
 if TYPE_CHECKING:
     from mission.load.mission_file import Mission
+
 
 @dataclass(frozen=True)
 class CageBox:
@@ -37,9 +30,9 @@ class CageBox:
     @classmethod
     def from_mission(cls, mission: "Mission") -> "CageBox":
         """The cage of ``mission`` in the take-off frame."""
-        shaft, cage, sim = mission.building.shaft, mission.safety.cage, mission.sim
-        takeoff_x_m = sim.start_offset_m
-        takeoff_y_m = shaft.depth_m / 2 - sim.start_distance_m
+        shaft, cage, takeoff = mission.building.shaft, mission.safety.cage, mission.building.takeoff
+        takeoff_x_m = takeoff.offset_m
+        takeoff_y_m = shaft.depth_m / 2 - takeoff.distance_m
         return cls(
             x_min_m=-shaft.width_m / 2 + cage.wall_margin_m - takeoff_x_m,
             x_max_m=shaft.width_m / 2 - cage.wall_margin_m - takeoff_x_m,

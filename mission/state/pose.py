@@ -65,7 +65,8 @@ class PoseEstimate:
     @classmethod
     def from_mission(cls, mission: "Mission") -> "PoseEstimate":
         """An estimate that knows where the technician placed the drone in front of the ropes."""
-        return cls((-mission.sim.start_offset_m, mission.sim.start_distance_m), mission.safety.cage.fix_within_m)
+        takeoff = mission.building.takeoff
+        return cls((-takeoff.offset_m, takeoff.distance_m), mission.safety.cage.fix_within_m)
 
     def integrate_telemetry(self, telemetry: Telemetry) -> None:
         """Advance the position by the bias-corrected body velocity since the last telemetry; a snapshot no

@@ -1,4 +1,6 @@
-"""The ``ropescout`` command line: run, validate, tree, inspect, plugins, schema, new.
+"""The ``ropescout`` command line: run, validate, tree, inspect, plugins, schema, new, eval, and the
+subcommands plugins add (``ropescout_cli_commands``: the simulator's ``dataset`` and ``campaign``, the paper
+set's ``calibrate``).
 
 Anything a user can get wrong ends in one clear line on stderr and exit code 2, never a traceback.
 """
@@ -15,35 +17,27 @@ import pluggy
 import py_trees
 
 from mission import __version__
-from mission.tree.compiler import preview_tree
 from mission.flight.executive import EXIT_COMPLETE, Flight, new_flight_dir
-from mission.post_flight import inspect_and_report
-from mission.record.records import FlightFolderError
-from mission.record.recording import FlightRecording
-from mission.load.loader import LoadedMission, MissionError, load_mission, load_mission_text
+from mission.flight.status import StatusView
+from mission.host.catalogue import plugin_catalogue
 from mission.host.manager import (
-    BLOCK_ENV,
-    LOAD_ENV,
-    TRACE_ENV,
-    PluginError,
-    drone_backends,
-    load_plugins,
-    plugin_listing,
-    skipped_plugins,
-    stage_specs,
+    BLOCK_ENV, LOAD_ENV, TRACE_ENV, PluginError, contributed_commands, load_plugins, plugin_listing, skipped_plugins, stage_specs,
 )
 from mission.host.pipeline import Pipeline
-from mission.flight.status import StatusView
+from mission.load.loader import LoadedMission, MissionError, load_mission, load_mission_text
+from mission.post_flight import inspect_and_report
+from mission.record.recording import FlightRecording
+from mission.record.records import FlightFolderError
+from mission.tools.labelled_frames import FramesFolderError
+from mission.subcommands import CliCommand, UsageError
+from mission.tree.compiler import preview_tree
 
 EXIT_BAD_INPUT = 2
 TRACE_HELP = f"log every plugin hook call and its time to stderr (or set {TRACE_ENV}=1)"
 
 
-class UsageError(Exception):
-    """Bad input from the user: printed as one line, exit code 2."""
-
-
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(plugin_commands: dict[str, CliCommand]) -> argparse.ArgumentParser:
+    """The parser of every built-in subcommand and of ``plugin_commands``."""
     parser = argparse.ArgumentParser(prog="ropescout", description="Fly and inspect elevator hoist ropes with a drone.")
     parser.add_argument("--version", action="version", version=f"ropescout {__version__}")
     parser.add_argument("--trace-plugins", action="store_true", help=TRACE_HELP)
@@ -67,13 +61,6 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("flight_dir", type=Path, metavar="FLIGHT_DIR")
     inspect.add_argument("--out", type=Path, help="where to write the report (default: the flight folder)")
 
-    campaign = commands.add_parser("campaign", help="fly many randomised seeds of a mission in the simulator and sum them up")
-    campaign.add_argument("mission", type=Path, metavar="MISSION.yaml")
-    campaign.add_argument("--seeds", type=int, required=True, metavar="N", help="fly seeds 0..N-1")
-    campaign.add_argument("--jobs", type=int, default=1, metavar="K", help="flights in parallel processes (default 1)")
-    campaign.add_argument("--out", type=Path, help="folder for the campaign folder (default: the mission's output.dir)")
-    campaign.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
-
     plugins = commands.add_parser("plugins", help="list installed plugins and the hooks they implement")
     plugins.add_argument("--json", action="store_true", help="print a JSON list of {name, version, source, hooks}")
 
@@ -81,13 +68,6 @@ def build_parser() -> argparse.ArgumentParser:
 
     new = commands.add_parser("new", help="answer a few questions and get a mission file")
     new.add_argument("out", type=Path, nargs="?", metavar="OUT.yaml", help="where to write it (default: print it)")
-    dataset = commands.add_parser("dataset", help="export labelled frames from the simulator")
-    dataset.add_argument("mission", type=Path, metavar="MISSION.yaml", help="gives the camera, the ropes' lay and the shaft")
-    dataset.add_argument("--out", type=Path, required=True, help="new folder for the images, labels.jsonl and camera.json")
-    dataset.add_argument("--frames", type=int, default=500, help="how many frames (default 500)")
-    dataset.add_argument("--seed", type=int, help="sweep seed (default: the mission's sim.seed)")
-    dataset.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="override a mission value")
-
     evaluate = commands.add_parser("eval", help="score perception against labelled frames (labels.jsonl)")
     evaluate.add_argument("frames_dir", type=Path, metavar="FRAMES_DIR")
     evaluate.add_argument("--pipeline", metavar="NAME", help="plugin set for every job (default: 'default' if installed, else 'paper')")
@@ -95,16 +75,16 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument("--undersize-pct", type=float, default=6.0, help="diameter loss that counts as under-size (default 6)")
     evaluate.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
 
-    calibrate = commands.add_parser("calibrate", help="fit the paper's distance model to labelled frames")
-    calibrate.add_argument("frames_dir", type=Path, metavar="FRAMES_DIR")
-    calibrate.add_argument("--pipeline", metavar="NAME", default="paper", help="plugin set whose recognition finds the ropes (default paper)")
+    for plugin_command in plugin_commands.values():
+        plugin_command.add_arguments(commands.add_parser(plugin_command.name, help=plugin_command.help))
     for command in commands.choices.values():  # the global flag is accepted after the command too
         command.add_argument("--trace-plugins", action="store_true", default=argparse.SUPPRESS, help=TRACE_HELP)
     return parser
 
 
 def load_for(pm: pluggy.PluginManager, path: Path, overrides: Sequence[str] = ()) -> LoadedMission:
-    return load_mission(path, stages=stage_specs(pm), pm=pm, overrides=list(overrides))
+    """A mission file checked against the installed plugins, with ``--set`` overrides (raises ``MissionError``)."""
+    return load_mission(path, plugin_catalogue(pm), overrides=list(overrides))
 
 
 def cmd_run(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
@@ -112,9 +92,9 @@ def cmd_run(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     loaded = load_for(pm, args.mission, overrides)
     mission = loaded.mission
     out_dir = args.out if args.out is not None else Path(mission.output.dir)
-    flight_dir = new_flight_dir(out_dir, mission.mission, mission.sim.seed)
+    flight_dir = new_flight_dir(out_dir, mission.mission, "" if args.seed is None else f"seed{args.seed}")
     status = StatusView(quiet=args.quiet)
-    result = Flight(mission, loaded.flown_text, pm, flight_dir, mission.sim.seed, realtime=args.realtime, status=status).run()
+    result = Flight(mission, loaded.flown_text, pm, flight_dir, realtime=args.realtime, status=status).run()
     coverage = result.report.get("coverage", {})
     print(
         f"{result.summary.outcome}: {result.summary.landing_reason}; landed={result.summary.landed}, "
@@ -138,29 +118,12 @@ def cmd_tree(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 
 def cmd_inspect(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     recording = FlightRecording.open(args.flight_dir)
-    mission = load_mission_text(recording.mission_text, args.flight_dir / "mission.yaml", stages=stage_specs(pm), pm=pm).mission
+    mission = load_mission_text(recording.mission_text, args.flight_dir / "mission.yaml", plugin_catalogue(pm)).mission
     out_dir = args.out or args.flight_dir
     out_dir.mkdir(parents=True, exist_ok=True)
     report = inspect_and_report(args.flight_dir, out_dir, mission, Pipeline.from_mission(pm, mission))
     print(f"{report['outcome']}: {len(report['ropes'])} ropes; report: {out_dir / 'report.html'}")
     return EXIT_COMPLETE
-
-
-def cmd_campaign(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    from mission.sim.campaign import campaign_exit_code, run_campaign, table_text
-
-    if args.seeds < 1 or args.jobs < 1:
-        raise UsageError("--seeds and --jobs must be at least 1")
-    loaded = load_for(pm, args.mission)
-    if not drone_backends(pm)[loaded.mission.drone.backend].simulated:
-        raise UsageError(f"drone.backend {loaded.mission.drone.backend!r} is not simulated; a campaign flies only the simulator")
-    out_dir = args.out if args.out is not None else Path(loaded.mission.output.dir)
-    campaign = run_campaign(args.mission, loaded, pm, args.seeds, args.jobs, out_dir)
-    if args.json:
-        print(json.dumps(campaign.summary))
-    else:
-        print(f"{table_text(campaign.summary, campaign.scores, args.mission)}\nflights: {campaign.campaign_dir}")
-    return campaign_exit_code(campaign.scores)
 
 
 def cmd_plugins(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
@@ -197,21 +160,7 @@ def cmd_new(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     return EXIT_COMPLETE
 
 
-def cmd_dataset(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    from mission.sim.dataset import write_dataset
-
-    if args.frames < 1:
-        raise UsageError(f"--frames must be at least 1, not {args.frames}")
-    mission = load_for(pm, args.mission, args.set).mission
-    seed = mission.sim.seed if args.seed is None else args.seed
-    count = write_dataset(mission, args.out, args.frames, seed)
-    camera = mission.drone.camera
-    print(f"wrote {count} labelled frames ({camera.width_px}x{camera.height_px}, seed {seed}) to {args.out}")
-    return EXIT_COMPLETE
-
-
 def cmd_eval(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    from mission.tools.labelled_frames import FramesFolderError
     from mission.tools.evaluation import default_set_name, evaluate_with_counts, format_table, pipeline_for_set
 
     if not 0 < args.undersize_pct <= 50:
@@ -220,46 +169,45 @@ def cmd_eval(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     if base is not None and args.pipeline is None:
         pipeline = Pipeline.from_mission(pm, base)
     else:
-        pipeline = pipeline_for_set(pm, args.pipeline or default_set_name(pm), base)
-    try:
-        evaluation = evaluate_with_counts(args.frames_dir, pipeline, args.undersize_pct)
-    except FramesFolderError as exc:
-        raise UsageError(str(exc)) from exc
+        pipeline = pipeline_for_set(pm, args.pipeline or default_set_name(), base)
+    evaluation = evaluate_with_counts(args.frames_dir, pipeline, args.undersize_pct)
     print(json.dumps(evaluation.figures, indent=2) if args.json else format_table(evaluation))
     return EXIT_COMPLETE
 
 
-def cmd_calibrate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    from plugins.paper.calibrate import CalibrationError, calibrate, format_fit
-    from mission.tools.labelled_frames import FramesFolderError
-    from mission.tools.evaluation import pipeline_for_set
-
-    try:
-        fit = calibrate(args.frames_dir, pipeline_for_set(pm, args.pipeline))
-    except (FramesFolderError, CalibrationError) as exc:
-        raise UsageError(str(exc)) from exc
-    print(format_fit(fit), end="")
-    return EXIT_COMPLETE
-
-
 COMMANDS = {
-    "run": cmd_run, "validate": cmd_validate, "tree": cmd_tree, "inspect": cmd_inspect, "campaign": cmd_campaign,
-    "plugins": cmd_plugins, "schema": cmd_schema, "new": cmd_new,
-    "dataset": cmd_dataset, "eval": cmd_eval, "calibrate": cmd_calibrate,
+    "run": cmd_run, "validate": cmd_validate, "tree": cmd_tree, "inspect": cmd_inspect, "plugins": cmd_plugins,
+    "schema": cmd_schema, "new": cmd_new, "eval": cmd_eval,
 }
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run one ``ropescout`` command; its exit code (2 for anything a user can get wrong)."""
+    argv = list(sys.argv[1:] if argv is None else argv)
     try:
-        pm = load_plugins(trace=args.trace_plugins)
-        return COMMANDS[args.command](args, pm)
+        pm = load_plugins(trace="--trace-plugins" in argv)
+        plugin_commands = plugin_cli_commands(pm)
+        args = build_parser(plugin_commands).parse_args(argv)
+        run = plugin_commands[args.command].run if args.command in plugin_commands else COMMANDS[args.command]
+        return run(args, pm)
     except MissionError as exc:
         print(str(exc), file=sys.stderr)
-    except (PluginError, FlightFolderError, UsageError, FileExistsError) as exc:
+    except (PluginError, FlightFolderError, FramesFolderError, UsageError, FileExistsError) as exc:
         print(f"ropescout: {exc}", file=sys.stderr)
     except ConnectionError as exc:
         print(f"ropescout: the drone did not connect: {exc}", file=sys.stderr)
     except (EOFError, KeyboardInterrupt):
         print("ropescout: interrupted", file=sys.stderr)
     return EXIT_BAD_INPUT
+
+
+def plugin_cli_commands(pm: pluggy.PluginManager) -> dict[str, CliCommand]:
+    """The subcommands plugins add, by name; one that is not a ``CliCommand`` or takes a built-in's name is an error."""
+    found: dict[str, CliCommand] = {}
+    for plugin, command in contributed_commands(pm):
+        if not isinstance(command, CliCommand):
+            raise PluginError(f"plugin {plugin!r}: ropescout_cli_commands returned {command!r}, not a mission.api.CliCommand")
+        if command.name in COMMANDS or command.name in found:
+            raise PluginError(f"plugin {plugin!r}: the command {command.name!r} is already a ropescout command")
+        found[command.name] = command
+    return found

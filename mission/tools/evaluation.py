@@ -22,8 +22,8 @@ import numpy as np
 import pluggy
 
 from mission.tools.labelled_frames import FrameLabel, RopeTruth, image_intrinsics, read_camera, read_image, read_labels
-from mission.load.mission_file import Mission
-from mission.host.pipeline import Pipeline, plugin_names
+from mission.load.mission_file import Mission, PipelineSettings
+from mission.host.pipeline import Pipeline
 from mission.types import DEFECT_KINDS, Frame, RopeDetection, position_class
 
 MATCH_MIN_PX = 3.0
@@ -33,7 +33,6 @@ UNDERSIZE_WIDTH_BUCKETS_PX = (8, 12, 16)
 UNDERSIZE_WIDTH_BUCKETS = (f"<{UNDERSIZE_WIDTH_BUCKETS_PX[0]}",
                            *(f"{low}-{high}" for low, high in zip(UNDERSIZE_WIDTH_BUCKETS_PX, UNDERSIZE_WIDTH_BUCKETS_PX[1:])),
                            f">={UNDERSIZE_WIDTH_BUCKETS_PX[-1]}")
-PREFERRED_SET, BASELINE_SET = "default", "paper"
 COLOUR_AND_WIRE_KINDS = ("rust", "rouge", "broken_wire")
 """Defect kinds the detectors report; under-size is judged from the diameter, as the host does in flight."""
 
@@ -41,9 +40,9 @@ COLOUR_AND_WIRE_KINDS = ("rust", "rouge", "broken_wire")
 # ---------------------------------------------------------------------------------------- pipeline
 
 
-def default_set_name(pm: pluggy.PluginManager) -> str:
-    """The plugin set ``eval`` uses unless told: "default" if installed, else the paper's baseline."""
-    return PREFERRED_SET if PREFERRED_SET in plugin_names(pm, "ropescout_recognise_ropes") else BASELINE_SET
+def default_set_name() -> str:
+    """The plugin set ``eval`` uses unless told: the one a mission file uses unless it says otherwise."""
+    return PipelineSettings().recognition
 
 
 def evaluation_mission(name: str, base: Mission | None = None) -> Mission:
@@ -64,31 +63,20 @@ def pipeline_for_set(pm: pluggy.PluginManager, name: str, base: Mission | None =
     return replace(pipeline, ropes=replace(pipeline.ropes, count=None, spacing_mm=None))
 
 
-def pipeline_name(mission: Mission) -> str:
-    """The plugin set's name when one set does every job, else each job's plugin."""
-    spec = mission.pipeline
-    names = [spec.recognition, spec.distance, spec.diameter, *spec.defects]
-    if len(set(names)) == 1:
-        return names[0]
-    return f"recognition={spec.recognition},distance={spec.distance},diameter={spec.diameter},defects={'+'.join(spec.defects)}"
-
-
 class _NominalPipelines:
-    """The pipeline re-bound to missions whose ropes have a frame's labelled nominal diameter (detectors may scale by it)."""
+    """The pipeline re-bound to ropes of a frame's labelled nominal diameter (detectors may scale by it)."""
 
     def __init__(self, pipeline: Pipeline) -> None:
         self.pipeline = pipeline
         self._bound: dict[float, Pipeline] = {}
 
     def for_nominal(self, nominal_mm: float | None) -> Pipeline:
-        """The pipeline whose mission has ropes of ``nominal_mm`` (the pipeline as given for None)."""
+        """The pipeline told that the ropes are of ``nominal_mm`` (the pipeline as given for None)."""
         if nominal_mm is None:
             return self.pipeline
         if nominal_mm not in self._bound:
-            mission = self.pipeline.mission
-            ropes = mission.ropes.model_copy(update={"nominal_diameter_mm": nominal_mm, "reference_diameter_mm": None})
             geometry = replace(self.pipeline.ropes, nominal_diameter_mm=nominal_mm, reference_diameter_mm=nominal_mm)
-            self._bound[nominal_mm] = replace(self.pipeline, mission=mission.model_copy(update={"ropes": ropes}), ropes=geometry)
+            self._bound[nominal_mm] = replace(self.pipeline, ropes=geometry)
         return self._bound[nominal_mm]
 
 
@@ -237,8 +225,9 @@ def evaluate_with_counts(frames_dir: Path, pipeline: Pipeline, undersize_pct: fl
             image = read_image(frames_dir, label)
             frame = Frame(image, 0.0, seq, image_intrinsics(camera, image, label.image))
             bound = pipelines.for_nominal(_nominal_mm([label]) or folder_nominal_mm)
-            _score_frame(tally, label, frame, read_frame(bound, frame), bound.mission.ropes.reference_mm)
-    return Evaluation(_figures(tally, pipeline_name(pipeline.mission)), _counts(tally))
+            reference_mm = bound.ropes.reference_diameter_mm or bound.ropes.nominal_diameter_mm
+            _score_frame(tally, label, frame, read_frame(bound, frame), reference_mm)
+    return Evaluation(_figures(tally, pipeline.name), _counts(tally))
 
 
 def _nominal_mm(labels: list[FrameLabel]) -> float | None:

@@ -1,7 +1,7 @@
 """``ropescout new``: ask a technician the paper's few inputs and write a commented mission file.
 
 Each answer is checked against the field of the mission file it fills (type and range come from
-``mission.mission_file``), so the written file always loads.
+``mission.load.mission_file``), so the written file always loads.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ from pydantic import TypeAdapter, ValidationError
 from pydantic.fields import FieldInfo
 
 from mission.load.loader import error_text, shortest_flight_min
-from mission.load.mission_file import Building, Drone, Mission, Output, Ropes, Shaft
+from mission.load.mission_file import Building, DroneSettings, Mission, Output, Ropes, Shaft
 
 Ask = Callable[[str, str], str]
 """``ask(question, default) -> answer``; an empty answer takes the default."""
@@ -45,7 +45,7 @@ class _Question:
 
 def _within_budget(rope_length_m: float) -> str | None:
     """Why one flight at the default speeds and budget cannot cover this rope, or None."""
-    drone = Drone()
+    drone = DroneSettings()
     if shortest_flight_min(rope_length_m, drone) <= drone.flight_budget_min:
         return None
     longest = drone.flight_budget_min / shortest_flight_min(1.0, drone)
@@ -83,7 +83,7 @@ def new_mission(ask: Ask) -> str:
         count=answers["count"],
         diameter=answers["diameter"],
         output=json.dumps(answers["output"], ensure_ascii=False),
-        budget=Drone().flight_budget_min,
+        budget=DroneSettings().flight_budget_min,
     )
 
 

@@ -10,7 +10,7 @@ from mission.tree.behaviours import AcquireRope, DescendAndLand, SearchRope, Tak
 from mission.tree.context import FlightContext
 from mission.tree.composites import Recovery
 from mission.tree.post_flight_nodes import InspectRecording
-from mission.tree.stages import StageParams, StageSpec
+from mission.stages import StageParams, StageSpec
 
 
 class TakeOffParams(StageParams):

@@ -42,7 +42,7 @@ from mission.tree.failsafes import (
 from mission.state.drain import DrainEstimator
 from mission.tree.composites import PausingSelector
 from mission.load.mission_file import Mission
-from mission.tree.stages import StageSpec
+from mission.stages import StageSpec
 
 
 class CompileError(Exception):

@@ -12,9 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 from mission import hookimpl
-from mission.load.mission_file import Mission
-from mission.host.pipeline import rope_geometry
-from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+from mission.api import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
 from plugins.default.analysis import frame_analysis, known_analysis
 from plugins.default.colour import colour_defects
 from plugins.default.diameter import diameter_mm
@@ -67,12 +65,12 @@ def ropescout_measure_diameter(
 
 @hookimpl
 def ropescout_detect_defects(
-    frame: Frame, detection: RopeDetection, distance_cm: float | None, mission: Mission, options: Any
+    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any
 ) -> list[Defect]:
     """Rust, rouge and broken wires on one rope in one frame (under-size is the host's, from the diameter)."""
     opts = _options(options)
-    # this hook is not given ``ropes``: the analysis recognition made of the frame, else the mission's ropes
-    analysis = known_analysis(frame, opts) or frame_analysis(frame, settings_for(opts, rope_geometry(mission.ropes)))
+    # the analysis recognition made of the frame, else a new one
+    analysis = known_analysis(frame, opts) or frame_analysis(frame, settings_for(opts, ropes))
     index = analysis.band_of(detection)
     if index is None:
         return []

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.types import CameraIntrinsics, Frame, RopeDetection, Telemetry
+from mission.api import CameraIntrinsics, Frame, RopeDetection, Telemetry
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import DefaultOptions, Settings
 from plugins.default.profiles import brightest_channel_u8

@@ -13,7 +13,7 @@ import math
 import cv2
 import numpy as np
 
-from mission.types import Defect, Frame
+from mission.api import Defect, Frame
 from plugins.default.options import DefaultOptions
 from plugins.default.recognition import RopeBand
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from mission.types import CameraIntrinsics
+from mission.api import CameraIntrinsics
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
 from plugins.default.recognition import RopeBand, edges_in_view

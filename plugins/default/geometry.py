@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 
-from mission.types import CameraIntrinsics
+from mission.api import CameraIntrinsics
 from plugins.default.options import Settings
 
 FRONT_DEPTH_RADII = 0.8

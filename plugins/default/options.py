@@ -13,8 +13,7 @@ from functools import lru_cache
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from mission.load.mission_file import Ropes
-from mission.types import RopeGeometry
+from mission.api import RopeGeometry, Ropes
 
 FALLBACK_LAY_LENGTH_MM = float(Ropes.model_fields["lay_length_mm"].default)
 FALLBACK_STRANDS = int(Ropes.model_fields["strands"].default)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.types import CameraIntrinsics
+from mission.api import CameraIntrinsics
 from plugins.default.options import Settings
 from plugins.default.strands import StrandTexture
 

@@ -14,15 +14,26 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mission.types import CameraIntrinsics, Frame, RopeDetection, position_class
+from mission.api import CameraIntrinsics, Frame, RopeDetection, position_class
 from plugins.default.aligned import AlignedRope, align_rope
 from plugins.default.edges import Edge, left_edge, right_edge
-from plugins.default.geometry import (axis_column_px, bearing_rad, completed_edges_px, distance_from_period_m,
-                                      strand_period_px_at, width_range_px)
+from plugins.default.geometry import (
+    axis_column_px,
+    bearing_rad,
+    completed_edges_px,
+    distance_from_period_m,
+    strand_period_px_at,
+    width_range_px,
+)
 from plugins.default.options import Settings
 from plugins.default.profiles import bright_runs, strip_profiles, wall_tophat
 from plugins.default.strands import StrandTexture, strand_texture
-from plugins.default.tracks import RopeLine, border_lines_levelled, chain_runs, merge_collinear
+from plugins.default.tracks import (
+    RopeLine,
+    border_lines_levelled,
+    chain_runs,
+    merge_collinear,
+)
 
 CLIPPED_LEVEL = 230
 """A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""

@@ -13,7 +13,7 @@ import math
 import cv2
 import numpy as np
 
-from mission.types import Defect
+from mission.api import Defect
 from plugins.default.aligned import align_rope
 from plugins.default.edges import SHARP_RAMP_PX
 from plugins.default.options import DefaultOptions

@@ -9,19 +9,18 @@ from __future__ import annotations
 from typing import TYPE_CHECKING
 
 from mission import hookimpl
-from mission.drone import DroneBackend
+from mission.api import DroneBackend
 
 if TYPE_CHECKING:
-    from mission.clock import Clock
-    from mission.load.mission_file import Mission
+    from mission.api import Clock, Mission
     from plugins.mavlink.drone import MavlinkDrone
 
 
-def make_mavlink_drone(mission: "Mission", clock: "Clock", seed: int) -> "MavlinkDrone":
+def make_mavlink_drone(mission: "Mission", clock: "Clock") -> "MavlinkDrone":
     """A MavlinkDrone for ``mission.drone.uri`` (raises ``ConnectionError`` without pymavlink or on a bad URI)."""
     from plugins.mavlink.drone import MavlinkDrone
 
-    return MavlinkDrone(mission, clock, seed)
+    return MavlinkDrone(mission, clock)
 
 
 @hookimpl

@@ -17,9 +17,7 @@ import time
 from collections import deque
 from typing import Any
 
-from mission.clock import Clock
-from mission.load.mission_file import Mission
-from mission.types import Command, Frame, Telemetry
+from mission.api import Clock, Command, Frame, Mission, Telemetry
 from plugins.mavlink.protocol import (
     AUTOPILOTS,
     FORCE_DISARM_MAGIC,
@@ -43,9 +41,9 @@ from plugins.mavlink.state import Ack, VehicleState
 from plugins.mavlink.steps import DONE, WAITING, CommandStep, Step, StreamMode, WaitStep
 from plugins.real_drone import (
     HOLD,
+    LinkThreads,
     SetpointWatchdog,
     ThreadedCamera,
-    LinkThreads,
     Worker,
     float_option,
     import_extra,
@@ -78,7 +76,7 @@ def split_address(address: str, baud: int) -> tuple[str, int]:
 class MavlinkDrone:
     """A PX4 or ArduPilot vehicle flown in GUIDED / OFFBOARD with body-velocity setpoints."""
 
-    def __init__(self, mission: Mission, clock: Clock, seed: int = 0) -> None:
+    def __init__(self, mission: Mission, clock: Clock) -> None:
         self._mavutil: Any = import_extra("pymavlink.mavutil", "mavlink", "mavlink")
         uri = mission.drone.uri
         address, options = parse_uri(uri, "mavlink", DEFAULT_ADDRESS, DEFAULT_OPTIONS)

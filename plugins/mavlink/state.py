@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from mission.types import Telemetry
+from mission.api import Telemetry
 from plugins.mavlink.protocol import (
     MAV_LANDED_STATE_ON_GROUND,
     MAV_MODE_FLAG_SAFETY_ARMED,

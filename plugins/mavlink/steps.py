@@ -8,7 +8,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Callable, Literal, Protocol
 
-from plugins.mavlink.protocol import MAV_RESULT_ACCEPTED, MAV_RESULT_IN_PROGRESS, result_name
+from plugins.mavlink.protocol import (
+    MAV_RESULT_ACCEPTED,
+    MAV_RESULT_IN_PROGRESS,
+    result_name,
+)
 from plugins.mavlink.state import Ack
 
 DONE, WAITING = "done", "waiting"

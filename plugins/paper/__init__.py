@@ -9,8 +9,15 @@ from __future__ import annotations
 from typing import Any
 
 from mission import hookimpl
-from mission.load.mission_file import Mission
-from mission.types import Defect, Frame, RopeDetection, Telemetry
+from mission.api import (
+    CliCommand,
+    Defect,
+    Frame,
+    RopeDetection,
+    RopeGeometry,
+    Telemetry,
+)
+from plugins.paper.calibrate import CALIBRATE_COMMAND
 from plugins.paper.colour import rouge_defect, rust_defect
 from plugins.paper.distance import estimate_distance_cm
 from plugins.paper.options import PaperOptions
@@ -43,7 +50,7 @@ def ropescout_estimate_distance(frame: Frame, detection: RopeDetection, telemetr
 
 @hookimpl
 def ropescout_detect_defects(
-    frame: Frame, detection: RopeDetection, distance_cm: float | None, mission: Mission, options: Any
+    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry, options: Any
 ) -> list[Defect]:
     """Rust and rouge on one rope in one frame (under-size is judged by the host from the diameter hook)."""
     opts = _options(options)
@@ -55,3 +62,9 @@ def ropescout_detect_defects(
 def ropescout_measure_diameter(frame: Frame, detection: RopeDetection, distance_cm: float | None, options: Any) -> float | None:
     """The paper's width between the two Hough edge lines, scaled by the distance."""
     return measure_diameter_mm(frame, detection, distance_cm, _options(options))
+
+
+@hookimpl
+def ropescout_cli_commands() -> list[CliCommand]:
+    """``ropescout calibrate``: fit the torch distance model to labelled frames."""
+    return [CALIBRATE_COMMAND]

@@ -7,15 +7,26 @@ result goes into the mission file as ``pipeline.options.paper``.
 
 from __future__ import annotations
 
+import argparse
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+import pluggy
 
-from mission.tools.labelled_frames import image_intrinsics, read_camera, read_image, read_labels
-from mission.tools.evaluation import match_ropes
-from mission.host.pipeline import Pipeline
-from mission.types import Frame
+from mission.api import (
+    EXIT_COMPLETE,
+    CliCommand,
+    Frame,
+    Pipeline,
+    UsageError,
+    image_intrinsics,
+    match_ropes,
+    pipeline_for_set,
+    read_camera,
+    read_image,
+    read_labels,
+)
 from plugins.paper.distance import rope_white_count_px
 from plugins.paper.options import PaperOptions
 
@@ -46,7 +57,7 @@ def white_px_samples(frames_dir: Path, pipeline: Pipeline) -> tuple[np.ndarray, 
         raise CalibrationError(f"{frames_dir}: no labelled rope in {len(labels)} frames; calibration needs frames of ropes")
     if not ranged:
         raise CalibrationError(f"{frames_dir}: no rope has both a center_x_px and a distance_cm label; calibration needs both")
-    threshold = PaperOptions.model_validate(pipeline.mission.pipeline.options.get("paper", {})).white_threshold
+    threshold = PaperOptions.model_validate(pipeline.recognition_options or {}).white_threshold
     camera = read_camera(frames_dir)
     white_px, distance_cm = [], []
     for label in ranged:
@@ -91,3 +102,20 @@ def format_fit(fit: DistanceFit) -> str:
     return (f"y_cm = a ln(x) + b, x = the rope's white pixels, fitted on {fit.samples} ropes\n"
             f"a = {fit.a:.4f}  b = {fit.b:.4f}  R^2 = {r2}\n"
             f"in the mission file:\n{options_snippet(fit)}")
+
+
+def _calibrate_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("frames_dir", type=Path, metavar="FRAMES_DIR")
+    parser.add_argument("--pipeline", metavar="NAME", default="paper", help="plugin set whose recognition finds the ropes (default paper)")
+
+
+def _run_calibrate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    try:
+        fit = calibrate(args.frames_dir, pipeline_for_set(pm, args.pipeline))
+    except CalibrationError as exc:
+        raise UsageError(str(exc)) from exc
+    print(format_fit(fit), end="")
+    return EXIT_COMPLETE
+
+
+CALIBRATE_COMMAND = CliCommand("calibrate", "fit the paper's distance model to labelled frames", _calibrate_arguments, _run_calibrate)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from mission.types import Defect, Frame, RopeDetection
+from mission.api import Defect, Frame, RopeDetection
 from plugins.paper.options import HsvRange, PaperOptions
 
 

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from mission.types import Frame, RopeDetection
+from mission.api import Frame, RopeDetection
 from plugins.paper.options import PaperOptions
 from plugins.paper.white import gray_u8, white_mask
 

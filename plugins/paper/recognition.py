@@ -12,7 +12,7 @@ from functools import lru_cache
 import cv2
 import numpy as np
 
-from mission.types import Frame, RopeDetection, position_class
+from mission.api import Frame, RopeDetection, position_class
 from plugins.paper.options import PaperOptions
 from plugins.paper.white import gray_u8, white_count_px
 

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-
 NEIGHBOUR_OFFSETS = ((-1, 0), (-1, 1), (0, 1), (1, 1), (1, 0), (1, -1), (0, -1), (-1, -1))
 """(dy, dx) of Zhang–Suen's P2..P9: north, then clockwise."""
 

@@ -8,7 +8,7 @@ import math
 import cv2
 import numpy as np
 
-from mission.types import Frame, RopeDetection
+from mission.api import Frame, RopeDetection
 from plugins.paper.options import PaperOptions
 from plugins.paper.thinning import zhang_suen_thin
 from plugins.paper.white import gray_u8

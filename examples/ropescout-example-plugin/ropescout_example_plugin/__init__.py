@@ -7,9 +7,7 @@ Select it in a mission file with ``pipeline.defects: [paper, example]`` (options
 from __future__ import annotations
 
 from mission import hookimpl
-from mission.load.mission_file import Mission
-from mission.tree.stages import StageSpec
-from mission.types import Defect, Frame, RopeDetection
+from mission.api import Defect, Frame, RopeDetection, RopeGeometry, StageSpec
 from ropescout_example_plugin.doors import LANDING_DOORS
 from ropescout_example_plugin.wires import WireOptions, broken_wire
 
@@ -24,7 +22,7 @@ def ropescout_options_model() -> type[WireOptions]:
 
 @hookimpl
 def ropescout_detect_defects(
-    frame: Frame, detection: RopeDetection, distance_cm: float | None, mission: Mission, options: WireOptions
+    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry, options: WireOptions
 ) -> list[Defect]:
     """Broken wires on one rope in one recorded frame."""
     found = broken_wire(frame, detection, options)

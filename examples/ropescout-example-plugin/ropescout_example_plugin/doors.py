@@ -14,11 +14,16 @@ import py_trees
 from py_trees.common import Status
 from pydantic import Field
 
-from mission.tree.behaviours import HoldStandoff, clip
-from mission.tree.builtin_stages import search_recovery
-from mission.tree.context import FlightContext
-from mission.tree.stages import StageParams, StageSpec
-from mission.types import Command, PerceptionResult
+from mission.api import (
+    Command,
+    FlightContext,
+    HoldStandoff,
+    PerceptionResult,
+    StageParams,
+    StageSpec,
+    clip,
+    search_recovery,
+)
 
 AT_DOOR_M = 0.05
 """Within this of a door's height the drone is at the door."""

@@ -11,7 +11,7 @@ import cv2
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
 
-from mission.types import Defect, Frame, RopeDetection
+from mission.api import Defect, Frame, RopeDetection
 
 CLOSE_PX = 9
 """Vertical closing that bridges the dark strand valleys along the rope."""
