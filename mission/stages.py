@@ -3,14 +3,10 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable
+from typing import Callable
 
+import py_trees
 from pydantic import BaseModel, ConfigDict
-
-if TYPE_CHECKING:
-    import py_trees
-
-    from mission.tree.context import FlightContext
 
 
 class StageParams(BaseModel):
@@ -21,7 +17,8 @@ class StageParams(BaseModel):
 
 @dataclass(frozen=True)
 class StageSpec:
-    """A stage: ``build(context, params)`` returns the behaviour (or subtree) the compiler places in the tree.
+    """A stage: ``build(ctx, params)`` returns the behaviour (or subtree) the compiler places in the tree, given the
+    flight's ``FlightContext`` (``mission.api.FlightContext``) and the stage's validated parameters.
 
     ``airborne`` stages fly (take-off to landing) and run under the failsafes; the others run after
     landing (post-flight inspection).
@@ -29,6 +26,6 @@ class StageSpec:
 
     name: str
     params_model: type[StageParams]
-    build: "Callable[[FlightContext, StageParams], py_trees.behaviour.Behaviour]"
+    build: Callable[..., py_trees.behaviour.Behaviour]
     description: str
     airborne: bool = True

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from mission.sim.settings import SimSettings
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
 from mission.host.manager import load_plugins
@@ -58,7 +59,7 @@ def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, roll_ra
     ``blur_px``), and its labels."""
     scene = scene or Scene.from_mission(mission)
     pose = Pose(camera_x_m, scene.rope_y_m - distance_m, CAMERA_Z_M, 0.0, roll_rad=roll_rad)
-    sim = mission.sim
+    sim = SimSettings.of(mission)
     image = render_view(scene, pose, CAMERA, sim.lighting, np.random.default_rng(3), sim.camera_noise, sim.jpeg_quality, blur_px)
     return Frame(image, 0.0, 1, CAMERA), rope_truth_in_view(scene, pose, CAMERA)
 

@@ -16,7 +16,7 @@ from mission.tools.labelled_frames import RopeTruth
 from mission.sim.dataset import Sweep, write_dataset
 from mission.tools.evaluation import evaluate, evaluate_with_counts, evaluation_mission, match_ropes, pipeline_for_set
 from mission.load.mission_file import Mission
-from mission.host.pipeline import Pipeline
+from mission.host.pipeline import rope_geometry, Pipeline
 from mission.host.manager import load_plugins
 from mission.types import Defect, RopeDetection, position_class
 
@@ -65,7 +65,8 @@ class FakeSet:
     def pipeline(self) -> Pipeline:
         base = Mission.model_validate({"mission": "fake", "building": {"rope_length_m": 10}, "stages": [{"name": "takeoff"}],
                                        "ropes": {"nominal_diameter_mm": 16, "spacing_mm": 60}})
-        return Pipeline(evaluation_mission("fake", base), self.recognise, self.distance, self.diameter, [("fake", self.defects, None)], None, None, None)
+        return Pipeline("fake", self.recognise, self.distance, self.diameter, [("fake", self.defects, None)], None, None, None,
+                        ropes=rope_geometry(base.ropes))
 
     def recognise(self, frame, telemetry, ropes, options):
         return self.detections[frame.seq]
@@ -76,8 +77,8 @@ class FakeSet:
     def diameter(self, frame, detection, distance_cm, ropes, options):
         return self.diameters_mm[detection.center_x_px]
 
-    def defects(self, frame, detection, distance_cm, mission, options):
-        self.nominals_seen.add(mission.ropes.nominal_diameter_mm)
+    def defects(self, frame, detection, distance_cm, ropes, options):
+        self.nominals_seen.add(ropes.nominal_diameter_mm)
         return [[Defect(kind, 0.5) for kind in self.kinds[detection.center_x_px]]]
 
 

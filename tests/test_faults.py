@@ -32,12 +32,15 @@ SAFETY_PAGE = Path(__file__).resolve().parent.parent / "docs" / "safety.md"
 
 
 def mission_with(faults: list[dict], **sim: object) -> Mission:
-    return Mission.model_validate({
+    """A mission with these faults, its ``sim`` section checked by the simulator's settings as the loader checks it."""
+    mission = Mission.model_validate({
         "mission": "faults",
         "building": {"rope_length_m": 3},
         "stages": [{"name": "takeoff"}],
         "sim": {"turbulence": {"gust_m_s2": 0.0}, "faults": faults, **sim},
     })
+    SimSettings.of(mission)
+    return mission
 
 
 def airborne(mission: Mission, seed: int = 0) -> tuple[SimDrone, SimClock]:

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
+from mission.sim.settings import SimSettings
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
 from mission.host.manager import load_plugins
@@ -46,7 +47,7 @@ def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, z_m: fl
     """A frame from ``distance_m`` in front of the rope plane, with the mission's noise and JPEG, and its truth."""
     scene = Scene.from_mission(mission)
     pose = Pose(camera_x_m, scene.rope_y_m - distance_m, z_m, 0.0)
-    sim = mission.sim
+    sim = SimSettings.of(mission)
     image = render_view(scene, pose, INTRINSICS, sim.lighting, rng=np.random.default_rng(7), noise=sim.camera_noise, jpeg_quality=sim.jpeg_quality)
     return Frame(image, 0.0, 1, INTRINSICS), rope_truth_in_view(scene, pose, INTRINSICS)
 

@@ -45,8 +45,7 @@ from py_trees.common import Status
 from pydantic import Field
 
 from mission import hookimpl
-from mission.tree.behaviours import FlightBehaviour
-from mission.stages import StageParams, StageSpec
+from mission.api import Command, FlightBehaviour, StageParams, StageSpec
 
 __version__ = "2.5.0"
 
@@ -65,7 +64,7 @@ class Hover(FlightBehaviour):
         self.since_s = self.ctx.clock.now()
 
     def update(self):
-        self.ctx.drone.hold()
+        self.command(Command.hold())
         if self.ctx.clock.now() - self.since_s < self.seconds:
             return Status.RUNNING
         self.ctx.event(f"hovered {self.seconds:g} s at {self.telemetry.height_m:.1f} m")

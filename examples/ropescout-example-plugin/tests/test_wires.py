@@ -7,11 +7,9 @@ from pathlib import Path
 
 import numpy as np
 
-from mission.tools.labelled_frames import read_camera, read_image, read_labels
-from mission.sim.render import Pose, render_view
-from mission.sim.scene import Scene
+from mission.api import CameraIntrinsics, Frame, RopeDetection, read_camera, read_image, read_labels
+from mission.sim import Pose, Scene, SimSettings, render_view
 from mission.testing import load_small_shaft
-from mission.types import CameraIntrinsics, Frame, RopeDetection
 from ropescout_example_plugin.wires import WireOptions, broken_wire
 
 OPTIONS = WireOptions()
@@ -50,7 +48,7 @@ def rendered(defects: list[dict]) -> tuple[Frame, RopeDetection]:
     scene = Scene.from_mission(mission)
     camera = CameraIntrinsics.ardrone_front()
     pose = Pose(scene.rope_x_m[1], scene.rope_y_m - 0.25, 2.1, 0.0)
-    image = render_view(scene, pose, camera, mission.sim.lighting, np.random.default_rng(0), 0.02, 80)
+    image = render_view(scene, pose, camera, SimSettings.of(mission).lighting, np.random.default_rng(0), 0.02, 80)
     half_px = camera.fx_px * 0.005 / 0.25
     centre = camera.cx_px
     return Frame(image, 0.0, 0, camera), RopeDetection(centre, centre - half_px, centre + half_px, 1.0, (0, 0, 1, 240), 1)
