@@ -35,12 +35,6 @@ def width_range_px(options: Settings, camera: CameraIntrinsics) -> tuple[float, 
     return width_px_at(far_m, thinnest_m, camera), width_px_at(near_m, thickest_m, camera)
 
 
-def strand_period_px_at(distance_m: float, bearing: float, options: Settings, camera: CameraIntrinsics) -> float:
-    """Strand period along the rope in px for a rope whose axis is ``distance_m`` away at ``bearing`` (face at the axis)."""
-    depth_m = distance_m * math.cos(bearing)
-    return camera.fy_px * options.strand_pitch_m / max(depth_m, 1e-6)
-
-
 def distance_from_period_m(period_px: float, bearing: float, half_angle_rad: float, options: Settings, camera: CameraIntrinsics) -> float:
     """Distance to the axis of a rope whose edges subtend ``2 * half_angle_rad``, from its strand period."""
     depth_m = camera.fy_px * options.strand_pitch_m / period_px / math.cos(bearing)

@@ -17,6 +17,11 @@ from mission.api import RopeGeometry, Ropes
 
 FALLBACK_LAY_LENGTH_MM = float(Ropes.model_fields["lay_length_mm"].default)
 FALLBACK_STRANDS = int(Ropes.model_fields["strands"].default)
+PITCH_RATIO_RANGE = (0.5, 1.5)
+"""Strand pitch over diameter of any rope: lay 5.5 to 8 diameters over 6 to 9 strands is 0.61 to 1.33."""
+TOLD_PITCH_RATIO_SLACK = (0.85, 1.35)
+"""The told construction's pitch ratio, this far either way: a lay varies by several percent, a thin section is
+up to a fifth narrower."""
 
 
 class DefaultOptions(BaseModel):
@@ -62,6 +67,8 @@ class Settings(DefaultOptions):
     nominal_diameter_mm: float | None = None
     spacing_mm: float | None = None
     count: int | None = None
+    construction_told: bool = False
+    """Whether ``ropes`` gave the lay length and strands (else the fallbacks stand in)."""
 
     @property
     def tuning(self) -> DefaultOptions:
@@ -72,6 +79,15 @@ class Settings(DefaultOptions):
     def strand_pitch_m(self) -> float:
         """Along-rope distance from one strand crest to the next."""
         return self.lay_length_mm / 1000 / self.strands
+
+    @property
+    def pitch_ratio_range(self) -> tuple[float, float]:
+        """Strand pitch over rope diameter to look for: about the told construction's (a thin section raises
+        it), else any rope's (lay 5.5 to 8 diameters over 6 to 9 strands, with a margin)."""
+        if self.nominal_diameter_mm is None or not self.construction_told:
+            return PITCH_RATIO_RANGE
+        expected = self.lay_length_mm / self.strands / self.nominal_diameter_mm
+        return expected * TOLD_PITCH_RATIO_SLACK[0], expected * TOLD_PITCH_RATIO_SLACK[1]
 
     @property
     def diameters_m(self) -> tuple[float, float]:
@@ -91,4 +107,5 @@ def settings_for(options: DefaultOptions, ropes: RopeGeometry | None) -> Setting
         nominal_diameter_mm=None if ropes.nominal_diameter_mm is None else float(ropes.nominal_diameter_mm),
         spacing_mm=None if ropes.spacing_mm is None else float(ropes.spacing_mm),
         count=ropes.count,
+        construction_told=ropes.lay_length_mm is not None and ropes.strands is not None,
     )

@@ -16,24 +16,15 @@ import numpy as np
 
 from mission.api import CameraIntrinsics, Frame, RopeDetection, position_class
 from plugins.default.aligned import AlignedRope, align_rope
-from plugins.default.edges import Edge, left_edge, right_edge
-from plugins.default.geometry import (
-    axis_column_px,
-    bearing_rad,
-    completed_edges_px,
-    distance_from_period_m,
-    strand_period_px_at,
-    width_range_px,
-)
+from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge, right_edge
+from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px, distance_from_period_m,
+                                      width_range_px)
 from plugins.default.options import Settings
 from plugins.default.profiles import bright_runs, strip_profiles, wall_tophat
 from plugins.default.strands import StrandTexture, strand_texture
-from plugins.default.tracks import (
-    RopeLine,
-    border_lines_levelled,
-    chain_runs,
-    merge_collinear,
-)
+from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
+                                      textured_runs, wall_texture)
+from plugins.default.tracks import RopeLine, border_lines_levelled, chain_runs, merge_collinear
 
 CLIPPED_LEVEL = 230
 """A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""
@@ -60,6 +51,26 @@ GUESSED_WIDTH = 1.5
 """Width of a lone border-cut rope without strands, in widths of the part in view (see ``_guessed_band``)."""
 JOIN_PX = 3.0
 """How far a run may lie from its chain's prediction in the next strip."""
+TEXTURED_MIN_PX = 8
+"""Narrowest rope looked for by its texture (narrower ones are found as bright bands only)."""
+TEXTURED_MARGIN = 0.3
+"""Columns of wall kept either side of a rope found by its texture, in its widths (its run's width is rough)."""
+GAP_WALL = (1.5, 1.5)
+"""(wall multiple, levels above the wall): a column this smooth inside a textured band may be wall between two ropes."""
+GAP_FRACTION = 0.1
+"""A run of such columns this long, in widths of the band (or 2 px), is: a wide rope's dark valleys are shorter."""
+RICH_TEXTURE, RICH_TEXTURE_LEVELS = 5.0, 10.0
+"""A band without a strand period is a rope if its texture is this many times the wall's and this many levels above."""
+ADJACENT_PX, ADJACENT_FRACTION = 3.0, 0.05
+"""A bright band this close to a textured band's edge (px, or fraction of its width) is on that rope: the limb's
+highlight may lie outside the texture's edge."""
+BESIDE_PX = 3.0
+"""Columns out of a bright band's edge (beyond its ramp) where the wall beside it is looked at."""
+SAME_ROPE_FRACTION = 0.5
+"""A bright band at least this fraction of the width of a textured band it lies in is that rope (seen brighter)."""
+FRAGMENT_FRACTION = 0.1
+"""A bright band narrower than this fraction of a textured band it lies in is a highlight on that rope's strands
+(ropes side by side are each a sixth of their group's width or more)."""
 
 
 @dataclass(frozen=True)
@@ -103,9 +114,14 @@ class _Candidate:
 
 
 def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings) -> list[RopeBand]:
-    """Every rope in ``frame`` (``gray``: its gray levels), left to right."""
+    """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, and textured bands of
+    any brightness where no bright one was found."""
     camera = frame.intrinsics
-    candidates = [c for line in rope_lines(gray, options, camera) for c in [_candidate(frame.image, gray, line, options, camera)] if c is not None]
+    textures = texture_profiles(gray)
+    bright = [c for line in rope_lines(gray, options, camera) for c in [_candidate(frame.image, gray, line, options, camera)] if c is not None]
+    textured = [c for line in textured_lines(textures, gray.shape[0]) if not _seen_bright(line, bright)
+                for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
+    candidates = _one_per_rope(bright, textured, textures, gray.shape[0])
     radius_m = _rope_radius_m(candidates, options, camera)
     depth_m = _forward_depth_m(candidates, options, camera)
     bands = [band for c in candidates for band in [_rope_band(c, radius_m, depth_m, options, camera)] if band is not None]
@@ -139,7 +155,8 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     columns = face_columns(aligned, line.width_px)
     columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
     face = aligned.pixels[:, columns]
-    texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera))
+    ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
+    texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera, ramp_px))
     clipped = (texture.modulation <= FLAT_MODULATION and clipped_fraction(image, line, columns.size) >= CLIPPED_FRACTION
                and dark_beside(profile, left, right))
     textured = (texture.period_px is not None and texture.snr >= options.texture_snr_min
@@ -153,7 +170,6 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
         return None
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
-    ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
     return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px)
 
 
@@ -170,6 +186,125 @@ def edges_in_view(profile: np.ndarray, origin_px: float, width_px: int) -> tuple
     left = None if first > 0 and seen[0] >= half_level else left_edge(seen)
     right = None if last < profile.size - 1 and seen[-1] >= half_level else right_edge(seen)
     return tuple(None if edge is None else Edge(first + edge.px, edge.ramp_px) for edge in (left, right))
+
+
+def texture_edges_in_view(texture: np.ndarray, origin_px: float, width_px: int) -> tuple[Edge | None, Edge | None]:
+    """``edges_in_view`` of a band found by its texture (any brightness): where the texture rises out of the wall's."""
+    first = max(0, math.ceil(0.5 - origin_px))
+    last = min(texture.size - 1, math.floor(width_px - 1.5 - origin_px))
+    left, right = texture_edges_px(texture, first, last)
+    return tuple(None if px is None else Edge(px, SHARP_RAMP_PX) for px in (left, right))
+
+
+def _in_view(origin_px: float, size: int, width_px: int) -> slice:
+    """The columns of a straightened crop (column 0 at image column ``origin_px``) that lie inside the image."""
+    return slice(max(0, math.ceil(0.5 - origin_px)), min(size, math.floor(width_px - 0.5 - origin_px)))
+
+
+def _bright_band(profile: np.ndarray) -> bool:
+    """Whether a band is brighter than the wall on both sides by ``STANDING_OUT``: its brightness edges are then
+    its silhouette (placed by area); a rope no brighter than the wall is placed by its texture."""
+    quarter = profile.size // 4
+    face = float(np.median(profile[quarter : profile.size - quarter]))
+    return face >= STANDING_OUT * max(float(profile[:2].mean()), float(profile[-2:].mean()), 1.0)
+
+
+def _texture_fills(texture: np.ndarray, left: float | None, right: float | None, seen: slice) -> bool:
+    """Whether the texture stays above the wall's all across the band: two ropes side by side, found as one
+    textured run, have the smooth wall between them; a wide rope's dark strand valleys may be as smooth, but
+    only over a few columns (``GAP_FRACTION`` of its width)."""
+    low = 0 if left is None else int(math.ceil(left)) + 1
+    high = texture.size - 1 if right is None else int(math.floor(right)) - 1
+    inside = texture[low : high + 1]
+    if inside.size < 3:
+        return False
+    wall = _wall_beside(texture, left, right, seen)
+    smooth = np.concatenate([[0], (inside <= max(GAP_WALL[0] * wall, GAP_WALL[1] + wall)).view(np.int8), [0]])
+    steps = np.diff(smooth)
+    longest = int((np.flatnonzero(steps == -1) - np.flatnonzero(steps == 1)).max(initial=0))
+    return longest < max(2, GAP_FRACTION * inside.size)
+
+
+def _wall_beside(texture: np.ndarray, left: float | None, right: float | None, seen: slice) -> float:
+    """The texture of the wall beside a band: the smoother of the margins' medians on the sides in view (only
+    the columns in view, ``seen``, count, and not those next to the edge; the other side may see the next
+    rope, or something caught on this one)."""
+    walls = []
+    if left is not None and int(left) - 1 - seen.start >= MIN_WALL_PX:
+        walls.append(float(np.median(texture[seen.start : int(left) - 1])))
+    if right is not None and seen.stop - int(math.ceil(right)) - 2 >= MIN_WALL_PX:
+        walls.append(float(np.median(texture[int(math.ceil(right)) + 2 : seen.stop])))
+    return max(min(walls, default=WALL_FLOOR), WALL_FLOOR)
+
+
+def _richly_textured(texture: np.ndarray, left: float | None, right: float | None, seen: slice) -> bool:
+    """Whether a band without a strand period is far more textured than the wall either side (wires and
+    strands, where a rail's or a cable's face shows only the sensor's noise)."""
+    low = 0 if left is None else int(math.ceil(left))
+    high = texture.size - 1 if right is None else int(math.floor(right))
+    face = float(np.median(texture[low : high + 1]))
+    wall = _wall_beside(texture, left, right, seen)
+    return face >= max(RICH_TEXTURE * wall, wall + RICH_TEXTURE_LEVELS)
+
+
+def _extent_px(c: _Candidate) -> tuple[float, float]:
+    """A candidate's left and right edge in image columns on the middle row (its line's reach where cut off)."""
+    origin_px = c.aligned.image_column_px(0.0, c.aligned.line.middle_row_px)
+    half = c.aligned.line.width_px / 2
+    centre = c.aligned.line.centre_px
+    left = centre - half if c.left is None else origin_px + c.left
+    right = centre + half if c.right is None else origin_px + c.right
+    return left, right
+
+
+def _overlapping(c: _Candidate, left_px: float, right_px: float) -> bool:
+    """Whether a candidate covers some of the columns ``left_px..right_px`` on the middle row."""
+    c_left, c_right = _extent_px(c)
+    return min(c_right, right_px) > max(c_left, left_px)
+
+
+def _seen_bright(line: RopeLine, bright: list[_Candidate]) -> bool:
+    """Whether a textured line is a rope (or ropes) already found bright: a bright band of at least
+    ``SAME_ROPE_FRACTION`` of its width lies on it."""
+    half_px = line.width_px / 2
+    return any(_overlapping(b, line.centre_px - half_px, line.centre_px + half_px) and _width_px(b) >= SAME_ROPE_FRACTION * line.width_px
+               for b in bright)
+
+
+def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures: np.ndarray, height_px: int) -> list[_Candidate]:
+    """The candidates with each rope once. A bright band in (or just beside) a textured band is a highlight on
+    that rope's strands if it is far narrower (``FRAGMENT_FRACTION``) or has the rope's texture, not a smooth
+    wall, on both sides; any other bright band there is a rope of its own, and the textured band (the ropes of
+    a group seen together, or the same rope) gives way to it."""
+    wall = float(np.mean([wall_texture(profile) for profile in textures]))
+    kept_textured, fragments = [], set()
+    for t in textured:
+        t_left, t_right = _extent_px(t)
+        reach_px = max(ADJACENT_PX, ADJACENT_FRACTION * (t_right - t_left))
+        near = [i for i, b in enumerate(bright) if _overlapping(b, t_left - reach_px, t_right + reach_px)]
+        if any(not _highlight_of(bright[i], t_right - t_left, textures, height_px, wall) for i in near):
+            continue
+        kept_textured.append(t)
+        fragments.update(near)
+    return [b for i, b in enumerate(bright) if i not in fragments] + kept_textured
+
+
+def _highlight_of(b: _Candidate, rope_width_px: float, textures: np.ndarray, height_px: int, wall: float) -> bool:
+    """Whether a bright band is a highlight on a textured rope ``rope_width_px`` wide rather than a rope."""
+    left, right = _extent_px(b)
+    if right - left < FRAGMENT_FRACTION * rope_width_px:
+        return True
+    if right - left >= SAME_ROPE_FRACTION * rope_width_px:
+        return False
+    reach_px = BESIDE_PX + b.edge_ramp_px
+    smooth = max(GAP_WALL[0] * wall, GAP_WALL[1] + wall)
+    axis_px = b.aligned.line.centre_px
+    return all(texture_along_px(textures, height_px, b.aligned.line, px - axis_px) > smooth for px in (left - reach_px, right + reach_px))
+
+
+def _width_px(c: _Candidate) -> float:
+    left, right = _extent_px(c)
+    return right - left
 
 
 def clipped_fraction(image: np.ndarray, line: RopeLine, face_px: int) -> float:
@@ -208,6 +343,46 @@ def limb_darkening(profile: np.ndarray, left: float, right: float) -> float:
         return 0.0
     wall = min(float(profile[:2].mean()), float(profile[-2:].mean()))
     return 1.0 - (float(outer.mean()) - wall) / max(float(middle.mean()) - wall, 1e-6)
+
+
+def textured_lines(textures: np.ndarray, height_px: int) -> list[RopeLine]:
+    """Straight runs of textured columns, at least ``TEXTURED_MIN_PX`` wide, seen in at least two strips."""
+    runs = textured_runs(textures, TEXTURED_MIN_PX)
+    strip_rows = height_px / textures.shape[0]
+    lines = merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
+    return [line for line in lines if line.strips >= 2]
+
+
+def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
+    """The band along a textured line if it is a rope: smooth wall beside it, the texture filling it edge to edge,
+    and either the strand period or texture far above the wall's. Its edges are the brightness edges of a band
+    brighter than the wall either side, else where the texture rises out of the wall's."""
+    half_px = int(math.ceil(line.width_px / 2 + max(WALL_MARGIN_PX, TEXTURED_MARGIN * line.width_px)))
+    aligned = align_rope(gray, line, half_px, line.first_row, line.last_row)
+    origin_px = aligned.image_column_px(0.0, line.middle_row_px)
+    texture = crop_texture(aligned.pixels)
+    profile = aligned.pixels.mean(axis=0)
+    if _bright_band(profile):
+        left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
+    else:
+        left_found, right_found = texture_edges_in_view(texture, origin_px, camera.width_px)
+    if left_found is None and right_found is None:
+        return None
+    left = None if left_found is None else left_found.px
+    right = None if right_found is None else right_found.px
+    seen = _in_view(origin_px, texture.size, camera.width_px)
+    if not _texture_fills(texture, left, right, seen):
+        return None
+    columns = face_columns(aligned, line.width_px if left is None or right is None else right - left, left, right)
+    columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
+    strands = strand_texture(aligned.pixels[:, columns], _period_range_px(aligned, left, right, options, camera))
+    textured = strands.period_px is not None and strands.snr >= options.texture_snr_min and strands.modulation >= options.texture_modulation_min
+    if not textured:
+        strands = replace(strands, period_px=None)
+        if not _richly_textured(texture, left, right, seen):
+            return None
+    ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
+    return _Candidate(aligned, left, right, strands, False, columns, ramp_px)
 
 
 def _rope_radius_m(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> float:
@@ -286,28 +461,41 @@ def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: Cam
                     guessed=True)
 
 
-def face_columns(aligned: AlignedRope, width_px: float) -> np.ndarray:
-    """Columns of a straightened rope that see its face, within ``FACE_FRACTION`` of the radius from the axis."""
+def face_columns(aligned: AlignedRope, width_px: float, left: float | None = None, right: float | None = None) -> np.ndarray:
+    """Columns of a straightened rope that see its face, within ``FACE_FRACTION`` of the radius from its centre
+    (between ``left`` and ``right`` when both are known, else the crop's middle column)."""
     reach_px = max(1, int(FACE_FRACTION * width_px / 2))
-    return np.arange(aligned.half_px - reach_px, aligned.half_px + reach_px + 1)
+    centre = aligned.half_px if left is None or right is None else int(round((left + right) / 2))
+    return np.arange(centre - reach_px, centre + reach_px + 1)
 
 
 def _period_range_px(aligned: AlignedRope, left: float | None, right: float | None, options: Settings,
-                     camera: CameraIntrinsics) -> tuple[float, float]:
-    """Strand periods to search: from the far end of the distance range to the nearest a rope of the
-    thinnest diameter looked for can be at if it is as wide as this band (the long periods are where
-    brightness steps along the rope leak); for a rope cut by the border, the whole distance range."""
-    near_m, far_m = (cm / 100 for cm in options.distance_range_cm)
+                     camera: CameraIntrinsics, ramp_px: int = 1) -> tuple[float, float]:
+    """Strand periods to search, from the angle the band's edges subtend: a rope's strand pitch is a fixed
+    fraction of its diameter (``Settings.pitch_ratio_range``), so its period is that fraction of the
+    diameter seen at the face's forward depth, whatever the distance. Motion blur across (``ramp_px``) may
+    have widened the band by up to its length. A rope cut by the border is at least as wide as its part in
+    view, and may be any wider."""
+    low, high = options.pitch_ratio_range
+    rows = aligned.pixels.shape[0]
     origin_px = aligned.image_column_px(0.0, aligned.line.middle_row_px)
     if left is None or right is None:
-        bearing = bearing_rad(origin_px + aligned.half_px, camera)
-        return strand_period_px_at(far_m, bearing, options, camera), strand_period_px_at(near_m, bearing, options, camera)
-    left_rad, right_rad = bearing_rad(origin_px + left, camera), bearing_rad(origin_px + right, camera)
-    sin_half = math.sin(max((right_rad - left_rad) / 2, 1e-6))
-    thinnest_m = options.diameters_m[0]
-    low_m = min(far_m - 1e-3, max(near_m, thinnest_m / 2 / sin_half))  # motion blur only widens a band: no far limit
-    bearing = (left_rad + right_rad) / 2
-    return strand_period_px_at(far_m, bearing, options, camera), strand_period_px_at(low_m, bearing, options, camera)
+        seen_px = (camera.width_px - 0.5 - (origin_px + left)) if left is not None else (origin_px + right + 0.5) if right is not None else 1.0
+        centre_px = origin_px + aligned.half_px
+        return min(low * _diameter_period_px(centre_px, max(1.0, seen_px), camera), rows / 4), rows / 2
+    centre_px, width_px = origin_px + (left + right) / 2, right - left
+    blurred_px = max(1.0, width_px - max(0, ramp_px - SHARP_RAMP_PX))
+    return (min(low * _diameter_period_px(centre_px, blurred_px, camera), rows / 4),
+            min(high * _diameter_period_px(centre_px, width_px, camera), rows / 2))
+
+
+def _diameter_period_px(centre_px: float, width_px: float, camera: CameraIntrinsics) -> float:
+    """The rows one rope diameter spans along a rope ``width_px`` wide centred on column ``centre_px``, at the
+    forward depth of its face (``FRONT_DEPTH_RADII`` radii in front of its axis)."""
+    half_rad = (bearing_rad(centre_px + width_px / 2, camera) - bearing_rad(centre_px - width_px / 2, camera)) / 2
+    sin_half = math.sin(max(half_rad, 1e-6))
+    axis_rad = bearing_rad(centre_px, camera)
+    return camera.fy_px * 2 * sin_half / (math.cos(axis_rad) * (1 - FRONT_DEPTH_RADII * sin_half))
 
 
 def detection_of(band: RopeBand, camera: CameraIntrinsics) -> RopeDetection:
