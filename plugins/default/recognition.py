@@ -59,8 +59,10 @@ GAP_WALL = (1.5, 1.5)
 """(wall multiple, levels above the wall): a column this smooth inside a textured band may be wall between two ropes."""
 GAP_FRACTION = 0.1
 """A run of such columns this long, in widths of the band (or 2 px), is: a wide rope's dark valleys are shorter."""
-RICH_TEXTURE, RICH_TEXTURE_LEVELS = 5.0, 10.0
-"""A band without a strand period is a rope if its texture is this many times the wall's and this many levels above."""
+TEXTURED, RICHLY_TEXTURED = (3.0, 5.0), (5.0, 10.0)
+"""(times, levels) a band found by its texture must be above the wall's: with a strand period, and without."""
+STEEPEST_SLOPE = 0.35
+"""Steepest lean of a rope line, in columns per row (19 degrees: a rolled camera; ropes hang plumb)."""
 ADJACENT_PX, ADJACENT_FRACTION = 3.0, 0.05
 """A bright band this close to a textured band's edge (px, or fraction of its width) is on that rope: the limb's
 highlight may lie outside the texture's edge."""
@@ -237,14 +239,15 @@ def _wall_beside(texture: np.ndarray, left: float | None, right: float | None, s
     return max(min(walls, default=WALL_FLOOR), WALL_FLOOR)
 
 
-def _richly_textured(texture: np.ndarray, left: float | None, right: float | None, seen: slice) -> bool:
-    """Whether a band without a strand period is far more textured than the wall either side (wires and
-    strands, where a rail's or a cable's face shows only the sensor's noise)."""
+def _textured_above_wall(texture: np.ndarray, left: float | None, right: float | None, seen: slice,
+                         above: tuple[float, float]) -> bool:
+    """Whether a band is more textured than the wall beside it by ``above`` = (times, levels): wires and
+    strands, where a rail's or a cable's face shows only the sensor's noise and a lens flare a soft glow."""
     low = 0 if left is None else int(math.ceil(left))
     high = texture.size - 1 if right is None else int(math.floor(right))
     face = float(np.median(texture[low : high + 1]))
     wall = _wall_beside(texture, left, right, seen)
-    return face >= max(RICH_TEXTURE * wall, wall + RICH_TEXTURE_LEVELS)
+    return face >= max(above[0] * wall, wall + above[1])
 
 
 def _extent_px(c: _Candidate) -> tuple[float, float]:
@@ -350,7 +353,7 @@ def textured_lines(textures: np.ndarray, height_px: int) -> list[RopeLine]:
     runs = textured_runs(textures, TEXTURED_MIN_PX)
     strip_rows = height_px / textures.shape[0]
     lines = merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
-    return [line for line in lines if line.strips >= 2]
+    return [line for line in lines if line.strips >= 2 and abs(line.slope) <= STEEPEST_SLOPE]
 
 
 def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
@@ -376,11 +379,11 @@ def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, cam
     columns = face_columns(aligned, line.width_px if left is None or right is None else right - left, left, right)
     columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
     strands = strand_texture(aligned.pixels[:, columns], _period_range_px(aligned, left, right, options, camera))
-    textured = strands.period_px is not None and strands.snr >= options.texture_snr_min and strands.modulation >= options.texture_modulation_min
-    if not textured:
+    periodic = strands.period_px is not None and strands.snr >= options.texture_snr_min and strands.modulation >= options.texture_modulation_min
+    if not _textured_above_wall(texture, left, right, seen, TEXTURED if periodic else RICHLY_TEXTURED):
+        return None
+    if not periodic:
         strands = replace(strands, period_px=None)
-        if not _richly_textured(texture, left, right, seen):
-            return None
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
     return _Candidate(aligned, left, right, strands, False, columns, ramp_px)
 
