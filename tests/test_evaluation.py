@@ -23,6 +23,7 @@ from mission.types import Defect, RopeDetection, position_class
 DESIGN_KEYS = {"frames", "pipeline", "ms_per_frame_median", "detection", "position_accuracy", "distance_mae_cm",
                "distance_r2", "diameter_error_pct_median", "defects"}
 TIMING_KEYS = {"ms_per_frame_recognition_median", "ms_per_frame_defects_median"}
+FRAME_LEVEL_KEYS = {"frame_level"}
 KINDS = {"rust", "rouge", "undersize", "broken_wire"}
 
 
@@ -137,6 +138,56 @@ def test_under_size_is_split_by_the_labelled_width_and_ropes_without_a_diameter_
     }
 
 
+class PhotoSet(FakeSet):
+    """Answers for photographs without rope positions: a rope in frames 0 and 1 (wires on 0), one on the
+    empty frame 2, none in frame 3; and what it was told of each frame's ropes."""
+
+    detections = {0: [detection(120.0)], 1: [detection(160.0)], 2: [detection(60.0)], 3: []}
+    diameters_mm = {120.0: None, 160.0: None, 60.0: None}
+    kinds = {120.0: ["broken_wire"], 160.0: [], 60.0: ["broken_wire"]}
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.told: dict[int, object] = {}
+
+    def recognise(self, frame, telemetry, ropes, options):
+        self.told[frame.seq] = ropes
+        return super().recognise(frame, telemetry, ropes, options)
+
+
+def test_photographs_without_positions_are_scored_at_frame_level_and_told_their_construction(tmp_path: Path) -> None:
+    unknown = {"index": 0, "center_x_px": None, "left_px": None, "right_px": None, "distance_cm": None,
+               "diameter_mm": None, "nominal_diameter_mm": None}
+    labels = [
+        {"image": "a.png", "ropes": [unknown | {"defects": [{"kind": "broken_wire"}], "strands": 6, "lay_length_mm": 72.0}]},
+        {"image": "b.png", "ropes": [unknown | {"defects": [{"kind": "broken_wire"}]}]},
+        {"image": "c.png", "ropes": []},
+        {"image": "d.png", "ropes": [unknown | {"defects": None}]},
+    ]
+    photos = PhotoSet()
+    evaluation = evaluate_with_counts(write_folder(tmp_path / "photos", labels), photos.pipeline())
+    figures, counts = evaluation.figures, evaluation.counts
+    assert figures["detection"] == {"precision": 0.0, "recall": None}  # only the empty frame c has every rope's position
+    level = figures["frame_level"]
+    assert level["frames"] == 4
+    assert level["rope_in_view"] == {"precision": 0.6667, "recall": 0.6667}  # a, b found; c false; d missed
+    assert level["defects"]["broken_wire"] == {"precision": 0.5, "recall": 0.5}  # a right, b missed, c false; d unknown
+    assert counts["frame_level"]["defects"]["broken_wire"] == {"labelled": 2, "flagged": 2}
+    assert level["defects"]["rust"] == {"precision": None, "recall": None}  # d's defects are unknown; c shows no rust
+    assert (photos.told[0].strands, photos.told[0].lay_length_mm) == (6, 72.0)
+    # the fake mission states neither lay nor strands: its file defaults are not told
+    assert (photos.told[1].strands, photos.told[1].lay_length_mm) == (None, None)
+
+
+def test_a_mission_that_states_the_construction_tells_it_where_labels_do_not() -> None:
+    stated = Mission.model_validate({"mission": "m", "building": {"rope_length_m": 10}, "stages": [{"name": "takeoff"}],
+                                     "ropes": {"lay_length_mm": 80, "strands": 6}})
+    silent = Mission.model_validate({"mission": "m", "building": {"rope_length_m": 10}, "stages": [{"name": "takeoff"}]})
+    told = pipeline_for_set(load_plugins(), "paper", stated).ropes
+    assert (told.lay_length_mm, told.strands, told.count, told.spacing_mm) == (80.0, 6, None, None)
+    assert (pipeline_for_set(load_plugins(), "paper", silent).ropes.lay_length_mm, pipeline_for_set(load_plugins(), "paper", silent).ropes.strands) == (None, None)
+
+
 @pytest.fixture(scope="module")
 def simulated(tmp_path_factory) -> Path:
     mission = Mission.model_validate({"mission": "eval test", "building": {"rope_length_m": 12}, "stages": [{"name": "takeoff"}]})
@@ -159,7 +210,8 @@ def test_paper_set_on_simulated_frames_gives_sensible_figures(simulated: Path) -
 def test_eval_json_prints_exactly_the_design_keys_and_the_table_by_default(simulated: Path, capsys) -> None:
     assert main(["eval", str(simulated), "--pipeline", "paper", "--json", "--undersize-pct", "10"]) == 0
     figures = json.loads(capsys.readouterr().out)
-    assert set(figures) == DESIGN_KEYS | TIMING_KEYS and set(figures["defects"]) == KINDS
+    assert set(figures) == DESIGN_KEYS | TIMING_KEYS | FRAME_LEVEL_KEYS and set(figures["defects"]) == KINDS
+    assert set(figures["frame_level"]) == {"frames", "rope_in_view", "defects"} and set(figures["frame_level"]["defects"]) == KINDS
     assert all(set(scores) == {"precision", "recall"} for scores in figures["defects"].values())
     assert main(["eval", str(simulated), "--pipeline", "paper"]) == 0
     table = capsys.readouterr().out
@@ -186,6 +238,8 @@ def test_eval_on_real_photos_with_only_nulls_prints_nulls(tmp_path: Path, capsys
     (None, "no labels.jsonl"),
     ('{"image": "a.png", "ropes": []}\nnot json\n', "labels.jsonl:2: not JSON"),
     ('{"image": "a.png", "ropes": [{"center_x_px": "left"}]}\n', "ropes[0].center_x_px: must be a number or null"),
+    ('{"image": "a.png", "ropes": [{"strands": 6.5}]}\n', "ropes[0].strands: must be a whole number 3..12 or null"),
+    ('{"image": "a.png", "ropes": [{"lay_length_mm": -60}]}\n', "ropes[0].lay_length_mm: must be positive or null"),
     ('{"image": "missing.png", "ropes": []}\n', "missing.png: missing or not an image"),
 ])
 def test_eval_errors_are_one_line_and_exit_2(tmp_path: Path, capsys, content: str | None, message: str) -> None:

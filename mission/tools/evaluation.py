@@ -5,6 +5,13 @@ labelled width or ``MATCH_MIN_PX``), never by index. Detection counts every fram
 labelled axis, rope-absent frames included (any detection there is a false positive). Distance, diameter
 and defects are scored on matched ropes with a label for them; a defect reported on a detection that
 matches no rope is a false positive. A figure that the folder cannot measure is None (null in JSON).
+
+Every frame whose ropes are labelled at all (positions or not, as for a real photograph) is also scored
+at frame level (``frame_level``): is a rope in view, and is each defect kind anywhere in the frame.
+
+Perception is told of each frame's ropes what its labels say (nominal diameter, strands, lay length), as a
+mission would; where a label is silent, what the base mission states (a construction the mission file
+does not state is not told: the file's defaults are not this rope's).
 """
 
 from __future__ import annotations
@@ -56,28 +63,67 @@ def evaluation_mission(name: str, base: Mission | None = None) -> Mission:
 def pipeline_for_set(pm: pluggy.PluginManager, name: str, base: Mission | None = None) -> Pipeline:
     """A Pipeline with plugin set ``name`` for every job, on ``base``'s ropes and plugin options; raises ``PluginError``.
 
-    A folder of frames mixes rope counts and spacings, so perception is told neither; the lay length
-    and strands are the mission's, and the nominal diameter is each frame's label (``_NominalPipelines``).
-    """
-    pipeline = Pipeline.from_mission(pm, evaluation_mission(name, base))
+    A folder of frames mixes rope counts and spacings, so perception is told neither; see
+    ``folder_pipeline`` for the construction."""
+    return folder_pipeline(Pipeline.from_mission(pm, evaluation_mission(name, base)))
+
+
+def folder_pipeline(pipeline: Pipeline) -> Pipeline:
+    """``pipeline`` as a folder of frames is scored with: told no rope count or spacing (a folder mixes
+    them); each frame's labels may tell the construction (``_FramePipelines``)."""
     return replace(pipeline, ropes=replace(pipeline.ropes, count=None, spacing_mm=None))
 
 
-class _NominalPipelines:
-    """The pipeline re-bound to ropes of a frame's labelled nominal diameter (detectors may scale by it)."""
+@dataclass(frozen=True)
+class FrameRopes:
+    """What one frame's labels say of its ropes' construction, told to perception (None: not said)."""
 
-    def __init__(self, pipeline: Pipeline) -> None:
+    nominal_diameter_mm: float | None = None
+    strands: int | None = None
+    lay_length_mm: float | None = None
+
+    @classmethod
+    def of(cls, labels: list[FrameLabel]) -> "FrameRopes":
+        """The median labelled nominal diameter and the first labelled strands and lay length of some frames."""
+        ropes = [rope for label in labels for rope in label.ropes or ()]
+        nominals = [rope.nominal_diameter_mm for rope in ropes if rope.nominal_diameter_mm is not None]
+        return cls(statistics.median(nominals) if nominals else None,
+                   next((rope.strands for rope in ropes if rope.strands is not None), None),
+                   next((rope.lay_length_mm for rope in ropes if rope.lay_length_mm is not None), None))
+
+    def or_else(self, other: "FrameRopes") -> "FrameRopes":
+        """These, with ``other``'s where these say nothing."""
+        return FrameRopes(*(mine if mine is not None else theirs for mine, theirs in
+                            zip((self.nominal_diameter_mm, self.strands, self.lay_length_mm),
+                                (other.nominal_diameter_mm, other.strands, other.lay_length_mm))))
+
+
+class _FramePipelines:
+    """The pipeline re-bound to ropes that are what a frame's labels say (detectors may scale by it)."""
+
+    def __init__(self, pipeline: Pipeline, folder: FrameRopes) -> None:
         self.pipeline = pipeline
-        self._bound: dict[float, Pipeline] = {}
+        self.folder = folder
+        self._bound: dict[FrameRopes, Pipeline] = {}
 
-    def for_nominal(self, nominal_mm: float | None) -> Pipeline:
-        """The pipeline told that the ropes are of ``nominal_mm`` (the pipeline as given for None)."""
-        if nominal_mm is None:
+    def for_frame(self, label: FrameLabel) -> Pipeline:
+        """The pipeline told this frame's ropes (the folder's median nominal where the frame has none)."""
+        told = FrameRopes.of([label])
+        told = replace(told, nominal_diameter_mm=told.nominal_diameter_mm or self.folder.nominal_diameter_mm)
+        if told not in self._bound:
+            self._bound[told] = self._bind(told)
+        return self._bound[told]
+
+    def _bind(self, told: FrameRopes) -> Pipeline:
+        geometry = self.pipeline.ropes
+        if told.nominal_diameter_mm is not None:
+            geometry = replace(geometry, nominal_diameter_mm=told.nominal_diameter_mm, reference_diameter_mm=told.nominal_diameter_mm)
+        for name in ("strands", "lay_length_mm"):
+            if getattr(told, name) is not None:
+                geometry = replace(geometry, **{name: getattr(told, name)})
+        if geometry == self.pipeline.ropes:
             return self.pipeline
-        if nominal_mm not in self._bound:
-            geometry = replace(self.pipeline.ropes, nominal_diameter_mm=nominal_mm, reference_diameter_mm=nominal_mm)
-            self._bound[nominal_mm] = replace(self.pipeline, ropes=geometry)
-        return self._bound[nominal_mm]
+        return replace(self.pipeline, ropes=geometry)
 
 
 @contextmanager
@@ -198,6 +244,9 @@ class _Tally:
     undersize_by_width: dict[str, _Counts] = field(default_factory=lambda: {name: _Counts() for name in UNDERSIZE_WIDTH_BUCKETS})
     recognition_ms: list[float] = field(default_factory=list)
     defects_ms: list[float] = field(default_factory=list)
+    frame_level_frames: int = 0
+    frame_rope: _Counts = field(default_factory=_Counts)
+    frame_defects: dict[str, _Counts] = field(default_factory=lambda: {kind: _Counts() for kind in DEFECT_KINDS})
 
 
 @dataclass(frozen=True)
@@ -217,31 +266,25 @@ def evaluate_with_counts(frames_dir: Path, pipeline: Pipeline, undersize_pct: fl
     """The figures and the counts behind them; raises ``FramesFolderError`` for a folder that cannot be read."""
     labels = read_labels(frames_dir)
     camera = read_camera(frames_dir)
-    pipelines = _NominalPipelines(pipeline)
-    folder_nominal_mm = _nominal_mm(labels)
+    pipelines = _FramePipelines(pipeline, FrameRopes.of(labels))
     tally = _Tally(undersize_pct)
     with one_opencv_thread():
         for seq, label in enumerate(labels):
             image = read_image(frames_dir, label)
             frame = Frame(image, 0.0, seq, image_intrinsics(camera, image, label.image))
-            bound = pipelines.for_nominal(_nominal_mm([label]) or folder_nominal_mm)
+            bound = pipelines.for_frame(label)
             reference_mm = bound.ropes.reference_diameter_mm or bound.ropes.nominal_diameter_mm
             _score_frame(tally, label, frame, read_frame(bound, frame), reference_mm)
     return Evaluation(_figures(tally, pipeline.name), _counts(tally))
 
 
-def _nominal_mm(labels: list[FrameLabel]) -> float | None:
-    """The median labelled nominal diameter of the ropes of some frames, or None if none is labelled."""
-    nominals = [rope.nominal_diameter_mm for label in labels for rope in label.ropes or () if rope.nominal_diameter_mm is not None]
-    return statistics.median(nominals) if nominals else None
-
-
-def _score_frame(tally: _Tally, label: FrameLabel, frame: Frame, reading: FrameReading, nominal_mm: float) -> None:
+def _score_frame(tally: _Tally, label: FrameLabel, frame: Frame, reading: FrameReading, nominal_mm: float | None) -> None:
     """Add one frame's detections, position class, distances, diameters, defects and times to the tally."""
     tally.frames += 1
     tally.frames_without_rope += label.ropes == ()
     tally.recognition_ms.append(reading.recognition_ms)
     tally.defects_ms.append(reading.defects_ms)
+    _score_frame_level(tally, label, reading, nominal_mm)
     if label.position_class is not None:
         tally.position_hits.append(_read_position_class(reading, frame) == label.position_class)
     if not label.positions_known:
@@ -260,6 +303,22 @@ def _score_frame(tally: _Tally, label: FrameLabel, frame: Frame, reading: FrameR
         if d not in matched_detections:
             for kind in _flagged_kinds(rope, nominal_mm, tally.undersize_pct):
                 tally.defects[kind].add(present=False, predicted=True)
+
+
+def _score_frame_level(tally: _Tally, label: FrameLabel, reading: FrameReading, nominal_mm: float | None) -> None:
+    """Add whether the frame shows a rope, and each defect kind anywhere in it, against what was read."""
+    if label.ropes is None:
+        return
+    tally.frame_level_frames += 1
+    tally.frame_rope.add(bool(label.ropes), bool(reading.ropes))
+    flagged = set().union(*(_flagged_kinds(rope, nominal_mm, tally.undersize_pct) for rope in reading.ropes))
+    labelled = label.defect_kinds
+    undersize = [_is_undersize(rope.diameter_mm, rope.nominal_diameter_mm, tally.undersize_pct) for rope in label.ropes]
+    present: dict[str, bool | None] = {kind: None if labelled is None else kind in labelled for kind in COLOUR_AND_WIRE_KINDS}
+    present["undersize"] = True if any(undersize) else (None if not label.ropes or None in undersize else False)
+    for kind, there in present.items():
+        if there is not None:
+            tally.frame_defects[kind].add(there, kind in flagged)
 
 
 def _score_rope(tally: _Tally, truth: RopeTruth, rope: RopeReading | None) -> None:
@@ -336,6 +395,11 @@ def _figures(tally: _Tally, name: str) -> dict[str, Any]:
         "distance_r2": _r_squared(tally.distance_true_cm, tally.distance_read_cm),
         "diameter_error_pct_median": _median(tally.diameter_error_pct, 3),
         "defects": {kind: {"precision": counts.precision(), "recall": counts.recall()} for kind, counts in tally.defects.items()},
+        "frame_level": {
+            "frames": tally.frame_level_frames,
+            "rope_in_view": {"precision": tally.frame_rope.precision(), "recall": tally.frame_rope.recall()},
+            "defects": {kind: {"precision": counts.precision(), "recall": counts.recall()} for kind, counts in tally.frame_defects.items()},
+        },
     }
 
 
@@ -351,6 +415,8 @@ def _counts(tally: _Tally) -> dict[str, Any]:
         "diameter_ropes": len(tally.diameter_error_pct),
         "diameter_unanswered": tally.diameter_unanswered,
         "defects": {kind: {"labelled": c.tp + c.fn, "flagged": c.tp + c.fp} for kind, c in tally.defects.items()},
+        "frame_level": {"rope_in_view": vars(tally.frame_rope).copy(),
+                        "defects": {kind: {"labelled": c.tp + c.fn, "flagged": c.tp + c.fp} for kind, c in tally.frame_defects.items()}},
         "undersize_by_width_px": {name: {"precision": c.precision(), "recall": c.recall(), "labelled": c.tp + c.fn, "flagged": c.tp + c.fp}
                                   for name, c in tally.undersize_by_width.items()},
     }
@@ -403,6 +469,15 @@ def format_table(evaluation: Evaluation) -> str:
         if kind == "undersize":
             lines.extend(f"      {bucket + ' px wide':<13}{_show(width['precision']):>9}  {_show(width['recall']):>6}  {width['labelled']:>8}  {width['flagged']:>7}"
                          for bucket, width in c["undersize_by_width_px"].items() if width["labelled"] or width["flagged"])
+    frame_level, frame_counts = f["frame_level"], c["frame_level"]
+    rope = frame_counts["rope_in_view"]
+    lines.append(f"  frame level      {frame_level['frames']} frames with ropes labelled: rope in view precision "
+                 f"{_show(frame_level['rope_in_view']['precision'])}  recall {_show(frame_level['rope_in_view']['recall'])}"
+                 f"   ({rope['tp']} found, {rope['fp']} false, {rope['fn']} missed)")
+    for kind, scores in frame_level["defects"].items():
+        counts = frame_counts["defects"][kind]
+        if counts["labelled"] or counts["flagged"]:
+            lines.append(f"    {kind:<14} {_show(scores['precision']):>9}  {_show(scores['recall']):>6}  {counts['labelled']:>8}  {counts['flagged']:>7}")
     lines.append(
         f"  time per frame   median {_show(f['ms_per_frame_median'], ' ms')}: recognition + distance "
         f"{_show(f['ms_per_frame_recognition_median'], ' ms')}, diameter + defects {_show(f['ms_per_frame_defects_median'], ' ms')} (one core)"

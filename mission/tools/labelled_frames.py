@@ -33,7 +33,10 @@ class FramesFolderError(Exception):
 
 @dataclass(frozen=True)
 class RopeTruth:
-    """One labelled rope; None wherever the label does not say. ``defect_kinds`` None means unknown."""
+    """One labelled rope; None wherever the label does not say. ``defect_kinds`` None means unknown.
+
+    ``strands`` and ``lay_length_mm`` are the rope's construction (a real photograph may know it where it
+    knows no distance): evaluation tells perception them as it tells the nominal diameter."""
 
     center_x_px: float | None
     left_px: float | None
@@ -42,6 +45,8 @@ class RopeTruth:
     diameter_mm: float | None
     nominal_diameter_mm: float | None
     defect_kinds: frozenset[str] | None
+    strands: int | None = None
+    lay_length_mm: float | None = None
 
 
 @dataclass(frozen=True)
@@ -56,6 +61,13 @@ class FrameLabel:
     def positions_known(self) -> bool:
         """Whether every rope in view is labelled with its axis, so detections can be scored."""
         return self.ropes is not None and all(rope.center_x_px is not None for rope in self.ropes)
+
+    @property
+    def defect_kinds(self) -> frozenset[str] | None:
+        """The defect kinds on any rope of the frame (None unless every rope's defects are labelled)."""
+        if self.ropes is None or any(rope.defect_kinds is None for rope in self.ropes):
+            return None
+        return frozenset(kind for rope in self.ropes for kind in rope.defect_kinds or ())
 
 
 def read_labels(folder: Path) -> list[FrameLabel]:
@@ -122,13 +134,19 @@ def _frame_label(line: str, where: str) -> FrameLabel:
 def _rope_truth(rope: Any, where: str) -> RopeTruth:
     if not isinstance(rope, dict):
         raise FramesFolderError(f"{where}: must be an object")
-    fields = ("center_x_px", "left_px", "right_px", "distance_cm", "diameter_mm", "nominal_diameter_mm")
+    fields = ("center_x_px", "left_px", "right_px", "distance_cm", "diameter_mm", "nominal_diameter_mm", "lay_length_mm")
     numbers = {name: _number(rope.get(name), f"{where}.{name}") for name in fields}
+    for name in ("diameter_mm", "nominal_diameter_mm", "lay_length_mm"):
+        if numbers[name] is not None and numbers[name] <= 0:
+            raise FramesFolderError(f"{where}.{name}: must be positive or null, not {numbers[name]:g}")
+    strands = rope.get("strands")
+    if strands is not None and (not isinstance(strands, int) or isinstance(strands, bool) or not 3 <= strands <= 12):
+        raise FramesFolderError(f"{where}.strands: must be a whole number 3..12 or null, not {strands!r}")
     defects = rope.get("defects")
     if defects is not None and not (isinstance(defects, list) and all(isinstance(d, dict) for d in defects)):
         raise FramesFolderError(f"{where}.defects: must be a list of objects or null")
     kinds = None if defects is None else frozenset(d.get("kind") for d in defects if d.get("kind") in DEFECT_KINDS)
-    return RopeTruth(**numbers, defect_kinds=kinds)
+    return RopeTruth(**numbers, defect_kinds=kinds, strands=strands)
 
 
 def _number(value: Any, where: str) -> float | None:
