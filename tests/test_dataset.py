@@ -11,16 +11,17 @@ import numpy as np
 import pytest
 
 from mission.tools.cli import main
-from mission.sim.dataset import ABSENT_CONTENTS, Sweep, labelled_frames, write_dataset
+from mission.sim.dataset import ABSENT_CONTENTS, RANDOMISED, Sweep, labelled_frames, write_dataset
 from mission.load.mission_file import Mission
 from mission.sim.settings import Lighting
 from mission.sim.render import Pose, render_view, rope_truth_in_view
-from mission.sim.scene import Distractor, Scene
+from mission.sim.scene import ROPE_LOOKS, Distractor, Scene
 from mission.types import CameraIntrinsics, position_class
 
 DEMO = Path(__file__).resolve().parents[1] / "missions" / "demo.yaml"
 FRAME_KEYS = {"image", "ropes", "position_class"}
-ROPE_KEYS = {"index", "center_x_px", "left_px", "right_px", "distance_cm", "diameter_mm", "nominal_diameter_mm", "defects"}
+ROPE_KEYS = {"index", "center_x_px", "left_px", "right_px", "distance_cm", "diameter_mm", "nominal_diameter_mm", "defects",
+             "strands", "lay_length_mm"}
 CAMERA_KEYS = {"width", "height", "fx", "fy", "cx", "cy"}
 CLEAN = replace(Sweep(), roll_deg=0.0, blur_share=0.0, noise_levels=(0.0,), jpeg_quality=None, torch_factor=(1.0, 1.0),
                 absent_share=0.0, distractor_share=0.0, defect_share=0.0)
@@ -141,3 +142,59 @@ def test_cli_writes_640x360_frames_through_set_overrides_and_refuses_an_existing
     assert capsys.readouterr().err.count("\n") == 1
     with pytest.raises(SystemExit):
         main(["dataset", str(DEMO)])
+
+
+def test_randomised_frames_draw_their_camera_construction_and_look_and_say_so() -> None:
+    """Each frame of the randomised sweep has its own field of view (in its label), rope construction (in each
+    rope's label), width in the image, surface, light, backdrop and camera response (in sweep.jsonl)."""
+    frames = list(labelled_frames(mission(), 60, seed=2, sweep=RANDOMISED))
+    made = [frame.conditions for frame in frames]
+    assert {m["surface"] for m in made} == set(ROPE_LOOKS) and {m["light"] for m in made} == {"torch", "ambient"}
+    assert {m["backdrop"] for m in made} == {"dark", "grey", "cluttered"}
+    assert len({m["hfov_deg"] for m in made}) == 60 and all(40 <= m["hfov_deg"] <= 95 for m in made)
+    assert len({m["gamma"] for m in made}) == 60 and {m["jpeg_quality"] is None for m in made} == {True, False}
+    cameras = {frame.label["camera"]["fx"] for frame in frames}
+    assert len(cameras) == 60 and all(frame.image.shape == (240, 320, 3) for frame in frames)
+    ropes = [rope for frame in frames for rope in frame.label["ropes"]]
+    assert {rope["strands"] for rope in ropes} == {6, 7, 8, 9}
+    assert all(5.5 <= rope["lay_length_mm"] / rope["nominal_diameter_mm"] <= 8.0 for rope in ropes)
+    widths = [m["width_px"] for m in made if m["content"] == "ropes"]
+    assert min(widths) < 8 and max(widths) > 60
+
+
+def test_randomised_labels_sit_on_the_rope_whatever_its_look() -> None:
+    """Under every light, surface and backdrop the labelled envelope is where the rope is: just inside its
+    edges the image differs from just outside them (in brightness or in texture) by more than the wall
+    differs from itself a rope's width further out."""
+    checked = 0
+    for frame in labelled_frames(mission(), 40, seed=4, sweep=replace(RANDOMISED, blur_share=0.0, roll_deg=0.0, yaw_deg=0.0,
+                                                                      distractor_share=0.0)):
+        gray = frame.image.max(axis=2).astype(np.float32)
+        level, texture = gray.mean(axis=0), np.abs(np.diff(gray, axis=0)).mean(axis=0)
+
+        def contrast(a: slice, b: slice) -> float:
+            return max(abs(level[a].mean() - level[b].mean()) / max(level[b].mean(), 1.0),
+                       abs(texture[a].mean() - texture[b].mean()) / max(texture[b].mean(), 1.0))
+
+        ropes = frame.label["ropes"]
+        for i, rope in enumerate(ropes):
+            left, right = int(rope["left_px"]), int(np.ceil(rope["right_px"]))
+            width = right - left
+            clear = all(abs(other["center_x_px"] - rope["center_x_px"]) > 3 * width for j, other in enumerate(ropes) if j != i)
+            if width < 9 or left < 2 * width or right > 319 - 2 * width or not clear or rope["defects"]:
+                continue
+            rope_side, wall_side, far_wall = slice(right - width // 3, right - 2), slice(right + 2, right + width // 3), \
+                slice(right + width + 2, right + width + width // 3)
+            assert contrast(rope_side, wall_side) > contrast(far_wall, wall_side), (frame.label["image"], frame.conditions)
+            checked += 1
+    assert checked >= 5
+
+
+def test_the_cli_writes_a_randomised_folder_that_eval_reads(tmp_path: Path, capsys) -> None:
+    out = tmp_path / "randomised"
+    assert main(["dataset", str(DEMO), "--out", str(out), "--frames", "4", "--seed", "9", "--randomise"]) == 0
+    labels = read_jsonl(out / "labels.jsonl")
+    assert all(set(label["camera"]) == CAMERA_KEYS for label in labels)
+    capsys.readouterr()
+    assert main(["eval", str(out), "--pipeline", "paper", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["frames"] == 4

@@ -29,6 +29,7 @@ from mission.api import (
     plugin_catalogue,
     position_class,
 )
+from mission.sim.looks import FrameLook, Looks, draw_look
 from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
 from mission.sim.scene import Distractor, Scene
 from mission.sim.settings import Lighting, PlacedDefect, SimSettings
@@ -76,6 +77,15 @@ class Sweep:
     """Chance that a rope carries each defect kind."""
     undersize_loss: tuple[float, float] = (0.06, 0.20)
     colour_severity: tuple[float, float] = (0.4, 1.0)
+    looks: Looks | None = None
+    """The randomised mode: each frame also draws its camera's field of view, its rope's construction, width
+    in the image and surface, the light, the wall behind and the camera's response from these (``looks``);
+    ``distance_cm``, ``diameter_mm``, ``torch_factor``, ``noise_levels`` and ``jpeg_quality`` then give way
+    to it, and each label carries its camera."""
+
+
+RANDOMISED = Sweep(looks=Looks(), roll_deg=8.0)
+"""The sweep that does not flatter us: every look of ``Looks``, the ropes' outline following their strands."""
 
 
 @dataclass(frozen=True)
@@ -111,7 +121,8 @@ def labelled_frames(mission: Mission, count: int, seed: int, sweep: Sweep = Swee
             content = ABSENT_CONTENTS[math.floor(index * sweep.absent_share) % len(ABSENT_CONTENTS)]
         else:
             content = "ropes"
-        yield _labelled_frame(mission, f"{index:06d}.png", content, rng, sweep, intrinsics)
+        look = None if sweep.looks is None else draw_look(sweep.looks, SimSettings.of(mission).lighting, intrinsics.width_px, intrinsics.height_px, rng)
+        yield _labelled_frame(mission, f"{index:06d}.png", content, rng, sweep, intrinsics, look)
 
 
 def write_dataset(mission: Mission, out_dir: Path, count: int, seed: int, sweep: Sweep = Sweep()) -> int:
@@ -131,66 +142,107 @@ def write_dataset(mission: Mission, out_dir: Path, count: int, seed: int, sweep:
 
 
 def _labelled_frame(mission: Mission, name: str, content: str, rng: np.random.Generator, sweep: Sweep,
-                    intrinsics: CameraIntrinsics) -> LabelledFrame:
-    """Render one frame of the given content and label it."""
-    sensor = _draw_sensor(mission, rng, sweep)
+                    intrinsics: CameraIntrinsics, look: FrameLook | None = None) -> LabelledFrame:
+    """Render one frame of the given content (with its randomised ``look``, if any) and label it."""
+    sensor = _draw_sensor(mission, rng, sweep, look)
+    if look is not None:
+        intrinsics = look.intrinsics
     conditions: dict[str, Any] = {"image": name, "content": content}
     if content == "black":
         image = blackout_view(intrinsics, rng, sensor.noise, sensor.jpeg_quality)
         ropes: list[dict[str, Any]] = []
     else:
-        scene, pose, placed = _ropes_scene(mission, rng, sweep, intrinsics) if content == "ropes" else \
-            _empty_scene(mission, content, rng, sweep, intrinsics)
+        scene, pose, placed = _ropes_scene(mission, rng, sweep, intrinsics, look) if content == "ropes" else \
+            _empty_scene(mission, content, rng, sweep, intrinsics, look)
+        if look is not None:
+            distance_m = placed["distance_cm"] / 100
+            look = look.exposed(distance_m if content == "ropes" else None, distance_m + (0.0 if content == "wall" else look.wall_behind_m))
+            sensor = replace(sensor, lighting=look.lighting)
         image = render_view(scene, pose, intrinsics, sensor.lighting, rng, sensor.noise, sensor.jpeg_quality, sensor.blur_px)
-        ropes = [_rounded(rope) for rope in rope_truth_in_view(scene, pose, intrinsics)]
+        construction = {"strands": scene.strands, "lay_length_mm": round(1000 * scene.lay_length_m, 3)}
+        ropes = [_rounded(rope | construction) for rope in rope_truth_in_view(scene, pose, intrinsics)]
         conditions |= placed | {"yaw_deg": round(math.degrees(pose.yaw_rad), 3), "roll_deg": round(math.degrees(pose.roll_rad), 3)}
-    conditions |= {"blur_px": sensor.blur_px, "noise": sensor.noise, "jpeg_quality": sensor.jpeg_quality,
-                   "torch_power": round(sensor.lighting.torch_power, 4)}
+    if look is not None:
+        image = look.response.apply(image, rng)
+        conditions |= look.conditions()
+    else:
+        conditions |= {"noise": sensor.noise, "jpeg_quality": sensor.jpeg_quality, "torch_power": round(sensor.lighting.torch_power, 4)}
+    conditions["blur_px"] = sensor.blur_px
     label = {"image": name, "ropes": ropes, "position_class": _centre_position_class(ropes, intrinsics)}
+    if look is not None:
+        label["camera"] = camera_record(intrinsics)
     return LabelledFrame(image, label, conditions)
 
 
-def _draw_sensor(mission: Mission, rng: np.random.Generator, sweep: Sweep) -> _Sensor:
-    """Torch power, noise, JPEG quality and motion blur of one frame."""
-    lighting = SimSettings.of(mission).lighting
-    torch_power = lighting.torch_power * float(rng.uniform(*sweep.torch_factor))
-    noise = float(rng.choice(sweep.noise_levels))
-    quality = None if sweep.jpeg_quality is None else int(rng.integers(sweep.jpeg_quality[0], sweep.jpeg_quality[1] + 1))
+def _draw_sensor(mission: Mission, rng: np.random.Generator, sweep: Sweep, look: FrameLook | None) -> _Sensor:
+    """Torch power, noise, JPEG quality and motion blur of one frame (a randomised look brings its own light,
+    and its camera response adds the noise and JPEG after rendering)."""
+    if look is None:
+        lighting = SimSettings.of(mission).lighting
+        torch_power = lighting.torch_power * float(rng.uniform(*sweep.torch_factor))
+        noise = float(rng.choice(sweep.noise_levels))
+        quality = None if sweep.jpeg_quality is None else int(rng.integers(sweep.jpeg_quality[0], sweep.jpeg_quality[1] + 1))
     blur_px = None
     if rng.random() < sweep.blur_share:
         length_px = int(rng.integers(sweep.blur_px[0], sweep.blur_px[1] + 1))
         blur_px = (length_px, 1) if rng.random() < 0.5 else (1, length_px)
+    if look is not None:
+        return _Sensor(look.lighting, 0.0, None, blur_px)
     return _Sensor(lighting.model_copy(update={"torch_power": min(10.0, torch_power)}), noise, quality, blur_px)
 
 
-def _ropes_scene(mission: Mission, rng: np.random.Generator, sweep: Sweep,
-                 intrinsics: CameraIntrinsics) -> tuple[Scene, Pose, dict[str, Any]]:
+def _ropes_scene(mission: Mission, rng: np.random.Generator, sweep: Sweep, intrinsics: CameraIntrinsics,
+                 look: FrameLook | None = None) -> tuple[Scene, Pose, dict[str, Any]]:
     """A shaft of this frame's ropes (with defects near the camera's height, maybe a distractor beside them)
     and a pose aimed at one of them."""
     count = int(rng.integers(sweep.rope_count[0], sweep.rope_count[1] + 1))
-    diameter_mm = float(rng.uniform(*sweep.diameter_mm))
+    looks = sweep.looks
+    diameter_mm = float(rng.uniform(*(sweep.diameter_mm if looks is None else looks.diameter_mm)))
     spacing_mm = diameter_mm + float(rng.uniform(*sweep.gap_mm))
     z_m = _camera_height_m(mission, rng)
+    construction: dict[str, Any] = {}
+    if looks is not None:
+        strands = int(rng.integers(looks.strands[0], looks.strands[1] + 1))
+        construction = {"strands": strands, "lay_length_mm": diameter_mm * float(rng.uniform(*looks.lay_diameters))}
     ropes = mission.ropes.model_copy(update={"count": count, "nominal_diameter_mm": diameter_mm,
-                                            "reference_diameter_mm": None, "spacing_mm": spacing_mm})
+                                            "reference_diameter_mm": None, "spacing_mm": spacing_mm} | construction)
     defects = [d for rope in range(count) for d in _placed_defects(rope, z_m, rng, sweep)]
+    if look is not None and look.surface == "rouged":  # fretting dust all over: rouge wherever the rope is in view
+        defects = [d for d in defects if d.kind != "rouge"] + [PlacedDefect(rope=rope, kind="rouge", from_m=0.0, to_m=mission.building.rope_length_m + 2,
+                                                                            severity=float(rng.uniform(0.5, 0.8))) for rope in range(count)]
     frame_mission = mission.model_copy(update={"ropes": ropes, "sim": {**mission.sim, "defects": [d.model_dump() for d in defects]}})
     scene = Scene.from_mission(frame_mission, seed=int(rng.integers(2**31)))
+    if look is not None:
+        scene = replace(scene, look=look.rope_look, backdrop=look.backdrop, scalloped=True,
+                        shaft_depth_m=scene.rope_y_m + look.wall_behind_m)
     if rng.random() < sweep.distractor_share:
         scene = replace(scene, distractors=(_distractor_beside(scene, rng),))
     aimed = int(rng.integers(count))
-    distance_cm = float(rng.uniform(*sweep.distance_cm))
+    distance_cm = float(rng.uniform(*sweep.distance_cm)) if looks is None else _distance_for_width_cm(looks, diameter_mm, intrinsics, rng)
     pose = _aimed_pose(scene.rope_x_m[aimed], scene.rope_y_m, distance_cm / 100, z_m, rng, sweep, intrinsics)
     placed = {"rope_count": count, "diameter_mm": round(diameter_mm, 3), "spacing_mm": round(spacing_mm, 3),
-              "distance_cm": round(distance_cm, 3), "distractor": scene.distractors[0].kind if scene.distractors else None}
+              "distance_cm": round(distance_cm, 3), "distractor": scene.distractors[0].kind if scene.distractors else None,
+              "strands": scene.strands, "lay_length_mm": round(1000 * scene.lay_length_m, 3),
+              "width_px": round(intrinsics.fx_px * diameter_mm / (10 * distance_cm), 2)}
     return scene, pose, placed
 
 
-def _empty_scene(mission: Mission, content: str, rng: np.random.Generator, sweep: Sweep,
-                 intrinsics: CameraIntrinsics) -> tuple[Scene, Pose, dict[str, Any]]:
+def _distance_for_width_cm(looks: Looks, diameter_mm: float, intrinsics: CameraIntrinsics, rng: np.random.Generator) -> float:
+    """The distance at which the aimed rope is a width drawn log-uniformly from ``looks.rope_width_px`` (at most
+    60 % of the view), kept within ``looks.distance_cm``."""
+    low_px, high_px = looks.rope_width_px[0], min(looks.rope_width_px[1], 0.6 * intrinsics.width_px)
+    width_px = math.exp(rng.uniform(math.log(low_px), math.log(max(high_px, low_px))))
+    distance_cm = intrinsics.fx_px * diameter_mm / width_px / 10
+    return float(min(max(distance_cm, looks.distance_cm[0]), looks.distance_cm[1]))
+
+
+def _empty_scene(mission: Mission, content: str, rng: np.random.Generator, sweep: Sweep, intrinsics: CameraIntrinsics,
+                 look: FrameLook | None = None) -> tuple[Scene, Pose, dict[str, Any]]:
     """A shaft without ropes, and a pose facing its back wall or a rail or cable hanging where ropes would."""
     base = Scene.from_mission(mission, seed=int(rng.integers(2**31)))
     scene = replace(base, rope_x_m=(), strand_phase_rad=(), defects=())
+    if look is not None:
+        scene = replace(scene, backdrop=look.backdrop, shaft_depth_m=scene.rope_y_m + look.wall_behind_m)
     z_m = _camera_height_m(mission, rng)
     if content == "wall":
         distance_m = float(rng.uniform(0.1, 0.6))
@@ -290,6 +342,8 @@ def _dataset_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--frames", type=int, default=500, help="how many frames (default 500)")
     parser.add_argument("--seed", type=int, help="sweep seed (default: the mission's sim.seed)")
     parser.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="override a mission value")
+    parser.add_argument("--randomise", action="store_true",
+                        help="also draw each frame's field of view, rope construction, width, surface, light, backdrop and camera response")
 
 
 def _run_dataset(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
@@ -297,7 +351,7 @@ def _run_dataset(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
         raise UsageError(f"--frames must be at least 1, not {args.frames}")
     mission = load_mission(args.mission, plugin_catalogue(pm), overrides=args.set).mission
     seed = SimSettings.of(mission).seed if args.seed is None else args.seed
-    count = write_dataset(mission, args.out, args.frames, seed)
+    count = write_dataset(mission, args.out, args.frames, seed, RANDOMISED if args.randomise else Sweep())
     camera = mission.drone.camera
     print(f"wrote {count} labelled frames ({camera.width_px}x{camera.height_px}, seed {seed}) to {args.out}")
     return EXIT_COMPLETE

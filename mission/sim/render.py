@@ -25,14 +25,6 @@ from mission.sim.settings import Lighting
 
 TORCH_GAIN = 27.0
 """Gray level of a white Lambertian surface facing the torch at 1 m, at torch_power 1."""
-STEEL_ALBEDO = 0.8
-STEEL_SHINE = 0.6
-"""Strength of the specular-ish highlight on a strand crest facing the camera."""
-VALLEY_SHADE = 0.35
-"""Brightness of a strand valley relative to its crest."""
-LIMB_SHADE = 0.5
-"""Brightness of the rope's limb relative to its front: the strands keep some faces towards the torch."""
-WALL_ALBEDO = 0.35
 FLOOR_ALBEDO = 0.3
 WIRE_ALBEDO = 1.5
 """Broken wire ends are fresh, bright steel."""
@@ -203,6 +195,7 @@ class _Band:
     hits: _ColumnHits
     z_from_m: float
     z_to_m: float
+    radius_m: float
 
 
 def render_view(
@@ -282,15 +275,50 @@ def _torch_gain(intrinsics: CameraIntrinsics, cone_deg: float, power: float) -> 
 
 
 def _background(scene: Scene, view: _View, torch: np.ndarray, ambient: float) -> np.ndarray:
-    """The lit walls and floor (dull grey concrete), HxWx3 uint8 BGR."""
+    """The lit walls and floor (the backdrop's concrete, with its clutter if it has any), HxWx3 uint8 BGR."""
+    backdrop = scene.backdrop
     wall_depth_m, wall_facing = _wall_hits(scene, view)
-    gray = torch * (WALL_ALBEDO * wall_facing / wall_depth_m**2).astype(np.float32)[None, :]
-    _lay_floor(gray, scene, view, torch, wall_depth_m)
-    return cv2.cvtColor(cv2.convertScaleAbs(gray, beta=ambient * WALL_ALBEDO), cv2.COLOR_GRAY2BGR)
+    ambient_level = np.float32(ambient * backdrop.albedo)
+    gray = torch * (backdrop.albedo * wall_facing / wall_depth_m**2).astype(np.float32)[None, :] + ambient_level
+    if backdrop.clutter_seed is not None:
+        gray *= _clutter(view.intrinsics, float(np.median(wall_depth_m)), backdrop.clutter_seed)
+    _lay_floor(gray, scene, view, torch, wall_depth_m, ambient_level)
+    image = cv2.cvtColor(cv2.convertScaleAbs(gray), cv2.COLOR_GRAY2BGR)
+    if backdrop.tint_bgr != (1.0, 1.0, 1.0):
+        image = cv2.convertScaleAbs(image.astype(np.float32) * np.array(backdrop.tint_bgr, np.float32))
+    return image
 
 
-def _lay_floor(gray: np.ndarray, scene: Scene, view: _View, torch: np.ndarray, wall_depth_m: np.ndarray) -> None:
-    """Replace the walls by the lit floor below each wall's foot."""
+def _clutter(intrinsics: CameraIntrinsics, depth_m: float, seed: int) -> np.ndarray:
+    """A wall's albedo pattern (HxW float32, about 1) in a cluttered shaft, seen ``depth_m`` away: stains and
+    concrete grain, horizontal beams and mortar lines, brackets, and a vertical conduit or two (smooth and
+    round, a rope's shape without its strands)."""
+    rng = np.random.default_rng([seed, 0xC1])
+    height_px, width_px = intrinsics.height_px, intrinsics.width_px
+    px_per_m = intrinsics.fx_px / max(depth_m, 0.05)
+    grain = rng.normal(1.0, rng.uniform(0.03, 0.12), (height_px, width_px)).astype(np.float32)
+    pattern = cv2.GaussianBlur(grain, (0, 0), rng.uniform(0.6, 2.0))
+    stains = cv2.resize(rng.uniform(0.6, 1.4, (4, 5)).astype(np.float32), (width_px, height_px), interpolation=cv2.INTER_CUBIC)
+    pattern *= stains
+    for _ in range(int(rng.integers(0, 4))):  # beams and mortar lines across the view
+        top = int(rng.uniform(0, height_px))
+        tall = max(1, int(rng.uniform(0.005, 0.12) * px_per_m))
+        pattern[top : top + tall] *= rng.uniform(0.3, 1.8)
+    for _ in range(int(rng.integers(0, 6))):  # brackets and plates
+        x, y = int(rng.uniform(0, width_px)), int(rng.uniform(0, height_px))
+        w, h = (max(2, int(rng.uniform(0.02, 0.12) * px_per_m)) for _ in range(2))
+        pattern[y : y + h, x : x + w] *= rng.uniform(0.3, 2.0)
+    columns = np.arange(width_px, dtype=np.float32)
+    for _ in range(int(rng.integers(0, 3))):  # conduits: round, smooth, plumb
+        centre, half = rng.uniform(0, width_px), max(1.0, rng.uniform(0.0125, 0.03) * px_per_m)
+        across = np.clip(1 - ((columns - centre) / half) ** 2, 0, None)
+        shade = np.where(across > 0, rng.uniform(1.2, 2.2) * np.sqrt(across), 1.0).astype(np.float32)
+        pattern *= shade[None, :]
+    return np.clip(pattern, 0.05, None)
+
+
+def _lay_floor(gray: np.ndarray, scene: Scene, view: _View, torch: np.ndarray, wall_depth_m: np.ndarray, ambient_level: float) -> None:
+    """Replace the walls by the lit floor below each wall's foot (``ambient_level`` added to the torch's light)."""
     k = view.intrinsics
     height_m = max(view.z_m - scene.floor_z_m, 1e-3)
     foot_v_px = k.cy_px + k.fy_px * height_m / wall_depth_m
@@ -301,7 +329,7 @@ def _lay_floor(gray: np.ndarray, scene: Scene, view: _View, torch: np.ndarray, w
     down = -view.row_slope(rows)
     floor = (FLOOR_ALBEDO * down**3 / height_m**2).astype(np.float32)
     in_front = rows[:, None] > foot_v_px[None, :]
-    gray[first:] = np.where(in_front, torch[first:] * floor[:, None], gray[first:])
+    gray[first:] = np.where(in_front, torch[first:] * floor[:, None] + ambient_level, gray[first:])
 
 
 def _far_to_near(scene: Scene, view: _View) -> list[int]:
@@ -330,7 +358,7 @@ def _rope_bands(scene: Scene, view: _View, rope: int) -> list[_Band]:
         columns, coverage, u_px = _column_coverage(silhouette.left_px, silhouette.right_px, view.intrinsics.width_px)
         if columns.size:
             hits = _hit_rope(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m, u_px)
-            bands.append(_Band(rope, columns, coverage, hits, z0_m, z1_m))
+            bands.append(_Band(rope, columns, coverage, hits, z0_m, z1_m, radius_m))
     return bands
 
 
@@ -374,24 +402,56 @@ def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: list[_Band
     rows = np.arange(view.intrinsics.height_px)
     depth_m = np.concatenate([band.hits.depth_m for band in bands])
     z_m = (view.z_m + view.row_slope(rows)[:, None] * depth_m[None, :]).astype(np.float32)
-    gray = _rope_gray(scene, view, bands, z_m, torch[:, np.concatenate([band.columns for band in bands])])
-    gray += np.float32(ambient * STEEL_ALBEDO)
+    gray = _rope_gray(scene, view, bands, z_m, torch[:, np.concatenate([band.columns for band in bands])], ambient)
     np.minimum(gray, 255.0, out=gray)
     start = 0
     for band in bands:
         part = slice(start, start + band.columns.size)
         start = part.stop
         band_z_m = z_m[:, part]
-        weight = band.coverage.astype(np.float32)[None, :] * ((band_z_m >= band.z_from_m) & (band_z_m < band.z_to_m))
+        coverage = _scalloped_coverage(scene, view, band, rows) if scene.scalloped else band.coverage.astype(np.float32)[None, :]
+        weight = coverage * ((band_z_m >= band.z_from_m) & (band_z_m < band.z_to_m))
         colour = _surface_colour(scene, band.rope, band_z_m, band.hits.azimuth_rad)
         region = image[:, band.columns[0]:band.columns[-1] + 1].astype(np.float32)
         region += weight[:, :, None] * (gray[:, part, None] * colour - region)
         image[:, band.columns[0]:band.columns[-1] + 1] = region + 0.5
 
 
-def _rope_gray(scene: Scene, view: _View, bands: list[_Band], z_m: np.ndarray, torch: np.ndarray) -> np.ndarray:
-    """Brightness of the ropes' surface: Lambertian strands with dark valleys and a highlight on each crest
-    facing the torch; the helical strands (``strands`` of them, one turn per lay length) run around the axis."""
+def _scalloped_coverage(scene: Scene, view: _View, band: _Band, rows: np.ndarray) -> np.ndarray:
+    """The share of each pixel (rows x band columns) inside a rope's strand outline: on each side, a strand at
+    the limb reaches the envelope, two strands either side of it reach ``R_p cos(pi / n) + r_s`` (strand radius
+    ``r_s``, the strands' centres on a circle ``R_p = R - r_s``; ``n`` strands touching)."""
+    radius_m = band.radius_m
+    sin_half = math.sin(math.pi / scene.strands)
+    strand_m = radius_m * sin_half / (1 + sin_half)
+    centres_m = radius_m - strand_m
+    axis_x, axis_y = scene.rope_x_m[band.rope], scene.rope_y_m
+    right_m, forward_m = view.to_camera(axis_x, axis_y)
+    facing_az = math.atan2(view.x_m - axis_x, -(view.y_m - axis_y))
+    z_rows = (view.z_m + view.row_slope(rows) * forward_m).astype(np.float32)
+    twist = scene.strands * 2 * math.pi / scene.lay_length_m
+    outline = {}
+    for side in (-1, 1):
+        phase = scene.strands * (facing_az + side * math.pi / 2) + scene.strand_phase_rad[band.rope] - twist * z_rows
+        off_limb = np.abs(np.mod(phase + math.pi, 2 * math.pi) - math.pi) / scene.strands
+        outline[side] = (centres_m * np.cos(off_limb) + strand_m)[:, None]
+    k = view.intrinsics
+    distance_m = math.hypot(right_m, forward_m)
+    bearing_rad = math.atan2(right_m, forward_m)
+    ray_rad = np.arctan((np.stack([band.columns - 0.5, band.columns + 0.5]) - k.cx_px) / k.fx_px)
+    offset_m = distance_m * np.sin(ray_rad - bearing_rad)  # perpendicular miss of each pixel edge's ray, right positive
+    near_m, far_m = np.minimum(np.abs(offset_m[0]), np.abs(offset_m[1])), np.maximum(np.abs(offset_m[0]), np.abs(offset_m[1]))
+    straddles = offset_m[0] * offset_m[1] < 0
+    near_m = np.where(straddles, 0.0, near_m)[None, :]
+    span_m = np.maximum(far_m[None, :] - near_m, 1e-9)
+    side_outline = np.where((offset_m[0] + offset_m[1] >= 0)[None, :], outline[1], outline[-1])
+    return np.clip((side_outline - near_m) / span_m, 0.0, 1.0).astype(np.float32)
+
+
+def _rope_gray(scene: Scene, view: _View, bands: list[_Band], z_m: np.ndarray, torch: np.ndarray, ambient: float) -> np.ndarray:
+    """Brightness of the ropes' surface under the torch and the ambient light: Lambertian strands with dark
+    valleys and a highlight on each crest facing the camera (``scene.look``); the helical strands
+    (``strands`` of them, one turn per lay length) run around the axis."""
     per_column = {name: np.concatenate([getattr(band.hits, name) for band in bands])
                   for name in ("depth_m", "azimuth_rad", "facing", "ray_length")}
     strand_phase = np.concatenate([np.full(band.columns.size, scene.strand_phase_rad[band.rope]) for band in bands])
@@ -402,20 +462,40 @@ def _rope_gray(scene: Scene, view: _View, bands: list[_Band], z_m: np.ndarray, t
     contrast = 0.5 * np.clip(crest_period_px / 2 - 1, 0.0, 1.0)
     crest = 0.5 + contrast.astype(np.float32)[None, :] * np.cos(phase)
     crest_4 = np.square(np.square(crest))
-    spread = per_column["ray_length"] / depth_m**2
-    lit = spread * (LIMB_SHADE + (1 - LIMB_SHADE) * facing)
-    valley = (STEEL_ALBEDO * VALLEY_SHADE * lit).astype(np.float32)
-    ridge = (STEEL_ALBEDO * (1 - VALLEY_SHADE) * lit).astype(np.float32)
-    shine = (STEEL_SHINE * spread * facing**4).astype(np.float32)
-    return torch * (valley + ridge * crest + shine * crest_4)
+    look = scene.look
+    crest_k = crest_4 if look.shine_power == 4 else crest ** np.float32(look.shine_power)
+    shaded = look.limb_shade + (1 - look.limb_shade) * facing
+    valley = (look.albedo * look.valley_shade * shaded).astype(np.float32)
+    ridge = (look.albedo * (1 - look.valley_shade) * shaded).astype(np.float32)
+    shine = (look.shine * facing**4).astype(np.float32)
+    surface = valley + ridge * crest + shine * crest_k
+    if look.wires and look.wire_depth > 0:
+        surface *= _wire_stripes(scene, view, per_column["azimuth_rad"], strand_phase, depth_m, z_m)
+    spread = (per_column["ray_length"] / depth_m**2).astype(np.float32)
+    return (torch * spread + np.float32(ambient)) * surface
+
+
+def _wire_stripes(scene: Scene, view: _View, azimuth_rad: np.ndarray, strand_phase: np.ndarray, depth_m: np.ndarray,
+                  z_m: np.ndarray) -> np.ndarray:
+    """The fine stripes of the outer wires (rows x columns, 1 on a wire's crown): ``wires`` per strand around
+    the rope, leaning a fifth as much as the strands against the other hand (a regular lay), faded where they
+    are finer than two pixels."""
+    look = scene.look
+    count = look.wires * scene.strands
+    twist = np.float32(-0.2 * count * 2 * math.pi / scene.lay_length_m)
+    phase = (count * azimuth_rad + look.wires * strand_phase).astype(np.float32)[None, :] - twist * z_m
+    period_px = view.intrinsics.fx_px * 2 * math.pi * scene.nominal_radius_m / count / depth_m
+    contrast = (look.wire_depth * np.clip(period_px / 2 - 1, 0.0, 1.0)).astype(np.float32)[None, :]
+    return 1 - contrast * (0.5 - 0.5 * np.cos(phase))
 
 
 def _surface_colour(scene: Scene, rope: int, z_m: np.ndarray, azimuth_rad: np.ndarray) -> np.ndarray:
-    """BGR tint (max 1) of the rope surface: steel, or per pixel where rust or rouge patches are in view."""
+    """BGR tint (max 1) of the rope surface: its look's, or per pixel where rust or rouge patches are in view."""
+    steel = np.array(scene.look.tint_bgr, np.float32)
     patches = [d for d in scene.defects_on(rope, ("rust", "rouge")) if d.from_m <= z_m.max() and d.to_m >= z_m.min()]
     if not patches:
-        return STEEL_BGR
-    colour = np.broadcast_to(STEEL_BGR, z_m.shape + (3,)).copy()
+        return steel
+    colour = np.broadcast_to(steel, z_m.shape + (3,)).copy()
     for patch in patches:
         inside = (z_m >= patch.from_m) & (z_m <= patch.to_m) & patch.covers_azimuth(azimuth_rad)[None, :]
         strength = np.float32(patch.severity) * inside

@@ -74,8 +74,52 @@ class SceneDefect:
 
 
 @dataclass(frozen=True)
+class RopeLook:
+    """How a rope's surface returns light: a strand's crest against its valley, its limb against its front, and
+    the highlight on each crest (``shine`` times a Lambertian crest, sharpened by ``shine_power``). The
+    default is bright new steel, what flights render."""
+
+    albedo: float = 0.8
+    valley_shade: float = 0.35
+    """Brightness of a strand valley relative to its crest."""
+    limb_shade: float = 0.5
+    """Brightness of the rope's limb relative to its front: the strands keep some faces towards the light."""
+    shine: float = 0.6
+    shine_power: int = 4
+    tint_bgr: tuple[float, float, float] = (0.94, 0.97, 1.0)
+    wires: int = 0
+    """Outer wires per strand whose fine stripes show (0: none), nearly along the rope as in a regular lay."""
+    wire_depth: float = 0.0
+    """How much darker the groove between two wires is than a wire's crown."""
+
+
+ROPE_LOOKS: dict[str, RopeLook] = {
+    "new": RopeLook(),
+    "shiny": RopeLook(albedo=0.6, valley_shade=0.25, shine=1.8, shine_power=16),
+    "dull": RopeLook(albedo=0.5, valley_shade=0.6, limb_shade=0.65, shine=0.05),
+    "greased": RopeLook(albedo=0.16, valley_shade=0.3, shine=1.2, shine_power=12, tint_bgr=(0.8, 0.88, 1.0)),
+    "rouged": RopeLook(albedo=0.45, valley_shade=0.45, shine=0.15, tint_bgr=(0.45, 0.5, 0.9)),
+}
+"""The surfaces a randomised sweep draws from (a rouged rope is red-brown with fretting dust all over)."""
+
+
+@dataclass(frozen=True)
+class Backdrop:
+    """What the view shows behind the ropes: the shaft's walls (``albedo``, ``tint_bgr``), and for a cluttered
+    shaft ``clutter_seed`` draws brackets, beams, pipes and stains on them."""
+
+    albedo: float = 0.35
+    tint_bgr: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    clutter_seed: int | None = None
+
+
+@dataclass(frozen=True)
 class Scene:
-    """Everything the renderer and the collision check need to know about the shaft."""
+    """Everything the renderer and the collision check need to know about the shaft.
+
+    ``look`` and ``backdrop`` are how it looks (flights keep the defaults); with ``scalloped`` the ropes'
+    outline follows their strands (a crest at the limb reaches the envelope, two strands beside it fall short
+    of it), as a real rope's does, where the default renders the envelope's cylinder."""
 
     shaft_width_m: float
     shaft_depth_m: float
@@ -90,6 +134,9 @@ class Scene:
     defects: tuple[SceneDefect, ...]
     floor_z_m: float = FLOOR_Z_M
     distractors: tuple[Distractor, ...] = ()
+    look: RopeLook = RopeLook()
+    backdrop: Backdrop = Backdrop()
+    scalloped: bool = False
 
     @classmethod
     def from_mission(cls, mission: Mission, seed: int | None = None) -> "Scene":

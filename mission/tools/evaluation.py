@@ -271,7 +271,7 @@ def evaluate_with_counts(frames_dir: Path, pipeline: Pipeline, undersize_pct: fl
     with one_opencv_thread():
         for seq, label in enumerate(labels):
             image = read_image(frames_dir, label)
-            frame = Frame(image, 0.0, seq, image_intrinsics(camera, image, label.image))
+            frame = Frame(image, 0.0, seq, image_intrinsics(label.camera or camera, image, label.image))
             bound = pipelines.for_frame(label)
             reference_mm = bound.ropes.reference_diameter_mm or bound.ropes.nominal_diameter_mm
             _score_frame(tally, label, frame, read_frame(bound, frame), reference_mm)

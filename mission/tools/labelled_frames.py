@@ -56,6 +56,8 @@ class FrameLabel:
     image: str
     ropes: tuple[RopeTruth, ...] | None
     position_class: int | None
+    camera: CameraIntrinsics | None = None
+    """This image's camera, where the folder mixes cameras (it overrides ``camera.json``)."""
 
     @property
     def positions_known(self) -> bool:
@@ -89,12 +91,16 @@ def read_camera(folder: Path) -> CameraIntrinsics | None:
     path = Path(folder) / CAMERA_FILE
     if not path.is_file():
         return None
-    record = _json_object(path.read_text(encoding="utf-8"), str(path))
+    return _camera(_json_object(path.read_text(encoding="utf-8"), str(path)), str(path))
+
+
+def _camera(record: Any, where: str) -> CameraIntrinsics:
+    """The intrinsics of a ``camera.json`` object (or a label's ``camera``); raises ``FramesFolderError``."""
     try:
         return CameraIntrinsics(int(record["width"]), int(record["height"]), float(record["fx"]),
                                 float(record["fy"]), float(record["cx"]), float(record["cy"]))
     except (KeyError, TypeError, ValueError) as exc:
-        raise FramesFolderError(f"{path}: needs numbers width, height, fx, fy, cx, cy ({type(exc).__name__}: {exc})") from None
+        raise FramesFolderError(f"{where}: needs numbers width, height, fx, fy, cx, cy ({type(exc).__name__}: {exc})") from None
 
 
 def read_image(folder: Path, label: FrameLabel) -> np.ndarray:
@@ -107,7 +113,8 @@ def read_image(folder: Path, label: FrameLabel) -> np.ndarray:
 
 
 def image_intrinsics(camera: CameraIntrinsics | None, image: np.ndarray, name: str) -> CameraIntrinsics:
-    """The camera of one image: ``camera.json``'s (which must fit the image), else the AR.Drone's fields of view."""
+    """The camera of one image: its label's or ``camera.json``'s (which must fit the image), else the AR.Drone's
+    fields of view."""
     height_px, width_px = image.shape[:2]
     if camera is None:
         return CameraIntrinsics.from_fov(width_px, height_px, ARDRONE_HFOV_DEG, ARDRONE_VFOV_DEG)
@@ -128,7 +135,8 @@ def _frame_label(line: str, where: str) -> FrameLabel:
     if klass is not None and (not isinstance(klass, int) or isinstance(klass, bool) or not 0 <= klass <= 6):
         raise FramesFolderError(f"{where}: \"position_class\" must be 0..6 or null")
     truths = None if ropes is None else tuple(_rope_truth(rope, f"{where}: ropes[{i}]") for i, rope in enumerate(ropes))
-    return FrameLabel(image, truths, klass)
+    camera = record.get("camera")
+    return FrameLabel(image, truths, klass, None if camera is None else _camera(camera, f"{where}: camera"))
 
 
 def _rope_truth(rope: Any, where: str) -> RopeTruth:

@@ -62,7 +62,7 @@ def white_px_samples(frames_dir: Path, pipeline: Pipeline) -> tuple[np.ndarray, 
     white_px, distance_cm = [], []
     for label in ranged:
         image = read_image(frames_dir, label)
-        frame = Frame(image, 0.0, 0, image_intrinsics(camera, image, label.image))
+        frame = Frame(image, 0.0, 0, image_intrinsics(label.camera or camera, image, label.image))
         detections = pipeline.find_ropes(frame, None)
         for t, d in match_ropes(label.ropes or (), detections):
             truth_cm = label.ropes[t].distance_cm
