@@ -81,6 +81,11 @@ class Settings(DefaultOptions):
         return self.lay_length_mm / 1000 / self.strands
 
     @property
+    def told_strands(self) -> int | None:
+        """The strands, if ``ropes`` told them."""
+        return self.strands if self.construction_told else None
+
+    @property
     def pitch_ratio_range(self) -> tuple[float, float]:
         """Strand pitch over rope diameter to look for: about the told construction's (a thin section raises
         it), else any rope's (lay 5.5 to 8 diameters over 6 to 9 strands, with a margin)."""

@@ -17,14 +17,14 @@ import numpy as np
 from mission.api import CameraIntrinsics, Frame, RopeDetection, position_class
 from plugins.default.aligned import AlignedRope, align_rope
 from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge, right_edge
-from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px, distance_from_period_m,
-                                      width_range_px)
+from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px,
+                                      distance_from_period_m)
 from plugins.default.options import Settings
-from plugins.default.profiles import bright_runs, strip_profiles, wall_tophat
-from plugins.default.strands import StrandTexture, strand_texture
+from plugins.default.proposals import LEVEL_SLOPE, rope_lines, view_slope
+from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
-                                      textured_runs, wall_texture)
-from plugins.default.tracks import RopeLine, border_lines_levelled, chain_runs, merge_collinear
+                                      wall_texture)
+from plugins.default.tracks import RopeLine
 
 CLIPPED_LEVEL = 230
 """A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""
@@ -49,10 +49,6 @@ TEXTURELESS_SCORE = 0.5
 """Score of a rope recognised without its strands (clipped or blurred): a textured one scores its SNR / 100."""
 GUESSED_WIDTH = 1.5
 """Width of a lone border-cut rope without strands, in widths of the part in view (see ``_guessed_band``)."""
-JOIN_PX = 3.0
-"""How far a run may lie from its chain's prediction in the next strip."""
-TEXTURED_MIN_PX = 8
-"""Narrowest rope looked for by its texture (narrower ones are found as bright bands only)."""
 TEXTURED_MARGIN = 0.3
 """Columns of wall kept either side of a rope found by its texture, in its widths (its run's width is rough)."""
 GAP_WALL = (1.5, 1.5)
@@ -61,8 +57,6 @@ GAP_FRACTION = 0.1
 """A run of such columns this long, in widths of the band (or 2 px), is: a wide rope's dark valleys are shorter."""
 TEXTURED, RICHLY_TEXTURED = (3.0, 5.0), (5.0, 10.0)
 """(times, levels) a band found by its texture must be above the wall's: with a strand period, and without."""
-STEEPEST_SLOPE = 0.35
-"""Steepest lean of a rope line, in columns per row (19 degrees: a rolled camera; ropes hang plumb)."""
 ADJACENT_PX, ADJACENT_FRACTION = 3.0, 0.05
 """A bright band this close to a textured band's edge (px, or fraction of its width) is on that rope: the limb's
 highlight may lie outside the texture's edge."""
@@ -115,31 +109,33 @@ class _Candidate:
         return self.left is not None and self.right is not None
 
 
-def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings) -> list[RopeBand]:
+def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: float | None = None) -> list[RopeBand]:
     """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, and textured bands of
-    any brightness where no bright one was found."""
+    any brightness where no bright one was found. ``slope`` is the view's lean if known (columns per row:
+    ``tan`` of the camera's roll), else it is found."""
     camera = frame.intrinsics
     textures = texture_profiles(gray)
-    bright = [c for line in rope_lines(gray, options, camera) for c in [_candidate(frame.image, gray, line, options, camera)] if c is not None]
-    textured = [c for line in textured_lines(textures, gray.shape[0]) if not _seen_bright(line, bright)
-                for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
-    candidates = _one_per_rope(bright, textured, textures, gray.shape[0])
+    if slope is None:
+        candidates = _candidates(frame.image, gray, textures, options, camera, 0.0)
+        slope = view_slope([c.aligned.line for c in candidates])
+        if abs(slope) >= LEVEL_SLOPE:
+            candidates = _candidates(frame.image, gray, textures, options, camera, slope)
+    else:
+        candidates = _candidates(frame.image, gray, textures, options, camera, slope)
     radius_m = _rope_radius_m(candidates, options, camera)
     depth_m = _forward_depth_m(candidates, options, camera)
     bands = [band for c in candidates for band in [_rope_band(c, radius_m, depth_m, options, camera)] if band is not None]
     return sorted(bands, key=lambda band: band.center_px)
 
 
-def rope_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics) -> list[RopeLine]:
-    """Straight bright bands no wider than a rope can be, seen in at least ``min_strips`` strips."""
-    height_px = gray.shape[0]
-    widest_px = width_range_px(options, camera)[1]
-    runs = bright_runs(wall_tophat(strip_profiles(gray, options.strips), int(math.ceil(widest_px)) + 2), options.band_contrast_min)
-    keep = (runs.width_px >= 1.5) & (runs.width_px <= widest_px)
-    runs = runs.subset(keep)
-    strip_rows = height_px / options.strips
-    lines = [line for line in merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px) if line.strips >= options.min_strips]
-    return border_lines_levelled(lines, camera.width_px, JOIN_PX)
+def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
+                slope: float) -> list[_Candidate]:
+    """The bands that look like ropes, one per rope, found in the view sheared upright by ``slope``."""
+    bright_lines, textured_lines = rope_lines(gray, textures, options, camera, slope)
+    bright = [c for line in bright_lines for c in [_candidate(image, gray, line, options, camera)] if c is not None]
+    textured = [c for line in textured_lines if not _seen_bright(line, bright)
+                for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
+    return _one_per_rope(bright, textured, textures, gray.shape[0])
 
 
 def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
@@ -161,8 +157,7 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera, ramp_px))
     clipped = (texture.modulation <= FLAT_MODULATION and clipped_fraction(image, line, columns.size) >= CLIPPED_FRACTION
                and dark_beside(profile, left, right))
-    textured = (texture.period_px is not None and texture.snr >= options.texture_snr_min
-                and texture.modulation >= options.texture_modulation_min and not clipped)
+    textured = strands_show(texture, line.width_px if left is None or right is None else right - left, options) and not clipped
     whole = left is not None and right is not None
     round_ = (not (textured or clipped) and whole
               and limb_darkening(profile, left, right) >= options.roundness_min and stands_out(profile))
@@ -173,6 +168,16 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
     return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px)
+
+
+def strands_show(texture: StrandTexture, width_px: float, options: Settings) -> bool:
+    """Whether the texture of a band ``width_px`` wide is a measure of its strand pitch: a strong period, and
+    either enough modulation (JPEG's blocks give a weak period of their own) or crests that advance across
+    the columns as helical strands' do (``is_helical``)."""
+    if texture.period_px is None or texture.snr < options.texture_snr_min:
+        return False
+    helical = is_helical(texture, width_px, options.told_strands)
+    return helical or (texture.prominence >= PROMINENCE and texture.modulation >= options.texture_modulation_min)
 
 
 def edges_in_view(profile: np.ndarray, origin_px: float, width_px: int) -> tuple[Edge | None, Edge | None]:
@@ -348,14 +353,6 @@ def limb_darkening(profile: np.ndarray, left: float, right: float) -> float:
     return 1.0 - (float(outer.mean()) - wall) / max(float(middle.mean()) - wall, 1e-6)
 
 
-def textured_lines(textures: np.ndarray, height_px: int) -> list[RopeLine]:
-    """Straight runs of textured columns, at least ``TEXTURED_MIN_PX`` wide, seen in at least two strips."""
-    runs = textured_runs(textures, TEXTURED_MIN_PX)
-    strip_rows = height_px / textures.shape[0]
-    lines = merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
-    return [line for line in lines if line.strips >= 2 and abs(line.slope) <= STEEPEST_SLOPE]
-
-
 def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
     """The band along a textured line if it is a rope: smooth wall beside it, the texture filling it edge to edge,
     and either the strand period or texture far above the wall's. Its edges are the brightness edges of a band
@@ -379,7 +376,7 @@ def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, cam
     columns = face_columns(aligned, line.width_px if left is None or right is None else right - left, left, right)
     columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
     strands = strand_texture(aligned.pixels[:, columns], _period_range_px(aligned, left, right, options, camera))
-    periodic = strands.period_px is not None and strands.snr >= options.texture_snr_min and strands.modulation >= options.texture_modulation_min
+    periodic = strands_show(strands, line.width_px if left is None or right is None else right - left, options)
     if not _textured_above_wall(texture, left, right, seen, TEXTURED if periodic else RICHLY_TEXTURED):
         return None
     if not periodic:

@@ -23,6 +23,13 @@ LOBE_BINS = 4
 """Unpadded bins either side of a peak where a windowed sinusoid's power has fallen far off."""
 PROMINENCE = 4.0
 """How much stronger than both shoulders a strand peak must be."""
+HELICAL_PROMINENCE = 2.0
+"""... or this much, if its crests advance across the columns as strands do (``is_helical``); no peak below it."""
+HELIX_MIN = 0.8
+"""Coherence of the column-to-column phase advance of a helical texture."""
+ADVANCE_RATIO = (0.55, 1.8)
+"""The measured phase advance over the helical ``2 n / width`` that counts as strands (ropes: 0.8 to 1.3)."""
+STRANDS_ANY = (6, 9)
 
 
 @dataclass(frozen=True)
@@ -40,6 +47,15 @@ class StrandTexture:
     modulation: float
     column_frequency: np.ndarray
     column_weight: np.ndarray
+    prominence: float = 0.0
+    """The peak's power over the larger of its shoulders ``LOBE_BINS`` away (a slope, the leak of a brightness
+    step, has no prominent peak)."""
+    helix: float = 0.0
+    """How consistently the peak's phase advances from column to column (0..1): the strands run diagonally, so
+    neighbouring columns see their crests a fixed number of rows apart; JPEG's blocks and a wall's mortar
+    lines are level (no advance), noise has no consistent advance."""
+    advance_rad: float = 0.0
+    """The peak's mean phase advance per column, in radians."""
 
 
 def strand_texture(columns: np.ndarray, period_range_px: tuple[float, float]) -> StrandTexture:
@@ -75,11 +91,42 @@ def strand_texture(columns: np.ndarray, period_range_px: tuple[float, float]) ->
     snr = peak_power / max(floor_median, 1e-9)
     lobe = LOBE_BINS * PAD_FACTOR
     shoulders = max(float(total[max(0, peak - lobe)]), float(total[min(total.size - 1, peak + lobe)]))
-    if peak_power < PROMINENCE * shoulders:  # a slope (a brightness step's leak), not a line: no pitch
-        return StrandTexture(None, snr, modulation, none, none)
+    helix, advance = _phase_advance(real[:, peak], imaginary[:, peak])
+    prominence = peak_power / max(shoulders, 1e-9)
+    if prominence < HELICAL_PROMINENCE:  # a slope (a brightness step's leak), not a line: no pitch
+        return StrandTexture(None, snr, modulation, none, none, prominence, helix, advance)
     column_frequency = (peak + _parabola_shift(power[:, peak - 1 : peak + 2].T.astype(np.float64))) / size
     summed_frequency = (peak + _parabola_shift_1(*(float(v) for v in total[peak - 1 : peak + 2]))) / size
-    return StrandTexture(1.0 / summed_frequency, snr, modulation, column_frequency, power[:, peak].astype(np.float64))
+    return StrandTexture(1.0 / summed_frequency, snr, modulation, column_frequency, power[:, peak].astype(np.float64), prominence,
+                         helix, advance)
+
+
+def is_helical(texture: StrandTexture, width_px: float, strands: int | None) -> bool:
+    """Whether a texture's crests advance from column to column as ``strands`` helical strands' do on a rope
+    ``width_px`` wide: a strand crest across the face climbs lay / (pi d) rows per column, one strand pitch
+    per period, so the phase advances ``2 n / width_px`` per column (the face columns' mean is a little more,
+    the limbs being foreshortened), whatever the rope's size, distance or look. With the strands unknown, any
+    of 6 to 9. A rope too narrow for the advance to stay below half a turn per column cannot show it."""
+    expected = 2 * (strands or STRANDS_ANY[1]) / max(width_px, 1e-6)
+    if texture.helix < HELIX_MIN or expected * ADVANCE_RATIO[1] >= math.pi:
+        return False
+    ratio = abs(texture.advance_rad) * width_px / 2
+    low, high = (ADVANCE_RATIO[0] * strands, ADVANCE_RATIO[1] * strands) if strands else (ADVANCE_RATIO[0] * STRANDS_ANY[0], ADVANCE_RATIO[1] * STRANDS_ANY[1])
+    return low <= ratio <= high
+
+
+def _phase_advance(real: np.ndarray, imaginary: np.ndarray) -> tuple[float, float]:
+    """(coherence 0..1, mean advance in rad) of the phase from each column's peak to the next one's."""
+    if real.size < 2:
+        return 0.0, 0.0
+    # z[c + 1] * conj(z[c]) for the complex peaks z = real + i imaginary
+    cross_re = real[1:] * real[:-1] + imaginary[1:] * imaginary[:-1]
+    cross_im = imaginary[1:] * real[:-1] - real[1:] * imaginary[:-1]
+    total_re, total_im = float(cross_re.sum()), float(cross_im.sum())
+    magnitude = float(np.sqrt(cross_re * cross_re + cross_im * cross_im).sum())
+    if magnitude <= 0:
+        return 0.0, 0.0
+    return math.hypot(total_re, total_im) / magnitude, math.atan2(total_im, total_re)
 
 
 def _high_passed(rows_of_columns: np.ndarray, longest_px: float) -> np.ndarray:

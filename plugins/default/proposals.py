@@ -1,0 +1,91 @@
+"""Where ropes may be: straight lines of bright bands and of textured bands, found in a level view.
+
+Ropes hang plumb, so a camera's roll leans every rope alike by the same slope (columns per row, ``tan``
+of the roll). Strip profiles average each column over a strip of rows, which smears a leaning narrow rope
+across several columns; so the view is sheared upright by the lean (the drone's roll, or the lean of the
+narrow ropes a first look found: ``view_slope``), and the lines found in it are leaned back.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+
+import cv2
+import numpy as np
+
+from mission.types import CameraIntrinsics
+from plugins.default.geometry import width_range_px
+from plugins.default.options import Settings
+from plugins.default.profiles import bright_runs, strip_profiles, wall_tophat
+from plugins.default.textured import texture_profiles, textured_runs
+from plugins.default.tracks import RopeLine, border_lines_levelled, chain_runs, merge_collinear
+
+JOIN_PX = 3.0
+"""How far a run may lie from its chain's prediction in the next strip."""
+TEXTURED_MIN_PX = 8
+"""Narrowest rope looked for by its texture (narrower ones are found as bright bands only)."""
+STEEPEST_SLOPE = 0.35
+"""Steepest lean of a rope line, in columns per row (19 degrees: a rolled camera; ropes hang plumb)."""
+LEVEL_SLOPE = 0.02
+"""A lean below this (a pixel over 50 rows) is not worth shearing the view for."""
+LEANING_STRIPS = 5
+"""Strips a rope's line must span for its lean to be believed."""
+NARROW_PX = 24
+"""Widest rope whose line's lean is the view's."""
+
+
+def rope_lines(gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
+               slope: float) -> tuple[list[RopeLine], list[RopeLine]]:
+    """(bright lines, textured lines) in ``gray`` (``textures``: its ``texture_profiles``), found in the view
+    sheared upright by ``slope``."""
+    if abs(slope) < LEVEL_SLOPE:
+        return bright_lines(gray, options, camera), textured_lines(textures, gray.shape[0])
+    upright = sheared(gray, slope)
+    bright, textured = bright_lines(upright, options, camera), textured_lines(texture_profiles(upright), gray.shape[0])
+    return [_leaned(line, slope) for line in bright], [_leaned(line, slope) for line in textured]
+
+
+def view_slope(lines: list[RopeLine]) -> float:
+    """The lean of the view from the lines of narrow ropes found in it (a wide rope's line follows its strands'
+    highlights more than its edges): their median slope, 0 without any."""
+    narrow = [line.slope for line in lines if line.strips >= LEANING_STRIPS and line.width_px <= NARROW_PX]
+    return float(statistics.median(narrow)) if narrow else 0.0
+
+
+def sheared(gray: np.ndarray, slope: float) -> np.ndarray:
+    """``gray`` with each row shifted so that a line leaning by ``slope`` through the middle row stands upright."""
+    middle = float(gray.shape[0] // 2)
+    shear = np.float32([[1.0, slope, -slope * middle], [0.0, 1.0, 0.0]])
+    return cv2.warpAffine(gray, shear, (gray.shape[1], gray.shape[0]), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                          borderMode=cv2.BORDER_REPLICATE)
+
+
+def _leaned(line: RopeLine, slope: float) -> RopeLine:
+    """A line of the upright view back in the leaning one (the shear keeps the middle row)."""
+    return RopeLine(line.centre_px, line.slope + slope, line.middle_row_px, line.first_row, line.last_row, line.width_px, line.strips)
+
+
+def _level_lines(gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics) -> tuple[list[RopeLine], list[RopeLine]]:
+    return bright_lines(gray, options, camera), textured_lines(textures, gray.shape[0])
+
+
+def bright_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics) -> list[RopeLine]:
+    """Straight bright bands no wider than a rope can be, seen in at least ``min_strips`` strips."""
+    height_px = gray.shape[0]
+    widest_px = width_range_px(options, camera)[1]
+    runs = bright_runs(wall_tophat(strip_profiles(gray, options.strips), int(math.ceil(widest_px)) + 2), options.band_contrast_min)
+    keep = (runs.width_px >= 1.5) & (runs.width_px <= widest_px)
+    runs = runs.subset(keep)
+    strip_rows = height_px / options.strips
+    lines = [line for line in merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
+             if line.strips >= options.min_strips and abs(line.slope) <= STEEPEST_SLOPE]
+    return border_lines_levelled(lines, camera.width_px, JOIN_PX)
+
+
+def textured_lines(textures: np.ndarray, height_px: int) -> list[RopeLine]:
+    """Straight runs of textured columns, at least ``TEXTURED_MIN_PX`` wide, seen in at least two strips."""
+    runs = textured_runs(textures, TEXTURED_MIN_PX)
+    strip_rows = height_px / textures.shape[0]
+    lines = merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
+    return [line for line in lines if line.strips >= 2 and abs(line.slope) <= STEEPEST_SLOPE]
