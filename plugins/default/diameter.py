@@ -13,7 +13,7 @@ import math
 from mission.api import CameraIntrinsics
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
-from plugins.default.recognition import RopeBand, edges_in_view
+from plugins.default.recognition import RopeBand, band_edges_in_view
 
 MIN_WINDOW_ROWS = 16
 
@@ -33,9 +33,8 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     first, last = window_rows(band, distance_m, options, camera)
     if last - first < MIN_WINDOW_ROWS:  # the rope does not reach the middle row
         return None
-    profile = band.aligned.pixels[first:last].mean(axis=0)
     origin_px = band.aligned.image_column_px(0.0, band.line.middle_row_px)
-    left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
+    left_found, right_found = band_edges_in_view(band.aligned.pixels[first:last], band.polarity, origin_px, camera.width_px)
     if left_found is None or right_found is None:  # cut off by the border
         return None
     left, right = left_found.px, right_found.px

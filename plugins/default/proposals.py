@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 import statistics
+from dataclasses import dataclass
 
 import cv2
 import numpy as np
@@ -33,17 +34,34 @@ LEANING_STRIPS = 5
 """Strips a rope's line must span for its lean to be believed."""
 NARROW_PX = 24
 """Widest rope whose line's lean is the view's."""
+LIT_WALL_LEVEL = 50
+"""Median gray level of a view whose wall is lit enough for a rope to be darker than it."""
 
 
-def rope_lines(gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
-               slope: float) -> tuple[list[RopeLine], list[RopeLine]]:
-    """(bright lines, textured lines) in ``gray`` (``textures``: its ``texture_profiles``), found in the view
-    sheared upright by ``slope``."""
+@dataclass(frozen=True)
+class Proposals:
+    """The lines where ropes may be: bright bands, narrow dark bands (looked for only in front of a lit wall: a
+    rope darker than the wall needs a wall brighter than a rope; a wider one shows its texture, and a wide
+    rope's dark strand valleys are no ropes) and textured bands."""
+
+    bright: list[RopeLine]
+    dark: list[RopeLine]
+    textured: list[RopeLine]
+
+
+def rope_lines(gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float) -> Proposals:
+    """The lines in ``gray`` (``textures``: its ``texture_profiles``), found in the view sheared upright by ``slope``."""
     if abs(slope) < LEVEL_SLOPE:
-        return bright_lines(gray, options, camera), textured_lines(textures, gray.shape[0])
+        return _proposals(gray, textures, options, camera)
     upright = sheared(gray, slope)
-    bright, textured = bright_lines(upright, options, camera), textured_lines(texture_profiles(upright), gray.shape[0])
-    return [_leaned(line, slope) for line in bright], [_leaned(line, slope) for line in textured]
+    found = _proposals(upright, texture_profiles(upright), options, camera)
+    return Proposals(*([_leaned(line, slope) for line in lines] for lines in (found.bright, found.dark, found.textured)))
+
+
+def _proposals(gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics) -> Proposals:
+    lit_wall = float(np.median(gray[::4, ::4])) >= LIT_WALL_LEVEL
+    dark = [line for line in bright_lines(255 - gray, options, camera) if line.width_px <= NARROW_PX] if lit_wall else []
+    return Proposals(bright_lines(gray, options, camera), dark, textured_lines(textures, gray.shape[0]))
 
 
 def view_slope(lines: list[RopeLine]) -> float:
@@ -71,7 +89,8 @@ def _level_lines(gray: np.ndarray, textures: np.ndarray, options: Settings, came
 
 
 def bright_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics) -> list[RopeLine]:
-    """Straight bright bands no wider than a rope can be, seen in at least ``min_strips`` strips."""
+    """Straight bright bands no wider than a rope can be, seen in at least ``min_strips`` strips (dark bands in
+    the inverted view)."""
     height_px = gray.shape[0]
     widest_px = width_range_px(options, camera)[1]
     runs = bright_runs(wall_tophat(strip_profiles(gray, options.strips), int(math.ceil(widest_px)) + 2), options.band_contrast_min)

@@ -26,6 +26,8 @@ from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, tex
                                       wall_texture)
 from plugins.default.tracks import RopeLine
 
+BRIGHT, DARK, TEXTURE_EDGED = 1, -1, 0
+"""How a band's edges are found: where it rises out of the wall, sinks below it, or where its texture starts."""
 CLIPPED_LEVEL = 230
 """A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""
 CLIPPED_FRACTION = 0.5
@@ -86,6 +88,8 @@ class RopeBand:
     """The wider of its edges' ramps in view (see ``edges.Edge``): motion blur across the rope spreads them."""
     guessed: bool = False
     """Whether a side cut off by the border was guessed (no strands, no neighbours): its width is no measure."""
+    polarity: int = 1
+    """``BRIGHT``, ``DARK`` or ``TEXTURE_EDGED``: how its edges are found (the diameter finds them alike)."""
 
     @property
     def width_px(self) -> float:
@@ -103,6 +107,8 @@ class _Candidate:
     clipped: bool
     face_columns: np.ndarray
     edge_ramp_px: int
+    polarity: int
+    """``BRIGHT``, ``DARK`` or ``TEXTURE_EDGED``: how its edges were found."""
 
     @property
     def whole(self) -> bool:
@@ -131,19 +137,22 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
 def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
                 slope: float) -> list[_Candidate]:
     """The bands that look like ropes, one per rope, found in the view sheared upright by ``slope``."""
-    bright_lines, textured_lines = rope_lines(gray, textures, options, camera, slope)
-    bright = [c for line in bright_lines for c in [_candidate(image, gray, line, options, camera)] if c is not None]
-    textured = [c for line in textured_lines if not _seen_bright(line, bright)
+    lines = rope_lines(gray, textures, options, camera, slope)
+    banded = [c for line in lines.bright for c in [_candidate(image, gray, line, options, camera, BRIGHT)] if c is not None]
+    banded += [c for line in lines.dark for c in [_candidate(image, gray, line, options, camera, DARK)] if c is not None
+               and not any(_overlapping(b, *_extent_px(c)) for b in banded)]
+    textured = [c for line in lines.textured if not _seen_bright(line, banded)
                 for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
-    return _one_per_rope(bright, textured, textures, gray.shape[0])
+    return _one_per_rope(banded, textured, textures, gray.shape[0])
 
 
-def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
-    """The band along ``line`` (in ``gray``: the brightest channel) if it looks like a rope: strands, or round,
-    clipped or glaring."""
+def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics,
+               polarity: int) -> _Candidate | None:
+    """The band along ``line`` (in ``gray``: the brightest channel), brighter than the wall (``BRIGHT``) or
+    darker (``DARK``), if it looks like a rope: strands, or (bright only) round, clipped or glaring."""
     half_px = int(math.ceil(line.width_px / 2)) + WALL_MARGIN_PX
     aligned = align_rope(gray, line, half_px, line.first_row, line.last_row)
-    profile = aligned.pixels.mean(axis=0)
+    profile = aligned.pixels.mean(axis=0) if polarity == BRIGHT else 255.0 - aligned.pixels.mean(axis=0)
     origin_px = aligned.image_column_px(0.0, line.middle_row_px)
     left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
     if left_found is None and right_found is None:
@@ -158,6 +167,8 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     clipped = (texture.modulation <= FLAT_MODULATION and clipped_fraction(image, line, columns.size) >= CLIPPED_FRACTION
                and dark_beside(profile, left, right))
     textured = strands_show(texture, line.width_px if left is None or right is None else right - left, options) and not clipped
+    if polarity == DARK:  # a dark band without strands may be a cable, or the wall between two bright ropes
+        return _Candidate(aligned, left, right, texture, False, columns, ramp_px, DARK) if textured else None
     whole = left is not None and right is not None
     round_ = (not (textured or clipped) and whole
               and limb_darkening(profile, left, right) >= options.roundness_min and stands_out(profile))
@@ -167,7 +178,7 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
         return None
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
-    return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px)
+    return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px, BRIGHT)
 
 
 def strands_show(texture: StrandTexture, width_px: float, options: Settings) -> bool:
@@ -193,6 +204,15 @@ def edges_in_view(profile: np.ndarray, origin_px: float, width_px: int) -> tuple
     left = None if first > 0 and seen[0] >= half_level else left_edge(seen)
     right = None if last < profile.size - 1 and seen[-1] >= half_level else right_edge(seen)
     return tuple(None if edge is None else Edge(first + edge.px, edge.ramp_px) for edge in (left, right))
+
+
+def band_edges_in_view(pixels: np.ndarray, polarity: int, origin_px: float, width_px: int) -> tuple[Edge | None, Edge | None]:
+    """The edges of a straightened band (rows x columns) found as its ``polarity`` says: where its row-mean
+    rises out of the wall (``BRIGHT``), sinks below it (``DARK``), or where its texture starts."""
+    if polarity == TEXTURE_EDGED:
+        return texture_edges_in_view(crop_texture(pixels), origin_px, width_px)
+    profile = pixels.mean(axis=0)
+    return edges_in_view(profile if polarity == BRIGHT else 255.0 - profile, origin_px, width_px)
 
 
 def texture_edges_in_view(texture: np.ndarray, origin_px: float, width_px: int) -> tuple[Edge | None, Edge | None]:
@@ -362,7 +382,8 @@ def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, cam
     origin_px = aligned.image_column_px(0.0, line.middle_row_px)
     texture = crop_texture(aligned.pixels)
     profile = aligned.pixels.mean(axis=0)
-    if _bright_band(profile):
+    bright = _bright_band(profile)
+    if bright:
         left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
     else:
         left_found, right_found = texture_edges_in_view(texture, origin_px, camera.width_px)
@@ -382,7 +403,7 @@ def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, cam
     if not periodic:
         strands = replace(strands, period_px=None)
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
-    return _Candidate(aligned, left, right, strands, False, columns, ramp_px)
+    return _Candidate(aligned, left, right, strands, False, columns, ramp_px, BRIGHT if bright else TEXTURE_EDGED)
 
 
 def _rope_radius_m(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> float:
@@ -444,7 +465,7 @@ def _rope_band(c: _Candidate, radius_m: float, depth_m: float | None, options: S
     center_px = axis_column_px(left_px, right_px, camera)
     if not 0 <= center_px <= camera.width_px - 1:
         return None
-    return RopeBand(line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, c.edge_ramp_px)
+    return RopeBand(line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, c.edge_ramp_px, polarity=c.polarity)
 
 
 def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: CameraIntrinsics) -> RopeBand:
@@ -458,7 +479,7 @@ def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: Cam
     left_px, right_px = (seen_px, other_px) if seen_is_left else (other_px, seen_px)
     center_px = axis_column_px(left_px, right_px, camera)
     return RopeBand(c.aligned.line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, c.edge_ramp_px,
-                    guessed=True)
+                    guessed=True, polarity=c.polarity)
 
 
 def face_columns(aligned: AlignedRope, width_px: float, left: float | None = None, right: float | None = None) -> np.ndarray:
