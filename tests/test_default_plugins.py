@@ -217,7 +217,7 @@ def test_distance_with_known_spacing_and_from_a_range_sensor(plugins) -> None:
     found = pipeline.find_ropes(frame, telemetry)
     middle = matched(found, labels[1])
     bearing = math.atan((middle.center_x_px - CAMERA.cx_px) / CAMERA.fx_px)
-    assert pipeline.distance_cm(frame, middle, telemetry) == pytest.approx(25.0 / math.cos(bearing), abs=1e-6)
+    assert pipeline.distance_cm(frame, middle, telemetry) == pytest.approx(25.0 / math.cos(bearing), abs=0.3)  # fused with the width, mostly the sensor
 
 
 @pytest.mark.parametrize("distance_m", [0.15, 0.25])

@@ -45,8 +45,8 @@ def test_a_scalloped_rope_reaches_its_envelope_only_where_a_strand_is_at_the_lim
     camera = CameraIntrinsics.from_fov(320, 240, 20.0, 15.1)  # a narrow lens: the rope is 90 px wide
     [label] = rope_truth_in_view(scene, pose, camera)
     envelope_px = label["right_px"] - label["left_px"]
-    plain = row_edges_px(render_view(scene, pose, camera, lighting), 8)
-    scalloped = row_edges_px(render_view(replace(scene, scalloped=True), pose, camera, lighting), 8)
+    plain = row_edges_px(render_view(replace(scene, scalloped=False), pose, camera, lighting), 8)
+    scalloped = row_edges_px(render_view(scene, pose, camera, lighting), 8)
     sin_half = math.sin(math.pi / strands)
     dip_px = envelope_px / 2 * (1 - sin_half / (1 + sin_half)) * (1 - math.cos(math.pi / strands))
     rows = slice(20, 220)
@@ -101,7 +101,7 @@ def test_the_camera_response_darkens_corners_tints_channels_lifts_shadows_and_bl
 def test_auto_exposure_keeps_a_close_torch_lit_rope_from_clipping_whole() -> None:
     """A rope 6 cm from a torch at full power is 800 times as bright as the sweep's mid level: the look's
     exposure scales the light so its crests sit about the target, and the strands still show."""
-    scene = replace(one_rope(8, 12.0, 80.0), scalloped=True)
+    scene = one_rope(8, 12.0, 80.0)
     pose = Pose(0.0, scene.rope_y_m - 0.06, 2.0, 0.0)
     looks = Looks(lights=("torch",), torch_power=(2.0, 2.0), exposure_levels=(200.0, 200.0))
     look = draw_look(looks, Lighting(), 320, 240, np.random.default_rng(1))

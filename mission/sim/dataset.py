@@ -213,7 +213,7 @@ def _ropes_scene(mission: Mission, rng: np.random.Generator, sweep: Sweep, intri
     frame_mission = mission.model_copy(update={"ropes": ropes, "sim": {**mission.sim, "defects": [d.model_dump() for d in defects]}})
     scene = Scene.from_mission(frame_mission, seed=int(rng.integers(2**31)))
     if look is not None:
-        scene = replace(scene, look=look.rope_look, backdrop=look.backdrop, scalloped=True,
+        scene = replace(scene, look=look.rope_look, backdrop=look.backdrop,
                         shaft_depth_m=scene.rope_y_m + look.wall_behind_m)
     if rng.random() < sweep.distractor_share:
         scene = replace(scene, distractors=(_distractor_beside(scene, rng),))

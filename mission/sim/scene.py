@@ -117,9 +117,9 @@ class Backdrop:
 class Scene:
     """Everything the renderer and the collision check need to know about the shaft.
 
-    ``look`` and ``backdrop`` are how it looks (flights keep the defaults); with ``scalloped`` the ropes'
-    outline follows their strands (a crest at the limb reaches the envelope, two strands beside it fall short
-    of it), as a real rope's does, where the default renders the envelope's cylinder."""
+    ``look`` and ``backdrop`` are how it looks (flights keep the defaults); ``scalloped``, the ropes' outline
+    follows their strands (a crest at the limb reaches the envelope, two strands beside it fall short of it)
+    as a real rope's does; without it the envelope's cylinder is drawn."""
 
     shaft_width_m: float
     shaft_depth_m: float
@@ -136,7 +136,7 @@ class Scene:
     distractors: tuple[Distractor, ...] = ()
     look: RopeLook = RopeLook()
     backdrop: Backdrop = Backdrop()
-    scalloped: bool = False
+    scalloped: bool = True
 
     @classmethod
     def from_mission(cls, mission: Mission, seed: int | None = None) -> "Scene":

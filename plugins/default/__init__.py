@@ -46,8 +46,8 @@ def ropescout_estimate_distance(
     """Distance to the rope's axis in cm from the strand pitch, the rope spacing or the range sensor."""
     analysis = frame_analysis(frame, settings_for(_options(options), ropes), telemetry)
     index = analysis.band_of(detection)
-    distance_m = None if index is None else analysis.distances_m[index]
-    return None if distance_m is None else 100 * distance_m
+    reading = None if index is None else analysis.ranges[index]
+    return None if reading is None else 100 * reading.distance_m
 
 
 @hookimpl
@@ -58,9 +58,10 @@ def ropescout_measure_diameter(
     settings = settings_for(_options(options), ropes)
     analysis = frame_analysis(frame, settings)
     index = analysis.band_of(detection)
-    if index is None or not analysis.independent[index]:
+    reading = None if index is None else analysis.ranges[index]
+    if reading is None or reading.scale_m is None:  # a distance from the width would read the nominal back
         return None
-    return diameter_mm(analysis.bands[index], analysis.distances_m[index], settings, frame.intrinsics)
+    return diameter_mm(analysis.bands[index], reading.scale_m, settings, frame.intrinsics)
 
 
 @hookimpl

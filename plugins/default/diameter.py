@@ -29,7 +29,8 @@ def window_rows(band: RopeBand, distance_m: float, options: Settings, camera: Ca
 
 
 def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> float | None:
-    """Diameter over the crests in mm on the middle rows, or None if an edge does not show there."""
+    """Diameter over the crests in mm on the middle rows, or None if an edge does not show there: the mean
+    outline the edges measure over ``Settings.outline_factor`` (the strands' scallops)."""
     first, last = window_rows(band, distance_m, options, camera)
     if last - first < MIN_WINDOW_ROWS:  # the rope does not reach the middle row
         return None
@@ -40,4 +41,4 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     left, right = left_found.px, right_found.px
     chord_rad = bearing_rad(origin_px + right, camera) - bearing_rad(origin_px + left, camera)
     half_angle = chord_rad / 2 / math.hypot(1.0, band.line.slope)
-    return 2000 * distance_m * math.sin(half_angle)
+    return 2000 * distance_m * math.sin(half_angle) / options.outline_factor

@@ -9,6 +9,7 @@ mission file's defaults (``mission_file.Ropes``) are assumed.
 
 from __future__ import annotations
 
+import math
 from functools import lru_cache
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -79,6 +80,16 @@ class Settings(DefaultOptions):
     def strand_pitch_m(self) -> float:
         """Along-rope distance from one strand crest to the next."""
         return self.lay_length_mm / 1000 / self.strands
+
+    @property
+    def outline_factor(self) -> float:
+        """A stranded rope's mean outline over its crest diameter (what edges averaged over a lay measure):
+        ``n`` strands of radius ``r_s`` touching on a circle ``R_p = R - r_s`` reach the envelope ``R`` where a
+        strand is at the limb and ``R_p cos(d) + r_s`` a strand-angle ``d`` from it, so the mean is
+        ``r_s + R_p (n / pi) sin(pi / n)``: 0.970 R for 6 strands, 0.982 R for 8."""
+        sin_half = math.sin(math.pi / self.strands)
+        strand = sin_half / (1 + sin_half)
+        return strand + (1 - strand) * self.strands / math.pi * sin_half
 
     @property
     def told_strands(self) -> int | None:

@@ -22,7 +22,6 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.api import CameraIntrinsics
-from plugins.default.options import Settings
 from plugins.default.strands import StrandTexture
 
 
@@ -40,8 +39,9 @@ class RopeSighting:
     """Image rows per pixel of length along the rope (the cosine of the rope's tilt)."""
 
 
-def strand_distance_m(rope: RopeSighting, options: Settings, camera: CameraIntrinsics) -> float | None:
-    """Distance to the rope's axis from the strand period of each face column, weighted by its peak power."""
+def strand_distance_m(rope: RopeSighting, pitch_m: float, camera: CameraIntrinsics) -> float | None:
+    """Distance to the rope's axis from the strand period of each face column, weighted by its peak power,
+    for a strand pitch ``pitch_m`` (the distance is proportional to it)."""
     frequency, weight = rope.texture.column_frequency, rope.texture.column_weight
     if rope.texture.period_px is None or frequency.size == 0 or not np.any(weight > 0):
         return None
@@ -49,7 +49,7 @@ def strand_distance_m(rope: RopeSighting, options: Settings, camera: CameraIntri
     offset = rope.face_columns_rad - rope.axis_rad
     across = np.clip(np.sin(offset) / math.sin(half_angle), -1.0, 1.0)
     period_along_px = 1.0 / (frequency / rope.rows_per_px_along)
-    depth_m = camera.fy_px * options.strand_pitch_m / period_along_px
+    depth_m = camera.fy_px * pitch_m / period_along_px
     along_ray_m = depth_m / np.cos(rope.face_columns_rad)
     bulge = math.sin(half_angle) * np.sqrt(1 - across**2)  # face in front of the axis, in axis distances
     distance_m = along_ray_m / (np.cos(offset) - bulge)

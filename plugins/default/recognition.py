@@ -64,8 +64,10 @@ ADJACENT_PX, ADJACENT_FRACTION = 3.0, 0.05
 highlight may lie outside the texture's edge."""
 BESIDE_PX = 3.0
 """Columns out of a bright band's edge (beyond its ramp) where the wall beside it is looked at."""
-SAME_ROPE_FRACTION = 0.5
-"""A bright band at least this fraction of the width of a textured band it lies in is that rope (seen brighter)."""
+SAME_ROPE_FRACTION = 0.8
+"""A bright band at least this fraction of the width of a textured band it lies in is that rope (seen brighter);
+a narrower one with the rope's texture either side is its highlight (a greased or shiny rope's dark limbs are
+textured, the wall between two ropes is smooth)."""
 FRAGMENT_FRACTION = 0.1
 """A bright band narrower than this fraction of a textured band it lies in is a highlight on that rope's strands
 (ropes side by side are each a sixth of their group's width or more)."""
