@@ -22,7 +22,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import cv2
 import numpy as np
@@ -264,18 +264,27 @@ def evaluate(frames_dir: Path, pipeline: Pipeline, undersize_pct: float = 6.0) -
 
 def evaluate_with_counts(frames_dir: Path, pipeline: Pipeline, undersize_pct: float = 6.0) -> Evaluation:
     """The figures and the counts behind them; raises ``FramesFolderError`` for a folder that cannot be read."""
+    return evaluate_by(frames_dir, pipeline, lambda seq, label: [""], undersize_pct)[""]
+
+
+def evaluate_by(frames_dir: Path, pipeline: Pipeline, groups: Callable[[int, FrameLabel], list[str]],
+                undersize_pct: float = 6.0) -> dict[str, Evaluation]:
+    """The figures of each group of frames, ``groups(seq, label)`` naming the groups a frame counts in (a
+    benchmark breaks a sweep down by its conditions this way); raises ``FramesFolderError``."""
     labels = read_labels(frames_dir)
     camera = read_camera(frames_dir)
     pipelines = _FramePipelines(pipeline, FrameRopes.of(labels))
-    tally = _Tally(undersize_pct)
+    tallies: dict[str, _Tally] = {}
     with one_opencv_thread():
         for seq, label in enumerate(labels):
             image = read_image(frames_dir, label)
             frame = Frame(image, 0.0, seq, image_intrinsics(label.camera or camera, image, label.image))
             bound = pipelines.for_frame(label)
+            reading = read_frame(bound, frame)
             reference_mm = bound.ropes.reference_diameter_mm or bound.ropes.nominal_diameter_mm
-            _score_frame(tally, label, frame, read_frame(bound, frame), reference_mm)
-    return Evaluation(_figures(tally, pipeline.name), _counts(tally))
+            for group in groups(seq, label):
+                _score_frame(tallies.setdefault(group, _Tally(undersize_pct)), label, frame, reading, reference_mm)
+    return {group: Evaluation(_figures(tally, pipeline.name), _counts(tally)) for group, tally in tallies.items()}
 
 
 def _score_frame(tally: _Tally, label: FrameLabel, frame: Frame, reading: FrameReading, nominal_mm: float | None) -> None:

@@ -61,8 +61,10 @@ def frame_analysis(frame: Frame, settings: Settings, telemetry: Telemetry | None
     else:
         memory = flight_memory(settings, frame.intrinsics)
         slope = math.tan(telemetry.roll_rad)
-        bands = tuple(memory.bands(frame, gray, slope, lambda: find_rope_bands(frame, gray, settings, slope)))
-        ranges = rope_ranges(bands, telemetry, settings, frame.intrinsics, memory.pitch.best(), memory.pitch)
+        found, carried = memory.bands(frame, gray, slope, lambda: find_rope_bands(frame, gray, settings, slope))
+        bands = tuple(found)
+        ranges = rope_ranges(bands, telemetry, settings, frame.intrinsics, memory.pitch.best(), memory.pitch, carried)
+        memory.ranged(ranges)
     analysis = FrameAnalysis(settings, bands, tuple(ranges), gray)
     _ANALYSES[frame] = analysis
     return analysis

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
 
 EXTRAPOLATION_STEPS = 3
 """Rounds of placing the edge and extrapolating the rope's shading inward of it to the edge (limb darkening)."""
@@ -31,52 +30,64 @@ class Edge:
     edge, about the blur's length under motion blur across the rope."""
 
 
-def left_edge(profile: np.ndarray) -> Edge | None:
-    """The rope's left edge, the wall being the first two columns."""
-    peak_at = int(np.argmax(profile))
-    return _rising_edge(profile[: peak_at + 1], float(profile[:2].mean()), float(profile[peak_at]))
+# A profile is a few dozen columns: plain Python on a list beats numpy's per-call overhead on every step here.
 
 
-def right_edge(profile: np.ndarray) -> Edge | None:
-    """The rope's right edge, the wall being the last two columns."""
-    edge = left_edge(profile[::-1])
-    return None if edge is None else Edge(profile.size - 1 - edge.px, edge.ramp_px)
+def left_edge_of(values: list[float]) -> Edge | None:
+    """The rope's left edge in a profile, the wall being its first two columns."""
+    if len(values) < 2:
+        return None
+    peak = max(values)
+    peak_at = values.index(peak)
+    return _rising_edge(values[: peak_at + 1], (values[0] + values[1]) / 2, peak)
 
 
-def _rising_edge(rising: np.ndarray, wall: float, peak: float) -> Edge | None:
+def right_edge_of(values: list[float]) -> Edge | None:
+    """The rope's right edge in a profile, the wall being its last two columns."""
+    edge = left_edge_of(values[::-1])
+    return None if edge is None else Edge(len(values) - 1 - edge.px, edge.ramp_px)
+
+
+def _rising_edge(rising: list[float], wall: float, peak: float) -> Edge | None:
     """The edge of a profile that rises from the wall (index 0) to the peak (last index), by area over its ramp."""
     if peak - wall <= 0:
         return None
-    crossed = np.flatnonzero(rising >= wall + EDGE_LEVEL * (peak - wall))
-    if crossed.size == 0 or crossed[0] == 0:
+    level = wall + EDGE_LEVEL * (peak - wall)
+    first = next((i for i, value in enumerate(rising) if value >= level), None)
+    if not first:  # None, or already at the level in the first column
         return None
-    first = int(crossed[0])
     ramp_px = _ramp_px(rising, first)
     reach = 1 if ramp_px <= SHARP_RAMP_PX else (ramp_px + 1) // 2
-    inside = min(first + reach, rising.size - 2)
+    inside = min(first + reach, len(rising) - 2)
     start = max(0, first - reach - 1)
-    straddling = rising[start : inside + 2].tolist()  # a few pixels: plain Python beats numpy's overhead here
+    straddling = rising[start : inside + 2]
     at_inside, beyond = straddling[inside - start], straddling[inside - start + 1]
+    covering = straddling[: inside - start + 1]
     edge = float(first)
     for _ in range(EXTRAPOLATION_STEPS):
         limb = at_inside - (beyond - at_inside) * (inside - edge)
         if limb - wall <= 0:
             return None
         scale = 1.0 / (limb - wall)
-        coverage = sum(min(1.0, max(0.0, (value - wall) * scale)) for value in straddling[: inside - start + 1])
+        coverage = 0.0
+        for value in covering:
+            share = (value - wall) * scale
+            coverage += 1.0 if share >= 1.0 else (share if share > 0.0 else 0.0)
         edge = inside + 0.5 - coverage
     return Edge(edge, ramp_px)
 
 
-def _ramp_px(rising: np.ndarray, first: int) -> int:
+def _ramp_px(rising: list[float], first: int) -> int:
     """Columns of the ramp around the half-level crossing at ``first``: the run of rises of at least half the
     steepest one there."""
-    rise = np.diff(rising)
-    steepest_at = max(0, first - 1) + int(np.argmax(rise[max(0, first - 1) : first + 1]))
-    steep = rise >= 0.5 * rise[steepest_at]
+    rise = [b - a for a, b in zip(rising, rising[1:])]
+    steepest_at = max(0, first - 1)
+    if first < len(rise) and rise[first] > rise[steepest_at]:
+        steepest_at = first
+    threshold = 0.5 * rise[steepest_at]
     low = high = steepest_at
-    while low > 0 and steep[low - 1]:
+    while low > 0 and rise[low - 1] >= threshold:
         low -= 1
-    while high < rise.size - 1 and steep[high + 1]:
+    while high < len(rise) - 1 and rise[high + 1] >= threshold:
         high += 1
     return high - low + 1

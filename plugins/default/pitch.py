@@ -70,6 +70,8 @@ class FlightPitch:
     def __init__(self, prior: Pitch | None) -> None:
         self.prior = prior
         self._samples: deque[tuple[float, float]] = deque(maxlen=KEPT_SAMPLES)
+        self._best: Pitch | None = prior
+        self._best_at = 0
 
     def add(self, pitch_m: float, sigma: float) -> None:
         """One measurement: a rope's period times a distance that did not come from the pitch."""
@@ -87,5 +89,9 @@ class FlightPitch:
         return measured_pitch([p for p, _ in self._samples], statistics.median(s for _, s in self._samples))
 
     def best(self) -> Pitch | None:
-        """The pitch to range by: the prior and the measurements combined."""
-        return combined(self.prior, self.measured())
+        """The pitch to range by: the prior and the measurements combined (worked out again every
+        ``MIN_SAMPLES`` new measurements: a median of hundreds each frame costs more than it changes)."""
+        added = len(self._samples) if len(self._samples) < KEPT_SAMPLES else self._best_at + MIN_SAMPLES
+        if self._best_at == 0 or added - self._best_at >= MIN_SAMPLES or len(self._samples) < self._best_at:
+            self._best, self._best_at = combined(self.prior, self.measured()), max(1, len(self._samples))
+        return self._best

@@ -53,12 +53,17 @@ class _Cue:
 
 
 def rope_ranges(bands: tuple[RopeBand, ...], telemetry: Telemetry | None, options: Settings, camera: CameraIntrinsics,
-                pitch: Pitch | None, flight: FlightPitch | None = None) -> list[RopeRange | None]:
+                pitch: Pitch | None, flight: FlightPitch | None = None,
+                carried: list[RopeRange | None] | None = None) -> list[RopeRange | None]:
     """The range of each rope (None where no cue reaches it); a flight's pitch log (``flight``) gets the
-    pitch every rope ranged without its strands showed."""
+    pitch every rope ranged without its strands showed. A rope with a ``carried`` range (tracking's, from
+    the last frame) keeps it."""
+    carried = carried or [None] * len(bands)
+    if all(c is not None for c in carried):
+        return list(carried)
     axes = np.array([bearing_rad(band.center_px, camera) for band in bands])
-    sightings = [sighting_of(band, camera) for band in bands]
-    unit = [strand_distance_m(s, 1.0, camera) for s in sightings]  # distance per metre of pitch
+    unit = [None if c is not None else strand_distance_m(sighting_of(band, camera), 1.0, camera)  # distance per metre of pitch
+            for band, c in zip(bands, carried)]
     widths = [_width_cue(band, options, camera) for band in bands]
     if pitch is None:
         pitch = _frame_pitch(unit, widths)
@@ -70,7 +75,10 @@ def rope_ranges(bands: tuple[RopeBand, ...], telemetry: Telemetry | None, option
     scales = [_fused([c for c in (s, o) if c is not None]) for s, o in zip(strands, others)]
     scales = _plane_filled(scales, axes)
     ranges: list[RopeRange | None] = []
-    for scale, width in zip(scales, widths):
+    for scale, width, kept in zip(scales, widths, carried):
+        if kept is not None:
+            ranges.append(kept)
+            continue
         if scale is None:
             ranges.append(None if width is None else RopeRange(width.distance_m, width.sigma_m))
             continue

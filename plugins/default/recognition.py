@@ -12,11 +12,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 
 from mission.api import CameraIntrinsics, Frame, RopeDetection, position_class
 from plugins.default.aligned import AlignedRope, align_rope
-from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge, right_edge
+from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge_of, right_edge_of
 from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px,
                                       distance_from_period_m)
 from plugins.default.options import Settings
@@ -64,6 +65,8 @@ ADJACENT_PX, ADJACENT_FRACTION = 3.0, 0.05
 highlight may lie outside the texture's edge."""
 BESIDE_PX = 3.0
 """Columns out of a bright band's edge (beyond its ramp) where the wall beside it is looked at."""
+SEEN_FRACTION = 0.5
+"""A textured line on which a bright band of this fraction of its width lies is not looked at again."""
 SAME_ROPE_FRACTION = 0.8
 """A bright band at least this fraction of the width of a textured band it lies in is that rope (seen brighter);
 a narrower one with the rope's texture either side is its highlight (a greased or shiny rope's dark limbs are
@@ -197,15 +200,17 @@ def edges_in_view(profile: np.ndarray, origin_px: float, width_px: int) -> tuple
     """The band's edges in crop columns (column 0 at image column ``origin_px``), found on the part of the
     profile inside the image; None for a side cut off by the border: where the crop runs past the border,
     the side's wall must be in view, darker than half-way from the profile's darkest level to its peak."""
+    values = profile.tolist()
+    size = len(values)
     first = max(0, math.ceil(0.5 - origin_px))
-    last = min(profile.size - 1, math.floor(width_px - 1.5 - origin_px))
-    seen = profile[first : last + 1]
-    if seen.size < 3:
+    last = min(size - 1, math.floor(width_px - 1.5 - origin_px))
+    seen = values[first : last + 1]
+    if len(seen) < 3:
         return None, None
-    half_level = (float(profile.min()) + float(profile.max())) / 2
-    left = None if first > 0 and seen[0] >= half_level else left_edge(seen)
-    right = None if last < profile.size - 1 and seen[-1] >= half_level else right_edge(seen)
-    return tuple(None if edge is None else Edge(first + edge.px, edge.ramp_px) for edge in (left, right))
+    half_level = (min(values) + max(values)) / 2
+    left = None if first > 0 and seen[0] >= half_level else left_edge_of(seen)
+    right = None if last < size - 1 and seen[-1] >= half_level else right_edge_of(seen)
+    return (None if left is None else Edge(first + left.px, left.ramp_px)), (None if right is None else Edge(first + right.px, right.ramp_px))
 
 
 def band_edges_in_view(pixels: np.ndarray, polarity: int, origin_px: float, width_px: int) -> tuple[Edge | None, Edge | None]:
@@ -213,7 +218,7 @@ def band_edges_in_view(pixels: np.ndarray, polarity: int, origin_px: float, widt
     rises out of the wall (``BRIGHT``), sinks below it (``DARK``), or where its texture starts."""
     if polarity == TEXTURE_EDGED:
         return texture_edges_in_view(crop_texture(pixels), origin_px, width_px)
-    profile = pixels.mean(axis=0)
+    profile = cv2.reduce(pixels, 0, cv2.REDUCE_AVG)[0]
     return edges_in_view(profile if polarity == BRIGHT else 255.0 - profile, origin_px, width_px)
 
 
@@ -295,9 +300,9 @@ def _overlapping(c: _Candidate, left_px: float, right_px: float) -> bool:
 
 def _seen_bright(line: RopeLine, bright: list[_Candidate]) -> bool:
     """Whether a textured line is a rope (or ropes) already found bright: a bright band of at least
-    ``SAME_ROPE_FRACTION`` of its width lies on it."""
+    ``SEEN_FRACTION`` of its width lies on it (a textured run is a little wider than its rope)."""
     half_px = line.width_px / 2
-    return any(_overlapping(b, line.centre_px - half_px, line.centre_px + half_px) and _width_px(b) >= SAME_ROPE_FRACTION * line.width_px
+    return any(_overlapping(b, line.centre_px - half_px, line.centre_px + half_px) and _width_px(b) >= SEEN_FRACTION * line.width_px
                for b in bright)
 
 

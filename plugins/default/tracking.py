@@ -2,12 +2,14 @@
 strand pitch the flight has measured.
 
 In flight the executive asks for the ropes of every frame. Searching the whole view each time is what
-costs (strip profiles, every candidate verified); a rope seen in the last frame is, in this one, within a
-few pixels of where it moved to. So each rope is looked for in a band around its predicted place: its
-edges found on that band's straightened profile, its strands timed for its range. The whole view is
-searched again every ``FULL_SEARCH_EVERY`` frames (a rope coming into view), and at once when a rope is not
-where it should be, when the frames do not follow on, or when no rope is being tracked.
+costs (strip profiles, every candidate verified). A rope seen in the last frame is, in this one, within a
+few pixels of where it moved to, and leans by the drone's roll: so the view is sheared upright once, and
+each rope's edges are found on the row-mean profile of a slice of it around the rope's predicted place
+(no resampling per rope). One rope's strands are timed again per frame, in turn; in between, a rope's
+range is the last one scaled by how much wider or narrower it looks (``carried_range``).
 
+The whole view is searched again every ``FULL_SEARCH_EVERY`` frames (a rope coming into view), and at once
+when a rope is not where it should be, when the frames do not follow on, or when no rope is tracked.
 Frames belong to one flight while their sequence numbers rise by at most ``MAX_GAP_FRAMES`` and their time
 does not go back; the memory is keyed by the rope geometry and the camera, so two flights in one process
 (a campaign's) do not share tracks.
@@ -23,12 +25,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from mission.types import CameraIntrinsics, Frame
-from plugins.default.aligned import align_rope
+from plugins.default.aligned import AlignedRope
 from plugins.default.geometry import axis_column_px
 from plugins.default.options import Settings
 from plugins.default.pitch import FlightPitch, told_pitch
-from plugins.default.recognition import RopeBand, band_edges_in_view, face_columns
-from plugins.default.strands import strand_texture
+from plugins.default.proposals import LEVEL_SLOPE, sheared
+from plugins.default.ranges import RopeRange
+from plugins.default.recognition import FACE_FRACTION, RopeBand, band_edges_in_view
+from plugins.default.strands import StrandTexture, strand_texture
 from plugins.default.tracks import RopeLine
 
 FULL_SEARCH_EVERY = 8
@@ -41,7 +45,10 @@ WIDTH_CHANGE = 1.35
 """Largest factor by which a tracked rope's width may change from one frame to the next."""
 PERIOD_CHANGE = 1.4
 """Largest factor by which a tracked rope's strand period may change from one frame to the next."""
+CARRY_SIGMA = 0.01
+"""Relative uncertainty a carried range gains per frame (the width ratio's noise)."""
 FLIGHTS_KEPT = 8
+_NONE = np.empty(0)
 
 
 @dataclass
@@ -49,6 +56,8 @@ class _Track:
     band: RopeBand
     velocity_px: float = 0.0
     """Axis motion per frame, px (right positive), from the last two frames."""
+    range: RopeRange | None = None
+    """The rope's range in the frame ``band`` is from."""
 
 
 class FlightMemory:
@@ -62,30 +71,39 @@ class FlightMemory:
         self._time_s = -math.inf
         self._tracked_frames = 0
 
-    def bands(self, frame: Frame, gray: np.ndarray, slope: float | None, search: Callable[[], list[RopeBand]]) -> list[RopeBand]:
-        """The ropes of the flight's next frame: the tracked ones where they moved to, else ``search()``'s."""
+    def bands(self, frame: Frame, gray: np.ndarray, slope: float | None, search: Callable[[], list[RopeBand]]
+              ) -> tuple[list[RopeBand], list[RopeRange | None]]:
+        """The ropes of the flight's next frame, and the range each one carries from the last frame (None where
+        it must be ranged afresh): the tracked ones where they moved to, else ``search()``'s."""
         follows = self._seq is not None and 0 < frame.seq - self._seq <= MAX_GAP_FRAMES and frame.time_s >= self._time_s
-        found: list[RopeBand] | None = None
         if follows and self._tracks and self._tracked_frames < FULL_SEARCH_EVERY:
             steps = frame.seq - self._seq
-            tracked = [tracked_band(frame, gray, track.band, track.velocity_px * steps, slope, self.settings) for track in self._tracks]
-            if all(band is not None for band in tracked):
-                found = tracked
+            timed = self._tracked_frames % len(self._tracks)  # one rope's strands timed per frame, in turn
+            tracked = tracked_bands(frame, gray, self._tracks, steps, slope, timed)
+            if tracked is not None:
                 self._tracked_frames += 1
-        if found is None:
-            found = search()
-            self._tracked_frames = 0
+                carried = [None if i == timed else carried_range(track, band, steps) for i, (track, band) in enumerate(zip(self._tracks, tracked))]
+                self._remember(frame, tracked, follows)
+                return tracked, carried
+        found = search()
+        self._tracked_frames = 0
         self._remember(frame, found, follows)
-        return found
+        return found, [None] * len(found)
+
+    def ranged(self, ranges: list[RopeRange | None]) -> None:
+        """The ranges of the frame last given by ``bands``, kept for carrying."""
+        for track, reading in zip(self._tracks, ranges):
+            track.range = reading
 
     def _remember(self, frame: Frame, bands: list[RopeBand], follows: bool) -> None:
-        previous = [track.band.center_px for track in self._tracks] if follows else []
+        previous = {id(track.band): track for track in self._tracks} if follows else {}
         steps = max(1, frame.seq - self._seq) if follows and self._seq is not None else 1
         tracks = []
         for band in bands:
-            nearest = min(previous, key=lambda px: abs(px - band.center_px), default=None)
-            moved = 0.0 if nearest is None or abs(nearest - band.center_px) > band.width_px else (band.center_px - nearest) / steps
-            tracks.append(_Track(band, moved))
+            nearest = min(previous.values(), key=lambda t: abs(t.band.center_px - band.center_px), default=None)
+            close = nearest is not None and abs(nearest.band.center_px - band.center_px) <= band.width_px
+            moved = (band.center_px - nearest.band.center_px) / steps if close else 0.0
+            tracks.append(_Track(band, moved, nearest.range if close else None))
         self._tracks, self._seq, self._time_s = tracks, frame.seq, frame.time_s
 
 
@@ -104,40 +122,78 @@ def flight_memory(settings: Settings, camera: CameraIntrinsics) -> FlightMemory:
     return memory
 
 
-def tracked_band(frame: Frame, gray: np.ndarray, band: RopeBand, shift_px: float, slope: float | None,
-                 settings: Settings) -> RopeBand | None:
-    """``band`` found again in the next frame, ``shift_px`` from where it was (its lean ``slope`` if known, else
-    its own), or None if it is not there: no edges, or a width or strand period changed past belief."""
+def carried_range(track: _Track, band: RopeBand, steps: int) -> RopeRange | None:
+    """The last frame's range of a tracked rope scaled by how much wider it looks now (its diameter does not
+    change in a frame's climb), a little less certain for every frame carried."""
+    last = track.range
+    if last is None or band.width_px <= 0:
+        return None
+    ratio = track.band.width_px / band.width_px
+    grow = CARRY_SIGMA * steps
+    scale = None if last.scale_m is None else last.scale_m * ratio
+    scale_sigma = None if last.scale_sigma_m is None else math.hypot(last.scale_sigma_m * ratio, (scale or 0.0) * grow)
+    return RopeRange(last.distance_m * ratio, math.hypot(last.sigma_m * ratio, last.distance_m * ratio * grow), scale, scale_sigma)
+
+
+def tracked_bands(frame: Frame, gray: np.ndarray, tracks: list[_Track], steps: int, slope: float | None,
+                  timed: int) -> list[RopeBand] | None:
+    """Every tracked rope found again in ``frame`` (None if one is not where it should be), the strands of the
+    ``timed``-th timed for its range."""
+    lean = slope if slope is not None else float(np.median([track.band.line.slope for track in tracks]))
+    upright = gray if abs(lean) < LEVEL_SLOPE else sheared(gray, lean)
+    bands = []
+    for i, track in enumerate(tracks):
+        band = tracked_band(frame, upright, track.band, track.velocity_px * steps, lean if abs(lean) >= LEVEL_SLOPE else 0.0, i == timed)
+        if band is None:
+            return None
+        bands.append(band)
+    return bands
+
+
+def tracked_band(frame: Frame, upright: np.ndarray, band: RopeBand, shift_px: float, lean: float,
+                 time_strands: bool) -> RopeBand | None:
+    """``band`` found again in the upright view of the next frame, ``shift_px`` from where it was, or None if it
+    is not there (no edges, or a width changed past belief). ``lean``: the slope ``upright`` was sheared by."""
     camera = frame.intrinsics
-    line = band.line
-    predicted = replace(line, centre_px=band.center_px + shift_px, slope=line.slope if slope is None else slope)
     reach_px = max(SEARCH_PX, SEARCH_WIDTHS * band.width_px)
     half_px = int(math.ceil(band.width_px / 2 + reach_px))
-    aligned = align_rope(gray, predicted, half_px, line.first_row, line.last_row)
-    origin_px = aligned.image_column_px(0.0, predicted.middle_row_px)
-    left_found, right_found = band_edges_in_view(aligned.pixels, band.polarity, origin_px, camera.width_px)
+    centre = int(round(band.center_px + shift_px))
+    first, last = centre - half_px, centre + half_px + 1
+    if last <= 0 or first >= upright.shape[1]:
+        return None
+    if 0 <= first and last <= upright.shape[1]:
+        pixels = upright[:, first:last].astype(np.float32)
+    else:  # the border column repeated beyond the image, as ``align_rope`` does
+        columns_in_view = np.clip(np.arange(first, last), 0, upright.shape[1] - 1)
+        pixels = upright[:, columns_in_view].astype(np.float32)
+    line = RopeLine(float(centre), lean, float(upright.shape[0] // 2), 0, upright.shape[0] - 1, band.width_px, band.line.strips)
+    aligned = AlignedRope(pixels, 0, half_px, line)
+    origin_px = float(first)
+    left_found, right_found = band_edges_in_view(pixels, band.polarity, origin_px, camera.width_px)
     if left_found is None and right_found is None:
         return None
-    left_px = None if left_found is None else origin_px + left_found.px
-    right_px = None if right_found is None else origin_px + right_found.px
-    if left_px is None:
-        left_px = right_px - band.width_px
-    if right_px is None:
-        right_px = left_px + band.width_px
+    left_px = origin_px + left_found.px if left_found is not None else None
+    right_px = origin_px + right_found.px if right_found is not None else None
+    left_px = right_px - band.width_px if left_px is None else left_px
+    right_px = left_px + band.width_px if right_px is None else right_px
     width_px = right_px - left_px
     if not band.width_px / WIDTH_CHANGE <= width_px <= band.width_px * WIDTH_CHANGE:
         return None
     centre_px = axis_column_px(left_px, right_px, camera)
-    if abs(centre_px - predicted.centre_px) > reach_px:
+    if abs(centre_px - (band.center_px + shift_px)) > reach_px:
         return None
-    upright = RopeLine(centre_px, predicted.slope, predicted.middle_row_px, line.first_row, line.last_row, width_px, line.strips)
-    offset = int(round((left_px + right_px) / 2 - origin_px))
-    columns = face_columns(aligned, width_px) - aligned.half_px + offset
-    columns = columns[(columns >= 0) & (columns < aligned.pixels.shape[1]) & (origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
-    period_px = band.texture.period_px
+    offset = int(round((left_px + right_px) / 2 - origin_px)) - half_px
+    reach_columns = max(1, int(FACE_FRACTION * width_px / 2))
+    low = max(0, half_px + offset - reach_columns, -first)
+    high = min(pixels.shape[1] - 1, half_px + offset + reach_columns, camera.width_px - 1 - first)
+    columns = np.arange(low, high + 1)
     texture = band.texture
-    if period_px is not None and columns.size:
-        timed = strand_texture(aligned.pixels[:, columns], (period_px / PERIOD_CHANGE, period_px * PERIOD_CHANGE))
-        texture = timed if timed.period_px is not None else replace(band.texture, period_px=None)
+    if time_strands and texture.period_px is not None and columns.size:
+        timed = strand_texture(pixels[:, columns], (texture.period_px / PERIOD_CHANGE, texture.period_px * PERIOD_CHANGE))
+        texture = timed if timed.period_px is not None else replace(texture, period_px=None)
+    elif not time_strands:
+        texture = StrandTexture(texture.period_px, texture.snr, texture.modulation, _NONE, _NONE, texture.prominence,
+                                texture.helix, texture.advance_rad)  # not timed this frame
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
-    return RopeBand(upright, left_px, right_px, centre_px, texture, aligned, columns, ramp_px, band.guessed, band.polarity)
+    moved = RopeLine(float(centre_px), lean, line.middle_row_px, line.first_row, line.last_row, width_px, line.strips)
+    return RopeBand(moved, left_px, right_px, centre_px, texture, aligned, columns, ramp_px, band.guessed, band.polarity)
