@@ -48,9 +48,12 @@ from mission.types import (
     DefectKind,
     Frame,
     PerceptionResult,
+    Reading,
+    RopeConstruction,
     RopeDetection,
     RopeGeometry,
     Telemetry,
+    TrustEnvelope,
     position_class,
 )
 
@@ -59,7 +62,7 @@ __all__ = [
     "PROJECT", "__version__", "hookimpl",
     # values that cross layers (SI units unless a name says otherwise)
     "CameraIntrinsics", "Command", "DEFECT_KINDS", "Defect", "DefectKind", "Frame", "PerceptionResult",
-    "RopeDetection", "RopeGeometry", "Telemetry", "position_class",
+    "Reading", "RopeConstruction", "RopeDetection", "RopeGeometry", "Telemetry", "TrustEnvelope", "position_class",
     # drones and clocks
     "Clock", "Drone", "DroneBackend", "SETPOINT_TIMEOUT_S", "SimClock", "WallClock",
     # the mission file

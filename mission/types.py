@@ -77,7 +77,11 @@ class Telemetry:
 
 @dataclass(frozen=True)
 class RopeDetection:
-    """One rope found in a frame. ``index`` counts ropes left to right from 0, or is None if unknown."""
+    """One rope found in a frame. ``index`` counts ropes left to right from 0, or is None if unknown.
+
+    ``edge_blur_px`` is how many columns its edges spread over (1 to 3 for a sharp edge, the blur's length
+    under motion blur across the rope), None if the plugin does not say: the host checks it against the
+    plugins' ``TrustEnvelope``."""
 
     center_x_px: float
     left_px: float
@@ -86,6 +90,7 @@ class RopeDetection:
     box_px: tuple[int, int, int, int]
     index: int | None = None
     position_class: int | None = None
+    edge_blur_px: float | None = None
 
     @property
     def width_px(self) -> float:
@@ -104,6 +109,61 @@ class Defect:
     box_px: tuple[int, int, int, int] | None = None
     diameter_mm: float | None = None
     evidence_seq: int | None = None
+
+
+@dataclass(frozen=True)
+class Reading:
+    """A measurement and its standard deviation, in the unit its hook names (``sigma`` None: not said).
+
+    A distance or diameter hook may return a plain number (a reading of unknown uncertainty) or a Reading;
+    the host weighs readings by their uncertainty where it combines them."""
+
+    value: float
+    sigma: float | None = None
+
+
+def as_reading(answer: "Reading | float | None") -> "Reading | None":
+    """A distance or diameter hook's answer as a Reading (a plain number has no uncertainty); None stays None."""
+    if answer is None or isinstance(answer, Reading):
+        return answer
+    return Reading(float(answer))
+
+
+@dataclass(frozen=True)
+class TrustEnvelope:
+    """Where a plugin's distance and diameter readings hold: the host drops the readings of a rope seen
+    outside it (any bound None: not limited). ``whole_rope``: only ropes with both edges in view."""
+
+    distance_cm: tuple[float, float] | None = None
+    min_width_px: float | None = None
+    whole_rope: bool = False
+    max_edge_blur_px: float | None = None
+
+    def admits(self, detection: "RopeDetection", distance_cm: float | None, width_px: int) -> bool:
+        """Whether a rope's reading, seen as ``detection`` ``distance_cm`` away in an image ``width_px`` wide, is
+        inside the envelope (an unknown distance or blur passes the bound it cannot be checked against)."""
+        if self.distance_cm is not None and distance_cm is not None and not self.distance_cm[0] <= distance_cm <= self.distance_cm[1]:
+            return False
+        if self.min_width_px is not None and detection.width_px < self.min_width_px:
+            return False
+        if self.whole_rope and (detection.left_px < 0 or detection.right_px > width_px - 1):
+            return False
+        return not (self.max_edge_blur_px is not None and detection.edge_blur_px is not None
+                    and detection.edge_blur_px > self.max_edge_blur_px)
+
+
+@dataclass(frozen=True)
+class RopeConstruction:
+    """What a plugin measured of the ropes' construction in a flight: the strand pitch (lay length over
+    strands) and, with the strands known, the lay length, each with its standard deviation, from how many
+    measurements; None where it could not tell. A lay lengthening against the nominal is a discard sign."""
+
+    strand_pitch_mm: float | None = None
+    strand_pitch_sigma_mm: float | None = None
+    strands: int | None = None
+    lay_length_mm: float | None = None
+    lay_length_sigma_mm: float | None = None
+    measurements: int = 0
 
 
 @dataclass(frozen=True)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import math
 
 import cv2
@@ -36,7 +38,7 @@ def make_mission(count: int = 1, defects: tuple[dict, ...] = (), paper_options: 
             "mission": "t",
             "building": {"rope_length_m": 12},
             "stages": [{"name": "takeoff"}],
-            "ropes": {"count": count},
+            "ropes": {"count": count, "lay_length_mm": 65, "strands": 8},
             "pipeline": {"options": {"paper": paper_options or {}}},
             "sim": {"defects": list(defects)},
         }
@@ -44,8 +46,11 @@ def make_mission(count: int = 1, defects: tuple[dict, ...] = (), paper_options: 
 
 
 def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, z_m: float = CAMERA_Z_M) -> tuple[Frame, list[dict]]:
-    """A frame from ``distance_m`` in front of the rope plane, with the mission's noise and JPEG, and its truth."""
-    scene = Scene.from_mission(mission)
+    """A frame from ``distance_m`` in front of the rope plane, with the mission's noise and JPEG, and its truth.
+
+    The ropes are drawn as smooth cylinders, the frames the paper's method was made for: its Hough lines need
+    a straight outline, which a real rope's strands scallop (``benchmarks/perception.py`` scores it on those)."""
+    scene = replace(Scene.from_mission(mission), scalloped=False)
     pose = Pose(camera_x_m, scene.rope_y_m - distance_m, z_m, 0.0)
     sim = SimSettings.of(mission)
     image = render_view(scene, pose, INTRINSICS, sim.lighting, rng=np.random.default_rng(7), noise=sim.camera_noise, jpeg_quality=sim.jpeg_quality)

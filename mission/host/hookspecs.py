@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from mission.drone import Drone, DroneBackend
     from mission.subcommands import CliCommand
     from mission.stages import StageSpec
-    from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+    from mission.types import Defect, Frame, Reading, RopeConstruction, RopeDetection, RopeGeometry, Telemetry, TrustEnvelope
 
 hookspec = pluggy.HookspecMarker(PROJECT)
 
@@ -47,19 +47,34 @@ def ropescout_recognise_ropes(
 @hookspec(firstresult=True)
 def ropescout_estimate_distance(
     frame: "Frame", detection: "RopeDetection", telemetry: "Telemetry | None", ropes: "RopeGeometry", options: Any
-) -> "float | None":
-    """Horizontal distance from the camera to the rope's axis, in cm, or None if it cannot tell."""
+) -> "Reading | float | None":
+    """Horizontal distance from the camera to the rope's axis, in cm (a ``Reading`` with its standard
+    deviation, or a plain number), or None if it cannot tell."""
 
 
 @hookspec(firstresult=True)
 def ropescout_measure_diameter(
     frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any
-) -> "float | None":
-    """The rope's diameter over the strand crests in mm on this frame (post-flight), or None if it cannot tell.
+) -> "Reading | float | None":
+    """The rope's diameter over the strand crests in mm on this frame (post-flight; a ``Reading`` with its
+    standard deviation, or a plain number), or None if it cannot tell.
 
-    The host builds each rope's diameter profile from these and judges under-size against the
-    mission's reference diameter and ``inspection.undersize_pct``, so every plugin set is judged alike.
+    The host builds each rope's diameter profile from these, weighing each by its uncertainty, and judges
+    under-size against the mission's reference diameter and ``inspection.undersize_pct``, so every plugin
+    set is judged alike.
     """
+
+
+@hookspec(firstresult=True)
+def ropescout_trust_envelope(options: Any) -> "TrustEnvelope | None":
+    """Where this plugin's distance and diameter readings hold (asked of the distance and the diameter plugin):
+    the host drops the diameters of ropes seen outside it and prefers frames inside it. None: everywhere."""
+
+
+@hookspec(firstresult=True)
+def ropescout_rope_construction(ropes: "RopeGeometry", options: Any) -> "RopeConstruction | None":
+    """What the distance plugin measured of the ropes' construction (strand pitch, lay length) over the flight
+    just flown with these ropes, asked after landing; None if it measured nothing."""
 
 
 @hookspec

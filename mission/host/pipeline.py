@@ -9,7 +9,7 @@ import pluggy
 from pydantic import BaseModel, ValidationError
 
 from mission.load.mission_file import Mission, Ropes
-from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+from mission.types import Defect, Frame, Reading, RopeConstruction, RopeDetection, RopeGeometry, Telemetry, TrustEnvelope, as_reading
 from mission.host.manager import PluginError, _only, drone_backends, plugin_names, unknown_name_message
 
 
@@ -28,10 +28,27 @@ def options_for(pm: pluggy.PluginManager, name: str, raw: dict[str, Any], missio
 
 
 def rope_geometry(ropes: Ropes) -> RopeGeometry:
-    """The mission's rope section as perception sees it."""
+    """The mission's rope section as perception sees it: the lay length and strands only where the mission
+    file states them (the file's defaults, 65 mm and 8, are not any particular rope's)."""
+    stated = ropes.model_fields_set
     return RopeGeometry(
         count=ropes.count, nominal_diameter_mm=ropes.nominal_diameter_mm, reference_diameter_mm=ropes.reference_mm,
-        spacing_mm=ropes.spacing_mm, lay_length_mm=ropes.lay_length_mm, strands=ropes.strands,
+        spacing_mm=ropes.spacing_mm, lay_length_mm=ropes.lay_length_mm if "lay_length_mm" in stated else None,
+        strands=ropes.strands if "strands" in stated else None,
+    )
+
+
+def overlap(first: TrustEnvelope | None, second: TrustEnvelope | None) -> TrustEnvelope:
+    """The envelope inside both (None: no bound)."""
+    first, second = first or TrustEnvelope(), second or TrustEnvelope()
+    ranges = [r for r in (first.distance_cm, second.distance_cm) if r is not None]
+    widths = [w for w in (first.min_width_px, second.min_width_px) if w is not None]
+    blurs = [b for b in (first.max_edge_blur_px, second.max_edge_blur_px) if b is not None]
+    return TrustEnvelope(
+        distance_cm=(max(r[0] for r in ranges), min(r[1] for r in ranges)) if ranges else None,
+        min_width_px=max(widths) if widths else None,
+        whole_rope=first.whole_rope or second.whole_rope,
+        max_edge_blur_px=min(blurs) if blurs else None,
     )
 
 
@@ -49,6 +66,9 @@ class Pipeline:
     distance_options: Any
     diameter_options: Any
     ropes: RopeGeometry = RopeGeometry()
+    distance_envelope: Callable[..., TrustEnvelope | None] = lambda **_: None
+    diameter_envelope: Callable[..., TrustEnvelope | None] = lambda **_: None
+    construction: Callable[..., RopeConstruction | None] = lambda **_: None
 
     @classmethod
     def from_mission(cls, pm: pluggy.PluginManager, mission: Mission) -> "Pipeline":
@@ -74,6 +94,9 @@ class Pipeline:
             distance_options=options(spec.distance),
             diameter_options=options(spec.diameter),
             ropes=rope_geometry(mission.ropes),
+            distance_envelope=_only(pm, "ropescout_trust_envelope", spec.distance),
+            diameter_envelope=_only(pm, "ropescout_trust_envelope", spec.diameter),
+            construction=_only(pm, "ropescout_rope_construction", spec.distance),
         )
 
     def find_ropes(self, frame: Frame, telemetry: Telemetry | None) -> list[RopeDetection]:
@@ -82,11 +105,29 @@ class Pipeline:
 
     def distance_cm(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> float | None:
         """The distance plugin's range to ``detection`` in cm, or None."""
-        return self.distance(frame=frame, detection=detection, telemetry=telemetry, ropes=self.ropes, options=self.distance_options)
+        reading = self.distance_reading(frame, detection, telemetry)
+        return None if reading is None else reading.value
+
+    def distance_reading(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> Reading | None:
+        """The distance plugin's range to ``detection`` in cm with its uncertainty, or None."""
+        return as_reading(self.distance(frame=frame, detection=detection, telemetry=telemetry, ropes=self.ropes, options=self.distance_options))
 
     def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
         """The diameter plugin's reading of ``detection`` in mm, or None."""
-        return self.diameter(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=self.diameter_options)
+        reading = self.diameter_reading(frame, detection, distance_cm)
+        return None if reading is None else reading.value
+
+    def diameter_reading(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> Reading | None:
+        """The diameter plugin's reading of ``detection`` in mm with its uncertainty, or None."""
+        return as_reading(self.diameter(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=self.diameter_options))
+
+    def trust(self) -> TrustEnvelope:
+        """Where the distance and the diameter plugins both say their readings hold (their envelopes' overlap)."""
+        return overlap(self.distance_envelope(options=self.distance_options), self.diameter_envelope(options=self.diameter_options))
+
+    def rope_construction(self) -> RopeConstruction | None:
+        """What the distance plugin measured of the ropes' construction in the flight just flown, or None."""
+        return self.construction(ropes=self.ropes, options=self.distance_options)
 
     def defect_sources(self) -> list[tuple[str, "Pipeline"]]:
         """One pipeline per defect plugin, by its name, so that the inspection can pin a failure on its plugin."""

@@ -19,7 +19,7 @@ import numpy as np
 from mission.record.records import FlightEvent, detection_from_dict
 from mission.record.recording import FlightRecording
 from mission.load.mission_file import Mission
-from mission.types import CameraIntrinsics, Defect, Frame, RopeDetection
+from mission.types import CameraIntrinsics, Defect, Frame, Reading, RopeConstruction, RopeDetection, TrustEnvelope, as_reading
 
 Span = tuple[float, float]  # (from_m, to_m), heights above take-off
 
@@ -37,11 +37,16 @@ class DefectSource(Protocol):
 
 class InspectionPlugins(Protocol):
     """The post-flight plugin jobs (``mission.host.pipeline.Pipeline`` is one): each defect detector by name, so
-    that a failure can be pinned on its plugin, and the diameter measurement."""
+    that a failure can be pinned on its plugin, and the diameter measurement.
+
+    Optional, used when present: ``diameter_reading`` (the diameter as a ``Reading`` with its uncertainty, used
+    instead of ``diameter_mm``), ``trust() -> TrustEnvelope`` (where the distance and diameter readings hold;
+    default everywhere) and ``rope_construction() -> RopeConstruction | None`` (what was measured of the ropes'
+    construction in flight)."""
 
     def defect_sources(self) -> list[tuple[str, DefectSource]]: ...
 
-    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None: ...
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> Reading | float | None: ...
 
 
 UNDERSIZE_WINDOW_M = 0.1
@@ -113,6 +118,7 @@ class Inspection:
     events: list[FlightEvent]
     recorded_s: float  # time from the first to the last recorded frame
     last_battery_pct: float | None  # battery in the last recorded frame
+    construction: RopeConstruction | None = None  # what the distance plugin measured of the ropes' lay in flight
 
 
 def rope_verdict(coverage_fraction: float, findings: Sequence[Finding]) -> str:
@@ -218,12 +224,38 @@ def _height_groups(observations: Sequence[Observation], merge_gap_m: float) -> l
     return groups
 
 
-def diameter_profile(samples: Sequence[tuple[float, float]]) -> DiameterProfile:
-    """Median and minimum of (height_m, diameter_mm) samples, and where the minimum is."""
+@dataclass(frozen=True)
+class DiameterSample:
+    """One diameter reading of a rope at a height, with its standard deviation (None: not said)."""
+
+    height_m: float
+    diameter_mm: float
+    sigma_mm: float | None = None
+
+
+def diameter_profile(samples: Sequence[DiameterSample]) -> DiameterProfile:
+    """The weighted median (``weighted_median_mm``) and the minimum of a rope's diameter samples, and where
+    the minimum is."""
     if not samples:
         return DiameterProfile()
-    at_m, min_mm = min(samples, key=lambda sample: sample[1])
-    return DiameterProfile(float(statistics.median(mm for _h, mm in samples)), float(min_mm), float(at_m))
+    lowest = min(samples, key=lambda sample: sample.diameter_mm)
+    return DiameterProfile(weighted_median_mm(samples), float(lowest.diameter_mm), float(lowest.height_m))
+
+
+def weighted_median_mm(samples: Sequence[DiameterSample]) -> float:
+    """The median of diameter readings weighted by their precision (1 / sigma^2): a reading twice as
+    uncertain counts a quarter as much. Readings that do not say their uncertainty are given the median of
+    those that do (all alike if none does)."""
+    sigmas = [s.sigma_mm for s in samples if s.sigma_mm is not None and s.sigma_mm > 0]
+    typical = statistics.median(sigmas) if sigmas else 1.0
+    ordered = sorted(samples, key=lambda s: s.diameter_mm)
+    weights = [1.0 / ((s.sigma_mm if s.sigma_mm is not None and s.sigma_mm > 0 else typical) ** 2) for s in ordered]
+    half, running = sum(weights) / 2, 0.0
+    for sample, weight in zip(ordered, weights):
+        running += weight
+        if running >= half:
+            return float(sample.diameter_mm)
+    return float(ordered[-1].diameter_mm)
 
 
 
@@ -236,10 +268,11 @@ class _Collector:
     reference_mm: float
     undersize_limit_mm: float
     sources: list[tuple[str, DefectSource]]
-    diameter: Callable[[Frame, RopeDetection, float | None], float | None]
+    diameter: Callable[[Frame, RopeDetection, float | None], Reading | float | None]
+    trust: TrustEnvelope = TrustEnvelope()
     seen_any: list[Span] = field(default_factory=list)
     seen_by_rope: dict[int, list[Span]] = field(default_factory=lambda: defaultdict(list))
-    diameters: dict[int, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
+    diameters: dict[int, list[DiameterSample]] = field(default_factory=lambda: defaultdict(list))
     observations: list[Observation] = field(default_factory=list)
     thin_readings: list[Observation] = field(default_factory=list)
     events: list[FlightEvent] = field(default_factory=list)
@@ -281,30 +314,35 @@ class _Collector:
         self._add_diameter(frame, detection, rope, recorded_cm, height_m)
 
     def _add_diameter(self, frame: Frame, detection: RopeDetection, rope: int, recorded_cm: float | None, height_m: float) -> None:
-        """One diameter sample at the middle row's height; below the limit it is an under-size observation."""
+        """One diameter sample at the middle row's height, if the rope was seen inside the plugins' envelope of
+        trust; below the limit it is an under-size observation."""
+        if not self.trust.admits(detection, recorded_cm, self.camera.width_px):
+            return
         try:
-            diameter_mm = self.diameter(frame, detection, recorded_cm)
+            reading = as_reading(self.diameter(frame, detection, recorded_cm))
         except Exception as exc:  # a plugin's bug must not end the inspection
             self._plugin_failed("diameter", frame, exc)
             return
-        if diameter_mm is None:
+        if reading is None:
             return
-        self.diameters[rope].append((height_m, float(diameter_mm)))
+        diameter_mm = reading.value
+        self.diameters[rope].append(DiameterSample(height_m, float(diameter_mm), reading.sigma))
         if diameter_mm < self.undersize_limit_mm:
             severity = 1.0 - diameter_mm / self.reference_mm
             crop = evidence_crop(frame.image, detection.box_px)
             self.thin_readings.append(Observation(rope, "undersize", height_m, height_m, severity, frame.seq, crop))
 
     def undersize_observations(self) -> list[Observation]:
-        """Thin readings where the rope's median diameter within ``UNDERSIZE_WINDOW_M`` is also below the limit.
+        """Thin readings where the rope's weighted median diameter within ``UNDERSIZE_WINDOW_M`` is also below
+        the limit.
 
         One frame's width is a pixel or two: a single thin reading is noise, a thin section reads thin
-        in every frame that sees it.
+        in every frame that sees it; a reading the plugin is less sure of counts for less.
         """
         confirmed = []
         for reading in self.thin_readings:
-            near = [d for h, d in self.diameters[reading.rope] if abs(h - reading.from_m) <= UNDERSIZE_WINDOW_M]
-            if statistics.median(near) < self.undersize_limit_mm:
+            near = [d for d in self.diameters[reading.rope] if abs(d.height_m - reading.from_m) <= UNDERSIZE_WINDOW_M]
+            if weighted_median_mm(near) < self.undersize_limit_mm:
                 confirmed.append(reading)
         return confirmed
 
@@ -325,27 +363,47 @@ class _Collector:
 
 
 class HeightSampler:
-    """Picks, per ``step_m`` of height, the recorded frame that saw the ropes closest (every frame for 0).
+    """Picks, per ``step_m`` of height, the recorded frame that saw the ropes best (every frame for 0).
 
     Consecutive frames overlap almost wholly, so running the detectors on each adds time, not
-    evidence; the closest view has the most pixels across each rope.
+    evidence. The best view is not the closest (close to the torch the steel clips and the strands wash
+    out): it is the one with the most ropes inside the plugins' envelope of trust (``frame_quality``), the
+    sharpest of those, then the one nearest the middle of the envelope's distances.
     """
 
-    def __init__(self, records: Sequence[dict[str, Any]], step_m: float) -> None:
+    def __init__(self, records: Sequence[dict[str, Any]], step_m: float, trust: TrustEnvelope = TrustEnvelope(),
+                 width_px: int = 320) -> None:
         self.step_m = step_m
-        best: dict[int, tuple[float, int]] = {}
+        best: dict[int, tuple[tuple[float, float, float], int]] = {}
         for record in records:
             if step_m <= 0 or record.get("height_m") is None or not record.get("detections"):
                 continue
             height_bin = round(float(record["height_m"]) / step_m)
-            distance_cm = record.get("distance_cm")
-            rank = float(distance_cm) if distance_cm is not None else math.inf
-            if height_bin not in best or rank < best[height_bin][0]:
+            rank = frame_quality(record, trust, width_px)
+            if height_bin not in best or rank > best[height_bin][0]:
                 best[height_bin] = (rank, record["video_index"])
         self._chosen = {video_index for _rank, video_index in best.values()}
 
     def __call__(self, record: dict[str, Any]) -> bool:
         return self.step_m <= 0 or record["video_index"] in self._chosen
+
+
+def frame_quality(record: dict[str, Any], trust: TrustEnvelope, width_px: int) -> tuple[float, float, float]:
+    """How good a recorded frame is for measuring its ropes, larger is better: (ropes inside the envelope,
+    minus their edges' mean blur, minus the distance's offset from the envelope's middle, in its widths)."""
+    distance_cm = record.get("distance_cm")
+    detections = [detection_from_dict(entry) for entry in record["detections"]]
+    inside = [d for d in detections if trust.admits(d, distance_cm, width_px)]
+    blurs = [d.edge_blur_px for d in inside if d.edge_blur_px is not None]
+    blur = sum(blurs) / len(blurs) if blurs else 0.0
+    if distance_cm is None:
+        offset = math.inf
+    elif trust.distance_cm is not None:
+        low, high = trust.distance_cm
+        offset = abs(distance_cm - (low + high) / 2) / max(high - low, 1e-6)
+    else:
+        offset = float(distance_cm)  # no envelope: the closest view, as before
+    return float(len(inside)), -blur, -offset
 
 
 def mission_camera(mission: Mission) -> CameraIntrinsics:
@@ -358,8 +416,10 @@ def inspect_flight(recording: FlightRecording, mission: Mission, plugins: Inspec
     """Run every defect detector over every recorded rope and conclude per rope: findings, diameter, coverage, verdict."""
     camera = recording.camera or mission_camera(mission)  # no camera.json only when no frame was recorded
     limit_mm = mission.ropes.reference_mm * (1 - mission.inspection.undersize_pct / 100)
-    collector = _Collector(camera, mission.ropes.reference_mm, limit_mm, plugins.defect_sources(), plugins.diameter_mm)
-    sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100)
+    trust = plugins.trust() if hasattr(plugins, "trust") else TrustEnvelope()
+    diameter = getattr(plugins, "diameter_reading", plugins.diameter_mm)
+    collector = _Collector(camera, mission.ropes.reference_mm, limit_mm, plugins.defect_sources(), diameter, trust)
+    sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100, trust, camera.width_px)
     for record, image in recording.frames(decode=sampler):
         collector.add_frame(record, image)
     length_m = mission.building.rope_length_m
@@ -383,4 +443,5 @@ def inspect_flight(recording: FlightRecording, mission: Mission, plugins: Inspec
         events=collector.events,
         recorded_s=float(records[-1]["t_s"] - records[0]["t_s"]) if records else 0.0,
         last_battery_pct=records[-1].get("battery_pct") if records else None,
+        construction=plugins.rope_construction() if hasattr(plugins, "rope_construction") else None,
     )

@@ -17,6 +17,7 @@ from mission.record.jsonio import json_safe, json_text, write_atomic
 from mission.post_flight.inspection import Coverage, Finding, Inspection, RopeInspection
 from mission.load.mission_file import Mission
 from mission.post_flight.report_html import render_html
+from mission.types import RopeConstruction
 
 REPORT_JSON = "report.json"
 REPORT_HTML = "report.html"
@@ -82,6 +83,20 @@ def rope_dict(out_dir: Path, rope: RopeInspection) -> dict[str, Any]:
     }
 
 
+def construction_dict(mission: Mission, construction: RopeConstruction | None) -> dict[str, Any]:
+    """What the flight measured of the ropes' lay beside what the mission states (a lay lengthened against the
+    nominal is a discard sign, ISO 4309); nulls where nothing was measured or stated."""
+    stated = mission.ropes.model_fields_set
+    measured = construction or RopeConstruction()
+    return {
+        "stated_lay_length_mm": mission.ropes.lay_length_mm if "lay_length_mm" in stated else None,
+        "stated_strands": mission.ropes.strands if "strands" in stated else None,
+        "measured_strand_pitch_mm": measured.strand_pitch_mm, "measured_strand_pitch_sigma_mm": measured.strand_pitch_sigma_mm,
+        "measured_lay_length_mm": measured.lay_length_mm, "measured_lay_length_sigma_mm": measured.lay_length_sigma_mm,
+        "measurements": measured.measurements,
+    }
+
+
 def event_dict(event: FlightEvent | Mapping[str, Any]) -> dict[str, Any]:
     """``{"t_s", "what"}`` of a FlightEvent or of an events.jsonl row."""
     if isinstance(event, FlightEvent):
@@ -110,6 +125,7 @@ def write_report(
         "events": sorted(all_events, key=lambda e: e["t_s"]),
         "building": mission.building.name,
         "ropescout_version": __version__,
+        "rope_construction": construction_dict(mission, inspection.construction),
     })
     write_atomic(out_dir / REPORT_JSON, json_text(report, indent=2) + "\n")
     write_atomic(out_dir / REPORT_HTML, render_html(report))

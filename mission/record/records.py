@@ -66,6 +66,7 @@ def detection_dict(detection: RopeDetection) -> dict[str, Any]:
         "score": detection.score,
         "box_px": list(detection.box_px),
         "position_class": detection.position_class,
+        "edge_blur_px": detection.edge_blur_px,
     }
 
 
@@ -79,6 +80,7 @@ def detection_from_dict(entry: dict[str, Any]) -> RopeDetection:
         box_px=tuple(int(v) for v in entry["box_px"]),  # type: ignore[arg-type]
         index=entry.get("index"),
         position_class=entry.get("position_class"),
+        edge_blur_px=entry.get("edge_blur_px"),
     )
 
 
@@ -86,7 +88,8 @@ FRAME_RECORD_KEYS = ("seq", "t_s", "video_index", "height_m", "distance_cm", "de
 
 
 FRAME_RECORD_TYPES = {"seq": "whole", "t_s": "number", "video_index": "whole", "height_m": "number?", "distance_cm": "number?", "tracked": "whole?"}
-DETECTION_TYPES = {"center_x_px": "number", "left_px": "number", "right_px": "number", "score": "number", "index": "whole?"}
+DETECTION_TYPES = {"center_x_px": "number", "left_px": "number", "right_px": "number", "score": "number", "index": "whole?",
+                   "edge_blur_px": "number?"}
 
 
 def _type_problem(value: Any, kind: str) -> str | None:

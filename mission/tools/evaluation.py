@@ -69,8 +69,9 @@ def pipeline_for_set(pm: pluggy.PluginManager, name: str, base: Mission | None =
 
 
 def folder_pipeline(pipeline: Pipeline) -> Pipeline:
-    """``pipeline`` as a folder of frames is scored with: told no rope count or spacing (a folder mixes
-    them); each frame's labels may tell the construction (``_FramePipelines``)."""
+    """``pipeline`` as a folder of frames is scored with: told no rope count or spacing (a folder mixes them);
+    the lay length and strands, as in flight, only if the mission file states them (each frame's labels may
+    tell them, ``_FramePipelines``)."""
     return replace(pipeline, ropes=replace(pipeline.ropes, count=None, spacing_mm=None))
 
 

@@ -12,12 +12,13 @@ from __future__ import annotations
 from typing import Any
 
 from mission import hookimpl
-from mission.api import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+from mission.api import Defect, Frame, Reading, RopeConstruction, RopeDetection, RopeGeometry, Telemetry, TrustEnvelope
 from plugins.default.analysis import frame_analysis, known_analysis
 from plugins.default.colour import colour_defects
-from plugins.default.diameter import diameter_mm
+from plugins.default.diameter import diameter_reading
 from plugins.default.options import DefaultOptions, settings_for
 from plugins.default.recognition import detection_of
+from plugins.default.tracking import measured_construction
 from plugins.default.wires import wire_defects
 
 
@@ -42,26 +43,41 @@ def ropescout_recognise_ropes(frame: Frame, telemetry: Telemetry | None, ropes: 
 @hookimpl
 def ropescout_estimate_distance(
     frame: Frame, detection: RopeDetection, telemetry: Telemetry | None, ropes: RopeGeometry | None, options: Any
-) -> float | None:
-    """Distance to the rope's axis in cm from the strand pitch, the rope spacing or the range sensor."""
+) -> Reading | None:
+    """Distance to the rope's axis in cm, with its standard deviation: every cue the frame offers fused."""
     analysis = frame_analysis(frame, settings_for(_options(options), ropes), telemetry)
     index = analysis.band_of(detection)
     reading = None if index is None else analysis.ranges[index]
-    return None if reading is None else 100 * reading.distance_m
+    return None if reading is None else Reading(100 * reading.distance_m, 100 * reading.sigma_m)
 
 
 @hookimpl
 def ropescout_measure_diameter(
     frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any
-) -> float | None:
-    """Diameter over the crests in mm on the middle rows, scaled by a distance that is not from the width."""
+) -> Reading | None:
+    """Diameter over the crests in mm on the middle rows, scaled by a distance that is not from the width,
+    with its standard deviation."""
     settings = settings_for(_options(options), ropes)
     analysis = frame_analysis(frame, settings)
     index = analysis.band_of(detection)
     reading = None if index is None else analysis.ranges[index]
     if reading is None or reading.scale_m is None:  # a distance from the width would read the nominal back
         return None
-    return diameter_mm(analysis.bands[index], reading.scale_m, settings, frame.intrinsics)
+    return diameter_reading(analysis.bands[index], reading, settings, frame.intrinsics)
+
+
+@hookimpl
+def ropescout_trust_envelope(options: Any) -> TrustEnvelope:
+    """Where the readings hold: ``trusted_distance_cm``, ropes wide enough and whole, edges sharp enough."""
+    opts = _options(options)
+    return TrustEnvelope(distance_cm=opts.trusted_distance_cm, min_width_px=opts.trusted_width_px, whole_rope=True,
+                         max_edge_blur_px=opts.trusted_edge_blur_px)
+
+
+@hookimpl
+def ropescout_rope_construction(ropes: RopeGeometry | None, options: Any) -> RopeConstruction | None:
+    """The strand pitch (and lay length, with the strands told) measured over the last flight with these ropes."""
+    return measured_construction(settings_for(_options(options), ropes))
 
 
 @hookimpl

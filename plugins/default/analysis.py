@@ -19,11 +19,11 @@ import numpy as np
 
 from mission.api import Frame, RopeDetection, Telemetry
 from plugins.default.options import DefaultOptions, Settings
-from plugins.default.pitch import told_pitch
+from plugins.default.pitch import Pitch, combined
 from plugins.default.profiles import brightest_channel_u8
 from plugins.default.ranges import RopeRange, rope_ranges
 from plugins.default.recognition import RopeBand, find_rope_bands
-from plugins.default.tracking import flight_memory
+from plugins.default.tracking import flight_memory, flown_pitch, settings_prior
 
 _ANALYSES: "weakref.WeakKeyDictionary[Frame, FrameAnalysis]" = weakref.WeakKeyDictionary()
 
@@ -57,7 +57,7 @@ def frame_analysis(frame: Frame, settings: Settings, telemetry: Telemetry | None
     gray = brightest_channel_u8(frame.image)
     if telemetry is None:
         bands = tuple(find_rope_bands(frame, gray, settings))
-        ranges = rope_ranges(bands, None, settings, frame.intrinsics, told_pitch(*_told(settings)))
+        ranges = rope_ranges(bands, None, settings, frame.intrinsics, known_pitch(settings))
     else:
         memory = flight_memory(settings, frame.intrinsics)
         slope = math.tan(telemetry.roll_rad)
@@ -76,6 +76,7 @@ def known_analysis(frame: Frame, options: DefaultOptions) -> FrameAnalysis | Non
     return known if known is not None and known.settings.tuning == options else None
 
 
-def _told(settings: Settings) -> tuple[float | None, int | None]:
-    """The lay length and strands ``ropes`` told (None, None when it did not)."""
-    return (settings.lay_length_mm, settings.strands) if settings.construction_told else (None, None)
+def known_pitch(settings: Settings) -> Pitch | None:
+    """The pitch a frame outside a flight is ranged by: the prior, and what the last flight with these
+    settings measured (a post-flight inspection runs in the flight's process)."""
+    return combined(settings_prior(settings), flown_pitch(settings))

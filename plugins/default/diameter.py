@@ -10,12 +10,17 @@ from __future__ import annotations
 
 import math
 
-from mission.api import CameraIntrinsics
+from mission.api import CameraIntrinsics, Reading
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
+from plugins.default.ranges import EDGE_SIGMA_PX, RopeRange
 from plugins.default.recognition import RopeBand, band_edges_in_view
 
 MIN_WINDOW_ROWS = 16
+MAX_SIGMA = 0.08
+"""Largest relative uncertainty of a diameter worth giving (the under-size limit is 6 %)."""
+OUTLINE_SIGMA = 0.008
+"""Relative spread of the outline factor over 6 to 9 strands, when the strands are not told."""
 
 
 def window_rows(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> tuple[int, int]:
@@ -42,3 +47,19 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     chord_rad = bearing_rad(origin_px + right, camera) - bearing_rad(origin_px + left, camera)
     half_angle = chord_rad / 2 / math.hypot(1.0, band.line.slope)
     return 2000 * distance_m * math.sin(half_angle) / options.outline_factor
+
+
+def diameter_reading(band: RopeBand, scale: "RopeRange", options: Settings, camera: CameraIntrinsics) -> Reading | None:
+    """``diameter_mm`` scaled by the rope's independent distance, with its standard deviation: the distance's,
+    both edges' (``EDGE_SIGMA_PX`` each, over the rope's width) and, with the strands not told, the outline
+    factor's spread over 6 to 9 strands."""
+    if scale.scale_m is None:
+        return None
+    value = diameter_mm(band, scale.scale_m, options, camera)
+    if value is None:
+        return None
+    relative = math.sqrt((scale.scale_sigma_m / scale.scale_m) ** 2 + 2 * (EDGE_SIGMA_PX / max(band.width_px, 1.0)) ** 2
+                         + (0.0 if options.strands_told else OUTLINE_SIGMA) ** 2)
+    if relative > MAX_SIGMA:  # ranged by a pitch nobody told or measured: no measure of the diameter
+        return None
+    return Reading(value, value * relative)

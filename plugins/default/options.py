@@ -48,10 +48,13 @@ class DefaultOptions(BaseModel):
     colour_patch_min: float = Field(0.75, ge=0, description="Area of a colour's largest patch, in squared widths of the rope's interior")
     wire_contrast: float = Field(0.35, gt=0, le=1, description="Brightness a wire pixel needs outside the rope, as a fraction of the rope's crest above the wall")
     wire_margin_diameters: float = Field(0.9, gt=0, le=3, description="How far outside the rope's edge wires are looked for, in diameters")
+    trusted_distance_cm: tuple[float, float] = Field((8.0, 50.0), description="[near, far] distances at which diameters are to be trusted")
+    trusted_width_px: float = Field(5.0, gt=0, description="Narrowest rope image whose diameter is to be trusted")
+    trusted_edge_blur_px: float = Field(6.0, gt=0, description="Widest edge ramp (motion blur across) of a rope whose diameter is to be trusted")
 
     @model_validator(mode="after")
     def _ordered(self) -> "DefaultOptions":
-        for name in ("diameter_range_mm", "distance_range_cm", "rust_hue_deg", "rouge_hue_deg"):
+        for name in ("diameter_range_mm", "distance_range_cm", "rust_hue_deg", "rouge_hue_deg", "trusted_distance_cm"):
             low, high = getattr(self, name)
             if low >= high:
                 raise ValueError(f"{name} must be [min, max] with min < max")
@@ -68,8 +71,14 @@ class Settings(DefaultOptions):
     nominal_diameter_mm: float | None = None
     spacing_mm: float | None = None
     count: int | None = None
-    construction_told: bool = False
-    """Whether ``ropes`` gave the lay length and strands (else the fallbacks stand in)."""
+    lay_told: bool = False
+    strands_told: bool = False
+    """Whether ``ropes`` gave the lay length, and the strands (else the fallbacks stand in)."""
+
+    @property
+    def construction_told(self) -> bool:
+        """Whether ``ropes`` gave both the lay length and the strands."""
+        return self.lay_told and self.strands_told
 
     @property
     def tuning(self) -> DefaultOptions:
@@ -94,7 +103,7 @@ class Settings(DefaultOptions):
     @property
     def told_strands(self) -> int | None:
         """The strands, if ``ropes`` told them."""
-        return self.strands if self.construction_told else None
+        return self.strands if self.strands_told else None
 
     @property
     def pitch_ratio_range(self) -> tuple[float, float]:
@@ -123,5 +132,6 @@ def settings_for(options: DefaultOptions, ropes: RopeGeometry | None) -> Setting
         nominal_diameter_mm=None if ropes.nominal_diameter_mm is None else float(ropes.nominal_diameter_mm),
         spacing_mm=None if ropes.spacing_mm is None else float(ropes.spacing_mm),
         count=ropes.count,
-        construction_told=ropes.lay_length_mm is not None and ropes.strands is not None,
+        lay_told=ropes.lay_length_mm is not None,
+        strands_told=ropes.strands is not None,
     )

@@ -18,6 +18,11 @@ from dataclasses import dataclass
 
 TOLD_PITCH_SIGMA = 0.03
 """Relative tolerance of a told lay length (a new rope's lay varies by several percent)."""
+ASSUMED_STRANDS_SIGMA = 0.10
+"""... of a told lay length over strands that were not told (eight assumed: lift ropes have 6 to 9)."""
+ANY_ROPE_PITCH, ANY_ROPE_SIGMA = 0.9, 0.25
+"""The strand pitch of any rope, in nominal diameters (lay 5.5 to 8 diameters over 6 to 9 strands), and its
+relative spread: a prior a flight soon betters, too loose to scale a diameter by."""
 KEPT_SAMPLES = 400
 """Most recent pitch measurements a flight keeps (about 20 s of four ropes at 18 fps)."""
 MIN_SAMPLES = 12
@@ -37,11 +42,16 @@ class Pitch:
         return self.pitch_m * self.sigma
 
 
-def told_pitch(lay_length_mm: float | None, strands: int | None) -> Pitch | None:
-    """The prior of a told construction, or None when it was not told."""
-    if lay_length_mm is None or strands is None:
-        return None
-    return Pitch(lay_length_mm / 1000 / strands, TOLD_PITCH_SIGMA)
+def prior_pitch(lay_length_mm: float | None, strands: int | None, nominal_diameter_mm: float | None,
+                assumed_strands: int = 8) -> Pitch | None:
+    """The pitch to expect before a flight measures it: a told lay over the told strands (or ``assumed_strands``,
+    less surely), else any rope's for the nominal diameter, else None."""
+    if lay_length_mm is not None:
+        sigma = TOLD_PITCH_SIGMA if strands is not None else ASSUMED_STRANDS_SIGMA
+        return Pitch(lay_length_mm / 1000 / (strands or assumed_strands), sigma)
+    if nominal_diameter_mm is not None:
+        return Pitch(ANY_ROPE_PITCH * nominal_diameter_mm / 1000, ANY_ROPE_SIGMA)
+    return None
 
 
 def combined(prior: Pitch | None, measured: Pitch | None) -> Pitch | None:

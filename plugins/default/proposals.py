@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from mission.types import CameraIntrinsics
+from mission.api import CameraIntrinsics
 from plugins.default.geometry import width_range_px
 from plugins.default.options import Settings
 from plugins.default.profiles import bright_runs, strip_profiles, wall_tophat

@@ -15,15 +15,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from mission.types import CameraIntrinsics, Telemetry
+from mission.api import CameraIntrinsics, Telemetry
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
-from plugins.default.pitch import FlightPitch, Pitch, measured_pitch
+from plugins.default.pitch import FlightPitch, Pitch, combined, measured_pitch
 from plugins.default.ranging import RopeSighting, spacing_distances_m, strand_distance_m
 from plugins.default.recognition import RopeBand
 
-SENSOR_SIGMA_M = 0.01
-"""A forward range sensor's standard deviation."""
+SENSOR_SIGMA_M = 0.005
+"""A forward range sensor's standard deviation (a laser rangefinder's few millimetres)."""
 SPACING_SIGMA = 0.03
 """Relative standard deviation of a distance from the rope spacing (the mission's spacing is a few mm off)."""
 NOMINAL_SIGMA = 0.04
@@ -34,6 +34,8 @@ PERIOD_SIGMA = 0.012
 """Relative standard deviation of a strand period measured over ``PERIOD_CYCLES`` cycles or more."""
 PERIOD_CYCLES = 10
 OUTLIER_SIGMAS = 3.0
+FRAME_PITCH_BELOW = 0.05
+"""A pitch known less well than this is bettered by the one the frame's own ropes show (``_frame_pitch``)."""
 
 
 @dataclass(frozen=True)
@@ -65,8 +67,8 @@ def rope_ranges(bands: tuple[RopeBand, ...], telemetry: Telemetry | None, option
     unit = [None if c is not None else strand_distance_m(sighting_of(band, camera), 1.0, camera)  # distance per metre of pitch
             for band, c in zip(bands, carried)]
     widths = [_width_cue(band, options, camera) for band in bands]
-    if pitch is None:
-        pitch = _frame_pitch(unit, widths)
+    if pitch is None or pitch.sigma > FRAME_PITCH_BELOW:
+        pitch = combined(pitch, _frame_pitch(unit, widths))
     strands = [None if u is None or pitch is None else _Cue(u * pitch.pitch_m, u * pitch.pitch_m * math.hypot(pitch.sigma, _period_sigma(b)))
                for u, b in zip(unit, bands)]
     others = _independent_cues(axes, strands, telemetry, options)
@@ -120,9 +122,8 @@ def _width_cue(band: RopeBand, options: Settings, camera: CameraIntrinsics) -> _
 
 
 def _frame_pitch(unit: list[float | None], widths: list[_Cue | None]) -> Pitch | None:
-    """Without a told or measured pitch, the one the frame's own ropes show at their nominal width, if two or
-    more show their strands (the ropes of a shaft are alike): each rope's diameter is then measured against
-    the others'."""
+    """The pitch the frame's own ropes show at their nominal width, if two or more show their strands (the
+    ropes of a shaft are alike): with it each rope's diameter is measured against the others'."""
     samples = [w.distance_m / u for u, w in zip(unit, widths) if u is not None and w is not None and u > 0]
     if len(samples) < 2:
         return None

@@ -540,4 +540,5 @@ def detection_of(band: RopeBand, camera: CameraIntrinsics) -> RopeDetection:
         score=score,
         box_px=(x0, line.first_row, x1 - x0, line.last_row - line.first_row + 1),
         position_class=position_class(band.left_px, band.right_px, camera.width_px),
+        edge_blur_px=float(band.edge_ramp_px),
     )

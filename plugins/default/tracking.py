@@ -24,11 +24,11 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from mission.types import CameraIntrinsics, Frame
+from mission.api import CameraIntrinsics, Frame, RopeConstruction
 from plugins.default.aligned import AlignedRope
 from plugins.default.geometry import axis_column_px
 from plugins.default.options import Settings
-from plugins.default.pitch import FlightPitch, told_pitch
+from plugins.default.pitch import FlightPitch, Pitch, prior_pitch
 from plugins.default.proposals import LEVEL_SLOPE, sheared
 from plugins.default.ranges import RopeRange
 from plugins.default.recognition import FACE_FRACTION, RopeBand, band_edges_in_view
@@ -64,7 +64,7 @@ class FlightMemory:
     """What one flight's frames have shown so far: the ropes last seen, and the strand pitch."""
 
     def __init__(self, settings: Settings) -> None:
-        self.pitch = FlightPitch(told_pitch(settings.lay_length_mm, settings.strands) if settings.construction_told else None)
+        self.pitch = FlightPitch(settings_prior(settings))
         self.settings = settings
         self._tracks: list[_Track] = []
         self._seq: int | None = None
@@ -197,3 +197,27 @@ def tracked_band(frame: Frame, upright: np.ndarray, band: RopeBand, shift_px: fl
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
     moved = RopeLine(float(centre_px), lean, line.middle_row_px, line.first_row, line.last_row, width_px, line.strips)
     return RopeBand(moved, left_px, right_px, centre_px, texture, aligned, columns, ramp_px, band.guessed, band.polarity)
+
+
+def settings_prior(settings: Settings) -> Pitch | None:
+    """The pitch prior of ``settings``' told construction (``pitch.prior_pitch``)."""
+    return prior_pitch(settings.lay_length_mm if settings.lay_told else None, settings.told_strands,
+                       settings.nominal_diameter_mm, settings.strands)
+
+
+def flown_pitch(settings: Settings) -> Pitch | None:
+    """What the last flight with these settings measured of the pitch (any camera), or None."""
+    memory = next((m for (known, _camera), m in reversed(_MEMORIES.items()) if known == settings), None)
+    return None if memory is None else memory.pitch.measured()
+
+
+def measured_construction(settings: Settings) -> RopeConstruction | None:
+    """The strand pitch the last flight with these settings measured (and the lay length, with the strands
+    told), or None if it measured none."""
+    measured = flown_pitch(settings)
+    if measured is None:
+        return None
+    strands = settings.told_strands
+    pitch_mm, sigma_mm = 1000 * measured.pitch_m, 1000 * measured.sigma_m
+    return RopeConstruction(pitch_mm, sigma_mm, strands, None if strands is None else pitch_mm * strands,
+                            None if strands is None else sigma_mm * strands, measured.samples)
