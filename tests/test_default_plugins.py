@@ -295,3 +295,107 @@ def test_broken_wire_found_at_its_height_and_none_on_a_clean_rope(plugins) -> No
         assert label_box[1] - 2 <= y and y + h <= label_box[1] + label_box[3] + 2
     for clean in (labels[0], labels[2], labels[3]):
         assert not [d for d in pipeline.defects(frame, matched(found, clean), None) if d.kind == "broken_wire"]
+
+
+def climb(mission: Mission, frames: int, distance_m: float = 0.25) -> list[tuple[Frame, Telemetry, list[dict]]]:
+    """Frames of a climb at 0.3 m/s and 18 fps past the mission's ropes, swaying a little, with telemetry."""
+    scene = Scene.from_mission(mission)
+    sim = mission.sim
+    rng = np.random.default_rng(5)
+    out = []
+    for seq in range(frames):
+        t_s = seq / 18
+        roll = math.radians(2.0) * math.sin(t_s)
+        pose = Pose(0.02 * math.sin(0.7 * t_s), scene.rope_y_m - distance_m, CAMERA_Z_M + 0.3 * t_s, 0.0, roll_rad=roll)
+        image = render_view(scene, pose, CAMERA, sim.lighting, rng, sim.camera_noise, sim.jpeg_quality)
+        telemetry = Telemetry(t_s, True, True, roll, 0, 0, 0, 0, -0.3, pose.z_m, 1.0, 0.0)
+        out.append((Frame(image, t_s, seq, CAMERA), telemetry, rope_truth_in_view(scene, pose, CAMERA)))
+    return out
+
+
+def test_in_flight_the_ropes_are_tracked_where_they_are_and_ranged(plugins) -> None:
+    """Frames in sequence with telemetry: most are tracked (no search of the whole view), every rope is found
+    at its labelled axis and ranged within a centimetre (half of one at the median), the first frames as the
+    last."""
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    searched = []
+    from plugins.default import recognition
+    search = recognition.find_rope_bands
+
+    def counting(*args, **kwargs):
+        searched.append(args[0].seq)
+        return search(*args, **kwargs)
+
+    import plugins.default.analysis as analysis
+    analysis.find_rope_bands = counting
+    errors = []
+    try:
+        for frame, telemetry, labels in climb(mission, 40):
+            found = pipeline.find_ropes(frame, telemetry)
+            assert len(found) == len(labels) == 4
+            for label in labels:
+                detection = matched(found, label)
+                assert detection.center_x_px == pytest.approx(label["center_x_px"], abs=1.0)
+                errors.append(abs(pipeline.distance_cm(frame, detection, telemetry) - label["distance_cm"]))
+    finally:
+        analysis.find_rope_bands = search
+    assert max(errors) < 1.0 and float(np.median(errors)) < 0.5
+    assert 3 <= len(searched) <= 8  # one search of the whole view in eight frames
+
+
+def test_a_flight_measures_the_lay_it_was_not_told_and_then_ranges_by_it(plugins) -> None:
+    """Told only the nominal diameter and the spacing, the flight measures the strand pitch (65 mm / 8 strands
+    = 8.125 mm) from the ropes it ranges by their spacing; the construction hook reports it."""
+    mission = Mission.model_validate(make_mission().model_dump(exclude_unset=True) | {"mission": "untold lay"})
+    pipeline = pipeline_of(plugins, mission)
+    assert (pipeline.ropes.lay_length_mm, pipeline.ropes.strands) == (None, None)
+    for frame, telemetry, labels in climb(mission, 60):
+        found = pipeline.find_ropes(frame, telemetry)
+        errors = [pipeline.distance_cm(frame, matched(found, label), telemetry) - label["distance_cm"] for label in labels]
+    construction = pipeline.rope_construction()
+    assert construction is not None and construction.measurements >= 50
+    assert construction.strand_pitch_mm == pytest.approx(8.125, rel=0.02)
+    assert construction.strand_pitch_sigma_mm < 0.1 and construction.lay_length_mm is None  # strands not told
+    assert max(abs(e) for e in errors) < 1.0  # the last frame ranged by the measured pitch
+
+
+def test_readings_carry_an_uncertainty_that_covers_their_error(plugins) -> None:
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    covered = []
+    for distance_m in (0.15, 0.3):
+        frame, labels = render(mission, distance_m)
+        found = pipeline.find_ropes(frame, None)
+        for label in labels:
+            detection = matched(found, label)
+            distance = pipeline.distance_reading(frame, detection, None)
+            diameter = pipeline.diameter_reading(frame, detection, distance.value)
+            assert 0 < distance.sigma < 0.1 * distance.value and 0 < diameter.sigma < 0.08 * diameter.value
+            covered += [abs(distance.value - label["distance_cm"]) <= 2 * distance.sigma,
+                        abs(diameter.value - label["diameter_mm"]) <= 2 * diameter.sigma]
+    assert sum(covered) >= 0.85 * len(covered)
+
+
+def test_one_rope_of_a_construction_nobody_told_gets_no_diameter_two_get_theirs(plugins) -> None:
+    """Without the lay, a lone rope's width is all that ranges it (its diameter would read the nominal back);
+    two ropes show the pitch against each other."""
+    for count, has_diameter in ((1, False), (2, True)):
+        mission = make_mission(count=count)
+        pipeline = replace(pipeline_of(plugins, mission), ropes=RopeGeometry(nominal_diameter_mm=10.0))
+        frame, labels = render(mission, 0.2)
+        found = pipeline.find_ropes(frame, None)
+        diameters = [pipeline.diameter_mm(frame, matched(found, label), None) for label in labels]
+        assert all((d is not None) == has_diameter for d in diameters)
+        if has_diameter:
+            assert all(d == pytest.approx(10.0, rel=0.04) for d in diameters)
+
+
+def test_the_envelope_of_trust_is_the_options_and_the_detections_say_their_sharpness(plugins) -> None:
+    mission = make_mission(options={"trusted_distance_cm": [10, 45]})
+    pipeline = pipeline_of(plugins, mission)
+    assert pipeline.trust().distance_cm == (10.0, 45.0) and pipeline.trust().whole_rope
+    sharp, _ = render(mission, 0.2)
+    smeared, _ = render(mission, 0.2, blur_px=(7, 1))
+    assert max(d.edge_blur_px for d in pipeline.find_ropes(sharp, None)) <= 3
+    assert min(d.edge_blur_px for d in pipeline.find_ropes(smeared, None)) >= 5

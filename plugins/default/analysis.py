@@ -63,8 +63,7 @@ def frame_analysis(frame: Frame, settings: Settings, telemetry: Telemetry | None
         slope = math.tan(telemetry.roll_rad)
         found, carried = memory.bands(frame, gray, slope, lambda: find_rope_bands(frame, gray, settings, slope))
         bands = tuple(found)
-        ranges = rope_ranges(bands, telemetry, settings, frame.intrinsics, memory.pitch.best(), memory.pitch, carried)
-        memory.ranged(ranges)
+        ranges = memory.ranged(rope_ranges(bands, telemetry, settings, frame.intrinsics, memory.pitch.best(), memory.pitch, carried))
     analysis = FrameAnalysis(settings, bands, tuple(ranges), gray)
     _ANALYSES[frame] = analysis
     return analysis

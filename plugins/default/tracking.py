@@ -6,7 +6,8 @@ costs (strip profiles, every candidate verified). A rope seen in the last frame 
 few pixels of where it moved to, and leans by the drone's roll: so the view is sheared upright once, and
 each rope's edges are found on the row-mean profile of a slice of it around the rope's predicted place
 (no resampling per rope). One rope's strands are timed again per frame, in turn; in between, a rope's
-range is the last one scaled by how much wider or narrower it looks (``carried_range``).
+range is its last one from its strands scaled by how much wider or narrower it looks (``carried_range``),
+and a fresh one is fused with that prediction (``fused_ranges``).
 
 The whole view is searched again every ``FULL_SEARCH_EVERY`` frames (a rope coming into view), and at once
 when a rope is not where it should be, when the frames do not follow on, or when no rope is tracked.
@@ -29,7 +30,7 @@ from plugins.default.aligned import AlignedRope
 from plugins.default.geometry import axis_column_px
 from plugins.default.options import Settings
 from plugins.default.pitch import FlightPitch, Pitch, prior_pitch
-from plugins.default.proposals import LEVEL_SLOPE, sheared
+from plugins.default.proposals import sheared
 from plugins.default.ranges import RopeRange
 from plugins.default.recognition import FACE_FRACTION, RopeBand, band_edges_in_view
 from plugins.default.strands import StrandTexture, strand_texture
@@ -47,6 +48,9 @@ PERIOD_CHANGE = 1.4
 """Largest factor by which a tracked rope's strand period may change from one frame to the next."""
 CARRY_SIGMA = 0.01
 """Relative uncertainty a carried range gains per frame (the width ratio's noise)."""
+LEVEL_SMEAR_PX = 0.5
+"""A lean that moves a rope by less than this over the view's height needs no shear (a row-mean over the whole
+height smears a leaning rope's edges: 0.6 degrees read an 8.6 px rope 0.7 px wide)."""
 FLIGHTS_KEPT = 8
 _NONE = np.empty(0)
 
@@ -56,8 +60,10 @@ class _Track:
     band: RopeBand
     velocity_px: float = 0.0
     """Axis motion per frame, px (right positive), from the last two frames."""
-    range: RopeRange | None = None
-    """The rope's range in the frame ``band`` is from."""
+    anchor: RopeRange | None = None
+    """The rope's last range from its strands (or a search), and its width and the frames since then."""
+    anchor_width_px: float = 0.0
+    frames_since: int = 0
 
 
 class FlightMemory:
@@ -67,6 +73,8 @@ class FlightMemory:
         self.pitch = FlightPitch(settings_prior(settings))
         self.settings = settings
         self._tracks: list[_Track] = []
+        self._timed: int | None = None
+        self._predicted: list[RopeRange | None] = []
         self._seq: int | None = None
         self._time_s = -math.inf
         self._tracked_frames = 0
@@ -82,18 +90,26 @@ class FlightMemory:
             tracked = tracked_bands(frame, gray, self._tracks, steps, slope, timed)
             if tracked is not None:
                 self._tracked_frames += 1
-                carried = [None if i == timed else carried_range(track, band, steps) for i, (track, band) in enumerate(zip(self._tracks, tracked))]
+                predicted = [carried_range(track, band, steps) for track, band in zip(self._tracks, tracked)]
                 self._remember(frame, tracked, follows)
-                return tracked, carried
+                self._timed, self._predicted = timed, predicted
+                return tracked, [None if i == timed else p for i, p in enumerate(predicted)]
         found = search()
         self._tracked_frames = 0
         self._remember(frame, found, follows)
+        self._timed, self._predicted = None, [None] * len(found)
         return found, [None] * len(found)
 
-    def ranged(self, ranges: list[RopeRange | None]) -> None:
-        """The ranges of the frame last given by ``bands``, kept for carrying."""
-        for track, reading in zip(self._tracks, ranges):
-            track.range = reading
+    def ranged(self, ranges: list[RopeRange | None]) -> list[RopeRange | None]:
+        """The ranges of the frame last given by ``bands``, made final: the rope whose strands were timed has
+        its new range fused with what its last one predicted; every fresh range anchors its rope's next ones."""
+        final = list(ranges)
+        for i, (track, reading) in enumerate(zip(self._tracks, ranges)):
+            if i == self._timed and reading is not None:
+                final[i] = reading = fused_ranges(reading, self._predicted[i])
+            if i == self._timed or self._timed is None:
+                track.anchor, track.anchor_width_px, track.frames_since = reading, track.band.width_px, 0
+        return final
 
     def _remember(self, frame: Frame, bands: list[RopeBand], follows: bool) -> None:
         previous = {id(track.band): track for track in self._tracks} if follows else {}
@@ -103,7 +119,8 @@ class FlightMemory:
             nearest = min(previous.values(), key=lambda t: abs(t.band.center_px - band.center_px), default=None)
             close = nearest is not None and abs(nearest.band.center_px - band.center_px) <= band.width_px
             moved = (band.center_px - nearest.band.center_px) / steps if close else 0.0
-            tracks.append(_Track(band, moved, nearest.range if close else None))
+            tracks.append(_Track(band, moved, nearest.anchor, nearest.anchor_width_px, nearest.frames_since + steps) if close
+                          else _Track(band))
         self._tracks, self._seq, self._time_s = tracks, frame.seq, frame.time_s
 
 
@@ -123,16 +140,32 @@ def flight_memory(settings: Settings, camera: CameraIntrinsics) -> FlightMemory:
 
 
 def carried_range(track: _Track, band: RopeBand, steps: int) -> RopeRange | None:
-    """The last frame's range of a tracked rope scaled by how much wider it looks now (its diameter does not
-    change in a frame's climb), a little less certain for every frame carried."""
-    last = track.range
-    if last is None or band.width_px <= 0:
+    """A tracked rope's last range from its strands scaled by how much wider it looks now than then (its
+    diameter does not change over a few frames' climb), a little less certain for every frame since."""
+    last = track.anchor
+    if last is None or band.width_px <= 0 or track.anchor_width_px <= 0:
         return None
-    ratio = track.band.width_px / band.width_px
-    grow = CARRY_SIGMA * steps
+    ratio = track.anchor_width_px / band.width_px
+    grow = CARRY_SIGMA * (track.frames_since + steps)
     scale = None if last.scale_m is None else last.scale_m * ratio
     scale_sigma = None if last.scale_sigma_m is None else math.hypot(last.scale_sigma_m * ratio, (scale or 0.0) * grow)
     return RopeRange(last.distance_m * ratio, math.hypot(last.sigma_m * ratio, last.distance_m * ratio * grow), scale, scale_sigma)
+
+
+def fused_ranges(fresh: RopeRange, predicted: RopeRange | None) -> RopeRange:
+    """A rope's fresh range and the one its last range predicted, combined by inverse variance (the scale too)."""
+    if predicted is None:
+        return fresh
+
+    def fuse(a: float, sa: float, b: float, sb: float) -> tuple[float, float]:
+        wa, wb = 1 / max(sa, 1e-6) ** 2, 1 / max(sb, 1e-6) ** 2
+        return (wa * a + wb * b) / (wa + wb), 1 / math.sqrt(wa + wb)
+
+    distance, sigma = fuse(fresh.distance_m, fresh.sigma_m, predicted.distance_m, predicted.sigma_m)
+    scale, scale_sigma = fresh.scale_m, fresh.scale_sigma_m
+    if scale is not None and scale_sigma is not None and predicted.scale_m is not None and predicted.scale_sigma_m is not None:
+        scale, scale_sigma = fuse(scale, scale_sigma, predicted.scale_m, predicted.scale_sigma_m)
+    return RopeRange(distance, sigma, scale, scale_sigma)
 
 
 def tracked_bands(frame: Frame, gray: np.ndarray, tracks: list[_Track], steps: int, slope: float | None,
@@ -140,10 +173,11 @@ def tracked_bands(frame: Frame, gray: np.ndarray, tracks: list[_Track], steps: i
     """Every tracked rope found again in ``frame`` (None if one is not where it should be), the strands of the
     ``timed``-th timed for its range."""
     lean = slope if slope is not None else float(np.median([track.band.line.slope for track in tracks]))
-    upright = gray if abs(lean) < LEVEL_SLOPE else sheared(gray, lean)
+    level = abs(lean) * gray.shape[0] < LEVEL_SMEAR_PX
+    upright = gray if level else sheared(gray, lean)
     bands = []
     for i, track in enumerate(tracks):
-        band = tracked_band(frame, upright, track.band, track.velocity_px * steps, lean if abs(lean) >= LEVEL_SLOPE else 0.0, i == timed)
+        band = tracked_band(frame, upright, track.band, track.velocity_px * steps, 0.0 if level else lean, i == timed)
         if band is None:
             return None
         bands.append(band)

@@ -1,0 +1,87 @@
+"""Readings with their uncertainty, envelopes of trust, and how the inspection uses them: weighting, the
+envelope's cut, frames chosen by quality not closeness."""
+
+from __future__ import annotations
+
+import pytest
+
+from mission.host.pipeline import as_reading, overlap, rope_geometry
+from mission.load.mission_file import Mission
+from mission.post_flight.inspection import DiameterSample, HeightSampler, diameter_profile, frame_quality, weighted_median_mm
+from mission.record.records import detection_dict, detection_from_dict
+from mission.types import Reading, RopeDetection, TrustEnvelope
+
+
+def detection(left_px: float, right_px: float, blur_px: float | None = None) -> RopeDetection:
+    return RopeDetection((left_px + right_px) / 2, left_px, right_px, 1.0, (int(left_px), 0, int(right_px - left_px) + 1, 240),
+                         edge_blur_px=blur_px)
+
+
+def test_a_plain_number_is_a_reading_of_unknown_uncertainty() -> None:
+    assert as_reading(12.5) == Reading(12.5, None)
+    assert as_reading(Reading(12.5, 0.3)) == Reading(12.5, 0.3)
+    assert as_reading(None) is None
+
+
+def test_an_envelope_admits_ropes_inside_each_bound_and_lets_unknowns_pass() -> None:
+    envelope = TrustEnvelope(distance_cm=(10.0, 40.0), min_width_px=5.0, whole_rope=True, max_edge_blur_px=4.0)
+    sharp = detection(100, 110, 2.0)
+    assert envelope.admits(sharp, 25.0, 320)
+    assert not envelope.admits(sharp, 45.0, 320) and not envelope.admits(sharp, 8.0, 320)
+    assert not envelope.admits(detection(100, 103, 2.0), 25.0, 320)  # 3 px wide
+    assert not envelope.admits(detection(-4, 6, 2.0), 25.0, 320) and not envelope.admits(detection(314, 324, 2.0), 25.0, 320)
+    assert not envelope.admits(detection(100, 110, 7.0), 25.0, 320)  # smeared across
+    assert envelope.admits(detection(100, 110, None), None, 320)  # what the plugin does not say passes
+    assert TrustEnvelope().admits(detection(-50, 400, 30.0), 500.0, 320)
+
+
+def test_two_plugins_envelopes_overlap_to_the_tighter_bounds() -> None:
+    first = TrustEnvelope(distance_cm=(8.0, 50.0), min_width_px=4.0)
+    second = TrustEnvelope(distance_cm=(12.0, 60.0), whole_rope=True, max_edge_blur_px=6.0)
+    assert overlap(first, second) == TrustEnvelope((12.0, 50.0), 4.0, True, 6.0)
+    assert overlap(None, None) == TrustEnvelope()
+
+
+def test_the_weighted_median_follows_the_sure_readings() -> None:
+    """Three unsure readings at 9 mm and one sure one at 10 mm: the sure one's weight (1/0.1^2) outweighs the
+    three (3/0.5^2); without sigmas every reading counts alike."""
+    samples = [DiameterSample(1.0, 9.0, 0.5), DiameterSample(1.1, 9.0, 0.5), DiameterSample(1.2, 9.0, 0.5), DiameterSample(1.3, 10.0, 0.1)]
+    assert weighted_median_mm(samples) == 10.0
+    assert weighted_median_mm([DiameterSample(s.height_m, s.diameter_mm) for s in samples]) == 9.0
+    profile = diameter_profile(samples)
+    assert (profile.median_mm, profile.min_mm, profile.min_at_m) == (10.0, 9.0, 1.0)
+
+
+def test_frames_are_chosen_by_quality_inside_the_envelope_not_by_closeness() -> None:
+    """At one height the closest frame (10 cm, its ropes smeared) loses to a sharp one at 24 cm, and at the
+    next height a frame with two ropes inside the envelope beats one with one."""
+    envelope = TrustEnvelope(distance_cm=(15.0, 40.0), max_edge_blur_px=4.0)
+
+    def record(video_index: int, height_m: float, distance_cm: float, ropes: list[RopeDetection]) -> dict:
+        return {"video_index": video_index, "height_m": height_m, "distance_cm": distance_cm, "detections": [detection_dict(d) for d in ropes]}
+
+    records = [record(0, 1.00, 10.0, [detection(100, 130, 7.0)]), record(1, 1.004, 24.0, [detection(110, 125, 2.0)]),
+               record(2, 1.50, 26.0, [detection(100, 112, 2.0)]), record(3, 1.502, 27.0, [detection(100, 112, 2.0), detection(150, 162, 3.0)])]
+    sampler = HeightSampler(records, 0.02, envelope, 320)
+    assert [sampler(r) for r in records] == [False, True, False, True]
+    assert frame_quality(records[1], envelope, 320) > frame_quality(records[0], envelope, 320)
+    # without an envelope, of two frames as sharp the closer one wins, as before
+    alike = [record(0, 1.00, 18.0, [detection(100, 120, 2.0)]), record(1, 1.004, 24.0, [detection(110, 125, 2.0)])]
+    assert [HeightSampler(alike, 0.02)(r) for r in alike] == [True, False]
+
+
+def test_a_detection_keeps_its_edge_blur_through_the_flight_record() -> None:
+    assert detection_from_dict(detection_dict(detection(10, 20, 5.0))).edge_blur_px == 5.0
+    assert detection_from_dict({k: v for k, v in detection_dict(detection(10, 20)).items() if k != "edge_blur_px"}).edge_blur_px is None
+
+
+@pytest.mark.parametrize("ropes, told", [
+    ({"count": 4}, (None, None)),
+    ({"count": 4, "lay_length_mm": 72}, (72.0, None)),
+    ({"count": 4, "lay_length_mm": 72, "strands": 6}, (72.0, 6)),
+])
+def test_perception_is_told_the_lay_and_strands_only_where_the_mission_states_them(ropes: dict, told: tuple) -> None:
+    mission = Mission.model_validate({"mission": "m", "building": {"rope_length_m": 10}, "stages": [{"name": "takeoff"}], "ropes": ropes})
+    geometry = rope_geometry(mission.ropes)
+    assert (geometry.lay_length_mm, geometry.strands) == told
+    assert mission.ropes.lay_length_mm == (told[0] or 65.0)  # the simulator still draws the file's default
