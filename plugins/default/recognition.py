@@ -317,11 +317,35 @@ def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures
         t_left, t_right = _extent_px(t)
         reach_px = max(ADJACENT_PX, ADJACENT_FRACTION * (t_right - t_left))
         near = [i for i, b in enumerate(bright) if _overlapping(b, t_left - reach_px, t_right + reach_px)]
-        if any(not _highlight_of(bright[i], t_right - t_left, textures, height_px, wall) for i in near):
+        limbs = [i for i in near if _straddles(bright[i], t_left, t_right, t_right - t_left)]
+        if any(not _highlight_of(bright[i], t_right - t_left, textures, height_px, wall) for i in near if i not in limbs):
             continue
-        kept_textured.append(t)
+        kept_textured.append(_widened(t, [bright[i] for i in limbs]))
         fragments.update(near)
     return [b for i, b in enumerate(bright) if i not in fragments] + kept_textured
+
+
+def _straddles(b: _Candidate, t_left: float, t_right: float, width_px: float) -> bool:
+    """Whether a bright band narrower than ``SAME_ROPE_FRACTION`` of a textured band crosses one of its edges,
+    most of it outside: the rope's lit limb, which its texture's edge fell short of (a rope of a group seen
+    as one textured band lies mostly inside it)."""
+    left, right = _extent_px(b)
+    if right - left >= SAME_ROPE_FRACTION * width_px:
+        return False
+    half = (right - left) / 2
+    return (left < t_left < right and t_left - left > half) or (left < t_right < right and right - t_right > half)
+
+
+def _widened(t: _Candidate, limbs: list[_Candidate]) -> _Candidate:
+    """A textured band's edges moved out to the outer edges of the lit limbs that straddle them."""
+    if not limbs:
+        return t
+    origin_px = t.aligned.image_column_px(0.0, t.aligned.line.middle_row_px)
+    lefts = [_extent_px(b)[0] - origin_px for b in limbs]
+    rights = [_extent_px(b)[1] - origin_px for b in limbs]
+    left = t.left if t.left is None else max(0.0, min([t.left] + lefts))
+    right = t.right if t.right is None else min(float(t.aligned.pixels.shape[1] - 1), max([t.right] + rights))
+    return replace(t, left=left, right=right)
 
 
 def _highlight_of(b: _Candidate, rope_width_px: float, textures: np.ndarray, height_px: int, wall: float) -> bool:
@@ -334,7 +358,8 @@ def _highlight_of(b: _Candidate, rope_width_px: float, textures: np.ndarray, hei
     reach_px = BESIDE_PX + b.edge_ramp_px
     smooth = max(GAP_WALL[0] * wall, GAP_WALL[1] + wall)
     axis_px = b.aligned.line.centre_px
-    return all(texture_along_px(textures, height_px, b.aligned.line, px - axis_px) > smooth for px in (left - reach_px, right + reach_px))
+    beside = [texture_along_px(textures, height_px, b.aligned.line, px - axis_px) for px in (left - reach_px, right + reach_px)]
+    return all(level > smooth for level in beside if level > 0)  # 0: beyond the border, where the rope may go on
 
 
 def _width_px(c: _Candidate) -> float:

@@ -17,7 +17,7 @@ from mission.api import Defect
 from plugins.default.aligned import align_rope
 from plugins.default.edges import SHARP_RAMP_PX
 from plugins.default.options import DefaultOptions
-from plugins.default.recognition import RopeBand
+from plugins.default.recognition import TEXTURE_EDGED, RopeBand
 
 EDGE_CLEARANCE_PX = 1.5
 """Columns next to a sharp edge left out: the rope's own soft edge and JPEG ringing."""
@@ -28,6 +28,16 @@ on tuning frames)."""
 ROOT_REACH_PX = 2.5
 """A stroke must come this close to the edge clearance: wires grow out of the rope."""
 MIN_STROKE_PX = 2
+STROKE_LENGTH_WIDTHS = 0.06
+"""The shortest stroke that is a wire, in the rope's widths (a wire end is some strand widths long; on a rope
+140 px wide a speck of 3 px is its own crest's glint at the limb)."""
+LONGEST_WIDTHS = 0.8
+"""The longest stroke that is a wire end, in the rope's widths (plus the motion blur's ``TALL_STROKE_PX``)."""
+TEXTURE_EDGE_CLEARANCE = 0.05
+"""Further columns left out, in the rope's widths, beside a rope whose edges were placed by its texture."""
+STROKE_PX, STROKE_WIDTHS = 2.5, 0.1
+"""The thickest stroke that is a wire: this many px, or this share of the rope's width (a wire is about a
+fifteenth of a rope's diameter); thicker, it is a blob: film, dirt or a glare caught beside the rope."""
 TALL_STROKE_RATIO, TALL_STROKE_PX = 3.0, 10
 """A wire sticks out sideways, at most about 45 degrees above the horizontal, so its stroke is no taller than
 it is wide but for the motion blur (up to 9 px): a component taller than this is a strip along the rope's
@@ -40,6 +50,8 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     ``neighbours_px`` are the next ropes' axes."""
     half_width_px = band.width_px / 2
     clearance_px = EDGE_CLEARANCE_PX + BLUR_CLEARANCE * max(0, band.edge_ramp_px - SHARP_RAMP_PX)
+    if band.polarity == TEXTURE_EDGED:  # placed where the texture starts, the edge may lie inside the crests' reach
+        clearance_px += TEXTURE_EDGE_CLEARANCE * band.width_px
     margin_px = options.wire_margin_diameters * band.width_px
     for neighbour in neighbours_px:
         if neighbour is not None:
@@ -57,17 +69,24 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     looked = beside[None, :] & (image_px >= 0) & (image_px <= gray.shape[1] - 1)
     if not looked.any():
         return []
-    wall = float(np.median(aligned.pixels[looked]))
+    # the wall of each column is its median down the rope (a wire is a few rows of it): a lit backdrop on one
+    # side, a dark one on the other, a lens flare's glow across them, each is its own column's wall
+    wall = np.median(aligned.pixels, axis=0)[None, :]
     crest = float(np.percentile(aligned.pixels[:, offset_px <= half_width_px / 2], 90))
-    bright = (aligned.pixels >= wall + options.wire_contrast * max(crest - wall, 1.0)) & looked
+    bright = (aligned.pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
     count, labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
+    thickest_px = max(STROKE_PX, STROKE_WIDTHS * band.width_px)
     found = []
     for label in range(1, count):
         x, y, w, h, area = stats[label]
         reach = offset_px[x : x + w].min()
-        if area < MIN_STROKE_PX or reach > half_width_px + clearance_px + ROOT_REACH_PX:
+        if area < MIN_STROKE_PX or max(w, h) < STROKE_LENGTH_WIDTHS * band.width_px or reach > half_width_px + clearance_px + ROOT_REACH_PX:
             continue
         if h > TALL_STROKE_RATIO * w + TALL_STROKE_PX:  # a strip along the edge (the rope's own steel beside a patch)
+            continue
+        if area > thickest_px * max(w, h):  # a blob, not a stroke (something caught on the rope, a glare)
+            continue
+        if max(w, h) > LONGEST_WIDTHS * band.width_px + TALL_STROKE_PX:  # longer than a wire end sticks out: a flare's arc
             continue
         row = aligned.first_row + y
         columns = aligned.image_column_px(np.array([x, x + w - 1], float), row + h / 2)
