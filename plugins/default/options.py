@@ -38,7 +38,6 @@ class DefaultOptions(BaseModel):
     band_contrast_min: float = Field(8.0, gt=0, le=255, description="Gray levels a band must rise above the wall, in strip means")
     texture_snr_min: float = Field(6.0, gt=0, description="Strand-peak power over the median power of the searched band")
     texture_modulation_min: float = Field(0.02, ge=0, lt=1, description="Median relative row-to-row deviation a textured band needs (JPEG blocks give a weak periodic one)")
-    spacing_weight: float = Field(4.0, ge=0, description="Weight of the rope-spacing distance against each rope's strand-pitch one")
     roundness_min: float = Field(0.05, ge=0, lt=1, description="Limb darkening (1 - limbs / middle) that marks a textureless band as a round rope")
     diameter_window_lays: float = Field(2.0, gt=0, le=10, description="Rows around the middle row the diameter is measured over, in lay lengths")
     colour_sat_min: float = Field(0.12, gt=0, lt=1, description="Chroma, relative to the rope's own grey, that counts as coloured")
