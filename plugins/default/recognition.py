@@ -71,6 +71,11 @@ SAME_ROPE_FRACTION = 0.8
 """A bright band at least this fraction of the width of a textured band it lies in is that rope (seen brighter);
 a narrower one with the rope's texture either side is its highlight (a greased or shiny rope's dark limbs are
 textured, the wall between two ropes is smooth)."""
+GROUP_MIN, GROUP_WIDEST_PX = 3, 12.0
+"""Plain bands in a row this long, and no wider, are ropes (see ``_in_groups``)."""
+GROUP_WIDTH_RATIO, GROUP_SLOPE, GROUP_GAP_RATIO = 1.35, 0.015, 1.3
+"""How alike a row's bands must be: widths within this ratio, leans within this slope, gaps within 30 % of a
+whole multiple of the median gap."""
 FRAGMENT_FRACTION = 0.1
 """A bright band narrower than this fraction of a textured band it lies in is a highlight on that rope's strands
 (ropes side by side are each a sixth of their group's width or more)."""
@@ -101,7 +106,7 @@ class RopeBand:
         return self.right_px - self.left_px
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class _Candidate:
     """A band that looks like a rope, with its edges in crop columns (None where the border cuts it off)."""
 
@@ -143,18 +148,51 @@ def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, optio
                 slope: float) -> list[_Candidate]:
     """The bands that look like ropes, one per rope, found in the view sheared upright by ``slope``."""
     lines = rope_lines(gray, textures, options, camera, slope)
-    banded = [c for line in lines.bright for c in [_candidate(image, gray, line, options, camera, BRIGHT)] if c is not None]
-    banded += [c for line in lines.dark for c in [_candidate(image, gray, line, options, camera, DARK)] if c is not None
+    plain: list[_Candidate] = []
+    banded = [c for line in lines.bright for c in [_candidate(image, gray, line, options, camera, BRIGHT, plain)] if c is not None]
+    banded += [c for line in lines.dark for c in [_candidate(image, gray, line, options, camera, DARK, plain)] if c is not None
                and not any(_overlapping(b, *_extent_px(c)) for b in banded)]
+    banded += _in_groups(plain, banded)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)
                 for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
     return _one_per_rope(banded, textured, textures, gray.shape[0])
 
 
+def _in_groups(plain: list[_Candidate], ropes: list[_Candidate]) -> list[_Candidate]:
+    """The plain narrow bands (whole, standing out of the wall, but too narrow or blurred to show strands)
+    that hang in a row of ``GROUP_MIN`` or more like ropes, with the ropes already found: the same polarity,
+    the same width (within ``GROUP_WIDTH_RATIO``), parallel, and spaced regularly (a gap within
+    ``GROUP_GAP_RATIO`` of the row's median, or a whole multiple of it: a rope of the row not seen). A rail,
+    a cable or a conduit hangs alone, or wider."""
+    kept: list[_Candidate] = []
+    for polarity in (BRIGHT, DARK):
+        members = sorted([c for c in plain if c.polarity == polarity and not any(_overlapping(r, *_extent_px(c)) for r in ropes)]
+                         + [r for r in ropes if r.polarity == polarity and r.whole and _width_px(r) <= GROUP_WIDEST_PX],
+                         key=lambda c: _extent_px(c)[0])
+        if len(members) < GROUP_MIN:
+            continue
+        widths = [_width_px(c) for c in members]
+        width = float(np.median(widths))
+        slope = float(np.median([c.aligned.line.slope for c in members]))
+        alike = [c for c, w in zip(members, widths)
+                 if max(w, width) / max(min(w, width), 1e-6) <= GROUP_WIDTH_RATIO and abs(c.aligned.line.slope - slope) <= GROUP_SLOPE]
+        centres = [sum(_extent_px(c)) / 2 for c in alike]
+        if len(alike) < GROUP_MIN:
+            continue
+        gaps = np.diff(centres)
+        gap = float(np.median(gaps))
+        steps = gaps / max(gap, 1e-6)
+        regular = np.all(np.abs(steps - np.rint(steps)) <= GROUP_GAP_RATIO - 1) and np.all(np.rint(steps) >= 1)
+        if regular:
+            kept += [c for c in alike if any(c is p for p in plain)]
+    return kept
+
+
 def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics,
-               polarity: int) -> _Candidate | None:
+               polarity: int, plain: list[_Candidate]) -> _Candidate | None:
     """The band along ``line`` (in ``gray``: the brightest channel), brighter than the wall (``BRIGHT``) or
-    darker (``DARK``), if it looks like a rope: strands, or (bright only) round, clipped or glaring."""
+    darker (``DARK``), if it looks like a rope: strands, or (bright only) round, clipped or glaring. A whole
+    narrow band that is none of these is added to ``plain`` (a row of them may be ropes: ``_in_groups``)."""
     half_px = int(math.ceil(line.width_px / 2)) + WALL_MARGIN_PX
     aligned = align_rope(gray, line, half_px, line.first_row, line.last_row)
     profile = aligned.pixels.mean(axis=0) if polarity == BRIGHT else 255.0 - aligned.pixels.mean(axis=0)
@@ -172,15 +210,19 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     clipped = (texture.modulation <= FLAT_MODULATION and clipped_fraction(image, line, columns.size) >= CLIPPED_FRACTION
                and dark_beside(profile, left, right))
     textured = strands_show(texture, line.width_px if left is None or right is None else right - left, options) and not clipped
+    whole = left is not None and right is not None
+    if not textured and whole and right - left <= GROUP_WIDEST_PX:
+        plain.append(_Candidate(aligned, left, right, replace(texture, period_px=None), False, columns, ramp_px, polarity))
     if polarity == DARK:  # a dark band without strands may be a cable, or the wall between two bright ropes
         return _Candidate(aligned, left, right, texture, False, columns, ramp_px, DARK) if textured else None
-    whole = left is not None and right is not None
     round_ = (not (textured or clipped) and whole
               and limb_darkening(profile, left, right) >= options.roundness_min and stands_out(profile))
     glaring = (not (textured or clipped or round_) and whole and profile.max() >= GLARING_LEVEL
                and stands_out(profile, GLARING))
     if not (textured or clipped or round_ or glaring):
         return None
+    if plain and plain[-1].aligned is aligned:  # a rope on its own merits after all
+        plain.pop()
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
     return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px, BRIGHT)
