@@ -38,6 +38,7 @@ from mission.load.mission_file import Mission
 from mission.sim.dataset import RANDOMISED, SWEEP_FILE, Sweep, camera_intrinsics, write_dataset
 from mission.sim.render import Pose, render_view
 from mission.sim.scene import Scene
+from mission.sim.settings import SimSettings
 from mission.tools.evaluation import Evaluation, evaluate_by, one_opencv_thread, pipeline_for_set
 from mission.tools.labelled_frames import FrameLabel
 from mission.types import Frame, Telemetry
@@ -160,7 +161,7 @@ def flight_frames(mission: Mission, count: int, seed: int) -> Iterator[tuple[Fra
     scene = Scene.from_mission(mission, seed)
     intrinsics = camera_intrinsics(mission.drone.camera)
     rng = np.random.default_rng(seed)
-    lighting = mission.sim.lighting
+    lighting = SimSettings.of(mission).lighting
     for seq in range(count):
         t_s = seq / 18.0
         roll_rad = math.radians(3.0) * math.sin(0.9 * t_s)

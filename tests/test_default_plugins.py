@@ -300,7 +300,7 @@ def test_broken_wire_found_at_its_height_and_none_on_a_clean_rope(plugins) -> No
 def climb(mission: Mission, frames: int, distance_m: float = 0.25) -> list[tuple[Frame, Telemetry, list[dict]]]:
     """Frames of a climb at 0.3 m/s and 18 fps past the mission's ropes, swaying a little, with telemetry."""
     scene = Scene.from_mission(mission)
-    sim = mission.sim
+    sim = SimSettings.of(mission)
     rng = np.random.default_rng(5)
     out = []
     for seq in range(frames):

@@ -208,7 +208,7 @@ def _ropes_scene(mission: Mission, rng: np.random.Generator, sweep: Sweep, intri
                                             "reference_diameter_mm": None, "spacing_mm": spacing_mm} | construction)
     defects = [d for rope in range(count) for d in _placed_defects(rope, z_m, rng, sweep)]
     if look is not None and look.surface == "rouged":  # fretting dust all over: rouge wherever the rope is in view
-        defects = [d for d in defects if d.kind != "rouge"] + [PlacedDefect(rope=rope, kind="rouge", from_m=0.0, to_m=mission.building.rope_length_m + 2,
+        defects = [d for d in defects if d.kind != "rouge"] + [PlacedDefect(rope=rope, kind="rouge", from_m=0.0, to_m=mission.building.rope_length_m,
                                                                             severity=float(rng.uniform(0.5, 0.8))) for rope in range(count)]
     frame_mission = mission.model_copy(update={"ropes": ropes, "sim": {**mission.sim, "defects": [d.model_dump() for d in defects]}})
     scene = Scene.from_mission(frame_mission, seed=int(rng.integers(2**31)))

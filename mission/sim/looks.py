@@ -18,7 +18,7 @@ from mission.sim.settings import Lighting
 from mission.sim.camera_response import CameraResponse
 from mission.sim.render import TORCH_GAIN
 from mission.sim.scene import ROPE_LOOKS, Backdrop, RopeLook
-from mission.types import CameraIntrinsics
+from mission.api import CameraIntrinsics
 
 LIGHTS = ("torch", "ambient")
 BACKDROPS = ("dark", "grey", "cluttered")
