@@ -119,7 +119,9 @@ class Reading:
     the host weighs readings by their uncertainty where it combines them."""
 
     value: float
+    """The measurement, in the hook's unit (cm for a distance, mm for a diameter)."""
     sigma: float | None = None
+    """Its standard deviation in the same unit; None: not said."""
 
 
 def as_reading(answer: "Reading | float | None") -> "Reading | None":
@@ -135,9 +137,13 @@ class TrustEnvelope:
     outside it (any bound None: not limited). ``whole_rope``: only ropes with both edges in view."""
 
     distance_cm: tuple[float, float] | None = None
+    """(near, far): the camera-to-rope distances at which the readings hold; None: any."""
     min_width_px: float | None = None
+    """The narrowest rope in the image, in px, whose readings hold; None: any."""
     whole_rope: bool = False
+    """Only ropes with both edges inside the image."""
     max_edge_blur_px: float | None = None
+    """The most columns a rope's edges may spread over (``RopeDetection.edge_blur_px``); None: any."""
 
     def admits(self, detection: "RopeDetection", distance_cm: float | None, width_px: int) -> bool:
         """Whether a rope's reading, seen as ``detection`` ``distance_cm`` away in an image ``width_px`` wide, is
@@ -159,11 +165,17 @@ class RopeConstruction:
     measurements; None where it could not tell. A lay lengthening against the nominal is a discard sign."""
 
     strand_pitch_mm: float | None = None
+    """Lay length over strands, as measured: the distance along the rope from one strand's crest to the next."""
     strand_pitch_sigma_mm: float | None = None
+    """The strand pitch's standard deviation."""
     strands: int | None = None
+    """The strands the lay length was reckoned with (as told); None: not told, no lay length."""
     lay_length_mm: float | None = None
+    """The lay length measured: strand pitch times strands; None without the strands."""
     lay_length_sigma_mm: float | None = None
+    """The lay length's standard deviation."""
     measurements: int = 0
+    """How many measurements (one rope in one frame each) went into these."""
 
 
 @dataclass(frozen=True)
