@@ -399,3 +399,18 @@ def test_the_envelope_of_trust_is_the_options_and_the_detections_say_their_sharp
     smeared, _ = render(mission, 0.2, blur_px=(7, 1))
     assert max(d.edge_blur_px for d in pipeline.find_ropes(sharp, None)) <= 3
     assert min(d.edge_blur_px for d in pipeline.find_ropes(smeared, None)) >= 5
+
+
+def test_wires_beside_a_narrow_band_whose_edges_lie_off_its_chained_axis_are_looked_for_not_a_crash() -> None:
+    """A rope 8 px wide whose edges were found 13 px from the axis its strips chained to, its neighbour close by
+    (seen on a randomised frame, seed 52817 frame 492): its crest is the column nearest its centre, not an
+    empty selection."""
+    from plugins.default.recognition import RopeBand
+    from plugins.default.tracks import RopeLine
+    from plugins.default.wires import wire_defects
+
+    gray = np.full((240, 320), 40.0, np.float32)
+    gray[:, 34:43] = 160.0
+    line = RopeLine(centre_px=25.0, slope=0.0, middle_row_px=120.0, first_row=0, last_row=239, width_px=8.0, strips=8)
+    band = RopeBand(line, 34.0, 42.0, 38.0, texture=None, aligned=None, face_columns=np.array([], int))  # type: ignore[arg-type]
+    assert wire_defects(gray, 492, band, (None, 54.4), DefaultOptions()) == []
