@@ -29,25 +29,33 @@ class RopeLine:
 
 def chain_runs(runs: StripRuns, join_px: float) -> list[np.ndarray]:
     """Indices of runs joined strip to strip where a run's centre is within ``join_px`` (or half its width)
-    of a chain's prediction; a chain may skip one strip."""
-    order = np.lexsort((runs.centre_px, runs.strip))
+    of a chain's prediction; a chain may skip one strip.
+
+    Runs go strip by strip, so only the chains that ended one or two strips back can take a run: the others
+    are left out of the search (a textured view has hundreds of short runs). Plain Python on lists: numpy's
+    per-element indexing costs more than the arithmetic."""
+    order = np.lexsort((runs.centre_px, runs.strip)).tolist()
+    strips, centres, widths = runs.strip.tolist(), runs.centre_px.tolist(), runs.width_px.tolist()
     chains: list[list[int]] = []
+    open_chains: list[list[int]] = []
     for run in order:
-        strip, centre = runs.strip[run], runs.centre_px[run]
-        best, best_error = None, max(join_px, 0.5 * runs.width_px[run])
-        for chain in chains:
+        strip, centre = strips[run], centres[run]
+        open_chains = [chain for chain in open_chains if strip - strips[chain[-1]] <= 2]
+        best, best_error = None, max(join_px, 0.5 * widths[run])
+        for chain in open_chains:
             last = chain[-1]
-            gap = strip - runs.strip[last]
-            if not 1 <= gap <= 2:
+            gap = strip - strips[last]
+            if gap < 1:
                 continue
-            drift = runs.centre_px[last] - runs.centre_px[chain[-2]] if len(chain) > 1 else 0.0
-            error = abs(centre - runs.centre_px[last] - drift * gap)
+            drift = centres[last] - centres[chain[-2]] if len(chain) > 1 else 0.0
+            error = abs(centre - centres[last] - drift * gap)
             if error < best_error:
                 best, best_error = chain, error
         if best is None:
-            chains.append([int(run)])
+            chains.append([run])
+            open_chains.append(chains[-1])
         else:
-            best.append(int(run))
+            best.append(run)
     return [np.array(chain) for chain in chains]
 
 
