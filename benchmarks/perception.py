@@ -8,13 +8,13 @@
 3. Time per frame in flight: a rendered climb past the demo's ropes at 18 fps, its frames in sequence with
    telemetry (the default set tracks the ropes from frame to frame), at 320x240 and 1280x720, CPU time of
    one core per frame (median), the paper set's beside it.
-4. The real photographs of ``../shared/real-rope/frames`` when present: a rope found per frame, and none in
-   crops of their backdrop.
+4. The real photographs of ``../shared/real-rope/frames`` when present, scored at frame level as ``eval`` does
+   (a rope in view; broken wires where labelled), and crops of their backdrop, which must show no rope.
 
 Every sweep seed here was never used while tuning (tuning used seeds 11 and 1001, and the photographs
 themselves: there are no others to hold back).
 
-    python benchmarks/perception.py [--frames 1000] [--frames-hd 300] [--flight-frames 360] [--seed 7301] [--quick]
+    python benchmarks/perception.py [--frames 1000] [--frames-hd 300] [--flight-frames 360] [--seed 7301] [--photos DIR]
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from mission.sim.dataset import RANDOMISED, SWEEP_FILE, Sweep, camera_intrinsics
 from mission.sim.render import Pose, render_view
 from mission.sim.scene import Scene
 from mission.sim.settings import SimSettings
-from mission.tools.evaluation import Evaluation, evaluate_by, one_opencv_thread, pipeline_for_set
+from mission.tools.evaluation import Evaluation, evaluate_by, evaluate_with_counts, one_opencv_thread, pipeline_for_set
 from mission.tools.labelled_frames import FrameLabel
 from mission.types import Frame, Telemetry
 
@@ -60,6 +60,7 @@ CONDITIONS = ("light", "surface", "backdrop", "width", "distance", "blur", "jpeg
 WIDTH_BUCKETS_PX = (8, 16, 40, 100)
 DISTANCE_BUCKETS_CM = (10, 25, 50)
 REAL_PHOTOS = Path(__file__).resolve().parents[1].parent / "shared" / "real-rope" / "frames"
+"""Where the photographs are beside a checkout in /work (``--photos`` for anywhere else)."""
 BACKDROP_CROPS = [(248, y, 72, 54) for y in (0, 93, 186)]
 """(x, y, w, h) windows of each photograph that show only its backdrop (the rope reaches at most column 229)."""
 
@@ -215,21 +216,29 @@ def print_flight_times(mission: Mission, count: int, seed: int) -> None:
 
 
 def print_real_photographs(folder: Path) -> None:
-    """Frame-level rope finding on the real photographs and on crops of their backdrop, both sets."""
+    """Both sets on the real photographs at frame level (``eval``'s figures: a rope in view, and broken wires
+    where the labels say), and rope finding on crops of their backdrop, which show none."""
     labels = [json.loads(line) for line in (folder / "labels.jsonl").read_text().splitlines() if line.strip()]
     images = [cv2.imread(str(folder / label["image"])) for label in labels]
     crops = [cv2.resize(image[y : y + h, x : x + w], (320, 240), interpolation=cv2.INTER_CUBIC)
              for image in images for x, y, w, h in BACKDROP_CROPS]
     pm = load_plugins()
     mission = benchmark_mission(320, 240)
-    print(f"  {len(images)} photographs with a rope, {len(crops)} crops of their backdrop without one")
+    camera = camera_intrinsics(mission.drone.camera)
+    print(f"  {len(images)} photographs, {len(crops)} crops of their backdrop without a rope")
     for name in ("paper", "default"):
         pipeline = pipeline_for_set(pm, name, mission)
-        camera = camera_intrinsics(mission.drone.camera)
-        found = sum(bool(pipeline.find_ropes(Frame(image, 0.0, i, camera), None)) for i, image in enumerate(images))
-        false = sum(bool(pipeline.find_ropes(Frame(crop, 0.0, i, camera), None)) for i, crop in enumerate(crops))
-        print(f"    {name:<8} rope found in {found}/{len(images)} ({100 * found / len(images):.1f} %), "
-              f"a rope where there is none in {false}/{len(crops)}")
+        with one_opencv_thread():
+            evaluation = evaluate_with_counts(folder, pipeline)
+            false = sum(bool(pipeline.find_ropes(Frame(crop, 0.0, i, camera), None)) for i, crop in enumerate(crops))
+        level, counts = evaluation.figures["frame_level"], evaluation.counts["frame_level"]
+        rope, wires = counts["rope_in_view"], counts["defects"]["broken_wire"]
+        print(f"    {name:<8} rope in view P {show(level['rope_in_view']['precision'])} R {show(level['rope_in_view']['recall'])} "
+              f"({rope['tp']} found, {rope['fn']} missed of {rope['tp'] + rope['fn']}); a rope in {false}/{len(crops)} backdrop crops; "
+              f"broken wires P {show(level['defects']['broken_wire']['precision'])} R {show(level['defects']['broken_wire']['recall'])} "
+              f"({wires['labelled']} frames labelled, {wires['flagged']} flagged); "
+              f"median ms per frame {show(evaluation.figures['ms_per_frame_recognition_median'], 1)} recognition + distance, "
+              f"{show(evaluation.figures['ms_per_frame_defects_median'], 1)} diameter + defects")
 
 
 def main() -> None:
@@ -238,6 +247,7 @@ def main() -> None:
     parser.add_argument("--frames-hd", type=int, default=300, help="randomised frames at 1280x720 (0: skip)")
     parser.add_argument("--flight-frames", type=int, default=360, help="frames of the timed climb (0: skip)")
     parser.add_argument("--seed", type=int, default=7301, help="sweep seed; never used while tuning")
+    parser.add_argument("--photos", type=Path, default=REAL_PHOTOS, help="labelled-frames folder of real photographs (skipped if absent)")
     args = parser.parse_args()
     runs = [("standard sweep", (320, 240), args.frames, Sweep()), ("randomised sweep", (320, 240), args.frames, RANDOMISED),
             ("randomised sweep", (1280, 720), args.frames_hd, RANDOMISED)]
@@ -257,9 +267,11 @@ def main() -> None:
             camera = demo.drone.camera.model_copy(update={"width_px": width, "height_px": height})
             print_flight_times(demo.model_copy(update={"drone": demo.drone.model_copy(update={"camera": camera})}), args.flight_frames, args.seed)
         print()
-    if REAL_PHOTOS.is_dir():
-        print(f"real photographs ({REAL_PHOTOS})")
-        print_real_photographs(REAL_PHOTOS)
+    if args.photos.is_dir():
+        print(f"real photographs ({args.photos})")
+        print_real_photographs(args.photos)
+    else:
+        print(f"real photographs: {args.photos} is not a folder, skipped")
 
 
 def _demo_mission() -> Mission:
