@@ -414,3 +414,23 @@ def test_wires_beside_a_narrow_band_whose_edges_lie_off_its_chained_axis_are_loo
     line = RopeLine(centre_px=25.0, slope=0.0, middle_row_px=120.0, first_row=0, last_row=239, width_px=8.0, strips=8)
     band = RopeBand(line, 34.0, 42.0, 38.0, texture=None, aligned=None, face_columns=np.array([], int))  # type: ignore[arg-type]
     assert wire_defects(gray, 492, band, (None, 54.4), DefaultOptions()) == []
+
+
+def test_one_rope_found_twice_is_one_band_and_neighbours_stay_two() -> None:
+    """A wide rope whose highlight and edges both gave a band (seen on randomised tuning frames, a 75 px rope as
+    bands 67, 68 and 74 px wide a few px apart) is reported once, as its widest band; ropes side by side, and a
+    highlight far narrower than its rope, are left to the earlier checks."""
+    from plugins.default.recognition import RopeBand, _distinct
+    from plugins.default.tracks import RopeLine
+
+    def band(left_px: float, right_px: float) -> RopeBand:
+        centre = (left_px + right_px) / 2
+        line = RopeLine(centre, 0.0, 120.0, 0, 239, right_px - left_px, 8)
+        return RopeBand(line, left_px, right_px, centre, texture=None, aligned=None, face_columns=np.array([], int))  # type: ignore[arg-type]
+
+    found_thrice = [band(193, 260), band(202, 270), band(205, 279)]
+    assert [(b.left_px, b.right_px) for b in _distinct(found_thrice)] == [(205, 279)]
+    side_by_side = [band(20, 60), band(75, 115), band(130, 170)]
+    assert len(_distinct(side_by_side)) == 3
+    highlight_on_rope = [band(70, 131), band(98, 113)]
+    assert len(_distinct(highlight_on_rope)) == 2

@@ -76,6 +76,10 @@ GROUP_MIN, GROUP_WIDEST_PX = 3, 12.0
 GROUP_WIDTH_RATIO, GROUP_SLOPE, GROUP_GAP_RATIO = 1.35, 0.015, 1.3
 """How alike a row's bands must be: widths within this ratio, leans within this slope, gaps within 30 % of a
 whole multiple of the median gap."""
+DUPLICATE_OVERLAP, DUPLICATE_WIDTH_RATIO = 0.5, 1.5
+"""Two bands that share this fraction of the narrower one's width, their widths within this ratio, are one rope
+found twice (a wide rope's line followed both its highlight and its edges, or a bright and a textured line):
+ropes never overlap in the image, whatever the camera."""
 FRAGMENT_FRACTION = 0.1
 """A bright band narrower than this fraction of a textured band it lies in is a highlight on that rope's strands
 (ropes side by side are each a sixth of their group's width or more)."""
@@ -141,7 +145,22 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
     radius_m = _rope_radius_m(candidates, options, camera)
     depth_m = _forward_depth_m(candidates, options, camera)
     bands = [band for c in candidates for band in [_rope_band(c, radius_m, depth_m, options, camera)] if band is not None]
-    return sorted(bands, key=lambda band: band.center_px)
+    return sorted(_distinct(bands), key=lambda band: band.center_px)
+
+
+def _distinct(bands: list[RopeBand]) -> list[RopeBand]:
+    """The bands with each rope once: of two that are one rope found twice (``DUPLICATE_OVERLAP``), the wider."""
+    kept: list[RopeBand] = []
+    for band in sorted(bands, key=lambda b: b.width_px, reverse=True):
+        if not any(_duplicates(band, other) for other in kept):
+            kept.append(band)
+    return kept
+
+
+def _duplicates(a: RopeBand, b: RopeBand) -> bool:
+    narrow, wide = sorted((max(a.width_px, 1e-6), max(b.width_px, 1e-6)))
+    shared_px = min(a.right_px, b.right_px) - max(a.left_px, b.left_px)
+    return shared_px >= DUPLICATE_OVERLAP * narrow and wide <= DUPLICATE_WIDTH_RATIO * narrow
 
 
 def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
