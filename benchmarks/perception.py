@@ -237,8 +237,8 @@ def print_real_photographs(folder: Path) -> None:
               f"({rope['tp']} found, {rope['fn']} missed of {rope['tp'] + rope['fn']}); a rope in {false}/{len(crops)} backdrop crops; "
               f"broken wires P {show(level['defects']['broken_wire']['precision'])} R {show(level['defects']['broken_wire']['recall'])} "
               f"({wires['labelled']} frames labelled, {wires['flagged']} flagged); "
-              f"median ms per frame {show(evaluation.figures['ms_per_frame_recognition_median'], 1)} recognition + distance, "
-              f"{show(evaluation.figures['ms_per_frame_defects_median'], 1)} diameter + defects")
+              f"median wall ms per frame (eval's timer; the machine's load is in it) {show(evaluation.figures['ms_per_frame_recognition_median'], 1)} "
+              f"recognition + distance, {show(evaluation.figures['ms_per_frame_defects_median'], 1)} diameter + defects")
 
 
 def main() -> None:
