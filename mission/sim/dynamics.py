@@ -21,6 +21,8 @@ from mission.types import Command
 
 GRAVITY_M_S2 = 9.81
 MAX_TILT_RAD = math.radians(12.0)
+MAX_TILT_ACCEL_M_S2 = GRAVITY_M_S2 * math.tan(MAX_TILT_RAD)
+"""The sideways thrust acceleration the maximum tilt allows."""
 MAX_CLIMB_ACCEL_M_S2 = 2.0
 VELOCITY_TAU_S = 0.2
 """Time constant of the velocity loop's proportional part."""
@@ -108,16 +110,43 @@ class Gust:
     def __init__(self, turbulence: Turbulence, rng: np.random.Generator) -> None:
         self._rms_m_s2 = turbulence.gust_m_s2
         self._correlation_s = turbulence.correlation_s
-        self._rng = rng
+        self._normals = NormalDraws(rng)
+        self._factors: tuple[float, float, float] = (math.nan, 0.0, 0.0)
+        """(dt_s, keep, kick) of the last step: the sub-step is fixed, so they are worked out once."""
         self.acceleration_m_s2 = (0.0, 0.0, 0.0)
 
     def step(self, dt_s: float) -> tuple[float, float, float]:
         """Advance by ``dt_s`` (exact discretisation) and return the gust acceleration."""
-        keep = math.exp(-dt_s / self._correlation_s)
-        kick = self._rms_m_s2 * math.sqrt(1 - keep * keep)
-        draws = self._rng.standard_normal(3).tolist()
-        self.acceleration_m_s2 = tuple(keep * g + kick * n for g, n in zip(self.acceleration_m_s2, draws))
+        if self._factors[0] != dt_s:
+            keep = math.exp(-dt_s / self._correlation_s)
+            self._factors = (dt_s, keep, self._rms_m_s2 * math.sqrt(1 - keep * keep))
+        _, keep, kick = self._factors
+        n0, n1, n2 = self._normals.take(3)
+        gx, gy, gz = self.acceleration_m_s2
+        self.acceleration_m_s2 = (keep * gx + kick * n0, keep * gy + kick * n1, keep * gz + kick * n2)
         return self.acceleration_m_s2
+
+
+class NormalDraws:
+    """Standard normal draws from a generator, fetched a block at a time: the same numbers in the same
+    order as drawing them a few at a time, without a NumPy call per sub-step."""
+
+    BLOCK = 3 * 512
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._block: list[float] = []
+        self._next = 0
+
+    def take(self, count: int) -> list[float]:
+        """The next ``count`` draws."""
+        end = self._next + count
+        if end > len(self._block):
+            self._block = self._block[self._next:] + self._rng.standard_normal(self.BLOCK).tolist()
+            self._next, end = 0, count
+        draws = self._block[self._next:end]
+        self._next = end
+        return draws
 
 
 def _drag_m_s2(velocity_m_s: float, speed_m_s: float) -> float:
@@ -216,9 +245,10 @@ class Quadrotor:
         seen_vz = s.vz_m_s - bias[2]
         tx, ty, tz, yaw_rate = target
         target_speed = math.hypot(tx, ty, tz)
-        limit = GRAVITY_M_S2 * math.tan(MAX_TILT_RAD)
-        ax, ay, az = (self._pi_m_s2(axis, wanted, seen, dt_s, limit) - _drag_m_s2(wanted, target_speed)
-                      for axis, wanted, seen in ((0, tx, seen_vx), (1, ty, seen_vy), (2, tz, seen_vz)))
+        limit = MAX_TILT_ACCEL_M_S2
+        ax = self._pi_m_s2(0, tx, seen_vx, dt_s, limit) - _drag_m_s2(tx, target_speed)
+        ay = self._pi_m_s2(1, ty, seen_vy, dt_s, limit) - _drag_m_s2(ty, target_speed)
+        az = self._pi_m_s2(2, tz, seen_vz, dt_s, limit) - _drag_m_s2(tz, target_speed)
         sideways = math.hypot(ax, ay)
         if sideways > limit:
             ax, ay = ax * limit / sideways, ay * limit / sideways
@@ -261,19 +291,17 @@ class Quadrotor:
 def obstacle_hit(scene: Scene, state: BodyState) -> str | None:
     """What the drone's frame touches (a wall or a rope), or None: the collision check."""
     half_w = scene.shaft_width_m / 2
-    walls = {
-        "left wall": state.x_m + half_w,
-        "right wall": half_w - state.x_m,
-        "back wall": state.y_m,
-        "rope wall": scene.shaft_depth_m - state.y_m,
-    }
-    for name, clearance_m in walls.items():
+    for name, clearance_m in (("left wall", state.x_m + half_w), ("right wall", half_w - state.x_m),
+                              ("back wall", state.y_m), ("rope wall", scene.shaft_depth_m - state.y_m)):
         if clearance_m < WALL_CLEARANCE_M:
             return name
-    if scene.rope_bottom_m <= state.z_m <= scene.rope_top_m:
-        for index, rope_x_m in enumerate(scene.rope_x_m):
-            if math.hypot(state.x_m - rope_x_m, state.y_m - scene.rope_y_m) < scene.radius_m(index, state.z_m) + ROPE_CLEARANCE_M:
-                return f"rope {index}"
+    if not scene.rope_bottom_m <= state.z_m <= scene.rope_top_m:
+        return None
+    if abs(state.y_m - scene.rope_y_m) >= scene.nominal_radius_m + ROPE_CLEARANCE_M:
+        return None  # farther from the rope plane than any rope reaches (no rope is thicker than nominal)
+    for index, rope_x_m in enumerate(scene.rope_x_m):
+        if math.hypot(state.x_m - rope_x_m, state.y_m - scene.rope_y_m) < scene.radius_m(index, state.z_m) + ROPE_CLEARANCE_M:
+            return f"rope {index}"
     return None
 
 
@@ -290,30 +318,36 @@ class StateEstimator:
     YAW_NOISE_RAD = math.radians(0.3)
 
     def __init__(self, rng: np.random.Generator) -> None:
-        self._rng = rng
-        self.velocity_bias_m_s = self._bounded(rms * n for rms, n in zip(self.BIAS_RMS_M_S, rng.standard_normal(3).tolist()))
+        self._normals = NormalDraws(rng)
+        self.velocity_bias_m_s = self._bounded(rms * n for rms, n in zip(self.BIAS_RMS_M_S, self._normals.take(3)))
         self.bias_step_m_s = (0.0, 0.0, 0.0)
         """An injected step (forward, right, down) on top of the drifting bias (the velocity_bias fault)."""
+        self._factors: tuple[float, float, float] = (math.nan, 0.0, 0.0)
+        """(dt_s, keep, spread) of the last step, worked out once for the fixed sub-step."""
 
     @property
     def total_bias_m_s(self) -> tuple[float, float, float]:
         """The bias the velocity estimate carries now: the drift plus any injected step."""
-        return tuple(b + s for b, s in zip(self.velocity_bias_m_s, self.bias_step_m_s))  # type: ignore[return-value]
+        (b0, b1, b2), (s0, s1, s2) = self.velocity_bias_m_s, self.bias_step_m_s
+        return b0 + s0, b1 + s1, b2 + s2
 
     def step(self, dt_s: float) -> None:
         """Let the velocity bias drift (Ornstein-Uhlenbeck)."""
-        keep = math.exp(-dt_s / self.BIAS_CORRELATION_S)
-        spread = math.sqrt(1 - keep * keep)
-        draws = self._rng.standard_normal(3).tolist()
-        self.velocity_bias_m_s = self._bounded(keep * b + rms * spread * n
-                                               for b, rms, n in zip(self.velocity_bias_m_s, self.BIAS_RMS_M_S, draws))
+        if self._factors[0] != dt_s:
+            keep = math.exp(-dt_s / self.BIAS_CORRELATION_S)
+            self._factors = (dt_s, keep, math.sqrt(1 - keep * keep))
+        _, keep, spread = self._factors
+        n0, n1, n2 = self._normals.take(3)
+        (b0, b1, b2), (r0, r1, r2) = self.velocity_bias_m_s, self.BIAS_RMS_M_S
+        self.velocity_bias_m_s = self._bounded((keep * b0 + r0 * spread * n0, keep * b1 + r1 * spread * n1,
+                                                keep * b2 + r2 * spread * n2))
 
     def _bounded(self, bias_m_s: Iterable[float]) -> tuple[float, float, float]:
-        return tuple(max(-2 * rms, min(2 * rms, b)) for b, rms in zip(bias_m_s, self.BIAS_RMS_M_S))
+        return tuple(max(-2 * rms, min(2 * rms, b)) for b, rms in zip(bias_m_s, self.BIAS_RMS_M_S))  # type: ignore[return-value]
 
     def measure(self, state: BodyState) -> dict[str, float]:
         """One noisy reading of attitude, body velocity (forward, right, down) and height."""
-        n = self._rng.standard_normal(7).tolist()
+        n = self._normals.take(7)
         roll, pitch = state.roll_pitch_rad()
         forward, right, down = state.body_velocity()
         bias = self.total_bias_m_s

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
+from typing import Any
 
 import cv2
 import numpy as np
@@ -148,11 +149,17 @@ def _silhouette(view: _View, rope_x_m: float, rope_y_m: float, radius_m: float) 
 
 def _hit_rope(view: _View, rope_x_m: float, rope_y_m: float, radius_m: float, u_px: np.ndarray) -> _ColumnHits:
     """Intersect the horizontal rays of columns ``u_px`` (inside the silhouette) with the rope's circle."""
-    dx, dy = view.ray_directions(u_px)
     qx, qy = rope_x_m - view.x_m, rope_y_m - view.y_m
+    return _hit_circles(view, qx, qy, qx * qx + qy * qy - radius_m**2, radius_m, u_px)
+
+
+def _hit_circles(view: _View, qx: Any, qy: Any, offset_sq: Any, radius_m: Any, u_px: np.ndarray) -> _ColumnHits:
+    """Intersect the rays of columns ``u_px`` with circles: each column's own (``qx``, ``qy``: the axis from the
+    camera; ``offset_sq`` = qx^2 + qy^2 - r^2) or one for all, so all ropes in view are solved in one pass."""
+    dx, dy = view.ray_directions(u_px)
     dq = dx * qx + dy * qy
     dd = dx * dx + dy * dy
-    disc = np.maximum(dq * dq - dd * (qx * qx + qy * qy - radius_m**2), 0.0)
+    disc = np.maximum(dq * dq - dd * offset_sq, 0.0)
     depth_m = (dq - np.sqrt(disc)) / dd
     nx, ny = (depth_m * dx - qx) / radius_m, (depth_m * dy - qy) / radius_m
     ray_length = np.sqrt(dd)
@@ -195,14 +202,26 @@ def _is_level(pose: Pose) -> bool:
 
 @dataclass(frozen=True)
 class _Band:
-    """The image columns one piece of rope (constant radius, between two heights) covers."""
+    """The image columns one piece of rope (constant radius, between two heights) covers: ``start:stop`` of
+    the columns of all bands, which are solved and shaded together."""
 
     rope: int
+    start: int
+    stop: int
+    z_from_m: float
+    z_to_m: float
+
+
+@dataclass(frozen=True)
+class _Bands:
+    """Every rope band in view, far to near, with the columns of all of them end to end."""
+
+    bands: list[_Band]
     columns: np.ndarray
     coverage: np.ndarray
     hits: _ColumnHits
-    z_from_m: float
-    z_to_m: float
+    strand_phase_rad: np.ndarray
+
 
 
 def render_view(
@@ -230,8 +249,8 @@ def render_view(
     image = _background(scene, view, torch, ambient)
     for distractor in sorted(scene.distractors, key=lambda d: -view.to_camera(d.x_m, d.y_m)[1]):
         _paint_distractor(image, scene, view, distractor, torch, ambient)
-    bands = [band for rope in _far_to_near(scene, view) for band in _rope_bands(scene, view, rope)]
-    if bands:
+    bands = _rope_bands(scene, view)
+    if bands is not None:
         _paint_bands(image, scene, view, bands, torch, ambient)
     for rope in sorted({d.rope for d in scene.defects if d.kind == "broken_wire"}):
         _paint_wire_ends(image, scene, view, rope, lighting)
@@ -316,29 +335,52 @@ def _visible_heights(view: _View, depth_m: float) -> tuple[float, float]:
     return view.z_m - (k.height_px - k.cy_px) * depth_m / k.fy_px, view.z_m + (k.cy_px + 1) * depth_m / k.fy_px
 
 
-def _rope_bands(scene: Scene, view: _View, rope: int) -> list[_Band]:
-    """The bands of rope ``rope`` in view, one per piece of constant radius."""
-    _, forward_m = view.to_camera(scene.rope_x_m[rope], scene.rope_y_m)
-    if forward_m <= scene.nominal_radius_m:
-        return []
-    z_low_m, z_high_m = _visible_heights(view, forward_m + scene.nominal_radius_m)
-    bands = []
-    for z0_m, z1_m, radius_m in scene.radius_pieces(rope, z_low_m, z_high_m):
-        silhouette = _silhouette(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m)
-        if silhouette is None:
+def _rope_bands(scene: Scene, view: _View) -> _Bands | None:
+    """The bands of every rope in view, one per piece of constant radius, far to near; None if there is none."""
+    width_px = view.intrinsics.width_px
+    bands: list[_Band] = []
+    pieces: list[tuple[float, float, float, float, float, float]] = []  # left, right px, qx, qy, offset_sq, r
+    firsts: list[int] = []
+    stop = 0
+    for rope in _far_to_near(scene, view):
+        rope_x_m = scene.rope_x_m[rope]
+        _, forward_m = view.to_camera(rope_x_m, scene.rope_y_m)
+        if forward_m <= scene.nominal_radius_m:
             continue
-        columns, coverage, u_px = _column_coverage(silhouette.left_px, silhouette.right_px, view.intrinsics.width_px)
-        if columns.size:
-            hits = _hit_rope(view, scene.rope_x_m[rope], scene.rope_y_m, radius_m, u_px)
-            bands.append(_Band(rope, columns, coverage, hits, z0_m, z1_m))
-    return bands
+        z_low_m, z_high_m = _visible_heights(view, forward_m + scene.nominal_radius_m)
+        for z0_m, z1_m, radius_m in scene.radius_pieces(rope, z_low_m, z_high_m):
+            silhouette = _silhouette(view, rope_x_m, scene.rope_y_m, radius_m)
+            if silhouette is None:
+                continue
+            first, last = _column_span(silhouette.left_px, silhouette.right_px, width_px)
+            if last < first:
+                continue
+            start, stop = stop, stop + last - first + 1
+            bands.append(_Band(rope, start, stop, z0_m, z1_m))
+            firsts.append(first)
+            qx, qy = rope_x_m - view.x_m, scene.rope_y_m - view.y_m
+            pieces.append((silhouette.left_px, silhouette.right_px, qx, qy, qx * qx + qy * qy - radius_m**2, radius_m))
+    if not bands:
+        return None
+    counts = [band.stop - band.start for band in bands]
+    columns = np.concatenate([np.arange(first, first + count) for first, count in zip(firsts, counts)])
+    left_px, right_px, qx, qy, offset_sq, radius_m = (np.repeat(np.array(values), counts) for values in zip(*pieces))
+    low = np.maximum(left_px, columns - 0.5)
+    high = np.minimum(right_px, columns + 0.5)
+    hits = _hit_circles(view, qx, qy, offset_sq, radius_m, (low + high) / 2)
+    strand_phase_rad = np.repeat(np.array([scene.strand_phase_rad[band.rope] for band in bands]), counts)
+    return _Bands(bands, columns, np.minimum(high - low, 1.0), hits, strand_phase_rad)
+
+
+def _column_span(left_px: float, right_px: float, width_px: int) -> tuple[int, int]:
+    """First and last image column a band between ``left_px`` and ``right_px`` touches (last < first: none)."""
+    return max(0, int(math.floor(left_px + 0.5))), min(width_px - 1, int(math.ceil(right_px - 0.5)))
 
 
 def _column_coverage(left_px: float, right_px: float, width_px: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Columns a band between ``left_px`` and ``right_px`` touches, the fraction of each it covers, and the
     middle of the covered part."""
-    first = max(0, int(math.floor(left_px + 0.5)))
-    last = min(width_px - 1, int(math.ceil(right_px - 0.5)))
+    first, last = _column_span(left_px, right_px, width_px)
     columns = np.arange(first, last + 1)
     low = np.maximum(left_px, columns - 0.5)
     high = np.minimum(right_px, columns + 0.5)
@@ -369,40 +411,55 @@ def _paint_distractor(image: np.ndarray, scene: Scene, view: _View, distractor: 
     image[:, columns[0]:columns[-1] + 1] = region + 0.5
 
 
-def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: list[_Band], torch: np.ndarray, ambient: float) -> None:
+def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: _Bands, torch: np.ndarray, ambient: float) -> None:
     """Shade all rope bands at once, then blend each into ``image`` (far to near) by its coverage."""
     rows = np.arange(view.intrinsics.height_px)
-    depth_m = np.concatenate([band.hits.depth_m for band in bands])
-    z_m = (view.z_m + view.row_slope(rows)[:, None] * depth_m[None, :]).astype(np.float32)
-    gray = _rope_gray(scene, view, bands, z_m, torch[:, np.concatenate([band.columns for band in bands])])
+    z_m = (view.z_m + view.row_slope(rows)[:, None] * bands.hits.depth_m[None, :]).astype(np.float32)
+    gray = _rope_gray(scene, view, bands, z_m, torch[:, bands.columns])
     gray += np.float32(ambient * STEEL_ALBEDO)
     np.minimum(gray, 255.0, out=gray)
-    start = 0
-    for band in bands:
-        part = slice(start, start + band.columns.size)
-        start = part.stop
-        band_z_m = z_m[:, part]
-        weight = band.coverage.astype(np.float32)[None, :] * ((band_z_m >= band.z_from_m) & (band_z_m < band.z_to_m))
-        colour = _surface_colour(scene, band.rope, band_z_m, band.hits.azimuth_rad)
-        region = image[:, band.columns[0]:band.columns[-1] + 1].astype(np.float32)
-        region += weight[:, :, None] * (gray[:, part, None] * colour - region)
-        image[:, band.columns[0]:band.columns[-1] + 1] = region + 0.5
+    z_from_m, z_to_m = (np.repeat(np.array(ends, np.float64), [b.stop - b.start for b in bands.bands])
+                        for ends in zip(*((b.z_from_m, b.z_to_m) for b in bands.bands)))
+    weight = bands.coverage.astype(np.float32)[None, :] * ((z_m >= z_from_m[None, :]) & (z_m < z_to_m[None, :]))
+    # Colour and blend with the channels side by side, (rows, 3 x columns): every operand then runs
+    # contiguously, where a broadcast over a last axis of 3 would run three elements at a time.
+    rows_px = z_m.shape[0]
+    shaded = np.repeat(gray, 3, axis=1) * _bands_colour(scene, bands, z_m)
+    weight = np.repeat(weight, 3, axis=1)
+    for band, first in zip(bands.bands, bands.columns[[b.start for b in bands.bands]].tolist()):
+        part, columns = slice(3 * band.start, 3 * band.stop), slice(first, first + band.stop - band.start)
+        region = image[:, columns].reshape(rows_px, -1).astype(np.float32)
+        region += weight[:, part] * (shaded[:, part] - region)
+        image[:, columns] = (region + 0.5).reshape(rows_px, -1, 3)
 
 
-def _rope_gray(scene: Scene, view: _View, bands: list[_Band], z_m: np.ndarray, torch: np.ndarray) -> np.ndarray:
+def _bands_colour(scene: Scene, bands: _Bands, z_m: np.ndarray) -> np.ndarray:
+    """The surface tint of every band's pixels as (rows, 3 x columns), or one row of it for plain steel:
+    steel, or per pixel where rust or rouge patches are in view."""
+    patched = [(b, _surface_colour(scene, b.rope, z_m[:, b.start:b.stop], bands.hits.azimuth_rad[b.start:b.stop]))
+               for b in bands.bands if scene.defects_on(b.rope, ("rust", "rouge"))]
+    patched = [(b, colour) for b, colour in patched if colour is not STEEL_BGR]
+    steel = np.tile(STEEL_BGR, bands.columns.size)[None, :]
+    if not patched:
+        return steel
+    colours = np.repeat(steel, z_m.shape[0], axis=0)
+    for b, colour in patched:
+        colours[:, 3 * b.start:3 * b.stop] = colour.reshape(z_m.shape[0], -1)
+    return colours
+
+
+def _rope_gray(scene: Scene, view: _View, bands: _Bands, z_m: np.ndarray, torch: np.ndarray) -> np.ndarray:
     """Brightness of the ropes' surface: Lambertian strands with dark valleys and a highlight on each crest
     facing the torch; the helical strands (``strands`` of them, one turn per lay length) run around the axis."""
-    per_column = {name: np.concatenate([getattr(band.hits, name) for band in bands])
-                  for name in ("depth_m", "azimuth_rad", "facing", "ray_length")}
-    strand_phase = np.concatenate([np.full(band.columns.size, scene.strand_phase_rad[band.rope]) for band in bands])
-    depth_m, facing = per_column["depth_m"], per_column["facing"]
+    hits = bands.hits
+    depth_m, facing = hits.depth_m, hits.facing
     twist = np.float32(scene.strands * 2 * math.pi / scene.lay_length_m)
-    phase = (scene.strands * per_column["azimuth_rad"] + strand_phase).astype(np.float32)[None, :] - twist * z_m
+    phase = (scene.strands * hits.azimuth_rad + bands.strand_phase_rad).astype(np.float32)[None, :] - twist * z_m
     crest_period_px = view.intrinsics.fy_px * scene.lay_length_m / scene.strands / depth_m
     contrast = 0.5 * np.clip(crest_period_px / 2 - 1, 0.0, 1.0)
     crest = 0.5 + contrast.astype(np.float32)[None, :] * np.cos(phase)
     crest_4 = np.square(np.square(crest))
-    spread = per_column["ray_length"] / depth_m**2
+    spread = hits.ray_length / depth_m**2
     lit = spread * (LIMB_SHADE + (1 - LIMB_SHADE) * facing)
     valley = (STEEL_ALBEDO * VALLEY_SHADE * lit).astype(np.float32)
     ridge = (STEEL_ALBEDO * (1 - VALLEY_SHADE) * lit).astype(np.float32)

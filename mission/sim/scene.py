@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -118,7 +119,17 @@ class Scene:
 
     def defects_on(self, rope: int, kinds: tuple[str, ...] | None = None) -> tuple[SceneDefect, ...]:
         """The defects placed on rope ``rope`` (optionally only those of the given kinds)."""
-        return tuple(d for d in self.defects if d.rope == rope and (kinds is None or d.kind in kinds))
+        key = (rope, kinds)
+        found = self._defects_by_rope_kinds.get(key)
+        if found is None:
+            found = tuple(d for d in self.defects if d.rope == rope and (kinds is None or d.kind in kinds))
+            self._defects_by_rope_kinds[key] = found
+        return found
+
+    @cached_property
+    def _defects_by_rope_kinds(self) -> dict[tuple[int, tuple[str, ...] | None], tuple[SceneDefect, ...]]:
+        """Answers of ``defects_on`` so far: the renderer and the collision check ask many times a second."""
+        return {}
 
     def radius_m(self, rope: int, z_m: float) -> float:
         """True outer (strand-crest) radius of rope ``rope`` at height ``z_m``."""
