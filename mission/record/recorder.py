@@ -28,6 +28,9 @@ from mission.record.records import CAMERA_FILE, DETECTIONS_FILE, EVENTS_FILE, Fl
 
 JPEG_QUALITY = 90
 SYNC_INTERVAL_S = 1.0  # wall time between fsyncs: durability is about real seconds, not simulated ones
+TELEMETRY_FIELDS = tuple(field.name for field in dataclasses.fields(Telemetry))
+
+
 class FlightRecorder:
     """Appends one flight to its own folder while flying, flushing every write and syncing about once a second."""
 
@@ -76,7 +79,9 @@ class FlightRecorder:
 
     def record_tick(self, telemetry: Telemetry, extra: dict[str, Any]) -> None:
         """Append one control tick: every Telemetry field plus ``extra`` (e.g. the command sent)."""
-        self._append(TELEMETRY_FILE, {**dataclasses.asdict(telemetry), **extra})
+        row = {name: getattr(telemetry, name) for name in TELEMETRY_FIELDS}  # shallow: every field is a plain value
+        row.update(extra)
+        self._append(TELEMETRY_FILE, row)
 
     def record_tree(self, t_s: float, statuses: dict[str, str], tree_text: str) -> None:
         """Append a change of the tree: each behaviour's status and the rendered tree."""
