@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from mission.sim import campaign
-from mission.sim.campaign import FlightScore, defect_counts, error_score, fly_campaign, reason_category, summary_dict
+from mission.sim.campaign import FlightScore, FlightTask, defect_counts, error_score, reason_category, summary_dict
+from mission.sim.campaign_engines import LocalEngine
 from mission.tools.cli import main
 from mission.record.records import TELEMETRY_FILE
 from mission.load.loader import load_mission, load_mission_text
@@ -111,20 +112,40 @@ def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
 def test_a_flight_that_raises_is_an_executive_error_not_a_crash(tmp_path: Path) -> None:
     not_a_folder = tmp_path / "a-file"
     not_a_folder.write_text("")
-    score = campaign.fly_seed(SMALL, "small.yaml", str(not_a_folder), 1)
+    score = campaign.fly_seed(FlightTask(SMALL, "small.yaml", str(not_a_folder), 1, 1000.0))
     assert (score.outcome, score.reason, score.seed, score.failed) == ("unsafe", "executive error", 1, True)
 
 
-def _die(mission_text: str, mission_path: str, campaign_dir: str, seed: int) -> FlightScore:
+def _die(task: FlightTask) -> FlightScore:
     import os
 
     os._exit(1)
 
 
-def test_a_worker_process_that_dies_is_an_executive_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(campaign, "fly_seed", _die)
-    scores = fly_campaign(SMALL, Path("small.yaml"), tmp_path, [0, 1], jobs=1)
-    assert [(s.seed, s.reason) for s in scores] == [(0, "executive error"), (1, "executive error")]
+def _die_once(task: FlightTask) -> FlightScore:
+    """Kills its worker the first time it flies a seed (a marker file in the campaign folder remembers)."""
+    import os
+
+    marker = Path(task.campaign_dir) / f"died-{task.seed}"
+    if not marker.exists():
+        marker.write_text("")
+        os._exit(1)
+    return error_score(task.seed, "flown on the second try")  # any score: it is the one that comes back
+
+
+def _tasks(tmp_path: Path, seeds: list[int]) -> list[FlightTask]:
+    return [FlightTask(SMALL, "small.yaml", str(tmp_path), seed, 1000.0) for seed in seeds]
+
+
+def test_a_flight_whose_worker_dies_is_retried_then_scored_an_executive_error(tmp_path: Path) -> None:
+    scores: list[FlightScore] = []
+    LocalEngine(jobs=2, retries=1, fly=_die_once).run(_tasks(tmp_path, [0, 1, 2]), scores.append)
+    assert sorted((s.seed, s.detail) for s in scores) == [(0, "flown on the second try"), (1, "flown on the second try"),
+                                                          (2, "flown on the second try")]
+    scores.clear()
+    LocalEngine(jobs=1, retries=2, fly=_die).run(_tasks(tmp_path, [0, 1]), scores.append)
+    assert [(s.seed, s.reason) for s in sorted(scores, key=lambda s: s.seed)] == [(0, "executive error"), (1, "executive error")]
+    assert all("worker died 3 times" in s.detail for s in scores)
 
 
 def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_path: Path) -> None:

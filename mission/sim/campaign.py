@@ -1,10 +1,13 @@
-"""``ropescout campaign``: many seeded flights of one mission in parallel processes, scored against the
-simulator's truth and summed up in one table (or one JSON object).
+"""``ropescout campaign``: many seeded flights of one mission, scored against the simulator's truth and
+summed up in one table (or one JSON object).
 
 Seed S of a campaign is the mission loaded with ``--set sim.seed=S --set sim.randomise=true`` (see
-``mission.randomise``): nothing else varies, so ``ropescout run MISSION --seed S --set sim.randomise=true``
-replays it exactly. Each flight gets its own flight folder under one campaign folder. This module is
-evaluation code: it reads the simulator's truth (collisions, placed defects), which plugins never see.
+``mission.sim.randomise``): nothing else varies, so ``ropescout run MISSION --seed S --set sim.randomise=true``
+replays it exactly. Each flight gets its own flight folder under one campaign folder; each finished
+flight's score is appended to the results file as it comes in (``mission.sim.campaign_results``), and the
+table is computed from that file. The flights run on an engine (``mission.sim.campaign_engines``): worker
+processes on this machine, or a Dask cluster. This module is evaluation code: it reads the simulator's
+truth (collisions, placed defects), which plugins never see.
 """
 
 from __future__ import annotations
@@ -14,9 +17,9 @@ import re
 import shlex
 import statistics
 import sys
+import threading
 import time
 from collections import Counter
-from concurrent.futures import Future, ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from datetime import datetime
 from pathlib import Path
@@ -25,7 +28,7 @@ from typing import Any, Callable, Iterable
 import pluggy
 
 from mission.tree.builtin_stages import TrackUpParams
-from mission.flight.executive import EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, Flight, new_flight_dir
+from mission.flight.executive import EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, OVERRUN_ALLOWANCE_S, Flight, new_flight_dir
 from mission.tree.failsafes import descent_time_s
 from mission.load.loader import LoadedMission, load_mission_text
 from mission.load.mission_file import Mission, PlacedDefect
@@ -40,6 +43,10 @@ SETUP_S = 30.0
 COMPLETION_MARGIN = 1.25
 """Charge and time must cover the whole mission this many times over for an incomplete flight to count as failed."""
 EXECUTIVE_ERROR = "executive error"
+SIM_BUDGET = "simulated-time budget"
+STOP_GRACE_S = 5.0
+"""Wall time a stopped flight has to land before it is stopped at once."""
+WATCH_PERIOD_S = 0.05
 
 
 @dataclass(frozen=True)
@@ -113,18 +120,43 @@ def defect_counts(report: dict[str, Any], placed: Iterable[PlacedDefect]) -> tup
     return len(seen), found, false
 
 
+@dataclass(frozen=True)
+class FlightTask:
+    """One campaign flight as an engine hands it to a worker: everything it needs, and nothing live."""
+
+    mission_text: str
+    mission_path: str
+    campaign_dir: str
+    seed: int
+    sim_budget_s: float
+    """The flight is stopped (and scored unsafe) when its simulated time passes this."""
+
+
+class FlightInterrupted(Exception):
+    """The campaign was stopped while this flight flew: it landed, and its score is not one to keep."""
+
+
 @functools.cache
 def _plugins() -> pluggy.PluginManager:
     """The plugin manager of this worker process, loaded once."""
     return load_plugins()
 
 
-def fly_seed(mission_text: str, mission_path: str, campaign_dir: str, seed: int) -> FlightScore:
-    """Fly and score one seed; an exception anywhere is an unsafe "executive error" flight, never a crash."""
+STOP = threading.Event()
+"""Set in a worker when its campaign is stopped (the Dask engine sets it; the local engine signals the process)."""
+
+
+def fly_seed(task: FlightTask) -> FlightScore:
+    """Fly and score one seed; an exception anywhere is an unsafe "executive error" flight, never a crash.
+
+    Raises FlightInterrupted if the campaign was stopped during the flight (it lands first).
+    """
     try:
-        return _fly(mission_text, Path(mission_path), Path(campaign_dir), seed)
+        return _fly(task)
+    except FlightInterrupted:
+        raise
     except Exception as exc:
-        return error_score(seed, f"{type(exc).__name__}: {exc}")
+        return error_score(task.seed, f"{type(exc).__name__}: {exc}")
 
 
 def error_score(seed: int, detail: str) -> FlightScore:
@@ -142,24 +174,81 @@ def load_seed(mission_text: str, mission_path: Path, seed: int, pm: pluggy.Plugi
     return load_mission_text(mission_text, mission_path, stage_specs(pm), pm, [f"sim.seed={seed}", RANDOMISE])
 
 
-def _fly(mission_text: str, mission_path: Path, campaign_dir: Path, seed: int) -> FlightScore:
+def default_sim_budget_s(mission: Mission) -> float:
+    """A flight's simulated-time budget unless the campaign says otherwise: the mission's flight budget and
+    the executive's own allowance past it, and a minute more."""
+    return 60 * mission.drone.flight_budget_min + OVERRUN_ALLOWANCE_S + 60.0
+
+
+def _fly(task: FlightTask) -> FlightScore:
     pm = _plugins()
-    loaded = load_seed(mission_text, mission_path, seed, pm)
+    loaded = load_seed(task.mission_text, Path(task.mission_path), task.seed, pm)
     mission = loaded.mission
-    flight_dir = new_flight_dir(campaign_dir, mission.mission, seed)
-    flight = Flight(mission, loaded.flown_text, pm, flight_dir, seed, status=StatusView(quiet=True))
-    result = flight.run()
+    flight_dir = new_flight_dir(Path(task.campaign_dir), mission.mission, task.seed)
+    flight = Flight(mission, loaded.flown_text, pm, flight_dir, task.seed, status=StatusView(quiet=True))
+    watch = _FlightWatch(flight, task.sim_budget_s)
+    with watch:
+        result = flight.run()
+    if watch.stopped:
+        raise FlightInterrupted(f"seed {task.seed}: the campaign was stopped during the flight; it landed in {flight_dir}")
     hit = flight.drone.truth().hit  # type: ignore[attr-defined]  # the campaign flies the simulator only
     summary = result.summary
     crashed = f"crashed: {hit}" if hit else None
     detail = crashed if summary.outcome == "unsafe" and crashed else summary.landing_reason
+    if watch.over_budget:
+        detail = f"{SIM_BUDGET}: stopped at {task.sim_budget_s:.0f} simulated s ({detail})"
     placed, found, false = defect_counts(result.report, mission.sim.defects)
     return FlightScore(
-        seed=seed, outcome=summary.outcome, landed=summary.landed, reason=reason_category(detail), detail=detail,
+        seed=task.seed, outcome="unsafe" if watch.over_budget else summary.outcome, landed=summary.landed,
+        reason=reason_category(detail), detail=detail,
         collided=is_collision(hit), battery_at_landing_pct=summary.battery_at_landing_pct if summary.landed else None,
         completion_allowed=completion_allowed(loaded), placed=placed, found=found, false_findings=false,
         sim_s=round(flight.clock.now(), 2), flight_dir=str(flight_dir),
     )
+
+
+class _FlightWatch:
+    """Watches one campaign flight from a thread: past its simulated-time budget it is stopped at once; when
+    the campaign stops (a signal to the worker, or ``STOP``) it lands through the tree's operator stop, skips
+    the inspection, and is stopped at once if it has not landed within STOP_GRACE_S of wall time."""
+
+    def __init__(self, flight: Flight, sim_budget_s: float) -> None:
+        self.flight = flight
+        self.sim_budget_s = sim_budget_s
+        self.over_budget = False
+        self._done = threading.Event()
+        self._thread = threading.Thread(target=self._watch, name="campaign-flight-watch", daemon=True)
+        inspect = flight.ctx.post_flight
+        flight.ctx.post_flight = lambda: None if self.stopped else inspect()
+
+    @property
+    def stopped(self) -> bool:
+        """Whether the campaign stopped during this flight (an operator stop that is not the budget's)."""
+        return bool(self.flight.signals) and not self.over_budget
+
+    def __enter__(self) -> "_FlightWatch":
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self._done.set()
+        self._thread.join()
+
+    def _watch(self) -> None:
+        stop_requested_s: float | None = None
+        while not self._done.wait(WATCH_PERIOD_S):
+            flight = self.flight
+            if not flight.signals and flight.clock.now() > self.sim_budget_s:
+                self.over_budget = True
+                flight.request_stop("simulated-time budget")
+                flight.request_stop("simulated-time budget")
+            elif STOP.is_set() and not flight.signals:
+                flight.request_stop("campaign stopped")
+            if self.stopped and stop_requested_s is None:
+                stop_requested_s = time.monotonic()
+            landed = flight.telemetry is not None and not flight.telemetry.flying
+            if stop_requested_s is not None and len(flight.signals) < 2 and (landed or time.monotonic() - stop_requested_s > STOP_GRACE_S):
+                flight.request_stop("campaign stopped")  # the second request ends the loop before the inspection
 
 
 def new_campaign_dir(out_dir: Path, mission_name: str) -> Path:
@@ -174,32 +263,6 @@ def new_campaign_dir(out_dir: Path, mission_name: str) -> Path:
         except FileExistsError:
             k += 1
             candidate = out_dir / f"{stem}-{k}"
-
-
-def fly_campaign(
-    mission_text: str, mission_path: Path, campaign_dir: Path, seeds: Iterable[int], jobs: int,
-    progress: Callable[[FlightScore, int, int], None] = lambda score, done, total: None,
-) -> list[FlightScore]:
-    """Fly every seed in ``jobs`` worker processes; the scores in seed order."""
-    seeds = list(seeds)
-    scores: list[FlightScore] = []
-    executor = ProcessPoolExecutor(max_workers=jobs)
-    try:
-        futures = {executor.submit(fly_seed, mission_text, str(mission_path), str(campaign_dir), s): s for s in seeds}
-        for future in as_completed(futures):
-            scores.append(_score_of(future, futures[future]))
-            progress(scores[-1], len(scores), len(seeds))
-    finally:
-        executor.shutdown(wait=True, cancel_futures=True)
-    return sorted(scores, key=lambda score: score.seed)
-
-
-def _score_of(future: Future[FlightScore], seed: int) -> FlightScore:
-    """The future's score, or an executive error if its worker process died."""
-    try:
-        return future.result()
-    except Exception as exc:
-        return error_score(seed, f"worker died: {type(exc).__name__}: {exc}")
 
 
 def summary_dict(scores: list[FlightScore], wall_s: float) -> dict[str, Any]:
@@ -270,29 +333,6 @@ def failed_seed_text(score: FlightScore, mission_path: Path) -> str:
     """A failed seed: how it ended, the command that replays it, and its flight folder."""
     text = f"  seed {score.seed}: {score.outcome}, {score.detail}\n    {replay_command(mission_path, score.seed)}"
     return text + (f"\n    flown in {score.flight_dir}" if score.flight_dir else "")
-
-
-def progress_line(score: FlightScore, done: int, total: int) -> None:
-    """One line on stderr per finished flight."""
-    print(f"[{done:>{len(str(total))}}/{total}] seed {score.seed}: {score.outcome} ({score.detail})", file=sys.stderr, flush=True)
-
-
-@dataclass(frozen=True)
-class Campaign:
-    """A finished campaign: its folder, its summary (the ``--json`` object) and each flight's score."""
-
-    campaign_dir: Path
-    summary: dict[str, Any]
-    scores: list[FlightScore]
-
-
-def run_campaign(mission_path: Path, loaded: LoadedMission, pm: pluggy.PluginManager, seeds: int, jobs: int, out_dir: Path) -> Campaign:
-    """Fly seeds 0..``seeds``-1 of a loaded mission in ``jobs`` processes, each flight in a folder under a new campaign folder."""
-    load_seed(loaded.text, mission_path, 0, pm)  # a mission that cannot be randomised fails here, once
-    campaign_dir = new_campaign_dir(out_dir, loaded.mission.mission)
-    start_s = time.monotonic()
-    scores = fly_campaign(loaded.text, mission_path, campaign_dir, range(seeds), jobs, progress_line)
-    return Campaign(campaign_dir, summary_dict(scores, time.monotonic() - start_s), scores)
 
 
 def campaign_exit_code(scores: list[FlightScore]) -> int:

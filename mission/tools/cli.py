@@ -16,7 +16,7 @@ import py_trees
 
 from mission import __version__
 from mission.tree.compiler import preview_tree
-from mission.flight.executive import EXIT_COMPLETE, Flight, inspect_and_report, new_flight_dir
+from mission.flight.executive import EXIT_COMPLETE, EXIT_INCOMPLETE, Flight, inspect_and_report, new_flight_dir
 from mission.record.records import FlightFolderError
 from mission.record.recording import FlightRecording
 from mission.load.loader import LoadedMission, MissionError, load_mission, load_mission_text
@@ -67,11 +67,9 @@ def build_parser() -> argparse.ArgumentParser:
     inspect.add_argument("--out", type=Path, help="where to write the report (default: the flight folder)")
 
     campaign = commands.add_parser("campaign", help="fly many randomised seeds of a mission in the simulator and sum them up")
-    campaign.add_argument("mission", type=Path, metavar="MISSION.yaml")
-    campaign.add_argument("--seeds", type=int, required=True, metavar="N", help="fly seeds 0..N-1")
-    campaign.add_argument("--jobs", type=int, default=1, metavar="K", help="flights in parallel processes (default 1)")
-    campaign.add_argument("--out", type=Path, help="folder for the campaign folder (default: the mission's output.dir)")
-    campaign.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    from mission.sim.campaign_command import add_arguments as add_campaign_arguments  # the sim plugin's command
+
+    add_campaign_arguments(campaign)
 
     plugins = commands.add_parser("plugins", help="list installed plugins and the hooks they implement")
     plugins.add_argument("--json", action="store_true", help="print a JSON list of {name, version, source, hooks}")
@@ -146,19 +144,27 @@ def cmd_inspect(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 
 
 def cmd_campaign(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    from mission.sim.campaign import campaign_exit_code, run_campaign, table_text
+    from mission.sim.campaign import campaign_exit_code, table_text
+    from mission.sim.campaign_command import CampaignUsageError, check_arguments, run_campaign
 
-    if args.seeds < 1 or args.jobs < 1:
-        raise UsageError("--seeds and --jobs must be at least 1")
-    loaded = load_for(pm, args.mission)
-    if not drone_backends(pm)[loaded.mission.drone.backend].simulated:
-        raise UsageError(f"drone.backend {loaded.mission.drone.backend!r} is not simulated; a campaign flies only the simulator")
-    out_dir = args.out if args.out is not None else Path(loaded.mission.output.dir)
-    campaign = run_campaign(args.mission, loaded, pm, args.seeds, args.jobs, out_dir)
+    try:
+        check_arguments(args)
+        loaded = load_for(pm, args.mission)
+        if not drone_backends(pm)[loaded.mission.drone.backend].simulated:
+            raise UsageError(f"drone.backend {loaded.mission.drone.backend!r} is not simulated; a campaign flies only the simulator")
+        flights_dir = args.flights if args.flights is not None else Path(loaded.mission.output.dir)
+        campaign = run_campaign(args, args.mission, loaded, pm, flights_dir)
+    except CampaignUsageError as exc:
+        raise UsageError(str(exc)) from exc
     if args.json:
         print(json.dumps(campaign.summary))
     else:
-        print(f"{table_text(campaign.summary, campaign.scores, args.mission)}\nflights: {campaign.campaign_dir}")
+        print(f"{table_text(campaign.summary, campaign.scores, args.mission)}\nflights: {campaign.campaign_dir}\n"
+              f"results: {campaign.results_path}")
+    if campaign.stopped_by is not None:
+        print(f"ropescout: campaign stopped by {campaign.stopped_by} after {len(campaign.scores)} of {args.seeds} flights; "
+              f"fly the rest with --resume --out {campaign.results_path}", file=sys.stderr)
+        return EXIT_INCOMPLETE
     return campaign_exit_code(campaign.scores)
 
 
