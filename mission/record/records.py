@@ -89,8 +89,13 @@ FRAME_RECORD_TYPES = {"seq": "whole", "t_s": "number", "video_index": "whole", "
 DETECTION_TYPES = {"center_x_px": "number", "left_px": "number", "right_px": "number", "score": "number", "index": "whole?"}
 
 
+_TYPES_OF_KIND = {"number": (int, float), "whole": (int,), "number?": (int, float, type(None)), "whole?": (int, type(None))}
+
+
 def _type_problem(value: Any, kind: str) -> str | None:
     """Why ``value`` is not of ``kind`` ("number", "whole", with "?" also null), or None when it is."""
+    if type(value) in _TYPES_OF_KIND[kind]:  # the common case first: a flight has many thousand of these
+        return None
     if value is None and kind.endswith("?"):
         return None
     wanted = (int,) if kind.startswith("whole") else (int, float)
