@@ -171,11 +171,18 @@ def _wall_hits(scene: Scene, view: _View) -> tuple[np.ndarray, np.ndarray]:
     """Per column: forward depth to the shaft wall the ray meets, and |wall normal . ray|."""
     dx, dy = view.ray_directions(np.arange(view.intrinsics.width_px))
     half_w = scene.shaft_width_m / 2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        sx = np.where(dx > 0, (half_w - view.x_m) / dx, np.where(dx < 0, (-half_w - view.x_m) / dx, np.inf))
-        sy = np.where(dy > 0, (scene.shaft_depth_m - view.y_m) / dy, np.where(dy < 0, -view.y_m / dy, np.inf))
+    sx = _distance_along(dx, half_w - view.x_m, -half_w - view.x_m)
+    sy = _distance_along(dy, scene.shaft_depth_m - view.y_m, -view.y_m)
     depth_m = np.maximum(np.minimum(sx, sy), 0.05)
     return depth_m, np.where(sx < sy, np.abs(dx), np.abs(dy))
+
+
+def _distance_along(d: np.ndarray, ahead_m: float, behind_m: float) -> np.ndarray:
+    """Ray parameter to the wall ``ahead_m`` (rays with d > 0) or ``behind_m`` (d < 0) away; inf for d = 0."""
+    out = np.full(d.shape, np.inf)
+    np.divide(ahead_m, d, out=out, where=d > 0)
+    np.divide(behind_m, d, out=out, where=d < 0)
+    return out
 
 
 def _attitude_warp(intrinsics: CameraIntrinsics, roll_rad: float, pitch_rad: float) -> np.ndarray:
