@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 from functools import lru_cache
-from typing import Any
 
 import cv2
 import numpy as np
@@ -48,6 +47,8 @@ DEFECT_BGR = {
 WIRE_BGR = (0.97, 0.99, 1.0)
 DISTRACTOR_BGR = {"rail": STEEL_BGR, "cable": np.array([1.0, 1.0, 1.0], np.float32)}
 NOISE_BANK_FRAMES = 3
+PerColumn = float | np.ndarray
+"""One value for every column, or each column's own."""
 
 
 @dataclass(frozen=True)
@@ -153,7 +154,8 @@ def _hit_rope(view: _View, rope_x_m: float, rope_y_m: float, radius_m: float, u_
     return _hit_circles(view, qx, qy, qx * qx + qy * qy - radius_m**2, radius_m, u_px)
 
 
-def _hit_circles(view: _View, qx: Any, qy: Any, offset_sq: Any, radius_m: Any, u_px: np.ndarray) -> _ColumnHits:
+def _hit_circles(view: _View, qx: PerColumn, qy: PerColumn, offset_sq: PerColumn, radius_m: PerColumn,
+                 u_px: np.ndarray) -> _ColumnHits:
     """Intersect the rays of columns ``u_px`` with circles: each column's own (``qx``, ``qy``: the axis from the
     camera; ``offset_sq`` = qx^2 + qy^2 - r^2) or one for all, so all ropes in view are solved in one pass."""
     dx, dy = view.ray_directions(u_px)
@@ -228,7 +230,6 @@ class _Bands:
     coverage: np.ndarray
     hits: _ColumnHits
     strand_phase_rad: np.ndarray
-
 
 
 def render_view(
