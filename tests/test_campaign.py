@@ -151,7 +151,7 @@ def test_a_flight_whose_worker_dies_is_retried_then_scored_an_executive_error(tm
 def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_path: Path) -> None:
     mission = tmp_path / "small.yaml"
     mission.write_text(SMALL)
-    command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "3", "--jobs", "2", "--json", "--out", str(tmp_path / "c")]
+    command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "3", "--jobs", "2", "--json", "--flights", str(tmp_path / "c")]
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode in (0, 3, 4) and "Traceback" not in done.stderr, done.stderr
     summary = json.loads(done.stdout)
@@ -161,6 +161,8 @@ def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_
     assert summary["sim_s"] > 0 and summary["wall_s"] > 0
     flights = sorted((tmp_path / "c").glob("campaign-small-*/small-*-seed*"))
     assert [f.name[-5:] for f in flights] == ["seed0", "seed1", "seed2"]
+    (results,) = (tmp_path / "c").glob("campaign-small-*/results.jsonl")  # one line per flight, the table's source
+    assert sorted(json.loads(line)["seed"] for line in results.read_text().splitlines()) == [0, 1, 2]
     replay = subprocess.run([sys.executable, "-m", "mission", "run", str(mission), "--seed", "1", "--set", "sim.randomise=true",
                              "--out", str(tmp_path / "replay"), "--quiet"], capture_output=True, text=True, timeout=300)
     assert "Traceback" not in replay.stderr, replay.stderr
@@ -178,7 +180,9 @@ def test_the_table_lists_failed_seeds_with_their_replay_command(tmp_path: Path) 
 
 
 @pytest.mark.parametrize("args", [["missing.yaml", "--seeds", "2"], [str(ROOT / "missions" / "demo.yaml"), "--seeds", "0"],
-                                  [str(ROOT / "missions" / "demo.yaml"), "--seeds", "2", "--jobs", "0"]])
+                                  [str(ROOT / "missions" / "demo.yaml"), "--seeds", "2", "--jobs", "0"],
+                                  [str(ROOT / "missions" / "demo.yaml"), "--seeds", "2", "--address", "tcp://127.0.0.1:8786"],
+                                  [str(ROOT / "missions" / "demo.yaml"), "--seeds", "2", "--resume"]])
 def test_bad_campaign_input_is_one_line_and_exit_2(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["campaign", *args]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
