@@ -432,8 +432,8 @@ def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: _Bands, to
     # Colour and blend with the channels side by side, (rows, 3 x columns): every operand then runs
     # contiguously, where a broadcast over a last axis of 3 would run three elements at a time.
     rows_px = z_m.shape[0]
-    shaded = np.repeat(gray, 3, axis=1) * _bands_colour(scene, bands, z_m)
-    weight = np.repeat(weight, 3, axis=1)
+    shaded = _interleaved(*(gray * channel for channel in _bands_colour(scene, bands, z_m)))
+    weight = _interleaved(weight, weight, weight)
     for band, first in zip(bands.bands, bands.columns[[b.start for b in bands.bands]].tolist()):
         part, columns = slice(3 * band.start, 3 * band.stop), slice(first, first + band.stop - band.start)
         region = image[:, columns].reshape(rows_px, -1).astype(np.float32)
@@ -441,19 +441,24 @@ def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: _Bands, to
         image[:, columns] = (region + 0.5).reshape(rows_px, -1, 3)
 
 
-def _bands_colour(scene: Scene, bands: _Bands, z_m: np.ndarray) -> np.ndarray:
-    """The surface tint of every band's pixels as (rows, 3 x columns), or one row of it for plain steel:
-    steel, or per pixel where rust or rouge patches are in view."""
+def _bands_colour(scene: Scene, bands: _Bands, z_m: np.ndarray) -> tuple[np.ndarray, ...] | np.ndarray:
+    """The surface tint of every band's pixels, channel by channel (B, G, R): steel, or per pixel where rust
+    or rouge patches are in view."""
     patched = [(b, _surface_colour(scene, b.rope, z_m[:, b.start:b.stop], bands.hits.azimuth_rad[b.start:b.stop]))
                for b in bands.bands if scene.defects_on(b.rope, ("rust", "rouge"))]
     patched = [(b, colour) for b, colour in patched if colour is not STEEL_BGR]
-    steel = np.tile(STEEL_BGR, bands.columns.size)[None, :]
     if not patched:
-        return steel
-    colours = np.repeat(steel, z_m.shape[0], axis=0)
+        return STEEL_BGR
+    colours = np.broadcast_to(STEEL_BGR, z_m.shape + (3,)).copy()
     for b, colour in patched:
-        colours[:, 3 * b.start:3 * b.stop] = colour.reshape(z_m.shape[0], -1)
-    return colours
+        colours[:, b.start:b.stop] = colour
+    return tuple(colours[:, :, channel] for channel in range(3))
+
+
+def _interleaved(blue: np.ndarray, green: np.ndarray, red: np.ndarray) -> np.ndarray:
+    """Three (rows, columns) float32 planes as one (rows, 3 x columns) array, B, G, R per pixel."""
+    planes = [np.ascontiguousarray(plane, np.float32) for plane in (blue, green, red)]
+    return cv2.merge(planes).reshape(planes[0].shape[0], -1)
 
 
 def _rope_gray(scene: Scene, view: _View, bands: _Bands, z_m: np.ndarray, torch: np.ndarray) -> np.ndarray:
