@@ -14,7 +14,6 @@ PX4's data-link-loss action and the AR.Drone do.
 
 from __future__ import annotations
 
-import dataclasses
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -146,7 +145,7 @@ class SimDrone:
         now_s = self._clock.now()
         snapshot = self._arrived_telemetry(now_s)
         link_age_s = max(now_s - snapshot.time_s, self._uplink_silence_s(now_s))
-        return dataclasses.replace(snapshot, link_age_s=max(0.0, link_age_s))
+        return Telemetry(**{**vars(snapshot), "link_age_s": max(0.0, link_age_s)})  # replace(), without its field walk
 
     def frame(self) -> Frame | None:
         """The latest camera frame, or None before the first exposure."""

@@ -343,7 +343,9 @@ class StateEstimator:
                                                 keep * b2 + r2 * spread * n2))
 
     def _bounded(self, bias_m_s: Iterable[float]) -> tuple[float, float, float]:
-        return tuple(max(-2 * rms, min(2 * rms, b)) for b, rms in zip(bias_m_s, self.BIAS_RMS_M_S))  # type: ignore[return-value]
+        """The bias kept within twice its spread on each axis."""
+        (b0, b1, b2), (r0, r1, r2) = bias_m_s, self.BIAS_RMS_M_S
+        return max(-2 * r0, min(2 * r0, b0)), max(-2 * r1, min(2 * r1, b1)), max(-2 * r2, min(2 * r2, b2))
 
     def measure(self, state: BodyState) -> dict[str, float]:
         """One noisy reading of attitude, body velocity (forward, right, down) and height."""
