@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from mission import hookimpl
 from mission.api import CliCommand, DroneBackend, Mission
-from mission.sim.campaign import CAMPAIGN_COMMAND
+from mission.sim.campaign_command import CAMPAIGN_COMMAND
 from mission.sim.dataset import DATASET_COMMAND, write_dataset
 from mission.sim.drone import SimDrone
 from mission.sim.randomise import randomised
