@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Literal
 
 import numpy as np
 
-DefectKind = Literal["rust", "rouge", "undersize", "broken_wire"]
+DefectKind = str
+"""A defect's kind: one of ``DEFECT_KINDS`` or a kind a plugin registers (``ropescout_defect_kinds``)."""
 DEFECT_KINDS: tuple[str, ...] = ("rust", "rouge", "undersize", "broken_wire")
 
 
@@ -159,3 +159,48 @@ class PerceptionResult:
     @property
     def rope_in_sight(self) -> bool:
         return self.distance_cm is not None and self.group_lateral_m is not None
+
+
+@dataclass(frozen=True)
+class ExtentRule:
+    """Judge a finding by severity and extent: monitor from ``monitor_severity``; replace when its severity is at
+    least ``replace_severity`` over at least ``replace_extent_d`` nominal diameters of rope (never, if None)."""
+
+    monitor_severity: float = 0.0
+    replace_severity: float | None = None
+    replace_extent_d: float = 0.0
+    source: str = ""
+
+    def judge(self, severity: float, extent_m: float, nominal_mm: float) -> str:
+        """The verdict one finding earns: "ok", "monitor" or "replace"."""
+        if self.replace_severity is not None and severity >= self.replace_severity and extent_m >= self.replace_extent_d * nominal_mm / 1000:
+            return "replace"
+        return "monitor" if severity >= self.monitor_severity else "ok"
+
+    def describe(self) -> str:
+        """The rule for people, as the report prints it."""
+        monitor = "monitor at any severity" if self.monitor_severity <= 0 else f"monitor from severity {self.monitor_severity:g}"
+        if self.replace_severity is None:
+            replace = "never discards by itself"
+        else:
+            replace = f"discard at severity {self.replace_severity:g} or more over {self.replace_extent_d:g} d or more"
+        return f"{monitor}; {replace}" + (f" ({self.source})" if self.source else "")
+
+
+@dataclass(frozen=True)
+class DefectKindSpec:
+    """A defect kind the report knows: its label and colour, and the rule that judges its findings.
+
+    Plugins register their own kinds with the hook ``ropescout_defect_kinds``; ``rule`` None is for the
+    built-in kinds judged by their own criteria (diameter, broken wires), described by ``rule_text``.
+    """
+
+    name: str
+    label: str
+    colour: str
+    rule: ExtentRule | None = None
+    rule_text: str = ""
+
+    def describe(self) -> str:
+        """The rule for the report's list of discard criteria."""
+        return self.rule.describe() if self.rule is not None else self.rule_text

@@ -17,9 +17,11 @@ seen (nobody can call unseen rope ok), else ``monitor`` when any criterion asks 
 from __future__ import annotations
 
 import math
-import re
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
+
+from mission.mission_file import Construction, ExtentRuleSettings, Mission
+from mission.types import DefectKindSpec, ExtentRule
 
 Span = tuple[float, float]
 
@@ -40,36 +42,9 @@ ISO_4309_BROKEN_WIRES = (
     (160, 6, 13, 3, 6), (180, 7, 14, 4, 7), (200, 8, 16, 4, 8), (220, 9, 18, 4, 9), (240, 10, 19, 5, 10),
     (260, 10, 21, 5, 10), (280, 11, 22, 6, 11), (300, 12, 24, 6, 12),
 )
-CONSTRUCTION = re.compile(r"^\s*(\d+)\s*[xX×]\s*(\d+)\s*([A-Za-z]*)")
 
 
 # -- the rope's construction and its broken-wire limits ------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Construction:
-    """A rope's construction as ``8x19 Seale``: strands, load-bearing wires per strand, and the strand type."""
-
-    text: str
-    strands: int
-    wires_per_strand: int
-    seale: bool
-
-    @classmethod
-    def parse(cls, text: str) -> "Construction":
-        """``STRANDSxWIRES [type]`` (``8x19 Seale``, ``8x19S``, ``6x36 WS``); raises ValueError saying what is wrong."""
-        match = CONSTRUCTION.match(text)
-        if not match:
-            raise ValueError(f"construction {text!r} is not STRANDSxWIRES [type], e.g. '8x19 Seale'")
-        strands, wires, kind = int(match[1]), int(match[2]), match[3].lower()
-        if not (3 <= strands <= 12 and 3 <= wires <= 100):
-            raise ValueError(f"construction {text!r}: 3 to 12 strands of 3 to 100 wires")
-        return cls(text.strip(), strands, wires, kind in ("s", "seale"))
-
-    @property
-    def outer_wires(self) -> int:
-        """Load-bearing wires in the outer strands (ISO 4309's n)."""
-        return self.strands * self.wires_per_strand
 
 
 @dataclass(frozen=True)
@@ -123,33 +98,28 @@ class BrokenWireCount:
     per_30d_from_m: float | None = None
 
 
-def count_broken_wires(sightings: Iterable[WireSighting], diameter_m: float, min_frames: int) -> BrokenWireCount:
-    """Broken wires along a rope from per-frame sightings.
+def wire_slices(sightings: Iterable[WireSighting], diameter_m: float, min_frames: int) -> dict[int, int]:
+    """Broken wires per slice of rope one diameter long (slice ``k`` is ``[k d, (k + 1) d)``).
 
-    The rope is cut in slices one diameter long; a slice holds as many wires as the median frame that saw any
-    there shows (frames see the same wire again and again; the median drops a frame's stray stroke), counted
-    only where at least ``min_frames`` frames saw one. Windows of 6 and 30 slices slide over the slices.
+    Frames see the same wire again and again: a slice holds as many wires as the median frame that saw any
+    there shows (the median also drops a frame's stray stroke), and only where at least ``min_frames`` frames
+    saw one.
     """
     per_slice_frame: dict[int, dict[int, int]] = {}
     for sighting in sightings:
-        slice_index = math.floor(sighting.height_m / diameter_m)
-        frames = per_slice_frame.setdefault(slice_index, {})
+        frames = per_slice_frame.setdefault(math.floor(sighting.height_m / diameter_m), {})
         frames[sighting.seq] = frames.get(sighting.seq, 0) + 1
     wires = {}
     for slice_index, frames in per_slice_frame.items():
         if len(frames) >= min_frames:
             counts = sorted(frames.values())
             wires[slice_index] = counts[(len(counts) - 1) // 2]
-    if not wires:
-        return BrokenWireCount()
-    best_6d, from_6d = _densest(wires, 6)
-    best_30d, from_30d = _densest(wires, 30)
-    return BrokenWireCount(best_6d, from_6d * diameter_m, best_30d, from_30d * diameter_m)
+    return wires
 
 
-def _densest(wires: dict[int, int], window: int) -> tuple[int, int]:
-    """The largest sum of ``wires`` over ``window`` consecutive slices, and its first slice."""
-    best, start = 0, min(wires)
+def densest(wires: dict[int, int], window: int) -> tuple[int, int]:
+    """The largest sum of ``wires`` over ``window`` consecutive slices, and its first slice (0, 0 for none)."""
+    best, start = 0, 0
     for first in sorted(wires):  # a densest window can always be made to start on an occupied slice
         total = sum(count for index, count in wires.items() if first <= index < first + window)
         if total > best:
@@ -157,33 +127,51 @@ def _densest(wires: dict[int, int], window: int) -> tuple[int, int]:
     return best, start
 
 
+def count_broken_wires(sightings: Iterable[WireSighting], diameter_m: float, min_frames: int) -> BrokenWireCount:
+    """The most broken wires over any 6 d and any 30 d of a rope, from per-frame sightings (see ``wire_slices``)."""
+    wires = wire_slices(sightings, diameter_m, min_frames)
+    if not wires:
+        return BrokenWireCount()
+    best_6d, from_6d = densest(wires, 6)
+    best_30d, from_30d = densest(wires, 30)
+    return BrokenWireCount(best_6d, from_6d * diameter_m, best_30d, from_30d * diameter_m)
+
+
 # -- rules by extent, for colour defects and plugin kinds -----------------------------------------------------
 
 
-@dataclass(frozen=True)
-class ExtentRule:
-    """Judge a finding by severity and extent: monitor from ``monitor_severity``; replace when its severity is at
-    least ``replace_severity`` over at least ``replace_extent_d`` nominal diameters of rope (never, if None)."""
+# -- defect kinds ----------------------------------------------------------------------------------------------
 
-    monitor_severity: float = 0.0
-    replace_severity: float | None = None
-    replace_extent_d: float = 0.0
-    source: str = ""
 
-    def judge(self, severity: float, extent_m: float, nominal_mm: float) -> str:
-        """The verdict one finding earns."""
-        if self.replace_severity is not None and severity >= self.replace_severity and extent_m >= self.replace_extent_d * nominal_mm / 1000:
-            return REPLACE
-        return MONITOR if severity >= self.monitor_severity else OK
+UNREGISTERED_RULE = ExtentRule(monitor_severity=0.0, replace_severity=None, source="a kind no plugin registered: judge it by eye")
+"""How a finding of a kind no plugin registered is judged: it asks to monitor, it never passes silently."""
 
-    def describe(self) -> str:
-        """The rule for people, as the report prints it."""
-        monitor = "monitor at any severity" if self.monitor_severity <= 0 else f"monitor from severity {self.monitor_severity:g}"
-        if self.replace_severity is None:
-            replace = "never discards by itself"
-        else:
-            replace = f"discard at severity {self.replace_severity:g} or more over {self.replace_extent_d:g} d or more"
-        return f"{monitor}; {replace}" + (f" ({self.source})" if self.source else "")
+
+def builtin_kinds(mission: Mission) -> tuple[DefectKindSpec, ...]:
+    """The four built-in kinds, with the mission's rules for rust and rouge."""
+    rules = mission.inspection
+
+    def extent(settings: ExtentRuleSettings, source: str) -> ExtentRule:
+        return ExtentRule(settings.monitor_severity, settings.replace_severity, settings.replace_extent_d, source)
+
+    return (
+        DefectKindSpec("rust", "rust", "#c0571b", extent(rules.rust, "external corrosion by extent, after ISO 4309; inspection.rust")),
+        DefectKindSpec("rouge", "rouge", "#c2185b", extent(rules.rouge, "fretting corrosion, a sign of internal wear; inspection.rouge")),
+        DefectKindSpec("undersize", "under-size", "#1f6fd1", rule_text="by the diameter criterion"),
+        DefectKindSpec("broken_wire", "broken wire", "#7b1fa2", rule_text="by the broken-wire criterion"),
+    )
+
+
+def mission_broken_wire_limits(mission: Mission) -> BrokenWireLimits:
+    """The mission's own broken-wire numbers, else ISO 4309's for its construction (assumed from the strands if not given)."""
+    own = mission.inspection.broken_wires
+    if own is not None:
+        return BrokenWireLimits(own.per_6d, own.per_30d, "the mission's inspection.broken_wires")
+    ropes = mission.ropes
+    limits = iso_4309_limits(Construction.parse(ropes.construction_text), lang_lay=ropes.lay == "lang")
+    if ropes.construction is None:
+        return BrokenWireLimits(limits.per_6d, limits.per_30d, f"{limits.source}; construction not given, assumed")
+    return limits
 
 
 # -- the verdict of one rope ------------------------------------------------------------------------------------
@@ -296,26 +284,26 @@ def combine(reasons: Sequence[Reason], unseen_m: list[Span]) -> RopeVerdict:
 # -- the headline ---------------------------------------------------------------------------------------------
 
 
-def headline(ropes: Sequence[tuple[int, RopeVerdict]], rope_length_m: float) -> str:
+def headline(ropes: Sequence[tuple[int, str, Sequence[Span]]], rope_length_m: float) -> str:
     """The action the report asks for, e.g. "Replace ropes 2, 3 and 4; rope 1 not inspected above 29.9 m".
 
-    ``ropes`` are (rope number as the mission counts, verdict).
+    ``ropes`` are (rope number as the mission counts, verdict, unseen stretches).
     """
     def numbered(numbers: list[int]) -> str:
         return f"rope {numbers[0]}" if len(numbers) == 1 else f"ropes {join_words([str(n) for n in numbers])}"
 
-    by = {v: [n for n, verdict in ropes if verdict.verdict == v] for v in VERDICTS}
+    by = {v: [number for number, verdict, _unseen in ropes if verdict == v] for v in VERDICTS}
     parts = []
     if by[REPLACE]:
         parts.append(f"replace {numbered(by[REPLACE])}")
-    for number, verdict in ropes:
-        if verdict.verdict == NOT_INSPECTED:
-            parts.append(f"rope {number} not inspected {spans_text(verdict.unseen_m, rope_length_m)}")
+    for number, verdict, unseen_m in ropes:
+        if verdict == NOT_INSPECTED:
+            parts.append(f"rope {number} not inspected {spans_text(unseen_m, rope_length_m)}")
     if by[MONITOR]:
         parts.append(f"monitor {numbered(by[MONITOR])}")
     if not parts:
         return f"All {len(ropes)} ropes ok" if len(ropes) != 1 else "Rope ok"
-    if by[OK] and (by[REPLACE] or by[MONITOR] or by[NOT_INSPECTED]):
+    if by[OK]:
         parts.append(f"{numbered(by[OK])} ok")
     text = "; ".join(parts)
     return text[0].upper() + text[1:]

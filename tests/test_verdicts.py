@@ -3,8 +3,10 @@ coverage, and the headline that states the action."""
 
 import pytest
 
+from mission.mission_file import Construction
+from mission.types import ExtentRule
 from mission.verdicts import (
-    MONITOR, NOT_INSPECTED, OK, REPLACE, BrokenWireCount, Construction, ExtentRule, Reason, RopeVerdict, WireSighting,
+    MONITOR, NOT_INSPECTED, OK, REPLACE, BrokenWireCount, Reason, WireSighting,
     broken_wire_reason, combine, count_broken_wires, diameter_reason, extent_reason, headline, iso_4309_limits,
     unseen_spans_m,
 )
@@ -90,10 +92,9 @@ def test_tiny_gaps_between_views_are_not_unseen_rope():
 
 
 def test_the_headline_states_the_action():
-    replace, ok = RopeVerdict(REPLACE, []), RopeVerdict(OK, [])
-    partly = RopeVerdict(NOT_INSPECTED, [(29.9, 40.0)])
-    assert headline([(1, partly), (2, replace), (3, replace), (4, replace)], 40.0) == \
+    partly = (1, NOT_INSPECTED, [(29.9, 40.0)])
+    assert headline([partly, (2, REPLACE, []), (3, REPLACE, []), (4, REPLACE, [])], 40.0) == \
         "Replace ropes 2, 3 and 4; rope 1 not inspected above 29.9 m"
-    assert headline([(1, ok), (2, ok)], 12.0) == "All 2 ropes ok"
-    assert headline([(1, ok), (2, RopeVerdict(MONITOR, []))], 12.0) == "Monitor rope 2; rope 1 ok"
-    assert headline([(1, RopeVerdict(NOT_INSPECTED, [(0.0, 12.0)]))], 12.0) == "Rope 1 not inspected over its whole length"
+    assert headline([(1, OK, []), (2, OK, [])], 12.0) == "All 2 ropes ok"
+    assert headline([(1, OK, []), (2, MONITOR, [])], 12.0) == "Monitor rope 2; rope 1 ok"
+    assert headline([(1, NOT_INSPECTED, [(0.0, 12.0)])], 12.0) == "Rope 1 not inspected over its whole length"

@@ -6,9 +6,41 @@ Every model forbids unknown keys so that a misspelt key is an error with its lin
 
 from __future__ import annotations
 
+import re
+from dataclasses import dataclass
 from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+
+
+CONSTRUCTION = re.compile(r"^\s*(\d+)\s*[xX×]\s*(\d+)\s*([A-Za-z]*)")
+
+
+@dataclass(frozen=True)
+class Construction:
+    """A rope's construction as ``8x19 Seale``: strands, load-bearing wires per strand, and the strand type."""
+
+    text: str
+    strands: int
+    wires_per_strand: int
+    seale: bool
+
+    @classmethod
+    def parse(cls, text: str) -> "Construction":
+        """``STRANDSxWIRES [type]`` (``8x19 Seale``, ``8x19S``, ``6x36 WS``); raises ValueError saying what is wrong."""
+        match = CONSTRUCTION.match(text)
+        if not match:
+            raise ValueError(f"construction {text!r} is not STRANDSxWIRES [type], e.g. '8x19 Seale'")
+        strands, wires, kind = int(match[1]), int(match[2]), match[3].lower()
+        if not (3 <= strands <= 12 and 3 <= wires <= 100):
+            raise ValueError(f"construction {text!r}: 3 to 12 strands of 3 to 100 wires")
+        return cls(text.strip(), strands, wires, kind in ("s", "seale"))
+
+    @property
+    def outer_wires(self) -> int:
+        """Load-bearing wires in the outer strands (ISO 4309's n)."""
+        return self.strands * self.wires_per_strand
 
 
 
@@ -28,7 +60,8 @@ class Shaft(Strict):
 class Building(Strict):
     """The building: how much rope there is to inspect, and the shaft around it."""
 
-    name: str = Field("", description="Free text for the report")
+    name: str = Field("", description="The building, as the report's record names it")
+    lift: str = Field("", description="The lift, as the building names it (the history of a lift is found by building and lift)")
     rope_length_m: float = Field(..., gt=0.5, le=500, description="Length of rope to inspect above the take-off point")
     shaft: Shaft = Shaft()
 
@@ -43,11 +76,42 @@ class Ropes(Strict):
     )
     spacing_mm: float = Field(45.0, ge=5, le=500, description="Centre-to-centre distance of neighbouring ropes")
     lay_length_mm: float = Field(65.0, ge=10, le=500, description="Length along the rope of one full turn of a strand")
-    strands: int = Field(8, ge=3, le=12)
+    construction: str | None = Field(
+        None, description="STRANDSxWIRES [type], e.g. '8x19 Seale': decides the broken wires that discard it (ISO 4309); "
+        "default: STRANDSx19 Seale, said so in the report"
+    )
+    strands: int = Field(8, ge=3, le=12, description="Outer strands (default: the construction's)")
+    lay: Literal["ordinary", "lang"] = Field("ordinary", description="Ordinary (regular) or Lang lay: Lang-lay ropes are discarded at fewer broken wires")
+    numbered_from: Literal["left", "right"] = Field(
+        "left", description="The side rope 1 is on, as the drone faces the ropes; the report numbers ropes 1, 2, ... from it"
+    )
 
     @property
     def reference_mm(self) -> float:
         return self.reference_diameter_mm or self.nominal_diameter_mm
+
+    @property
+    def construction_text(self) -> str:
+        """The construction as given, or the one assumed from the strands."""
+        return self.construction or f"{self.strands}x19 Seale"
+
+    @model_validator(mode="before")
+    @classmethod
+    def _strands_from_construction(cls, data: Any) -> Any:
+        if isinstance(data, dict) and isinstance(data.get("construction"), str) and "strands" not in data:
+            try:
+                return {**data, "strands": Construction.parse(data["construction"]).strands}
+            except ValueError:
+                return data  # the after-validator says what is wrong with it
+        return data
+
+    @model_validator(mode="after")
+    def _construction_is_strands_by_wires(self) -> "Ropes":
+        if self.construction is not None:
+            construction = Construction.parse(self.construction)
+            if construction.strands != self.strands:
+                raise ValueError(f"strands is {self.strands} but construction {self.construction!r} has {construction.strands}")
+        return self
 
     @model_validator(mode="after")
     def _ropes_do_not_touch(self) -> "Ropes":
@@ -108,13 +172,41 @@ class Pipeline(Strict):
     )
 
 
-class Inspection(Strict):
-    """Post-flight thresholds."""
+class ExtentRuleSettings(Strict):
+    """How a colour defect is judged: monitor from a severity, discard when severe over a length of rope."""
 
-    undersize_pct: float = Field(6.0, gt=0, le=50, description="Diameter loss against the reference that condemns a rope (lifts 6, cranes 10)")
+    monitor_severity: float = Field(0.0, ge=0, le=1, description="Findings from this severity ask to monitor the rope")
+    replace_severity: float | None = Field(0.5, ge=0, le=1, description="Findings from this severity over replace_extent_d discard it (null: never)")
+    replace_extent_d: float = Field(6.0, ge=0, le=1000, description="The length, in nominal diameters, a severe finding must cover to discard")
+
+
+class BrokenWireLimitSettings(Strict):
+    """The rope maker's own discard numbers, instead of ISO 4309's for the construction."""
+
+    per_6d: int = Field(..., ge=1, le=1000, description="Visible broken wires over 6 diameters that discard the rope")
+    per_30d: int = Field(..., ge=1, le=1000, description="Visible broken wires over 30 diameters that discard the rope")
+
+
+class Inspection(Strict):
+    """Post-flight thresholds, and who signs the report."""
+
+    inspector: str = Field("", description="The competent person who examines the ropes and signs the report")
+    undersize_pct: float = Field(
+        6.0, gt=0, le=50, description="Diameter loss against the reference that discards a rope (lifts 6: EN 12385-5 / ISO 4344; cranes 10)"
+    )
+    monitor_pct: float = Field(4.0, gt=0, le=50, description="Diameter loss against the reference from which the report asks to monitor")
+    broken_wires: BrokenWireLimitSettings | None = Field(None, description="Discard numbers for broken wires (default: ISO 4309 for ropes.construction)")
+    rust: ExtentRuleSettings = ExtentRuleSettings()
+    rouge: ExtentRuleSettings = ExtentRuleSettings()
     merge_gap_m: float = Field(0.3, ge=0, le=10, description="Findings closer than this along a rope are one finding")
     min_frames: int = Field(2, ge=1, le=100, description="Frames a finding must appear in to be reported")
     height_step_cm: float = Field(2.0, ge=0, le=50, description="Inspect one recorded frame per this much height (0: every frame)")
+
+    @model_validator(mode="after")
+    def _monitor_below_replace(self) -> "Inspection":
+        if self.monitor_pct >= self.undersize_pct:
+            raise ValueError(f"monitor_pct ({self.monitor_pct:g}) must be below undersize_pct ({self.undersize_pct:g})")
+        return self
 
 
 class RopeMapSettings(Strict):
