@@ -16,11 +16,10 @@ from mission.post_flight.inspection import (
     coverage_of,
     inspect_flight,
     merge_spans_m,
-    rope_verdict,
 )
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
-from mission.types import CameraIntrinsics, Defect, Frame, PerceptionResult, RopeDetection, Telemetry
+from mission.types import CameraIntrinsics, Defect, DefectKindSpec, ExtentRule, Frame, PerceptionResult, RopeDetection, Telemetry
 
 # fy = 2 * cy, so a frame taken from 0.4 m sees the rope over its height +- 0.2 m
 CAMERA = CameraIntrinsics(320, 240, 200.0, 240.0, 160.0, 120.0)
@@ -28,10 +27,11 @@ DISTANCE_M = 0.4
 ROPE_LENGTH_M = 8.0
 RUST_M = (4.0, 4.4)  # the rust on rope 1
 BLIP_M = 2.0  # a one-frame false alarm on rope 2
-THIN_AT_M = {3.0: 9.0, 3.2: 9.2}  # rope 0 measures thin here (reference 10 mm, 6 % limit: 9.4 mm)
+THIN_AT_M = {2.9: 9.0, 3.0: 9.0, 3.1: 9.2}  # rope 0 measures thin here (reference 10 mm, 6 % limit: 9.4 mm)
+NOISY_AT_M = 4.5  # one frame reads rope 0 at 8 mm: one reading is noise, not a thin rope
 
 # (height, ropes in view): 1.0 .. 5.0 m with ropes 0-2, then two frames with ropes 0, 1 and 3 higher up
-PLAN = [(round(1.0 + 0.2 * i, 3), (0, 1, 2)) for i in range(21)] + [(7.0, (0, 1, 3)), (7.9, (0, 1))]
+PLAN = [(round(1.0 + 0.1 * i, 3), (0, 1, 2)) for i in range(41)] + [(7.0, (0, 1, 3)), (7.9, (0, 1))]
 
 
 def mission(**inspection: float) -> Mission:
@@ -87,7 +87,10 @@ class FakeDetector:
         return []
 
     def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
-        return THIN_AT_M.get(PLAN[frame.seq][0], 10.0) if detection.index == 0 else None
+        height_m = PLAN[frame.seq][0]
+        if detection.index != 0:
+            return None
+        return 8.0 if height_m == NOISY_AT_M else THIN_AT_M.get(height_m, 10.0)
 
 
 def test_a_rust_patch_becomes_one_finding_at_its_height(recording: FlightRecording) -> None:
@@ -97,8 +100,9 @@ def test_a_rust_patch_becomes_one_finding_at_its_height(recording: FlightRecordi
     finding = rust[0]
     assert finding.rope == 1
     assert finding.from_m == pytest.approx(RUST_M[0], abs=0.2) and finding.to_m == pytest.approx(RUST_M[1], abs=0.2)
-    assert finding.frames == 3 and finding.severity == pytest.approx(0.7)
-    assert finding.evidence_image.ndim == 3 and finding.evidence_image.shape[0] > 0
+    assert finding.frames == 7 and finding.severity == pytest.approx(0.7)
+    assert finding.site.rope_left_px == 120 and finding.site.box_px[0] == 120  # the evidence is on rope 1, boxed
+    assert finding.verdict == "replace"  # 0.7 over about 40 diameters: heavy and long enough to discard
 
 
 def test_min_frames_drops_a_one_frame_blip(recording: FlightRecording) -> None:
@@ -138,31 +142,46 @@ def test_coverage_is_the_union_of_views_within_the_rope(recording: FlightRecordi
 
 def test_each_rope_gets_its_verdict_and_diameter(recording: FlightRecording) -> None:
     inspection = inspect_flight(recording, mission(), FakeDetector())
-    assert [r.verdict for r in inspection.ropes] == ["replace", "replace", "ok", "not inspected"]
+    assert [r.verdict.verdict for r in inspection.ropes] == ["replace", "replace", "not inspected", "not inspected"]
     rope_0 = inspection.ropes[0]
-    assert [f.kind for f in rope_0.findings] == ["undersize"]  # 10 mm readings are measurements, not findings
+    (thin,) = rope_0.findings  # 10 mm readings are measurements, and the one 8 mm reading is noise
+    assert thin.kind == "undersize" and (thin.from_m, thin.to_m) == pytest.approx((2.9, 3.1), abs=0.06)
+    assert thin.severity == pytest.approx(0.1)
     assert rope_0.diameter.median_mm == pytest.approx(10.0)
-    assert rope_0.diameter.min_mm == pytest.approx(9.0) and rope_0.diameter.min_at_m == pytest.approx(3.0)
+    assert rope_0.diameter.min_mm == pytest.approx(9.0)
+    assert thin.from_m <= rope_0.diameter.min_at_m <= thin.to_m  # the smallest diameter is where the finding is
     assert inspection.ropes[2].diameter.median_mm is None
 
 
-def finding(kind: str, severity: float) -> Finding:
-    return Finding(0, kind, 1.0, 1.2, severity, 3, 0, np.zeros((4, 4, 3), np.uint8))
+def test_rope_nobody_saw_is_not_inspected_over_the_stretches_missed(recording: FlightRecording) -> None:
+    rope_2 = inspect_flight(recording, mission(), FakeDetector()).ropes[2]
+    assert rope_2.findings == [] and rope_2.verdict.verdict == "not inspected"
+    assert rope_2.verdict.unseen_m == [(0.0, 0.8), (5.2, 8.0)]
+    assert rope_2.verdict.text == "not inspected over 0.0 to 0.8 m and over 5.2 to 8.0 m"
 
 
-@pytest.mark.parametrize(
-    ("fraction", "findings", "verdict"),
-    [
-        (0.49, [finding("broken_wire", 1.0)], "not inspected"),
-        (0.5, [], "ok"),
-        (0.9, [finding("rust", 0.5), finding("rouge", 0.2)], "ok"),
-        (0.9, [finding("rouge", 0.51)], "replace"),
-        (0.9, [finding("undersize", 0.1)], "replace"),
-        (0.9, [finding("broken_wire", 0.1)], "replace"),
-    ],
-)
-def test_verdict_rule(fraction: float, findings: list[Finding], verdict: str) -> None:
-    assert rope_verdict(fraction, findings) == verdict
+class Kinks:
+    """Pipeline-like: a plugin's own kind, 'kink', on rope 1 at 2 m."""
+
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        if detection.index == 1 and abs(PLAN[frame.seq][0] - 2.0) < 0.15:
+            return [Defect("kink", 0.9, box_px=(int(detection.left_px), 110, 10, 20))]
+        return []
+
+
+def test_an_unregistered_kind_is_an_event_and_asks_to_monitor(recording: FlightRecording) -> None:
+    inspection = inspect_flight(recording, mission(), Kinks())
+    assert any("'kink'" in event.what and "no plugin registers" in event.what for event in inspection.events)
+    (kink,) = inspection.ropes[1].findings
+    assert kink.verdict == "monitor" and any(reason.criterion == "kink" for reason in inspection.ropes[1].verdict.reasons)
+
+
+def test_a_registered_kind_is_judged_by_its_own_rule(recording: FlightRecording) -> None:
+    kinks = Kinks()
+    kinks.defect_kinds = (DefectKindSpec("kink", "kink", "#00aa88", ExtentRule(replace_severity=0.5)),)
+    inspection = inspect_flight(recording, mission(), kinks)
+    assert not any("kink" in event.what for event in inspection.events)
+    assert inspection.ropes[1].findings[0].verdict == "replace" and inspection.ropes[1].verdict.verdict == "replace"
 
 
 def test_geometry_rows_above_centre_are_higher() -> None:
@@ -200,7 +219,7 @@ def test_a_failing_plugin_is_reported_once_and_the_others_go_on(recording: Fligh
     )
     inspection = inspect_flight(recording, mission(), pipeline)
     assert [e.what for e in inspection.events] == ["defect plugin broken failed on frame 0: ZeroDivisionError: division by zero"]
-    assert [r.verdict for r in inspection.ropes] == ["replace", "replace", "ok", "not inspected"]
+    assert [r.verdict.verdict for r in inspection.ropes] == ["replace", "replace", "not inspected", "not inspected"]
 
 
 def test_a_failing_pipeline_like_object_does_not_stop_the_inspection(recording: FlightRecording) -> None:
@@ -217,4 +236,4 @@ def test_a_flight_without_frames_inspects_nothing(tmp_path: Path) -> None:
     FlightRecorder(tmp_path / "empty", "mission: x\n").close()
     inspection = inspect_flight(FlightRecording.open(tmp_path / "empty"), mission(), FakeDetector())
     assert inspection.coverage.inspected_m == 0 and inspection.recorded_s == 0 and inspection.last_battery_pct is None
-    assert {r.verdict for r in inspection.ropes} == {"not inspected"}
+    assert {r.verdict.verdict for r in inspection.ropes} == {"not inspected"}

@@ -29,7 +29,7 @@ HOSTILE = (SCRIPT, IMG, KIND, ERROR)
 CAMERA = CameraIntrinsics.ardrone_front()
 ALLOWED_TAGS = {
     "html", "head", "meta", "title", "style", "body", "p", "table", "tr", "td", "th", "strong", "section", "div",
-    "h2", "span", "a", "img", "svg", "rect", "line", "text",
+    "h2", "span", "a", "img", "svg", "rect", "line", "text", "ul", "li", "polyline", "circle",
 }
 
 

@@ -3,9 +3,9 @@ coverage, and the headline that states the action."""
 
 import pytest
 
-from mission.mission_file import Construction
+from mission.load.mission_file import Construction
 from mission.types import ExtentRule
-from mission.verdicts import (
+from mission.post_flight.verdicts import (
     MONITOR, NOT_INSPECTED, OK, REPLACE, BrokenWireCount, Reason, WireSighting,
     broken_wire_reason, combine, count_broken_wires, diameter_reason, extent_reason, headline, iso_4309_limits,
     unseen_spans_m,

@@ -40,8 +40,8 @@ from mission.post_flight.inspection import inspect_flight
 from mission.load.mission_file import Mission
 from mission.flight.perception import GuardedPerception, PerceptionStep
 from mission.host.pipeline import Pipeline
-from mission.host.manager import drone_backends, stage_specs
-from mission.post_flight.report import write_report
+from mission.host.manager import drone_backends, plugin_listing, stage_specs
+from mission.post_flight.report import RecordFacts, started_at_of, write_report
 from mission.state.rope_map import RopeMap
 from mission.sim.faults import FaultLog, FaultSchedule, PluginFaults
 from mission.flight.status import StatusView, telemetry_line, tree_statuses
@@ -141,6 +141,7 @@ class Flight:
         self.pipeline = Pipeline.from_mission(pm, mission)
         backend = drone_backends(pm)[mission.drone.backend]
         self.simulated = backend.simulated
+        self.plugin_versions = plugin_versions(pm)
         self.clock: Clock = SimClock() if self.simulated else WallClock()
         self.wall = WallClock()
         self.drone: Drone = backend.make(mission, self.clock, seed)
@@ -320,13 +321,29 @@ class Flight:
         )
         self.recorder.finish(self.summary)
         if inspect:
-            self.report = inspect_and_report(self.flight_dir, self.flight_dir, self.mission, self.pipeline)
+            facts = RecordFacts(started_at_of(self.flight_dir), self.simulated, self.plugin_versions)
+            self.status.forget()
+            progress = self.status.progress("inspecting", 0, "frames")
+            self.report = inspect_and_report(self.flight_dir, self.flight_dir, self.mission, self.pipeline, facts, progress.update)
+            progress.close()
         else:
             self.report = {**asdict(self.summary), "events": [{"t_s": t_s, "what": what} for t_s, what in self.events]}
 
 
-def inspect_and_report(flight_dir: Path, out_dir: Path, mission: Mission, pipeline: Pipeline) -> dict[str, Any]:
-    """Post-flight inspection of a recorded flight, written as report.json and report.html in ``out_dir``."""
+def plugin_versions(pm: pluggy.PluginManager) -> dict[str, str]:
+    """Each loaded plugin's version, for the report's record."""
+    return {entry["name"]: str(entry["version"]) for entry in plugin_listing(pm)}
+
+
+def inspect_and_report(
+    flight_dir: Path, out_dir: Path, mission: Mission, pipeline: Pipeline, facts: RecordFacts | None = None,
+    progress: Callable[[int, int], None] | None = None,
+) -> dict[str, Any]:
+    """Post-flight inspection of a recorded flight, written as report.json and report.html in ``out_dir``, compared
+    with the earlier inspections of the same lift beside the flight folder; ``progress(frames done, frames in all)``
+    is called as the recording is read."""
     recording = FlightRecording.open(flight_dir)
-    inspection = inspect_flight(recording, mission, pipeline)
-    return write_report(out_dir, mission, recording.summary, inspection, recording.events())
+    inspection = inspect_flight(recording, mission, pipeline, progress)
+    facts = facts or RecordFacts(started_at_of(flight_dir))
+    history_dir = None if mission.sim.randomise else Path(flight_dir).parent  # a randomised shaft is no lift's history
+    return write_report(out_dir, mission, recording.summary, inspection, recording.events(), recording, facts, history_dir)

@@ -1,5 +1,5 @@
 """Post-flight inspection: run the defect detectors over a recorded flight and turn per-frame defects into
-per-rope findings by height, a diameter profile, coverage and a verdict per rope.
+per-rope findings by height, a diameter profile, coverage and a verdict per rope (by ``mission.verdicts``).
 
 Geometry: a frame taken at height ``h`` from distance ``d`` sees the rope over the image rows 0..H, and
 image row ``r`` lies at height ``h + d * (cy - r) / fy`` (rows above the principal point are higher).
@@ -17,18 +17,20 @@ from typing import Any, Callable, Iterable, Protocol, Sequence
 import cv2
 import numpy as np
 
+from mission.post_flight.evidence import EvidenceSite, px_per_mm
 from mission.record.records import FlightEvent, detection_from_dict
 from mission.record.recording import FlightRecording
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
 from mission.types import CameraIntrinsics, Defect, Frame, RopeDetection
+from mission.post_flight.verdicts import (
+    REPLACE, UNREGISTERED_RULE, BrokenWireCount, BrokenWireLimits, DefectKindSpec, Reason, RopeVerdict, WireSighting,
+    broken_wire_reason, builtin_kinds, combine, count_broken_wires, densest, diameter_reason, extent_reason,
+    mission_broken_wire_limits, unseen_spans_m, wire_slices,
+)
 
 Span = tuple[float, float]  # (from_m, to_m), heights above take-off
 
-EVIDENCE_MARGIN_PX = 12
-EVIDENCE_BOX_BGR = (0, 0, 255)
-SEVERE_COLOUR_DEFECT = 0.5
-MIN_INSPECTED_FRACTION = 0.5
 
 
 class DefectSource(Protocol):
@@ -38,7 +40,11 @@ class DefectSource(Protocol):
 
 
 UNDERSIZE_WINDOW_M = 0.1
-"""Half-height of the stretch of rope whose median diameter confirms a thin reading."""
+"""Half-height of the stretch of rope each point of the diameter profile is the median of."""
+PROFILE_STEP_M = 0.05
+"""Height between two points of the diameter profile."""
+PROFILE_MIN_READINGS = 3
+"""Readings a profile point needs: one frame's width is a pixel or two, a thin section reads thin in every frame."""
 
 @dataclass(frozen=True, eq=False)
 class Observation:
@@ -50,7 +56,7 @@ class Observation:
     to_m: float
     severity: float
     seq: int
-    crop: np.ndarray
+    site: EvidenceSite
 
 
 @dataclass(frozen=True, eq=False)
@@ -64,16 +70,32 @@ class Finding:
     severity: float  # median over the observations
     frames: int
     evidence_seq: int  # the frame with the highest severity
-    evidence_image: np.ndarray  # BGR crop of that frame with the defect's box drawn
+    site: EvidenceSite  # where the defect is in that frame
+    verdict: str = "monitor"  # what this finding alone asks for
+    wires: int = 0  # broken_wire: the broken wires counted in it
+    wires_per_lay: int = 0  # broken_wire: the most of them within one lay length
+    evidence_image: np.ndarray | None = None  # the evidence frame, if the caller has it (else the report reads it back)
+
+
+@dataclass(frozen=True)
+class DiameterReading:
+    """One frame's diameter of one rope, at the height of the frame's middle row."""
+
+    height_m: float
+    diameter_mm: float
+    seq: int
+    site: EvidenceSite
 
 
 @dataclass(frozen=True)
 class DiameterProfile:
-    """Measured rope diameter along the rope; all None when no detector measured it."""
+    """The diameter along the rope: (height, median of the readings within ``UNDERSIZE_WINDOW_M``) every
+    ``PROFILE_STEP_M``, its median and its smallest point; all None (and no points) when nothing measured it."""
 
     median_mm: float | None = None
     min_mm: float | None = None
     min_at_m: float | None = None
+    points: tuple[tuple[float, float], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -91,10 +113,11 @@ class RopeInspection:
     """Everything the inspection concluded about one rope."""
 
     index: int
-    verdict: str  # "ok" | "replace" | "not inspected"
+    verdict: RopeVerdict
     coverage: Coverage
     diameter: DiameterProfile
     findings: list[Finding]
+    broken_wires: BrokenWireCount = BrokenWireCount()
 
 
 @dataclass(frozen=True)
@@ -106,22 +129,8 @@ class Inspection:
     events: list[FlightEvent]
     recorded_s: float  # time from the first to the last recorded frame
     last_battery_pct: float | None  # battery in the last recorded frame
-
-
-def rope_verdict(coverage_fraction: float, findings: Sequence[Finding]) -> str:
-    """The technician's call on one rope.
-
-    "not inspected" when less than half of it was seen; otherwise "replace" on any under-size or broken
-    wire, or on rust/rouge with a median severity above 0.5; otherwise "ok".
-    """
-    if coverage_fraction < MIN_INSPECTED_FRACTION:
-        return "not inspected"
-    for finding in findings:
-        if finding.kind in ("undersize", "broken_wire"):
-            return "replace"
-        if finding.kind in ("rust", "rouge") and finding.severity > SEVERE_COLOUR_DEFECT:
-            return "replace"
-    return "ok"
+    kinds: tuple[DefectKindSpec, ...] = ()  # the defect kinds known to the verdicts: built-in and registered
+    broken_wire_limits: BrokenWireLimits | None = None
 
 
 def row_height_m(row_px: float, height_m: float, distance_m: float, camera: CameraIntrinsics) -> float:
@@ -161,18 +170,6 @@ def coverage_of(spans: Iterable[Span], rope_length_m: float) -> Coverage:
     return Coverage(rope_length_m, kept, inspected_m, inspected_m / rope_length_m)
 
 
-def evidence_crop(image: np.ndarray, box_px: tuple[int, int, int, int]) -> np.ndarray:
-    """A crop of ``image`` around ``box_px`` with the box drawn, for the report's evidence."""
-    x, y, w, h = box_px
-    margin = max(EVIDENCE_MARGIN_PX, max(w, h) // 2)
-    rows, cols = image.shape[:2]
-    x0, y0 = max(0, x - margin), max(0, y - margin)
-    x1, y1 = min(cols, x + w + margin), min(rows, y + h + margin)
-    crop = image[y0:max(y1, y0 + 1), x0:max(x1, x0 + 1)].copy()
-    cv2.rectangle(crop, (x - x0 - 1, y - y0 - 1), (x - x0 + w, y - y0 + h), EVIDENCE_BOX_BGR, 1)  # just outside the box
-    return crop
-
-
 def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_frames: int) -> list[Finding]:
     """Merge observations per rope and kind along the height, dropping groups seen in fewer than ``min_frames`` frames."""
     by_rope_kind: dict[tuple[int, str], list[Observation]] = defaultdict(list)
@@ -193,7 +190,7 @@ def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_
                 severity=float(statistics.median(o.severity for o in group)),
                 frames=len(frames),
                 evidence_seq=best.seq,
-                evidence_image=best.crop,
+                site=best.site,
             ))
     return findings
 
@@ -211,14 +208,51 @@ def _height_groups(observations: Sequence[Observation], merge_gap_m: float) -> l
     return groups
 
 
-def diameter_profile(samples: Sequence[tuple[float, float]]) -> DiameterProfile:
-    """Median and minimum of (height_m, diameter_mm) samples, and where the minimum is."""
-    if not samples:
+def diameter_profile(readings: Sequence[DiameterReading]) -> DiameterProfile:
+    """The profile of one rope's readings (see ``DiameterProfile``); its smallest point, not a single reading,
+    is the rope's minimum, so one frame's edge noise never makes a rope thin."""
+    if not readings:
         return DiameterProfile()
-    at_m, min_mm = min(samples, key=lambda sample: sample[1])
-    return DiameterProfile(float(statistics.median(mm for _h, mm in samples)), float(min_mm), float(at_m))
+    heights = np.array([r.height_m for r in readings])
+    order = np.argsort(heights)
+    heights, values = heights[order], np.array([r.diameter_mm for r in readings])[order]
+    points = []
+    for centre_m in np.arange(heights[0], heights[-1] + PROFILE_STEP_M / 2, PROFILE_STEP_M):
+        lo = np.searchsorted(heights, centre_m - UNDERSIZE_WINDOW_M - 1e-9, side="left")
+        hi = np.searchsorted(heights, centre_m + UNDERSIZE_WINDOW_M + 1e-9, side="right")
+        if hi - lo >= PROFILE_MIN_READINGS:
+            points.append((float(centre_m), float(np.median(values[lo:hi]))))
+    median = float(np.median(values))
+    if not points:
+        return DiameterProfile(median)
+    at_m, min_mm = min(points, key=lambda point: point[1])
+    return DiameterProfile(median, min_mm, at_m, tuple(points))
 
 
+def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: DiameterProfile, limit_mm: float,
+                       reference_mm: float, merge_gap_m: float, min_frames: int) -> list[Finding]:
+    """The stretches where the profile is below ``limit_mm``, each a finding whose evidence is the thinnest
+    reading in it and whose severity is the profile's loss there (a fraction of the reference)."""
+    runs: list[list[tuple[float, float]]] = []
+    for height_m, mm in profile.points:
+        if mm >= limit_mm:
+            continue
+        if runs and height_m - runs[-1][-1][0] <= max(merge_gap_m, PROFILE_STEP_M * 1.5):
+            runs[-1].append((height_m, mm))
+        else:
+            runs.append([(height_m, mm)])
+    findings = []
+    for run in runs:
+        from_m, to_m = run[0][0], run[-1][0]
+        inside = [r for r in readings if from_m - UNDERSIZE_WINDOW_M <= r.height_m <= to_m + UNDERSIZE_WINDOW_M]
+        frames = {r.seq for r in inside}
+        if len(frames) < min_frames:
+            continue
+        thinnest = min(inside, key=lambda r: r.diameter_mm)
+        smallest_mm = min(mm for _h, mm in run)
+        findings.append(Finding(rope, "undersize", from_m, to_m, 1.0 - smallest_mm / reference_mm, len(frames),
+                                thinnest.seq, thinnest.site, verdict=REPLACE))
+    return findings
 
 
 def defect_sources(pipeline: Pipeline | DefectSource) -> list[tuple[str, DefectSource]]:
@@ -233,17 +267,17 @@ class _Collector:
     """What the frame loop accumulates."""
 
     camera: CameraIntrinsics
-    reference_mm: float
-    undersize_limit_mm: float
+    nominal_mm: float
     sources: list[tuple[str, DefectSource]]
     diameter: Callable[[Frame, RopeDetection, float | None], float | None] | None
+    known_kinds: set[str]
     seen_any: list[Span] = field(default_factory=list)
     seen_by_rope: dict[int, list[Span]] = field(default_factory=lambda: defaultdict(list))
-    diameters: dict[int, list[tuple[float, float]]] = field(default_factory=lambda: defaultdict(list))
+    diameters: dict[int, list[DiameterReading]] = field(default_factory=lambda: defaultdict(list))
     observations: list[Observation] = field(default_factory=list)
-    thin_readings: list[Observation] = field(default_factory=list)
     events: list[FlightEvent] = field(default_factory=list)
     failed_plugins: set[str] = field(default_factory=set)
+    unregistered_kinds: set[str] = field(default_factory=set)
     last_distance_m: float | None = None
 
     def add_frame(self, record: dict[str, Any], image: np.ndarray | None) -> None:
@@ -270,18 +304,31 @@ class _Collector:
             if detection.index is not None:
                 self._add_defects(frame, detection, detection.index, record["distance_cm"], height_m, distance_m)
 
+    def _site(self, box_px: tuple[int, int, int, int], detection: RopeDetection, distance_m: float | None) -> EvidenceSite:
+        scale = px_per_mm(self.camera.fx_px, None if distance_m is None else 100 * distance_m, detection.width_px, self.nominal_mm)
+        return EvidenceSite(tuple(int(v) for v in box_px), detection.left_px, detection.right_px, scale)  # type: ignore[arg-type]
+
     def _add_defects(
         self, frame: Frame, detection: RopeDetection, rope: int, recorded_cm: float | None, height_m: float, distance_m: float | None
     ) -> None:
         for defect in self._defects(frame, detection, recorded_cm):
             box = defect.box_px or detection.box_px
             from_m, to_m = box_span_m(box, height_m, distance_m, self.camera)
-            crop = evidence_crop(frame.image, box)
-            self.observations.append(Observation(rope, defect.kind, from_m, to_m, float(defect.severity), frame.seq, crop))
-        self._add_diameter(frame, detection, rope, recorded_cm, height_m)
+            self._check_kind(defect.kind, frame)
+            self.observations.append(Observation(rope, defect.kind, from_m, to_m, float(defect.severity), frame.seq,
+                                                 self._site(box, detection, distance_m)))
+        self._add_diameter(frame, detection, rope, recorded_cm, height_m, distance_m)
 
-    def _add_diameter(self, frame: Frame, detection: RopeDetection, rope: int, recorded_cm: float | None, height_m: float) -> None:
-        """One diameter sample at the middle row's height; below the limit it is an under-size observation."""
+    def _check_kind(self, kind: str, frame: Frame) -> None:
+        """A kind no plugin registered is judged by eye: say so once."""
+        if kind not in self.known_kinds and kind not in self.unregistered_kinds:
+            self.unregistered_kinds.add(kind)
+            self.events.append(FlightEvent(frame.time_s, f"a defect plugin reported kind {kind!r}, which no plugin registers "
+                                                         "(ropescout_defect_kinds): shown grey, and the rope is to be monitored"))
+
+    def _add_diameter(self, frame: Frame, detection: RopeDetection, rope: int, recorded_cm: float | None, height_m: float,
+                      distance_m: float | None) -> None:
+        """One diameter reading at the middle row's height."""
         if self.diameter is None:
             return
         try:
@@ -291,24 +338,9 @@ class _Collector:
             return
         if diameter_mm is None:
             return
-        self.diameters[rope].append((height_m, float(diameter_mm)))
-        if diameter_mm < self.undersize_limit_mm:
-            severity = 1.0 - diameter_mm / self.reference_mm
-            crop = evidence_crop(frame.image, detection.box_px)
-            self.thin_readings.append(Observation(rope, "undersize", height_m, height_m, severity, frame.seq, crop))
-
-    def undersize_observations(self) -> list[Observation]:
-        """Thin readings where the rope's median diameter within ``UNDERSIZE_WINDOW_M`` is also below the limit.
-
-        One frame's width is a pixel or two: a single thin reading is noise, a thin section reads thin
-        in every frame that sees it.
-        """
-        confirmed = []
-        for reading in self.thin_readings:
-            near = [d for h, d in self.diameters[reading.rope] if abs(h - reading.from_m) <= UNDERSIZE_WINDOW_M]
-            if statistics.median(near) < self.undersize_limit_mm:
-                confirmed.append(reading)
-        return confirmed
+        x, _y, w, _h = detection.box_px
+        middle_box = (x, frame.intrinsics.height_px // 2 - 4, w, 8)
+        self.diameters[rope].append(DiameterReading(height_m, float(diameter_mm), frame.seq, self._site(middle_box, detection, distance_m)))
 
     def _defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
         found: list[Defect] = []
@@ -356,29 +388,37 @@ def mission_camera(mission: Mission) -> CameraIntrinsics:
     return CameraIntrinsics.from_fov(spec.width_px, spec.height_px, spec.hfov_deg, spec.vfov_deg)
 
 
-def inspect_flight(recording: FlightRecording, mission: Mission, pipeline: Pipeline | DefectSource) -> Inspection:
-    """Run every defect detector over every recorded rope and conclude per rope: findings, diameter, coverage, verdict."""
+def inspect_flight(
+    recording: FlightRecording, mission: Mission, pipeline: Pipeline | DefectSource,
+    progress: Callable[[int, int], None] | None = None,
+) -> Inspection:
+    """Run every defect detector over every recorded rope and conclude per rope: findings, diameter, coverage, verdict.
+
+    ``progress(frames done, frames in all)`` is called after each recorded frame (decoded or not), for a progress bar.
+    """
     camera = recording.camera or mission_camera(mission)  # no camera.json only when no frame was recorded
-    limit_mm = mission.ropes.reference_mm * (1 - mission.inspection.undersize_pct / 100)
+    kinds = builtin_kinds(mission) + tuple(getattr(pipeline, "defect_kinds", ()))
     diameter = getattr(pipeline, "diameter_mm", None)
-    collector = _Collector(camera, mission.ropes.reference_mm, limit_mm, defect_sources(pipeline), diameter)
+    collector = _Collector(camera, mission.ropes.nominal_diameter_mm, defect_sources(pipeline), diameter, {k.name for k in kinds})
     sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100)
-    for record, image in recording.frames(decode=sampler):
+    for done, (record, image) in enumerate(recording.frames(decode=sampler), start=1):
         collector.add_frame(record, image)
+        if progress is not None:
+            progress(done, len(recording.records))
     length_m = mission.building.rope_length_m
-    observations = collector.observations + collector.undersize_observations()
-    findings = group_findings(observations, mission.inspection.merge_gap_m, mission.inspection.min_frames)
+    rules = mission.inspection
+    findings = group_findings(collector.observations, rules.merge_gap_m, rules.min_frames)
+    limits = mission_broken_wire_limits(mission)
+    judge = _RopeJudge(mission, {kind.name: kind for kind in kinds}, limits)
     ropes = []
     for index in sorted(set(range(mission.ropes.count)) | set(collector.seen_by_rope) | {f.rope for f in findings}):
-        rope_coverage = coverage_of(collector.seen_by_rope.get(index, []), length_m)
-        rope_findings = [f for f in findings if f.rope == index]
-        ropes.append(RopeInspection(
-            index=index,
-            verdict=rope_verdict(rope_coverage.fraction, rope_findings),
-            coverage=rope_coverage,
-            diameter=diameter_profile(collector.diameters.get(index, [])),
-            findings=rope_findings,
-        ))
+        readings = collector.diameters.get(index, [])
+        profile = diameter_profile(readings)
+        rope_findings = [f for f in findings if f.rope == index and f.kind != "undersize"] + undersize_findings(
+            index, readings, profile, judge.replace_below_mm, mission.ropes.reference_mm, rules.merge_gap_m, rules.min_frames)
+        ropes.append(judge.rope(index, coverage_of(collector.seen_by_rope.get(index, []), length_m), profile,
+                                sorted(rope_findings, key=lambda f: (f.from_m, f.kind)),
+                                [o for o in collector.observations if o.rope == index and o.kind == "broken_wire"]))
     records = recording.records
     return Inspection(
         coverage=coverage_of(collector.seen_any, length_m),
@@ -386,4 +426,55 @@ def inspect_flight(recording: FlightRecording, mission: Mission, pipeline: Pipel
         events=collector.events,
         recorded_s=float(records[-1]["t_s"] - records[0]["t_s"]) if records else 0.0,
         last_battery_pct=records[-1].get("battery_pct") if records else None,
+        kinds=kinds,
+        broken_wire_limits=limits,
     )
+
+
+@dataclass(frozen=True)
+class _RopeJudge:
+    """Applies the discard criteria (``mission.verdicts``) to one rope's profile, findings and wire sightings."""
+
+    mission: Mission
+    kinds: dict[str, DefectKindSpec]
+    limits: BrokenWireLimits
+
+    @property
+    def replace_below_mm(self) -> float:
+        return self.mission.ropes.reference_mm * (1 - self.mission.inspection.undersize_pct / 100)
+
+    def rope(self, index: int, coverage: Coverage, profile: DiameterProfile, findings: list[Finding],
+             wire_observations: list[Observation]) -> RopeInspection:
+        ropes, rules = self.mission.ropes, self.mission.inspection
+        d_m = ropes.nominal_diameter_mm / 1000
+        sightings = [WireSighting((o.from_m + o.to_m) / 2, o.seq) for o in wire_observations]
+        wires = count_broken_wires(sightings, d_m, rules.min_frames)
+        wire_reason = broken_wire_reason(wires, self.limits)
+        reasons = [
+            diameter_reason(profile.min_mm, profile.min_at_m, ropes.nominal_diameter_mm, ropes.reference_mm, rules.monitor_pct, rules.undersize_pct),
+            wire_reason,
+        ]
+        judged = []
+        for finding in findings:
+            verdict = self._finding_verdict(finding, wire_reason)
+            if finding.kind == "broken_wire":
+                slices = wire_slices([s for s in sightings if finding.from_m <= s.height_m <= finding.to_m], d_m, rules.min_frames)
+                lay_slices = max(1, round(ropes.lay_length_mm / ropes.nominal_diameter_mm))
+                finding = dataclasses.replace(finding, wires=sum(slices.values()), wires_per_lay=densest(slices, lay_slices)[0])
+            elif finding.kind != "undersize":
+                spec = self.kinds.get(finding.kind)
+                label = spec.label if spec is not None else finding.kind
+                reasons.append(extent_reason(label, finding.severity, finding.from_m, finding.to_m, spec.rule if spec and spec.rule
+                                             else UNREGISTERED_RULE, ropes.nominal_diameter_mm))
+            judged.append(dataclasses.replace(finding, verdict=verdict))
+        verdict = combine(reasons, unseen_spans_m(coverage.spans_m, coverage.rope_length_m))
+        return RopeInspection(index, verdict, coverage, profile, judged, wires)
+
+    def _finding_verdict(self, finding: Finding, wire_reason: Reason) -> str:
+        if finding.kind == "undersize":
+            return REPLACE
+        if finding.kind == "broken_wire":
+            return wire_reason.verdict
+        spec = self.kinds.get(finding.kind)
+        rule = spec.rule if spec is not None and spec.rule is not None else UNREGISTERED_RULE
+        return rule.judge(finding.severity, finding.to_m - finding.from_m, self.mission.ropes.nominal_diameter_mm)

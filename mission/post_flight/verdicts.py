@@ -20,7 +20,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Iterable, Sequence
 
-from mission.mission_file import Construction, ExtentRuleSettings, Mission
+from mission.load.mission_file import Construction, ExtentRuleSettings, Mission
 from mission.types import DefectKindSpec, ExtentRule
 
 Span = tuple[float, float]
