@@ -459,8 +459,15 @@ def test_unknown_plugin_and_backend(pm: pluggy.PluginManager) -> None:
     text = text.replace("options: {paper:", "options: {papr:")
     assert problems(text, pm=pm) == [
         "m.yaml:7:12: drone.backend: unknown drone backend 'tello'; installed: sim",
-        "m.yaml:15:25: pipeline.recognition: unknown recognition plugin 'papr'; installed: paper",
+        "m.yaml:15:25: pipeline.recognition: unknown recognition plugin 'papr' (did you mean 'paper'?); installed: paper",
     ]
+
+
+def test_unknown_plugin_names_come_with_every_other_problem(pm: pluggy.PluginManager) -> None:
+    text = demo_with("recognition: paper", "recognition: papr").replace("flight_budget_min: 25", "flight_budget: 25")
+    found = problems(text, pm=pm)
+    assert any("unknown key 'flight_budget' in drone" in line for line in found)
+    assert any("unknown recognition plugin 'papr' (did you mean 'paper'?)" in line for line in found)
 
 
 def test_plugin_options_are_checked_by_the_plugin(pm: pluggy.PluginManager) -> None:

@@ -265,6 +265,10 @@ class StatusView:
         self._rows_on_screen = len(rows)
         self.write(text)
 
+    def progress(self, label: str, total: int, unit: str = "") -> "ProgressBar":
+        """A progress bar on the view's stream (silent when the view is quiet)."""
+        return ProgressBar(label, total, unit, stream=self.stream, silent=self.quiet)
+
     def forget(self) -> None:
         """Leave the last drawing on the screen: the next one is drawn below it."""
         self._rows_on_screen = 0
@@ -287,7 +291,7 @@ class ProgressBar:
 
     def __init__(
         self, label: str, total: int, unit: str = "", stream: TextIO | None = None, max_hz: float = 10.0,
-        clock: Callable[[], float] = time.monotonic, bar_cells: int = 24,
+        clock: Callable[[], float] = time.monotonic, bar_cells: int = 20, silent: bool = False,
     ) -> None:
         self.label = label
         self.total = max(int(total), 0)
@@ -302,7 +306,8 @@ class ProgressBar:
         self.note = ""
         self._last_draw_s = -1e9
         self._last_tenth = -1
-        self._closed = False
+        self._closed = silent
+        self.silent = silent
 
     def eta_s(self) -> float | None:
         """Seconds left at the pace so far, or None before the first item is done."""
@@ -322,9 +327,14 @@ class ProgressBar:
         note = f"  {self.note}" if self.note else ""
         return fit(f"{self.label} [{bar}] {self.done}/{self.total}{unit} {fraction:4.0%}  {eta_text}{note}", width)
 
-    def update(self, done: int, note: str = "") -> None:
-        """Record progress: ``done`` items of ``total``; ``note`` is shown after the ETA (e.g. "2 unsafe")."""
+    def update(self, done: int, total: int | None = None, note: str = "") -> None:
+        """Record progress: ``done`` items of ``total`` (if given, else the total so far); ``note`` is shown after the
+        ETA (e.g. "2 unsafe")."""
         self.done, self.note = done, note
+        if total is not None:
+            self.total = max(int(total), 0)
+        if self.silent:
+            return
         now = self.clock()
         if self.is_terminal:
             if now - self._last_draw_s >= self.min_period_s or done >= self.total:
@@ -348,3 +358,55 @@ class ProgressBar:
             self.stream.flush()
         except BrokenPipeError:
             self.is_terminal, self._last_tenth = False, 10**9  # a closed output: say nothing more
+
+
+# -- the annotated tree (`ropescout tree`) -----------------------------------------------------------------
+
+
+PY_TREES_NOTES = {
+    py_trees.composites.Selector: "the first child that runs or succeeds wins; it preempts those below it",
+    py_trees.composites.Sequence: "its children in order",
+    py_trees.composites.Parallel: "its children together",
+}
+
+
+def first_sentence(text: str | None) -> str:
+    """The first sentence of a docstring, on one line, without reStructuredText's double backticks."""
+    flat = " ".join((text or "").replace("``", "").split())
+    end = flat.find(". ")
+    return flat if end < 0 else flat[: end + 1]
+
+
+def node_note(node: py_trees.behaviour.Behaviour, stage_notes: dict[int, str]) -> str:
+    """What a node is for: its stage and parameters, its failsafe's rule, or its class's own words."""
+    if id(node) in stage_notes:
+        return stage_notes[id(node)]
+    if node in guards_of(node.parent):
+        return f"{first_sentence(type(node.children[0]).__doc__).rstrip('.')} -> {node.children[-1].name}"
+    if node.parent is not None and node.parent in guards_of(node.parent.parent) and node is node.parent.children[0]:
+        return ""  # the condition: its guard's line says it
+    cls = type(node)
+    if cls.__module__.startswith("py_trees"):
+        return next((note for base, note in PY_TREES_NOTES.items() if isinstance(node, base)), "")
+    return first_sentence(cls.__doc__)
+
+
+def guards_of(node: py_trees.behaviour.Behaviour | None) -> list[py_trees.behaviour.Behaviour]:
+    """The failsafes directly under ``node``."""
+    return [] if node is None else [child for child in guards(node) if child.parent is node]
+
+
+def annotated_tree(root: py_trees.behaviour.Behaviour, stage_notes: dict[int, str]) -> str:
+    """The tree drawn with box lines, each node followed by what it is for (``ropescout tree``)."""
+    lines: list[tuple[str, str]] = []
+
+    def walk(node: py_trees.behaviour.Behaviour, prefix: str, branch: str) -> None:
+        lines.append((prefix + branch + node.name, node_note(node, stage_notes)))
+        children = node.children
+        inner = prefix + ("" if not branch else "│   " if branch == "├── " else "    ")
+        for i, child in enumerate(children):
+            walk(child, inner, "└── " if i == len(children) - 1 else "├── ")
+
+    walk(root, "", "")
+    width = max(len(left) for left, _note in lines) + 2
+    return "\n".join(f"{left:<{width}}{note}".rstrip() for left, note in lines)

@@ -26,7 +26,7 @@ if TYPE_CHECKING:
     from mission.drone import DroneBackend
     from mission.load.mission_file import Mission
     from mission.tree.stages import StageSpec
-    from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
+    from mission.types import Defect, DefectKindSpec, Frame, RopeDetection, RopeGeometry, Telemetry
 
 hookspec = pluggy.HookspecMarker(PROJECT)
 
@@ -66,6 +66,14 @@ def ropescout_detect_defects(
     frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", mission: "Mission", options: Any
 ) -> "list[Defect]":
     """Defects on one detected rope in one recorded frame (post-flight). Every selected plugin answers."""
+
+
+@hookspec
+def ropescout_defect_kinds() -> "list[DefectKindSpec]":
+    """Defect kinds this plugin's detectors report beyond the built-in ones (rust, rouge, undersize, broken_wire):
+    each a ``DefectKindSpec`` with the label and colour the report shows and the ``ExtentRule`` that judges its
+    findings. A kind two plugins register, or a built-in one, is an error; a kind nobody registers is an event
+    in the report and asks to monitor the rope."""
 
 
 @hookspec

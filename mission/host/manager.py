@@ -19,17 +19,20 @@ from __future__ import annotations
 import difflib
 import importlib.metadata
 import os
+import re
 import sys
 import time
 from typing import Any, Callable, Mapping, Sequence
 
 import pluggy
+from pydantic import BaseModel
 
 from mission import PROJECT, __version__
 from mission.host import hookspecs
 from mission.tree import builtin_stages
 from mission.drone import DroneBackend
 from mission.tree.stages import StageParams, StageSpec
+from mission.types import DEFECT_KINDS, DefectKindSpec, ExtentRule
 
 LOAD_ENV = "ROPESCOUT_LOAD_PLUGINS"
 BLOCK_ENV = "ROPESCOUT_BLOCK_PLUGINS"
@@ -218,6 +221,38 @@ def stage_specs(pm: pluggy.PluginManager) -> dict[str, StageSpec]:
     return specs
 
 
+def defect_kinds(pm: pluggy.PluginManager) -> list[DefectKindSpec]:
+    """Every defect kind plugins register, each checked; a built-in kind or one two plugins offer is a ``PluginError``."""
+    kinds: list[DefectKindSpec] = []
+    owners = {kind: "ropescout" for kind in DEFECT_KINDS}
+    for plugin, provided in _contributions(pm, "ropescout_defect_kinds"):
+        for spec in provided or []:
+            _check_kind_spec(plugin, spec)
+            _claim(owners, "defect kind", spec.name, plugin)
+            kinds.append(spec)
+    return kinds
+
+
+def _check_kind_spec(plugin: str, spec: Any) -> None:
+    """A registered kind must be a ``DefectKindSpec`` with an ``#rrggbb`` colour and an ``ExtentRule``."""
+    if not isinstance(spec, DefectKindSpec):
+        raise PluginError(f"plugin {plugin!r}: ropescout_defect_kinds returned {spec!r}, not a DefectKindSpec")
+    if not re.fullmatch(r"#[0-9a-fA-F]{6}", spec.colour):
+        raise PluginError(f"plugin {plugin!r}: defect kind {spec.name!r} has colour {spec.colour!r}, not #rrggbb")
+    if not isinstance(spec.rule, ExtentRule):
+        raise PluginError(f"plugin {plugin!r}: defect kind {spec.name!r} needs a rule, an ExtentRule, to judge its findings")
+
+
+def options_models(pm: pluggy.PluginManager) -> dict[str, type[BaseModel]]:
+    """Each plugin's ``pipeline.options`` model, by plugin name (plugins without options left out)."""
+    models = {}
+    for name in plugin_names(pm, "ropescout_options_model"):
+        model = _only(pm, "ropescout_options_model", name)()
+        if isinstance(model, type) and issubclass(model, BaseModel):
+            models[name] = model
+    return models
+
+
 def _check_stage_spec(plugin: str, spec: Any) -> None:
     """A plugin's stage must be a ``StageSpec`` whose parameters are a ``StageParams`` model."""
     if not isinstance(spec, StageSpec):
@@ -271,8 +306,10 @@ def plugin_names(pm: pluggy.PluginManager, hook_name: str) -> list[str]:
 
 
 def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
-    """``unknown <kind> 'name'; installed: a, b`` for a name a mission file gives."""
-    return f"unknown {kind} {name!r}; installed: {', '.join(known) or 'none'}"
+    """``unknown <kind> 'name' (did you mean 'b'?); installed: a, b`` for a name a mission file gives."""
+    close = difflib.get_close_matches(str(name), known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"unknown {kind} {name!r}{hint}; installed: {', '.join(known) or 'none'}"
 
 
 def _only(pm: pluggy.PluginManager, hook_name: str, name: str) -> Any:

@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import pluggy
 from pydantic import BaseModel, ValidationError
 
 from mission.load.mission_file import Mission, Ropes
-from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
-from mission.host.manager import PluginError, _only, drone_backends, plugin_names, unknown_name_message
+from mission.types import Defect, DefectKindSpec, Frame, RopeDetection, RopeGeometry, Telemetry
+from mission.host.manager import PluginError, _only, defect_kinds, drone_backends, plugin_names, unknown_name_message
 
 
 def options_for(pm: pluggy.PluginManager, name: str, raw: dict[str, Any]) -> Any:
@@ -42,6 +42,8 @@ class Pipeline:
     distance_options: Any
     diameter_options: Any
     ropes: RopeGeometry = RopeGeometry()
+    defect_kinds: tuple[DefectKindSpec, ...] = ()
+    """The kinds plugins registered (``ropescout_defect_kinds``), for the verdicts and the report."""
 
     @classmethod
     def from_mission(cls, pm: pluggy.PluginManager, mission: Mission) -> "Pipeline":
@@ -67,6 +69,7 @@ class Pipeline:
             distance_options=options(spec.distance),
             diameter_options=options(spec.diameter),
             ropes=rope_geometry(mission.ropes),
+            defect_kinds=tuple(defect_kinds(pm)),
         )
 
     def find_ropes(self, frame: Frame, telemetry: Telemetry | None) -> list[RopeDetection]:
@@ -91,23 +94,28 @@ class Pipeline:
 
 
 def check_pipeline_names(pm: pluggy.PluginManager, mission: Mission) -> list[tuple[tuple[str | int, ...], str]]:
-    """Problems with the plugin names of ``mission.pipeline`` as (path in the file, message); raises nothing."""
+    """Problems with the plugin names of ``mission.pipeline`` and its drone backend as (path in the file, message)."""
     spec = mission.pipeline
-    jobs: list[tuple[tuple[str | int, ...], str, str]] = [
-        (("pipeline", "recognition"), spec.recognition, "ropescout_recognise_ropes"),
-        (("pipeline", "distance"), spec.distance, "ropescout_estimate_distance"),
-        (("pipeline", "diameter"), spec.diameter, "ropescout_measure_diameter"),
+    return check_plugin_names(pm, spec.recognition, spec.distance, spec.diameter, spec.defects, mission.drone.backend)
+
+
+def check_plugin_names(
+    pm: pluggy.PluginManager, recognition: Any, distance: Any, diameter: Any, defects: Sequence[Any], backend: Any
+) -> list[tuple[tuple[str | int, ...], str]]:
+    """Problems with plugin names as a mission gives them (raw values, checked before the rest of the file is
+    valid, so that they come with every other problem) as (path in the file, message); raises nothing."""
+    jobs: list[tuple[tuple[str | int, ...], Any, str]] = [
+        (("pipeline", "recognition"), recognition, "ropescout_recognise_ropes"),
+        (("pipeline", "distance"), distance, "ropescout_estimate_distance"),
+        (("pipeline", "diameter"), diameter, "ropescout_measure_diameter"),
     ]
-    jobs += [(("pipeline", "defects", i), name, "ropescout_detect_defects") for i, name in enumerate(spec.defects)]
+    jobs += [(("pipeline", "defects", i), name, "ropescout_detect_defects") for i, name in enumerate(defects)]
     problems = []
     for path, name, hook in jobs:
         known = plugin_names(pm, hook)
-        if name not in known:
+        if isinstance(name, str) and name not in known:
             problems.append((path, unknown_name_message(f"{path[1]} plugin", name, known)))
     backends = drone_backends(pm)
-    if mission.drone.backend not in backends:
-        problems.append((("drone", "backend"), unknown_name_message("drone backend", mission.drone.backend, sorted(backends))))
+    if isinstance(backend, str) and backend not in backends:
+        problems.append((("drone", "backend"), unknown_name_message("drone backend", backend, sorted(backends))))
     return problems
-
-
-# -- what plugins contribute --------------------------------------------------------------------------

@@ -23,7 +23,8 @@ from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
 from mission.load.mission_file import Drone, Mission
-from mission.host.pipeline import check_pipeline_names, options_for
+from mission.load.mission_file import Pipeline as MissionPipeline
+from mission.host.pipeline import check_pipeline_names, check_plugin_names, options_for
 from mission.sim.randomise import mission_yaml, randomised
 from mission.tree.stages import StageParams, StageSpec
 
@@ -231,6 +232,8 @@ def load_mission_text(
     if stages is not None:
         params, stage_problems = _check_stages(entries, stages, marks)
         problems += stage_problems
+    if pm is not None:
+        problems += _plugin_name_problems(data, pm, marks)
     try:
         mission = Mission.model_validate(_with_model_stages(data, entries))
     except ValidationError as exc:
@@ -529,10 +532,27 @@ def _unused_options(mission: Mission, marks: _Marks) -> list[Problem]:
     return problems
 
 
+def _plugin_name_problems(data: Any, pm: pluggy.PluginManager, marks: _Marks) -> list[Problem]:
+    """Unknown plugin names and drone backend, read from the file as written (so that they are reported with
+    every other problem, not after the rest is fixed); a section of the wrong shape is the model's to report."""
+    def section(name: str) -> dict[str, Any]:
+        value = data.get(name, {}) if isinstance(data, dict) else {}
+        return value if isinstance(value, dict) else {}
+
+    pipeline, defaults = section("pipeline"), MissionPipeline()
+    defects = pipeline.get("defects", defaults.defects)
+    found = check_plugin_names(
+        pm, pipeline.get("recognition", defaults.recognition), pipeline.get("distance", defaults.distance),
+        pipeline.get("diameter", defaults.diameter), defects if isinstance(defects, list) else [],
+        section("drone").get("backend", Drone().backend),
+    )
+    return [marks.value(loc).problem(_at(loc) + message) for loc, message in found]
+
+
 def _plugin_problems(mission: Mission, pm: pluggy.PluginManager, marks: _Marks) -> list[Problem]:
-    """Unknown plugin names and drone backend, and plugin options their plugin rejects."""
-    problems = [marks.value(loc).problem(_at(loc) + message) for loc, message in check_pipeline_names(pm, mission)]
-    if problems:
+    """Plugin options their plugin rejects (when every plugin name is known: names were checked on the raw file)."""
+    problems: list[Problem] = []
+    if check_pipeline_names(pm, mission):
         return problems
     for name, raw in mission.pipeline.options.items():
         try:

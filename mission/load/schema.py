@@ -1,7 +1,8 @@
 """The JSON Schema of the mission file as users write it, for editors (``ropescout schema``).
 
-It is ``Mission``'s schema with one change: a ``stages`` entry is a stage name or a one-key mapping
-``name: {parameters}``, and, when the stage specs are known, each stage's parameter schema.
+It is ``Mission``'s schema with two changes: a ``stages`` entry is a stage name or a one-key mapping
+``name: {parameters}`` (with each stage's parameter schema when the stage specs are known), and
+``pipeline.options`` lists each installed plugin's own options model, when those are given.
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from pydantic import BaseModel
 from pydantic.json_schema import models_json_schema
 
 from mission.load.mission_file import Mission, Stage
+from mission.load.mission_file import Pipeline as MissionPipeline
 from mission.tree.stages import StageSpec
 
 DRAFT = "https://json-schema.org/draft/2020-12/schema"
@@ -30,10 +32,14 @@ _FREE_ENTRY = {
 }
 
 
-def mission_json_schema(stages: dict[str, StageSpec] | None = None) -> dict[str, Any]:
-    """The mission file's JSON Schema (draft 2020-12); ``stages`` adds each stage's parameters."""
+def mission_json_schema(
+    stages: dict[str, StageSpec] | None = None, options: dict[str, type[BaseModel]] | None = None
+) -> dict[str, Any]:
+    """The mission file's JSON Schema (draft 2020-12); ``stages`` adds each stage's parameters, ``options`` each
+    plugin's options (plugin name -> its options model)."""
     specs = sorted((stages or {}).values(), key=lambda spec: spec.name)
-    models: list[type[BaseModel]] = list(dict.fromkeys([Mission, Stage, *(spec.params_model for spec in specs)]))
+    options = dict(sorted((options or {}).items()))
+    models: list[type[BaseModel]] = list(dict.fromkeys([Mission, Stage, MissionPipeline, *(spec.params_model for spec in specs), *options.values()]))
     refs, combined = models_json_schema([(model, "validation") for model in models])
     defs = combined["$defs"]
 
@@ -45,6 +51,14 @@ def mission_json_schema(stages: dict[str, StageSpec] | None = None) -> dict[str,
     entry = {"oneOf": [form for spec in specs for form in _stage_forms(spec, refs[(spec.params_model, "validation")])]}
     root["properties"]["stages"]["items"] = entry if specs else _FREE_ENTRY
     root["properties"]["stages"]["description"] = "The stages in order; each is a stage name or 'name: {parameters}'"
+    if options:
+        pipeline = defs[def_name(MissionPipeline)]
+        pipeline["properties"]["options"] = {
+            "type": "object",
+            "description": pipeline["properties"]["options"].get("description", ""),
+            "properties": {name: refs[(model, "validation")] for name, model in options.items()},
+            "additionalProperties": False,
+        }
     return {"$schema": DRAFT, **root, "$defs": defs}
 
 

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -15,8 +16,13 @@ import pluggy
 import py_trees
 
 from mission import __version__
-from mission.tree.compiler import preview_tree
-from mission.flight.executive import EXIT_COMPLETE, Flight, inspect_and_report, new_flight_dir
+from mission.clock import SimClock
+from mission.tree.compiler import PreviewDrone, preview_tree
+from mission.tree.context import FlightContext
+from mission.load.mission_file import Mission
+from mission.state.rope_map import RopeMap
+from mission.tree.stages import StageSpec
+from mission.flight.executive import EXIT_COMPLETE, Flight, inspect_and_report, new_flight_dir, plugin_versions
 from mission.record.records import FlightFolderError
 from mission.record.recording import FlightRecording
 from mission.load.loader import LoadedMission, MissionError, load_mission, load_mission_text
@@ -27,14 +33,18 @@ from mission.host.manager import (
     PluginError,
     drone_backends,
     load_plugins,
+    options_models,
     plugin_listing,
     skipped_plugins,
     stage_specs,
 )
 from mission.host.pipeline import Pipeline
-from mission.flight.status import StatusView
+from mission.post_flight.report import REPORT_HTML, PdfUnavailable, RecordFacts, started_at_of, write_pdf
+from mission.flight.status import ProgressBar, StatusView, annotated_tree, first_sentence
 
 EXIT_BAD_INPUT = 2
+EXIT_CLOSED_PIPE = 128 + 13
+"""What a shell reports for a Unix tool that SIGPIPE ended (``yes | head``)."""
 TRACE_HELP = f"log every plugin hook call and its time to stderr (or set {TRACE_ENV}=1)"
 
 
@@ -55,6 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--set", action="append", default=[], metavar="KEY.PATH=VALUE", help="override a mission value")
     run.add_argument("--realtime", action="store_true", help="pace a simulated flight to the wall clock")
     run.add_argument("--quiet", action="store_true", help="print only the outcome")
+    run.add_argument("--full-tree", action="store_true", help="show the whole tree while flying, not the compact view")
+    run.add_argument("--pdf", action="store_true", help="also write report.pdf (needs ropescout[pdf])")
 
     validate = commands.add_parser("validate", help="check a mission file; FILE:LINE:COL lines on error")
     validate.add_argument("mission", type=Path, metavar="MISSION.yaml")
@@ -65,6 +77,10 @@ def build_parser() -> argparse.ArgumentParser:
     inspect = commands.add_parser("inspect", help="re-run post-flight inspection on a recorded flight")
     inspect.add_argument("flight_dir", type=Path, metavar="FLIGHT_DIR")
     inspect.add_argument("--out", type=Path, help="where to write the report (default: the flight folder)")
+    inspect.add_argument("--pdf", action="store_true", help="also write report.pdf (needs ropescout[pdf])")
+
+    history = commands.add_parser("history", help="the inspections of each lift in a folder of flights, rope by rope")
+    history.add_argument("folder", type=Path, metavar="DIR", help="a folder of flight folders (searched below, too)")
 
     campaign = commands.add_parser("campaign", help="fly many randomised seeds of a mission in the simulator and sum them up")
     campaign.add_argument("mission", type=Path, metavar="MISSION.yaml")
@@ -112,15 +128,30 @@ def cmd_run(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     mission = loaded.mission
     out_dir = args.out if args.out is not None else Path(mission.output.dir)
     flight_dir = new_flight_dir(out_dir, mission.mission, mission.sim.seed)
-    status = StatusView(quiet=args.quiet)
+    if args.pdf:
+        pdf_available()
+    status = StatusView(quiet=args.quiet, full_tree=args.full_tree)
     result = Flight(mission, loaded.flown_text, pm, flight_dir, mission.sim.seed, realtime=args.realtime, status=status).run()
     coverage = result.report.get("coverage", {})
+    headline = result.report.get("headline")
     print(
         f"{result.summary.outcome}: {result.summary.landing_reason}; landed={result.summary.landed}, "
         f"battery {result.summary.battery_at_landing_pct:.1f}%, flight {result.summary.flight_time_s:.0f} s, "
-        f"coverage {100 * coverage.get('fraction', 0):.0f}%\nreport: {result.flight_dir / 'report.html'}"
+        f"coverage {100 * coverage.get('fraction', 0):.0f}%"
+        + (f"\n{headline}" if headline else "")
+        + f"\nreport: {result.flight_dir / 'report.html'}"
     )
+    if args.pdf and (result.flight_dir / REPORT_HTML).exists():
+        print(f"pdf: {write_pdf(result.flight_dir)}")
     return result.exit_code
+
+
+def pdf_available() -> None:
+    """Refuse ``--pdf`` before any work when the PDF library is missing."""
+    try:
+        import weasyprint  # noqa: F401
+    except ImportError:
+        raise UsageError("--pdf needs WeasyPrint: pip install 'ropescout[pdf]'") from None
 
 
 def cmd_validate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
@@ -130,18 +161,57 @@ def cmd_validate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 
 
 def cmd_tree(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    root = preview_tree(load_for(pm, args.mission).mission, pm)
-    print(py_trees.display.unicode_tree(root))
+    mission = load_for(pm, args.mission).mission
+    root = preview_tree(mission, pm)
+    print(annotated_tree(root, stage_notes(root, mission, stage_specs(pm))))
     return EXIT_COMPLETE
 
 
+def stage_notes(root: py_trees.behaviour.Behaviour, mission: Mission, specs: dict[str, StageSpec]) -> dict[int, str]:
+    """For each stage of the mission, the node it became (by id): its stage name, description and parameters.
+
+    Each stage is built once more on its own for its node's name, and matched to the first node of that
+    name in tree order not matched yet.
+    """
+    ctx = FlightContext(mission, PreviewDrone(), SimClock(), RopeMap())  # type: ignore[arg-type]
+    nodes = list(root.iterate())
+    notes: dict[int, str] = {}
+    for stage in mission.stages:
+        spec = specs[stage.name]
+        params = spec.params_model.model_validate(stage.params)
+        name = spec.build(ctx, params).name
+        node = next((n for n in nodes if n.name == name and id(n) not in notes), None)
+        if node is not None:
+            values = ", ".join(f"{key}={value}" for key, value in params.model_dump().items())
+            notes[id(node)] = f"stage {stage.name}: {first_sentence(spec.description)}" + (f" ({values})" if values else "")
+    return notes
+
+
 def cmd_inspect(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    if args.pdf:
+        pdf_available()
     recording = FlightRecording.open(args.flight_dir)
     mission = load_mission_text(recording.mission_text, args.flight_dir / "mission.yaml", stages=stage_specs(pm), pm=pm).mission
     out_dir = args.out or args.flight_dir
     out_dir.mkdir(parents=True, exist_ok=True)
-    report = inspect_and_report(args.flight_dir, out_dir, mission, Pipeline.from_mission(pm, mission))
-    print(f"{report['outcome']}: {len(report['ropes'])} ropes; report: {out_dir / 'report.html'}")
+    backends = drone_backends(pm)
+    simulated = mission.drone.backend in backends and backends[mission.drone.backend].simulated
+    facts = RecordFacts(started_at_of(args.flight_dir), simulated, plugin_versions(pm))
+    progress = ProgressBar("inspecting", len(recording.records), "frames")
+    report = inspect_and_report(args.flight_dir, out_dir, mission, Pipeline.from_mission(pm, mission), facts, progress.update)
+    progress.close()
+    print(f"{report['outcome']}: {report['headline']}\nreport: {out_dir / REPORT_HTML}")
+    if args.pdf:
+        print(f"pdf: {write_pdf(out_dir)}")
+    return EXIT_COMPLETE
+
+
+def cmd_history(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
+    from mission.history import history_table
+
+    if not args.folder.is_dir():
+        raise UsageError(f"{args.folder}: not a folder")
+    print(history_table(args.folder))
     return EXIT_COMPLETE
 
 
@@ -178,7 +248,7 @@ def cmd_plugins(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 def cmd_schema(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     from mission.load.schema import mission_json_schema
 
-    print(json.dumps(mission_json_schema(stage_specs(pm)), indent=2))
+    print(json.dumps(mission_json_schema(stage_specs(pm), options_models(pm)), indent=2))
     return EXIT_COMPLETE
 
 
@@ -187,13 +257,23 @@ def cmd_new(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 
     if args.out is not None and args.out.exists():
         raise UsageError(f"{args.out}: already exists; choose another name")
-    text = new_mission(lambda question, default: input(f"{question} [{default}]: ").strip() or default)
+    text = new_mission(ask_on_stderr)
     if args.out is None:
         print(text)
     else:
         args.out.write_text(text, encoding="utf-8")
         print(f"wrote {args.out}; fly it with: ropescout run {args.out}")
     return EXIT_COMPLETE
+
+
+def ask_on_stderr(question: str, default: str) -> str:
+    """Ask on stderr and read the answer from stdin, so that ``ropescout new > lift.yaml`` keeps only the file."""
+    sys.stderr.write(f"{question} [{default}]: ")
+    sys.stderr.flush()
+    line = sys.stdin.readline()
+    if not line:
+        raise EOFError
+    return line.strip() or default
 
 
 def cmd_dataset(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
@@ -243,20 +323,33 @@ def cmd_calibrate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 
 COMMANDS = {
     "run": cmd_run, "validate": cmd_validate, "tree": cmd_tree, "inspect": cmd_inspect, "campaign": cmd_campaign,
-    "plugins": cmd_plugins, "schema": cmd_schema, "new": cmd_new,
+    "plugins": cmd_plugins, "schema": cmd_schema, "new": cmd_new, "history": cmd_history,
     "dataset": cmd_dataset, "eval": cmd_eval, "calibrate": cmd_calibrate,
 }
 
 
+def closed_pipe() -> int:
+    """The reader of stdout went away (``ropescout schema | head``): end quietly, as Unix tools do.
+
+    stdout is pointed at /dev/null so that the interpreter's last flush at exit cannot complain either.
+    """
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
+    return EXIT_CLOSED_PIPE
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         pm = load_plugins(trace=args.trace_plugins)
         return COMMANDS[args.command](args, pm)
     except MissionError as exc:
         print(str(exc), file=sys.stderr)
-    except (PluginError, FlightFolderError, UsageError, FileExistsError) as exc:
+    except (PluginError, FlightFolderError, UsageError, FileExistsError, PdfUnavailable) as exc:
         print(f"ropescout: {exc}", file=sys.stderr)
+    except BrokenPipeError:
+        return closed_pipe()
     except ConnectionError as exc:
         print(f"ropescout: the drone did not connect: {exc}", file=sys.stderr)
     except (EOFError, KeyboardInterrupt):
