@@ -61,10 +61,22 @@ ul.reasons { margin: .3rem 0 .8rem; padding-left: 1.2rem; }
 img.thumb { height: 120px; max-width: 9rem; object-fit: contain; border: 1px solid #999; background: #000; }
 .events td { padding: .1rem 1rem .1rem 0; font-family: ui-monospace, "DejaVu Sans Mono", monospace; font-size: .9rem; }
 .muted { color: #666; }
+.wide { overflow-x: auto; max-width: 100%; }
 .sign { margin-top: 2rem; break-inside: avoid; }
 .sign td { padding: 1.4rem 1rem .2rem 0; min-width: 12rem; border-bottom: 1px solid #333; }
 .sign td.label { border: none; color: #555; min-width: 0; }
-@media print { body { margin: 0; max-width: none; } a { color: inherit; text-decoration: none; } }
+@media (max-width: 700px) {
+  body { margin: 1rem auto; }
+  .headline { font-size: 1.4rem; }
+  th, .verdict { white-space: normal; }
+}
+@media print {
+  body { margin: 0; max-width: none; padding: 0; font-size: 10pt; }
+  a { color: inherit; text-decoration: none; }
+  .wide { overflow: visible; }
+  th, .verdict { white-space: normal; }
+  .headline { font-size: 1.6rem; }
+}
 """
 
 
@@ -258,7 +270,7 @@ def findings_table(report: dict[str, Any], rope: dict[str, Any]) -> str:
             "</tr>"
         )
     head = "<tr><th>Height</th><th>Kind</th><th>Severity</th><th>Frames</th><th>Evidence (click: whole frame)</th></tr>"
-    return f'<table class="findings">{head}{"".join(rows)}</table>'
+    return f'<div class="wide"><table class="findings">{head}{"".join(rows)}</table></div>'
 
 
 def diameter_text(rope: dict[str, Any]) -> str:
@@ -316,7 +328,7 @@ def summary_table(report: dict[str, Any]) -> str:
         rows.append(f"<tr><td>{esc(rope_name(rope))}</td><td>{verdict_badge(rope)}</td><td>{esc(smallest)}</td>"
                     f'<td>{esc(wires_text)}</td><td>{len(rope["defects"])}</td></tr>')
     head = "<tr><th>Rope</th><th>Verdict</th><th>Smallest diameter</th><th>Broken wires in 6 d / 30 d</th><th>Findings</th></tr>"
-    return f'<table class="summary">{head}{"".join(rows)}</table>'
+    return f'<div class="wide"><table class="summary">{head}{"".join(rows)}</table></div>'
 
 
 def record_rows(report: dict[str, Any]) -> list[tuple[str, str]]:
@@ -387,7 +399,7 @@ def thresholds_rows(report: dict[str, Any]) -> list[tuple[str, str]]:
 
 def table(rows: Sequence[tuple[str, str]], css_class: str) -> str:
     body = "".join(f"<tr><td>{esc(name)}</td><td>{esc(value)}</td></tr>" for name, value in rows)
-    return f'<table class="{css_class}">{body}</table>'
+    return f'<div class="wide"><table class="{css_class}">{body}</table></div>'
 
 
 def events_table(events: list[dict[str, Any]]) -> str:
@@ -395,7 +407,7 @@ def events_table(events: list[dict[str, Any]]) -> str:
     if not events:
         return '<p class="muted">No events.</p>'
     rows = "".join(f'<tr><td>{e["t_s"]:8.1f} s</td><td>{esc(e["what"])}</td></tr>' for e in events)
-    return f'<table class="events">{rows}</table>'
+    return f'<div class="wide"><table class="events">{rows}</table></div>'
 
 
 def history_section(report: dict[str, Any]) -> str:
@@ -411,7 +423,7 @@ def history_section(report: dict[str, Any]) -> str:
     )
     earlier = ", ".join(f'{i["started_at"]} ({i["flight"]})' for i in history["inspections"])
     return (f"<h2>History of this lift</h2><p>Compared with {len(history['inspections'])} earlier inspection(s): {esc(earlier)}.</p>"
-            f'<table class="summary">{head}{rows}</table>')
+            f'<div class="wide"><table class="summary">{head}{rows}</table></div>')
 
 
 def legend(report: dict[str, Any]) -> str:
