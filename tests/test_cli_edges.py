@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from mission.cli import EXIT_CLOSED_PIPE, main
-from mission.history import history_of, history_table
+from mission.tools.cli import EXIT_CLOSED_PIPE, main
+from mission.post_flight.history import history_of, history_table
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 

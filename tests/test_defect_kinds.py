@@ -3,8 +3,9 @@
 import pytest
 
 from mission import hookimpl
-from mission.mission_file import Mission
-from mission.plugins import Pipeline, PluginError, defect_kinds, load_plugins
+from mission.load.mission_file import Mission
+from mission.host.pipeline import Pipeline
+from mission.host.manager import PluginError, defect_kinds, load_plugins
 from mission.types import DefectKindSpec, ExtentRule
 
 KINK = DefectKindSpec("kink", "kink", "#118877", ExtentRule(monitor_severity=0.2, replace_severity=0.6, replace_extent_d=1))

@@ -16,12 +16,12 @@ import cv2
 import numpy as np
 import pytest
 
-from mission.evidence import EvidenceSite
-from mission.flight_log import FlightEvent, FlightSummary
-from mission.inspection import Coverage, DiameterProfile, Finding, Inspection, RopeInspection
-from mission.mission_file import Mission
-from mission.report import REPORT_HTML, write_pdf, write_report
-from mission.verdicts import NOT_INSPECTED, OK, REPLACE, Reason, RopeVerdict, builtin_kinds, mission_broken_wire_limits
+from mission.post_flight.evidence import EvidenceSite
+from mission.record.records import FlightEvent, FlightSummary
+from mission.post_flight.inspection import Coverage, DiameterProfile, Finding, Inspection, RopeInspection
+from mission.load.mission_file import Mission
+from mission.post_flight.report import REPORT_HTML, write_pdf, write_report
+from mission.post_flight.verdicts import NOT_INSPECTED, OK, REPLACE, Reason, RopeVerdict, builtin_kinds, mission_broken_wire_limits
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser") or shutil.which("google-chrome")
 needs_chromium = pytest.mark.skipif(CHROMIUM is None, reason="headless Chromium is not installed (apt-get install chromium)")

@@ -207,7 +207,7 @@ def cmd_inspect(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 
 
 def cmd_history(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
-    from mission.history import history_table
+    from mission.post_flight.history import history_table
 
     if not args.folder.is_dir():
         raise UsageError(f"{args.folder}: not a folder")
