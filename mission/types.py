@@ -21,11 +21,17 @@ class CameraIntrinsics:
     """Pinhole intrinsics of the camera in pixels."""
 
     width_px: int
+    """Image width."""
     height_px: int
+    """Image height."""
     fx_px: float
+    """Focal length along x (columns), in pixels."""
     fy_px: float
+    """Focal length along y (rows), in pixels."""
     cx_px: float
+    """Column of the principal point."""
     cy_px: float
+    """Row of the principal point."""
 
     @classmethod
     def from_fov(cls, width_px: int, height_px: int, hfov_deg: float, vfov_deg: float) -> "CameraIntrinsics":
@@ -49,10 +55,15 @@ class Frame:
     """
 
     image: np.ndarray
+    """The picture: height x width x 3, uint8, BGR (OpenCV's order)."""
     time_s: float
+    """Capture time on the flight's clock (simulated or wall), in seconds."""
     seq: int
+    """Sequence number of the frame, counting from 0; frames come in order."""
     intrinsics: CameraIntrinsics
+    """The camera's pinhole intrinsics for this image."""
     jpeg: bytes | None = None
+    """The camera's own JPEG bytes of this image, if it sent JPEG (recorded as they came); else None."""
 
 
 @dataclass(frozen=True)
@@ -60,19 +71,33 @@ class Telemetry:
     """What the drone reports of itself: estimates, not truth."""
 
     time_s: float
+    """Time of the reading on the flight's clock, in seconds."""
     armed: bool
+    """Motors armed."""
     flying: bool
+    """In the air (the drone's own judgement)."""
     roll_rad: float
+    """Roll, right side down positive."""
     pitch_rad: float
+    """Pitch, nose up positive."""
     yaw_rad: float
+    """Heading since take-off, clockwise seen from above positive."""
     velocity_forward_m_s: float
+    """Velocity along the camera's view, in the body frame."""
     velocity_right_m_s: float
+    """Velocity to the right, in the body frame."""
     velocity_down_m_s: float
+    """Velocity downward (positive down)."""
     height_m: float
+    """Height above the take-off point."""
     battery_fraction: float
+    """Charge left, 0 to 1 (not a percentage: 0.87 is 87 %)."""
     link_age_s: float
+    """Age of the newest telemetry from the drone: how stale the link is."""
     crashed: bool = False
+    """The drone reports a crash."""
     range_forward_m: float | None = None
+    """A forward range sensor's distance, if the drone has one; else None."""
 
 
 @dataclass(frozen=True)
@@ -80,12 +105,19 @@ class RopeDetection:
     """One rope found in a frame. ``index`` counts ropes left to right from 0, or is None if unknown."""
 
     center_x_px: float
+    """Column of the rope's axis on the image's middle row."""
     left_px: float
+    """Column of the rope's left outer edge (over the strand crests)."""
     right_px: float
+    """Column of the rope's right outer edge."""
     score: float
+    """Confidence, 0 to 1."""
     box_px: tuple[int, int, int, int]
+    """(x, y, w, h) of the rope in the image, in pixels."""
     index: int | None = None
+    """Which rope: 0 is the leftmost as the camera saw them at take-off; None if unknown."""
     position_class: int | None = None
+    """The paper's seven-way horizontal position (0 far left .. 6 far right), or None."""
 
     @property
     def width_px(self) -> float:
@@ -97,13 +129,21 @@ class Defect:
     """A finding on one rope in one frame (``from_m``/``to_m`` are heights above take-off, set by the host)."""
 
     kind: DefectKind
+    """What it is: 'rust', 'rouge', 'undersize', 'broken_wire', or a kind a plugin registers."""
     severity: float
+    """0 to 1: colour strength for rust and rouge, the diameter loss as a fraction for undersize, a stroke's size for broken_wire."""
     rope: int | None = None
+    """The rope's index, if the plugin knows it; the host sets it from the detection."""
     from_m: float | None = None
+    """Lowest height of the defect above take-off; set by the host from box_px."""
     to_m: float | None = None
+    """Highest height of the defect above take-off; set by the host from box_px."""
     box_px: tuple[int, int, int, int] | None = None
+    """(x, y, w, h) of the defect in the frame; None: the whole detection's box."""
     diameter_mm: float | None = None
+    """The rope's diameter there, if the plugin measured it."""
     evidence_seq: int | None = None
+    """The frame it was seen in."""
 
 
 @dataclass(frozen=True)
@@ -115,11 +155,17 @@ class RopeGeometry:
     """
 
     count: int | None = None
+    """Ropes in the shaft."""
     nominal_diameter_mm: float | None = None
+    """Catalogue diameter."""
     reference_diameter_mm: float | None = None
+    """Diameter measured at installation, if the mission gives it."""
     spacing_mm: float | None = None
+    """Centre-to-centre distance of neighbouring ropes."""
     lay_length_mm: float | None = None
+    """Rope length of one turn of a strand."""
     strands: int | None = None
+    """Outer strands."""
 
 
 @dataclass(frozen=True)
@@ -127,9 +173,13 @@ class Command:
     """A velocity setpoint in the body frame (m/s, rad/s); ``down`` is positive downward."""
 
     forward_m_s: float = 0.0
+    """Velocity along the camera's view."""
     right_m_s: float = 0.0
+    """Velocity to the right."""
     down_m_s: float = 0.0
+    """Velocity downward (positive down)."""
     yaw_rate_rad_s: float = 0.0
+    """Turn rate, clockwise seen from above positive."""
 
 
 def position_class(left_px: float, right_px: float, width_px: int) -> int:
@@ -150,11 +200,17 @@ class PerceptionResult:
     """
 
     frame_seq: int
+    """The frame's sequence number."""
     time_s: float
+    """The frame's capture time."""
     detections: tuple[RopeDetection, ...] = field(default_factory=tuple)
+    """Every rope found, left to right."""
     distance_cm: float | None = None
+    """Distance from the camera to the rope plane, or None."""
     tracked: RopeDetection | None = None
+    """The rope the drone follows, or None."""
     group_lateral_m: float | None = None
+    """How far right of the camera axis the centre of the rope group lies, or None."""
 
     @property
     def rope_in_sight(self) -> bool:
@@ -167,9 +223,13 @@ class ExtentRule:
     least ``replace_severity`` over at least ``replace_extent_d`` nominal diameters of rope (never, if None)."""
 
     monitor_severity: float = 0.0
+    """Findings from this severity ask to monitor the rope."""
     replace_severity: float | None = None
+    """Findings from this severity, over replace_extent_d or more, discard it; None: never."""
     replace_extent_d: float = 0.0
+    """The length of rope, in nominal diameters, a severe finding must cover to discard it."""
     source: str = ""
+    """Where the numbers come from, for the report."""
 
     def judge(self, severity: float, extent_m: float, nominal_mm: float) -> str:
         """The verdict one finding earns: "ok", "monitor" or "replace"."""
@@ -196,10 +256,15 @@ class DefectKindSpec:
     """
 
     name: str
+    """The Defect.kind it registers."""
     label: str
+    """The name the report shows."""
     colour: str
+    """The report's colour, '#rrggbb'."""
     rule: ExtentRule | None = None
+    """The ExtentRule that judges its findings (a plugin's kind needs one)."""
     rule_text: str = ""
+    """What judges a built-in kind that has no rule (diameter, broken wires)."""
 
     def describe(self) -> str:
         """The rule for the report's list of discard criteria."""
