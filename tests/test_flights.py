@@ -82,6 +82,10 @@ def test_a_battery_that_cannot_cover_the_shaft_brings_the_drone_down_early(tmp_p
     assert report["landing_reason"].startswith("battery low")
     assert report["battery_at_landing_pct"] > mission.drone.battery.critical_pct
     assert report["coverage"]["fraction"] < 0.95
+    top_m = mission.building.rope_length_m
+    for rope in report["ropes"]:  # rope nobody saw is never ok
+        assert rope["verdict"] in ("not inspected", "replace") and rope["unseen_m"][-1][1] == pytest.approx(top_m)
+    assert "not inspected above" in report["headline"]
 
 
 def test_a_budget_shorter_than_the_climb_lands_before_it_ends(tmp_path):

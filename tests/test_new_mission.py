@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -10,6 +11,7 @@ import yaml
 from pydantic import Field
 
 from mission.load.loader import load_mission
+from mission.tools.cli import main
 from mission.tools.new_mission import new_mission
 from mission.load.schema import mission_json_schema
 from mission.tree.stages import StageParams, StageSpec
@@ -136,3 +138,13 @@ def test_the_file_validates_against_the_schema(tmp_path: Path) -> None:
     jsonschema = pytest.importorskip("jsonschema")
     _technician, path = interview([""] * QUESTIONS, tmp_path)
     jsonschema.validate(yaml.safe_load(path.read_text(encoding="utf-8")), mission_json_schema(STAGES))
+
+
+@pytest.mark.flight
+def test_a_mission_it_writes_flies_a_clean_shaft_and_calls_every_rope_ok(tmp_path: Path) -> None:
+    _technician, path = interview([""] * 8 + ["4"] + [""] * 3, tmp_path)  # 4 m of rope, everything else as offered
+    assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0
+    (report_path,) = (tmp_path / "out").glob("*/report.json")
+    report = json.loads(report_path.read_text())
+    assert [rope["verdict"] for rope in report["ropes"]] == ["ok"] * 4, report["headline"]
+    assert report["headline"] == "All 4 ropes ok" and report["record"]["simulated"] is True

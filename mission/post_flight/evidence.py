@@ -18,6 +18,10 @@ CROP_HEIGHT_PX = 240
 ROPE_MARGIN_DIAMETERS = 1.5
 """Room on each side of the rope in a crop, in rope widths: enough for a wire sticking out."""
 MIN_CROP_ROWS = 48
+MAX_ROWS_PER_COLUMN = 2.0
+"""A crop is at most this many times taller than wide: a long finding shows its middle, boxed past the edges."""
+MIN_CROP_WIDTH_PX = 110
+"""Crops narrower than this after enlarging are padded with black, so the scale and its label fit."""
 
 
 @dataclass(frozen=True)
@@ -46,8 +50,9 @@ def crop_window_px(site: EvidenceSite, rows: int, cols: int) -> tuple[int, int, 
     margin_px = ROPE_MARGIN_DIAMETERS * rope_width_px
     left = min(site.rope_left_px - margin_px, x - 4)
     right = max(site.rope_right_px + margin_px, x + w + 4)
-    half_rows = max(h, MIN_CROP_ROWS // 2, int(right - left))
+    half_rows = min(max(h / 2 + 4, MIN_CROP_ROWS / 2, right - left), MAX_ROWS_PER_COLUMN * (right - left) / 2)
     centre_row = y + h / 2
+    half_rows = max(half_rows, MIN_CROP_ROWS / 2)
     x0, x1 = max(0, math.floor(left)), min(cols, math.ceil(right))
     y0, y1 = max(0, math.floor(centre_row - half_rows)), min(rows, math.ceil(centre_row + half_rows))
     return x0, y0, max(x1, x0 + 1), max(y1, y0 + 1)
@@ -67,6 +72,9 @@ def rope_crop(image: np.ndarray, site: EvidenceSite) -> np.ndarray:
     thickness = max(2, round(CROP_HEIGHT_PX / 120))
     cv2.rectangle(crop, (round((x - x0) * zoom) - thickness, round((y - y0) * zoom) - thickness),
                   (round((x + w - x0) * zoom) + thickness, round((y + h - y0) * zoom) + thickness), BOX_BGR, thickness)
+    pad = max(0, MIN_CROP_WIDTH_PX - crop.shape[1])
+    if pad:
+        crop = cv2.copyMakeBorder(crop, 0, 0, pad // 2, pad - pad // 2, cv2.BORDER_CONSTANT, value=(0, 0, 0))
     return with_scale_bar(crop, site.px_per_mm * zoom)
 
 
