@@ -15,6 +15,7 @@ from __future__ import annotations
 import re
 import shutil
 import sys
+import textwrap
 import time
 from dataclasses import dataclass
 from typing import Callable, TextIO
@@ -396,17 +397,24 @@ def guards_of(node: py_trees.behaviour.Behaviour | None) -> list[py_trees.behavi
     return [] if node is None else [child for child in guards(node) if child.parent is node]
 
 
-def annotated_tree(root: py_trees.behaviour.Behaviour, stage_notes: dict[int, str]) -> str:
-    """The tree drawn with box lines, each node followed by what it is for (``ropescout tree``)."""
-    lines: list[tuple[str, str]] = []
+def annotated_tree(root: py_trees.behaviour.Behaviour, stage_notes: dict[int, str], width: int = 100) -> str:
+    """The tree drawn with box lines, each node followed by what it is for (``ropescout tree``), notes wrapped
+    to ``width`` columns under themselves, beside the tree's lines."""
+    rows: list[tuple[str, str, str]] = []  # (tree part, note, the tree part of the note's next lines)
 
     def walk(node: py_trees.behaviour.Behaviour, prefix: str, branch: str) -> None:
-        lines.append((prefix + branch + node.name, node_note(node, stage_notes)))
-        children = node.children
         inner = prefix + ("" if not branch else "│   " if branch == "├── " else "    ")
-        for i, child in enumerate(children):
-            walk(child, inner, "└── " if i == len(children) - 1 else "├── ")
+        below = inner + ("│   " if node.children else "    ")
+        rows.append((prefix + branch + node.name, node_note(node, stage_notes), below))
+        for i, child in enumerate(node.children):
+            walk(child, inner, "└── " if i == len(node.children) - 1 else "├── ")
 
     walk(root, "", "")
-    width = max(len(left) for left, _note in lines) + 2
-    return "\n".join(f"{left:<{width}}{note}".rstrip() for left, note in lines)
+    column = max(len(left) for left, _note, _below in rows) + 2
+    room = max(width - column, 24)
+    lines = []
+    for left, note, below in rows:
+        wrapped = textwrap.wrap(note, room) or [""]
+        lines.append(f"{left:<{column}}{wrapped[0]}".rstrip())
+        lines.extend(f"{below:<{column}}{more}" for more in wrapped[1:])
+    return "\n".join(lines)

@@ -8,6 +8,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shutil
 import sys
 from pathlib import Path
 from typing import Sequence
@@ -43,6 +44,8 @@ from mission.post_flight.report import REPORT_HTML, PdfUnavailable, RecordFacts,
 from mission.flight.status import ProgressBar, StatusView, annotated_tree, first_sentence
 
 EXIT_BAD_INPUT = 2
+TREE_WIDTH = 110
+"""Columns of ``ropescout tree`` into a file or a pipe."""
 EXIT_CLOSED_PIPE = 128 + 13
 """What a shell reports for a Unix tool that SIGPIPE ended (``yes | head``)."""
 TRACE_HELP = f"log every plugin hook call and its time to stderr (or set {TRACE_ENV}=1)"
@@ -163,7 +166,8 @@ def cmd_validate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
 def cmd_tree(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     mission = load_for(pm, args.mission).mission
     root = preview_tree(mission, pm)
-    print(annotated_tree(root, stage_notes(root, mission, stage_specs(pm))))
+    width = shutil.get_terminal_size().columns - 1 if sys.stdout.isatty() else TREE_WIDTH
+    print(annotated_tree(root, stage_notes(root, mission, stage_specs(pm)), width))
     return EXIT_COMPLETE
 
 
