@@ -36,11 +36,14 @@ def test_new_asks_on_stderr_so_that_stdout_is_only_the_mission(tmp_path):
 
 def test_tree_annotates_each_node_and_prints_each_stage_with_its_parameters(capsys):
     assert main(["tree", str(MISSIONS / "demo.yaml")]) == 0
-    lines = capsys.readouterr().out.splitlines()
-    track_up = next(line for line in lines if line.strip("│├└─ ").startswith("Track up (search on loss)"))
+    out = capsys.readouterr().out
+    lines = out.splitlines()
+    assert max(len(line) for line in lines) <= 110  # notes wrap, into a pipe at 110 columns
+    at = next(i for i, line in enumerate(lines) if line.strip("│├└─ ").startswith("Track up (search on loss)"))
+    track_up = " ".join(line.split("  ")[-1].strip() for line in lines[at:at + 3])  # the note and its next lines
     assert "stage track_up:" in track_up and "standoff_cm=25.0" in track_up and "climb_m_s=0.3" in track_up
-    battery = next(line for line in lines if line.strip("│├└─ ").startswith("Battery critical "))
-    assert "-> Land now" in battery
+    at = next(i for i, line in enumerate(lines) if line.strip("│├└─ ").startswith("Battery critical "))
+    assert "-> Land now" in " ".join(lines[at:at + 2])  # a failsafe: its condition, then its action
     assert lines[1].startswith("├── ") or lines[1].startswith("└── ")
 
 
