@@ -63,7 +63,7 @@ def test_the_plugin_changes_the_report_of_its_mission(installed: tuple[FreshVenv
     baseline = fly(venv, without_the_plugin(folder / "mission.yaml"), tmp_path / "without", ROPESCOUT_BLOCK_PLUGINS="example")
     wires = [d for d in with_plugin["ropes"][1]["defects"] if d["kind"] == "broken_wire"]
     assert len(wires) == 1 and 1.9 <= wires[0]["from_m"] <= wires[0]["to_m"] <= 2.3
-    assert with_plugin["ropes"][1]["verdict"] == "replace" and baseline["ropes"][1]["verdict"] == "ok"
+    assert with_plugin["ropes"][1]["verdict"] == "monitor" and baseline["ropes"][1]["verdict"] == "ok"  # 1 wire: below ISO 4309's 5 in 6 d
     assert not any(d["kind"] == "broken_wire" for rope in baseline["ropes"] for d in rope["defects"])
     doors = [e["what"].split(":")[0] for e in with_plugin["events"] if e["what"].startswith("landing door")]
     assert doors == ["landing door at 3 m", "landing door at 1.5 m"]

@@ -154,12 +154,12 @@ def test_the_progress_bar_gives_the_eta_from_the_pace_so_far():
     assert len(bar.text(40)) <= 40
 
 
-def test_the_progress_bar_prints_each_tenth_into_a_pipe_and_redraws_on_a_terminal():
+def test_the_progress_bar_redraws_on_a_terminal_and_is_silent_into_a_pipe():
     pipe, terminal = io.StringIO(), Terminal()
     for stream in (pipe, terminal):
         bar = ProgressBar("inspecting", 1000, stream=stream, clock=lambda: 0.0)
         for done in range(1001):
             bar.update(done)
         bar.close()
-    assert pipe.getvalue().count("\n") == 11  # 0 %, 10 %, ..., 100 %
+    assert pipe.getvalue() == ""  # a captured stderr keeps only what went wrong
     assert terminal.getvalue().count("\n") == 1 and terminal.getvalue().count("\r") >= 2

@@ -285,7 +285,8 @@ class StatusView:
 
 class ProgressBar:
     """``label [#####.....] done/total unit  pct  ETA m:ss``, redrawn in place on a terminal at most ``max_hz``
-    times a second, and printed at each tenth of the way when the output is not a terminal.
+    times a second; silent when the output is not a terminal (as curl and pip are), so that a log or a
+    captured stderr holds only what went wrong.
 
     The ETA is the mean time per item so far times the items left.
     """
@@ -306,7 +307,6 @@ class ProgressBar:
         self.done = 0
         self.note = ""
         self._last_draw_s = -1e9
-        self._last_tenth = -1
         self._closed = silent
         self.silent = silent
 
@@ -337,15 +337,9 @@ class ProgressBar:
         if self.silent:
             return
         now = self.clock()
-        if self.is_terminal:
-            if now - self._last_draw_s >= self.min_period_s or done >= self.total:
-                self._last_draw_s = now
-                self._write("\r\x1b[K" + self.text(shutil.get_terminal_size().columns - 1))
-            return
-        tenth = int(10 * done / self.total) if self.total else 10
-        if tenth > self._last_tenth:
-            self._last_tenth = tenth
-            self._write(self.text(PIPE_WIDTH) + "\n")
+        if self.is_terminal and (now - self._last_draw_s >= self.min_period_s or done >= self.total):
+            self._last_draw_s = now
+            self._write("\r\x1b[K" + self.text(shutil.get_terminal_size().columns - 1))
 
     def close(self) -> None:
         """End the bar's line on a terminal (once)."""
@@ -358,7 +352,7 @@ class ProgressBar:
             self.stream.write(text)
             self.stream.flush()
         except BrokenPipeError:
-            self.is_terminal, self._last_tenth = False, 10**9  # a closed output: say nothing more
+            self.is_terminal = False  # a closed output: say nothing more
 
 
 # -- the annotated tree (`ropescout tree`) -----------------------------------------------------------------
