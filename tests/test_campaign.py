@@ -45,6 +45,7 @@ def test_a_seed_draws_the_same_mission_every_time_and_seeds_differ() -> None:
     assert load(SMALL).mission.building.shaft.width_m == 1.8  # without the switch nothing is drawn
 
 
+@pytest.mark.slow
 def test_the_draw_keeps_placed_defects_on_existing_ropes_and_stays_valid() -> None:
     for path in sorted((ROOT / "missions").glob("*.yaml")):
         plain = load_mission(path, stage_specs(PM), PM).mission
@@ -127,6 +128,7 @@ def test_a_worker_process_that_dies_is_an_executive_error(tmp_path: Path, monkey
     assert [(s.seed, s.reason) for s in scores] == [(0, "executive error"), (1, "executive error")]
 
 
+@pytest.mark.slow
 def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_path: Path) -> None:
     mission = tmp_path / "small.yaml"
     mission.write_text(SMALL)

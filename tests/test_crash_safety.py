@@ -68,6 +68,7 @@ def fly_until_mid_air(tmp_path: Path) -> Path:
             flight.wait()
 
 
+@pytest.mark.slow
 def test_a_flight_killed_mid_air_is_inspected_into_a_report(tmp_path: Path) -> None:
     folder = fly_until_mid_air(tmp_path)
     assert not (folder / "report.json").exists() and not (folder / "flight.json").exists()

@@ -11,6 +11,8 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import pytest
+
 from fresh_venv import REPO, make_fresh_venv
 
 PAGE = REPO / "docs" / "writing-plugins.md"
@@ -60,6 +62,7 @@ def test_the_page_writes_files_and_runs_commands() -> None:
     assert kinds.count("file") >= 4 and kinds.count("run") >= 6
 
 
+@pytest.mark.slow
 def test_the_walk_through_runs_as_written(tmp_path: Path) -> None:
     venv = make_fresh_venv(tmp_path)
     work = tmp_path / "work"

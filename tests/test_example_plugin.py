@@ -15,6 +15,8 @@ import yaml
 
 from fresh_venv import REPO, FreshVenv, make_fresh_venv
 
+pytestmark = pytest.mark.slow  # a fresh venv and whole flights (the quick loop leaves them out)
+
 EXAMPLE = REPO / "examples" / "ropescout-example-plugin"
 
 

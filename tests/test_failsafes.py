@@ -258,6 +258,7 @@ def landed_safely(watched: Watched, report: dict) -> bool:
     return report["landed"] and truth.mode == "on ground" and truth.hit is None
 
 
+@pytest.mark.slow
 def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"drone.battery.start_pct": 40,
                                                  "sim.faults": [{"kind": "battery_sag", "at_s": 10, "magnitude": 0.31}]}))
@@ -268,6 +269,7 @@ def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None
     assert report["battery_at_landing_pct"] > 8.0  # above the land-now level
 
 
+@pytest.mark.slow
 def test_the_cage_keeps_a_drone_drifting_blind_off_the_wall(tmp_path: Path) -> None:
     faults = [{"kind": "velocity_bias", "at_s": 8, "duration_s": 40, "magnitude": 0.15, "direction_deg": 90},
               {"kind": "camera_blackout", "at_s": 14, "duration_s": 10}]
@@ -279,6 +281,7 @@ def test_the_cage_keeps_a_drone_drifting_blind_off_the_wall(tmp_path: Path) -> N
     assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["telemetry_freeze", "command_link_loss"])
 def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
     watched = Watched(tmp_path, short_mission(**{"safety.link.land_after_s": 2.0,
@@ -290,6 +293,7 @@ def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
     assert landed_safely(watched, report) and report["landing_reason"].startswith("link lost")
 
 
+@pytest.mark.slow
 def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "plugin_error", "at_s": 10, "duration_s": 1.5}]}))
     report, events = watched.run()
@@ -298,6 +302,7 @@ def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Pat
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_a_plugin_that_hangs_never_blocks_a_tick_beyond_the_limit(tmp_path: Path) -> None:
     """The tick gives up on the hung call and goes on while it still hangs (no wall-clock bound: a busy machine
     stretches every tick alike, and the test must not fail for it)."""
@@ -309,6 +314,7 @@ def test_a_plugin_that_hangs_never_blocks_a_tick_beyond_the_limit(tmp_path: Path
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "camera_blackout", "at_s": 9, "duration_s": 5}]}))
     report, events = watched.run()
@@ -317,6 +323,7 @@ def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(t
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_flight_lands_writes_the_report_and_exits_3(tmp_path: Path) -> None:
     mission = tmp_path / "long.yaml"
     mission.write_text(yaml.safe_dump(short_mission(**{"building.rope_length_m": 30})))
@@ -341,6 +348,7 @@ def test_sigterm_during_a_flight_lands_writes_the_report_and_exits_3(tmp_path: P
     assert (flight_dir / "flight.json").is_file() and "operator stop (SIGTERM)" in stdout
 
 
+@pytest.mark.slow
 def test_a_second_stop_ends_the_flight_at_once_and_still_closes_the_folder(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission())
     flight, tick = watched.flight, watched.flight.tick

@@ -10,6 +10,8 @@ import pytest
 from mission.tools.cli import main
 from mission.load.loader import load_mission
 
+pytestmark = pytest.mark.slow  # whole flights in the simulator (the quick loop leaves them out)
+
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
 
 

@@ -308,6 +308,7 @@ def test_explicit_tags_that_do_not_fit(value: str, expected: str) -> None:
     assert problems(demo_with("mission: demo", f"mission: {value}")) == [f"m.yaml:1:10: mission: {expected}"]
 
 
+@pytest.mark.slow
 def test_any_text_gives_problems_not_a_traceback() -> None:
     hypothesis = pytest.importorskip("hypothesis")
     strategies = hypothesis.strategies

@@ -218,18 +218,21 @@ def test_the_bases_are_valid_missions() -> None:
     assert all(check_text(text) is not None for text in BASES)
 
 
+@pytest.mark.slow
 @FUZZ
 @given(data_mutations())
 def test_mutated_values_and_keys_load_or_fail_with_file_line_col(text: str) -> None:
     check_text(text)
 
 
+@pytest.mark.slow
 @settings(FUZZ, max_examples=400)
 @given(text_mutations())
 def test_damaged_yaml_syntax_loads_or_fails_with_file_line_col(text: str) -> None:
     check_text(text)
 
 
+@pytest.mark.slow
 @settings(FUZZ, max_examples=150)
 @given(binary_files() | ODD_FILES.map(str.encode))
 def test_odd_and_binary_files_fail_with_file_line_col(raw: bytes) -> None:
@@ -241,6 +244,7 @@ def test_odd_and_binary_files_fail_with_file_line_col(raw: bytes) -> None:
         problem_lines_match(error, str(path))
 
 
+@pytest.mark.slow
 @settings(FUZZ, max_examples=20)
 @given(st.one_of(data_mutations().map(str.encode), text_mutations().map(str.encode), binary_files()))
 def test_the_command_line_says_file_line_col_and_exits_2(raw: bytes) -> None:

@@ -140,7 +140,7 @@ def test_the_file_validates_against_the_schema(tmp_path: Path) -> None:
     jsonschema.validate(yaml.safe_load(path.read_text(encoding="utf-8")), mission_json_schema(STAGES))
 
 
-@pytest.mark.flight
+@pytest.mark.slow
 def test_a_mission_it_writes_flies_a_clean_shaft_and_calls_every_rope_ok(tmp_path: Path) -> None:
     _technician, path = interview([""] * 8 + ["4"] + [""] * 3, tmp_path)  # 4 m of rope, everything else as offered
     assert main(["run", str(path), "--out", str(tmp_path / "out"), "--quiet"]) == 0

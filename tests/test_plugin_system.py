@@ -326,6 +326,7 @@ def test_a_plugin_stages_bad_parameter_is_reported_at_its_line_and_column(
     assert code == 2 and err == f"{path}:{line}:{col}: {message}\n"
 
 
+@pytest.mark.slow
 def test_a_plugin_stage_flies_and_its_event_reaches_the_report(site: Path, fly_mission: Callable[..., Flown]) -> None:
     install(site, "ropescout-hover", {"hover": "hover_flown"}, {"hover_flown": HOVER_PLUGIN})
     stages = small_shaft()["stages"]

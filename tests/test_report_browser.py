@@ -93,6 +93,7 @@ def chromium(*args: str) -> subprocess.CompletedProcess:
                           capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 @needs_chromium
 @pytest.mark.parametrize(("width", "height"), [(1280, 900), (412, 915)])
 def test_report_html_loads_every_image_and_fits_the_page(tmp_path, width, height):
@@ -111,6 +112,7 @@ def test_report_html_loads_every_image_and_fits_the_page(tmp_path, width, height
     assert image is not None and image.shape[1] == width and image.std() > 10  # a page, not a blank
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_report_html_prints_from_chromium(tmp_path):
     folder = report_folder(tmp_path / "flight")
@@ -119,6 +121,7 @@ def test_report_html_prints_from_chromium(tmp_path):
     assert pdf.read_bytes()[:5] == b"%PDF-" and pdf.stat().st_size > 20_000
 
 
+@pytest.mark.slow
 def test_report_pdf_from_the_same_html(tmp_path):
     pytest.importorskip("weasyprint", reason="WeasyPrint is not installed (pip install 'ropescout[pdf]')")
     folder = report_folder(tmp_path / "flight")
