@@ -48,6 +48,8 @@ from mission.types import (
     Command,
     Defect,
     DefectKind,
+    DefectKindSpec,
+    ExtentRule,
     Frame,
     PerceptionResult,
     RopeDetection,
@@ -60,7 +62,7 @@ __all__ = [
     # the package
     "PROJECT", "__version__", "hookimpl",
     # values that cross layers (SI units unless a name says otherwise)
-    "CameraIntrinsics", "Command", "DEFECT_KINDS", "Defect", "DefectKind", "Frame", "PerceptionResult",
+    "CameraIntrinsics", "Command", "DEFECT_KINDS", "Defect", "DefectKind", "DefectKindSpec", "ExtentRule", "Frame", "PerceptionResult",
     "RopeDetection", "RopeGeometry", "Telemetry", "position_class",
     # drones and clocks
     "Clock", "Drone", "DroneBackend", "SETPOINT_TIMEOUT_S", "SimClock", "WallClock",

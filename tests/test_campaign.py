@@ -48,6 +48,7 @@ def test_a_seed_draws_the_same_mission_every_time_and_seeds_differ() -> None:
     assert load(SMALL).mission.building.shaft.width_m == 1.8  # without the switch nothing is drawn
 
 
+@pytest.mark.slow
 def test_the_draw_keeps_placed_defects_on_existing_ropes_and_stays_valid() -> None:
     for path in sorted((ROOT / "missions").glob("*.yaml")):
         plain = load_mission(path, plugin_catalogue(PM)).mission
@@ -150,6 +151,7 @@ def test_a_flight_whose_worker_dies_is_retried_then_scored_an_executive_error(tm
     assert all("worker died 3 times" in s.detail for s in scores)
 
 
+@pytest.mark.slow
 def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_path: Path) -> None:
     mission = tmp_path / "small.yaml"
     mission.write_text(SMALL)

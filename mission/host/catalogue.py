@@ -5,7 +5,7 @@ from __future__ import annotations
 import pluggy
 
 from mission.host.manager import drone_backends, stage_specs
-from mission.host.pipeline import check_pipeline_names, options_model
+from mission.host.pipeline import check_plugin_names, options_model
 from mission.load.loader import Catalogue
 from mission.load.mission_file import Mission
 
@@ -21,6 +21,6 @@ def plugin_catalogue(pm: pluggy.PluginManager) -> Catalogue:
     return Catalogue(
         stages=stage_specs(pm),
         options_model=lambda name: options_model(pm, name),
-        name_problems=lambda mission: check_pipeline_names(pm, mission),
+        name_problems=lambda *names: check_plugin_names(pm, *names),
         prepare=prepare,
     )

@@ -21,7 +21,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
-from mission.load.mission_file import DroneSettings, Mission
+from mission.load.mission_file import DroneSettings, Mission, PipelineSettings
 from mission.stages import StageParams, StageSpec
 
 Loc = tuple[str | int, ...]
@@ -39,8 +39,9 @@ class Catalogue:
     """The stages a mission may list; None: the stages are not checked."""
     options_model: Callable[[str], type[BaseModel] | None] | None = None
     """A plugin's options model by its name (None for no model); None: plugin options are not checked."""
-    name_problems: Callable[[Mission], list[tuple[Loc, str]]] = lambda mission: []
-    """Unknown plugin names and drone backend, as (place, message)."""
+    name_problems: Callable[[Any, Any, Any, Sequence[Any], Any], list[tuple[Loc, str]]] = lambda *names: []
+    """Unknown plugin names and drone backend as (place, message), from the names as the file gives them
+    (recognition, distance, diameter, defects, backend: raw values, perhaps not even text)."""
     prepare: Callable[[Mission], Mission] = lambda mission: mission
     """The mission as its drone backend will fly it (the simulator draws a randomised shaft for sim.randomise)."""
 
@@ -237,6 +238,7 @@ def load_mission_text(text: str, path: Path, catalogue: Catalogue = Catalogue(),
     if catalogue.stages is not None:
         params, stage_problems = _check_stages(entries, catalogue.stages, marks)
         problems += stage_problems
+    problems += _plugin_name_problems(data, catalogue, marks)
     try:
         mission = Mission.model_validate(_with_model_stages(data, entries))
     except ValidationError as exc:
@@ -528,11 +530,27 @@ def _unused_options(mission: Mission, marks: _Marks) -> list[Problem]:
     return problems
 
 
+def _plugin_name_problems(data: Any, catalogue: Catalogue, marks: _Marks) -> list[Problem]:
+    """Unknown plugin names and drone backend, read from the file as written (so that they are reported with
+    every other problem, not after the rest is fixed); a section of the wrong shape is the model's to report."""
+    def section(name: str) -> dict[str, Any]:
+        value = data.get(name, {}) if isinstance(data, dict) else {}
+        return value if isinstance(value, dict) else {}
+
+    pipeline, defaults = section("pipeline"), PipelineSettings()
+    defects = pipeline.get("defects", defaults.defects)
+    found = catalogue.name_problems(
+        pipeline.get("recognition", defaults.recognition), pipeline.get("distance", defaults.distance),
+        pipeline.get("diameter", defaults.diameter), defects if isinstance(defects, list) else [],
+        section("drone").get("backend", DroneSettings().backend),
+    )
+    return [marks.value(loc).problem(_at(loc) + message) for loc, message in found]
+
+
 def _plugin_problems(mission: Mission, catalogue: Catalogue, marks: _Marks) -> list[Problem]:
-    """Unknown plugin names and drone backend, and plugin settings their plugin rejects in the context of the
-    whole mission (each plugin's ``pipeline.options`` and the simulator's ``sim`` section)."""
-    problems = [marks.value(loc).problem(_at(loc) + message) for loc, message in catalogue.name_problems(mission)]
-    return problems + _section_problems(mission.model_dump(), catalogue, marks, mission)
+    """Plugin settings their plugin rejects in the context of the whole mission (each plugin's
+    ``pipeline.options`` and the simulator's ``sim`` section; the names were checked on the file as written)."""
+    return _section_problems(mission.model_dump(), catalogue, marks, mission)
 
 
 def _section_problems(data: dict[str, Any], catalogue: Catalogue, marks: _Marks, mission: Mission | None) -> list[Problem]:

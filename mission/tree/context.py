@@ -11,11 +11,13 @@ rope map, the cage, the flight's facts), each with its one owner (see docs/archi
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Callable, Protocol
 
 from mission.clock import Clock
 from mission.load.mission_file import Mission
 from mission.post_flight.inspection import InspectionPlugins
+from mission.post_flight.report import RecordFacts
 from mission.record.recorder import FlightRecorder
 from mission.state.cage import CageBox
 from mission.state.flight_state import FlightState
@@ -38,12 +40,17 @@ class Tally(Protocol):
 
 @dataclass(frozen=True)
 class PostFlightServices:
-    """What the post-flight branch works with: the recorder it closes, the plugins that inspect the
-    recording, and the flight-long tallies it sums up into the events first."""
+    """What the post-flight branch works with: the recorder it closes, the plugins that inspect the recording,
+    the flight-long tallies it sums up into the events first, what the report's record says beyond the mission,
+    where earlier inspections of the lift are (None: compare with none), and a progress callback
+    ``(frames done, frames in all)`` for the inspection."""
 
     recorder: FlightRecorder
     plugins: InspectionPlugins
     tallies: tuple[Tally, ...] = ()
+    facts: RecordFacts = RecordFacts()
+    history_dir: Path | None = None
+    progress: Callable[[int, int], None] | None = None
 
 
 @dataclass
