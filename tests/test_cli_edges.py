@@ -50,7 +50,7 @@ def test_tree_annotates_each_node_and_prints_each_stage_with_its_parameters(caps
 def test_the_schema_has_each_plugins_options(capsys):
     assert main(["schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
-    options = schema["$defs"]["Pipeline"]["properties"]["options"]
+    options = schema["$defs"]["PipelineSettings"]["properties"]["options"]
     assert {"default", "paper"} <= set(options["properties"]) and options["additionalProperties"] is False
     ref = options["properties"]["paper"]["$ref"].rsplit("/", 1)[-1]
     assert "distance_b" in schema["$defs"][ref]["properties"]

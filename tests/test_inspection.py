@@ -73,6 +73,8 @@ def rows_of_m(low_m: float, high_m: float, height_m: float) -> tuple[int, int]:
 class FakeDetector:
     """Pipeline-like: rust on rope 1 over RUST_M, a blip on rope 2, and diameters (thin at THIN_AT_M) on rope 0."""
 
+    defect_kinds = ()
+
     def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
         assert distance_cm == pytest.approx(DISTANCE_M * 100) and frame.image.shape == (240, 320, 3)
         height_m = PLAN[frame.seq][0]
@@ -166,7 +168,7 @@ def test_rope_nobody_saw_is_not_inspected_over_the_stretches_missed(recording: F
     assert rope_2.verdict.text == "not inspected over 0.0 to 0.8 m and over 5.2 to 8.0 m"
 
 
-class Kinks:
+class Kinks(FakeDetector):
     """Pipeline-like: a plugin's own kind, 'kink', on rope 1 at 2 m."""
 
     def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:

@@ -194,7 +194,7 @@ def _fly(task: FlightTask) -> FlightScore:
     loaded = load_seed(task.mission_text, Path(task.mission_path), task.seed, pm)
     mission = loaded.mission
     flight_dir = new_flight_dir(Path(task.campaign_dir), mission.mission, f"seed{task.seed}")
-    flight = Flight(mission, loaded.flown_text, pm, flight_dir, status=StatusView(quiet=True))
+    flight = Flight(mission, loaded.flown_text, pm, flight_dir, status=StatusView(quiet=True), history=False)
     watch = _FlightWatch(flight, task.sim_budget_s)
     with watch:
         result = flight.run()

@@ -181,7 +181,7 @@ def fly_seed_on_dask(task: FlightTask, campaign_id: str) -> FlightScore:
     """A Dask task: fly one seed, landing it if the campaign's stop event is set meanwhile."""
     from distributed import Event, get_client
 
-    from mission.sim import campaign
+    import mission.sim.campaign as campaign
 
     event = Event(_stop_event_name(campaign_id), client=get_client())
     done = threading.Event()
@@ -197,7 +197,7 @@ def fly_seed_on_dask(task: FlightTask, campaign_id: str) -> FlightScore:
 
 def _watch_stop_event(event: Any, done: threading.Event) -> None:
     """Set the worker's STOP flag when the campaign's Dask event is set, or the scheduler cannot be reached."""
-    from mission.sim import campaign
+    import mission.sim.campaign as campaign
 
     while not done.is_set():
         try:
