@@ -101,6 +101,34 @@ class SetpointWatchdog:
             return self._command if fresh else HOLD
 
 
+class MessageQueue:
+    """What a drone said, queued for the executive; the same text again within ``repeat_s`` is dropped
+    (ArduPilot repeats its pre-arm warnings every 30 s and its arming refusal on every attempt)."""
+
+    def __init__(self, clock: Clock, repeat_s: float = 60.0) -> None:
+        self._clock = clock
+        self._repeat_s = repeat_s
+        self._lock = threading.Lock()
+        self._queued: list[str] = []
+        self._last_put_s: dict[str, float] = {}
+
+    def put(self, text: str) -> None:
+        """Queue ``text`` unless it was queued within ``repeat_s``."""
+        now_s = self._clock.now()
+        with self._lock:
+            if now_s - self._last_put_s.get(text, -math.inf) < self._repeat_s:
+                return
+            self._last_put_s[text] = now_s
+            self._queued.append(text)
+        log.info("%s", text)
+
+    def take(self) -> list[str]:
+        """The texts queued since the last call, oldest first."""
+        with self._lock:
+            taken, self._queued = self._queued, []
+        return taken
+
+
 class Worker:
     """A named daemon thread that calls ``step()`` every ``period_s`` (back to back if 0) until stopped.
 

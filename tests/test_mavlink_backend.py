@@ -24,6 +24,8 @@ import yaml
 
 pytest.importorskip("pymavlink")
 
+from pymavlink import mavutil  # noqa: E402
+
 from mission.clock import WallClock  # noqa: E402
 from mission.drone import SETPOINT_TIMEOUT_S, Drone  # noqa: E402
 from mission.flight.executive import Flight, FlightResult  # noqa: E402
@@ -34,7 +36,12 @@ from peers.mavlink_vehicle import LoopbackVehicle  # noqa: E402
 from peers.polling import poll_through_cut, wait_until  # noqa: E402
 from peers.ports import free_udp_port  # noqa: E402
 from plugins.mavlink.drone import MavlinkDrone  # noqa: E402
-from plugins.mavlink.protocol import MAV_CMD_NAV_LAND, MAV_CMD_NAV_TAKEOFF  # noqa: E402
+from plugins.mavlink.protocol import (  # noqa: E402
+    MAV_CMD_DO_SET_MODE,
+    MAV_CMD_NAV_LAND,
+    MAV_CMD_NAV_TAKEOFF,
+    MAV_CMD_SET_MESSAGE_INTERVAL,
+)
 
 SET_POSITION_TARGET_LOCAL_NED = "SET_POSITION_TARGET_LOCAL_NED"
 
@@ -114,7 +121,7 @@ def test_mission_through_mavlink_takes_off_streams_setpoints_keeps_heartbeat_and
     assert summary.max_height_m > 0.9
     assert json.loads((result.flight_dir / "report.json").read_text())["landed"] is True
 
-    events = peer.events()
+    events = [e for e in peer.events() if not e.startswith(("EKF ready", "arming refused"))]
     assert events[:3] == ["mode GUIDED", "armed", "take-off to 1 m"]
     assert "landing (land command)" in events and events[-1] == "landed and disarmed"
     assert any(command == MAV_CMD_NAV_LAND for _t, command, _params in peer.record.commands)
@@ -226,14 +233,92 @@ def test_px4_streams_setpoints_before_offboard_then_climbs_with_velocity() -> No
         assert min(s.vz for s in climbing) == pytest.approx(-1.0)  # the mission's climb limit, down is positive
 
 
-def test_denied_arming_refuses_takeoff_with_the_vehicles_reason() -> None:
+def test_denied_arming_refuses_takeoff_at_once_with_the_vehicles_reason() -> None:
     with connected(deny_arming="PreArm: Compass not calibrated") as (peer, drone):
+        asked_s = time.monotonic()
         drone.takeoff()
         assert wait_until(lambda: drone.takeoff_refusal is not None, 3.0)
+        assert time.monotonic() - asked_s < 1.5  # not a reason to wait: no retry
         assert drone.takeoff_refusal == ("take-off failed: arming refused by the vehicle (failed): "
                                          "PreArm: Compass not calibrated")
+        assert drone.messages()[-2:] == ["vehicle: PreArm: Compass not calibrated", drone.takeoff_refusal]
+        assert peer.events().count("arming refused: PreArm: Compass not calibrated") == 1
         assert not drone.telemetry().flying
         assert not any(command == MAV_CMD_NAV_TAKEOFF for _t, command, _p in peer.record.commands)
+
+
+def test_arming_refused_while_the_ekf_starts_is_retried_until_the_vehicle_is_ready() -> None:
+    with connected(ekf_ready_s=3.0) as (peer, drone):
+        drone.takeoff()
+        assert wait_until(lambda: drone.telemetry().height_m > 0.9, 10.0), drone.takeoff_refusal
+        events = peer.events()
+        refusals = [e for e in events if e.startswith("arming refused")]
+        assert refusals and set(refusals) == {"arming refused: Arm: Need Position Estimate"}
+        assert events.index("EKF ready") < events.index("armed") < events.index("take-off to 1 m")
+        messages = drone.messages()
+        assert messages[:2] == [
+            "vehicle: Arm: Need Position Estimate",
+            "arming refused by the vehicle, not ready yet (retrying every 2 s): Arm: Need Position Estimate",
+        ]  # said once, however often it was refused
+        assert messages[2].startswith("arming accepted after ") and messages[2].endswith(" s of waiting for the vehicle")
+        assert drone.takeoff_refusal is None
+
+
+def test_streams_are_asked_for_at_the_first_heartbeat_of_a_vehicle_silent_until_asked() -> None:
+    started_s = time.monotonic()
+    with connected() as (peer, drone):  # the peer's ArduPilot default: heartbeats only, until asked
+        connected_s = time.monotonic()
+        asked = [(t, int(p[0]), p[1]) for t, command, p in peer.record.commands if command == MAV_CMD_SET_MESSAGE_INTERVAL]
+        assert asked and asked[0][0] - started_s < 0.5  # the peer sent its first heartbeat as it started
+        intervals_us = {message_id: interval_us for _t, message_id, interval_us in asked}
+        assert intervals_us[32] == pytest.approx(5e4) and intervals_us[30] == pytest.approx(5e4)  # position, attitude 20 Hz
+        assert intervals_us[1] == pytest.approx(5e5) and intervals_us[0] == pytest.approx(2.5e5)  # SYS_STATUS, HEARTBEAT
+        assert connected_s - started_s < 2.5
+        assert drone.telemetry().battery_fraction == pytest.approx(1.0)
+
+
+def test_no_setpoint_reaches_ardupilot_before_its_takeoff_or_after_its_landing() -> None:
+    with connected(ekf_ready_s=0.0) as (peer, drone):
+        drone.set_velocity(0.2, 0.0, 0.0, 0.0)  # an executive that sends before take-off: kept, not sent
+        time.sleep(0.5)
+        assert peer.record.setpoints == []
+        drone.takeoff()
+        assert wait_until(lambda: len(peer.record.setpoints) > 10, 6.0)
+        reached_s = next(t for t, what in peer.record.events if what.startswith("take-off to"))
+        climbed = [s for s in peer.record.setpoints if s.time_s < reached_s + 0.3]
+        assert not climbed  # nothing during GUIDED, arming, NAV_TAKEOFF nor the climb
+        drone.land()
+        assert wait_until(lambda: "landed and disarmed" in peer.events(), 5.0)
+        accepted_s = next(t for t, what in peer.record.events if what == "landing (land command)")
+        time.sleep(0.5)
+        assert [s for s in peer.record.setpoints if s.time_s > accepted_s + 0.2] == []
+
+
+def test_a_mode_switch_from_a_second_link_is_noticed_within_a_second_and_ends_the_setpoints() -> None:
+    second_port = free_udp_port()
+    with connected(ekf_ready_s=0.0, second_link_port=second_port) as (peer, drone):
+        drone.takeoff()
+        assert wait_until(lambda: drone.telemetry().height_m > 0.9 and len(peer.record.setpoints) > 5, 6.0)
+        pilot = mavutil.mavlink_connection(f"udpout:127.0.0.1:{second_port}", source_system=254, source_component=190)
+        try:
+            pilot.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 5, 0, 0, 0, 0, 0)  # LOITER
+            assert wait_until(lambda: "mode LOITER from the second link" in peer.events(), 1.0)
+            switched_s = event_time_s(peer, "mode LOITER")
+            assert wait_until(lambda: drone.takeover == "LOITER", 1.0)
+            noticed_s = time.monotonic()
+            assert noticed_s - switched_s < 1.0
+            time.sleep(0.5)
+            assert [s for s in peer.record.setpoints if s.time_s > noticed_s + 0.1] == []
+            assert ("the vehicle switched to LOITER by itself, not asked by ropescout "
+                    "(the vehicle gave no reason: a pilot or another ground station)") in drone.messages()
+
+            pilot.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)  # GUIDED again
+            assert wait_until(lambda: drone.takeover is None, 1.0)
+            back_s = time.monotonic()
+            assert wait_until(lambda: any(s.time_s > back_s for s in peer.record.setpoints), 1.0)
+            assert drone.messages() == ["the vehicle is back in GUIDED: ropescout has control again"]
+        finally:
+            pilot.close()
 
 
 # ------------------------------------------------------------------------------------------ connecting

@@ -1,11 +1,16 @@
 """MavlinkDrone: a PX4 or ArduPilot multicopter over MAVLink (pymavlink) behind ``mission.drone.Drone``.
 
 Two named threads own the link once ``connect()`` has found the vehicle: ``mavlink-rx`` reads every
-message into ``VehicleState``; ``mavlink-tx`` sends the ground-station heartbeat (1 Hz), advances the
-current command procedure, and re-sends the body-velocity setpoint at ``SETPOINT_RATE_HZ`` (the
-executive's latest, or zero velocity once the executive has been silent for ``SETPOINT_TIMEOUT_S``).
-The executive's calls only swap shared state under a lock, so they never wait for the radio: with the
-link gone the adapter keeps sending hold setpoints, ``telemetry().link_age_s`` grows, nothing blocks.
+message into ``VehicleState``; ``mavlink-tx`` sends the ground-station heartbeat (1 Hz), asks again for
+any stream that does not come, advances the current command procedure, and, while the adapter has the
+vehicle (from the end of its take-off to the landing, in the mode it set), re-sends the body-velocity
+setpoint at ``SETPOINT_RATE_HZ`` (the executive's latest, or zero velocity once the executive has been
+silent for ``SETPOINT_TIMEOUT_S``). The executive's calls only swap shared state under a lock, so they
+never wait for the radio: with the link gone the adapter keeps sending hold setpoints,
+``telemetry().link_age_s`` grows, nothing blocks.
+
+What the vehicle says (its warnings, its refusals, a mode change nobody here asked for) is queued for
+the executive in the vehicle's own words (``messages()``).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from plugins.mavlink.protocol import (
     MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_SET_MESSAGE_INTERVAL,
     MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+    MAV_SEVERITY_WARNING,
     MAV_STATE_ACTIVE,
     MAV_TYPE_GCS,
     MESSAGE_IDS,
@@ -42,6 +48,7 @@ from plugins.mavlink.steps import DONE, WAITING, CommandStep, Step, StreamMode, 
 from plugins.real_drone import (
     HOLD,
     LinkThreads,
+    MessageQueue,
     SetpointWatchdog,
     ThreadedCamera,
     Worker,
@@ -58,9 +65,13 @@ DEFAULT_OPTIONS = {"camera": "", "takeoff_m": "1.0", "heartbeat_timeout_s": "10"
 SETPOINT_RATE_HZ = 20.0
 GCS_HEARTBEAT_PERIOD_S = 1.0
 RECEIVE_TIMEOUT_S = 0.05
+STREAM_REQUEST_PERIOD_S = 1.0
+"""How often a stream that does not come is asked for again (while connecting, and in flight after a reboot)."""
 PX4_STREAM_BEFORE_OFFBOARD_S = 1.0
 """PX4 accepts OFFBOARD only after setpoints have streamed for more than a second."""
 TAKEOFF_TIMEOUT_S = 30.0
+TAKEOVER_REASON_WINDOW_S = 2.0
+"""A warning the vehicle sent this long before it changed mode by itself is taken as its reason."""
 
 
 def split_address(address: str, baud: int) -> tuple[str, int]:
@@ -90,13 +101,19 @@ class MavlinkDrone:
         )
         self._lock = threading.Lock()
         self._state = VehicleState()
+        self._messages = MessageQueue(clock)
         self._setpoint = SetpointWatchdog(clock)
         self._procedure: deque[Step] = deque()
         self._procedure_name = ""
         self._landing = False
+        self._in_control = False
+        """From the end of the adapter's take-off until disarmed: a mode it did not set is a takeover."""
+        self._stream_on = False
+        """From the end of the take-off until a landing is accepted: the setpoint stream runs."""
+        self._takeover: str | None = None
         self._refusal: str | None = None
-        self._stream_on = True
         self._streaming_since_s: float | None = None
+        self._streams_asked_s = -math.inf
         self._conn: Any = None
         self._autopilot: Autopilot | None = None
         self._target = (1, 1)
@@ -121,7 +138,6 @@ class MavlinkDrone:
         except ConnectionError:
             self._conn.close()
             raise
-        self._request_telemetry()
         self._threads.start()
 
     def close(self) -> None:
@@ -136,8 +152,8 @@ class MavlinkDrone:
             if self._procedure_name == "take-off" or self._state.flying() or self._autopilot is None:
                 return
             self._refusal = None
-            self._stream_on = True
             self._landing = False
+            self._takeover = None
             self._state.mark_ground()
             self._start_procedure("take-off", self._takeoff_steps(self._autopilot))
 
@@ -158,11 +174,11 @@ class MavlinkDrone:
     def emergency_stop(self) -> None:
         """Force-disarm (motors stop, in the air too), re-sent until the vehicle reports disarmed."""
         with self._lock:
-            self._stream_on = False
+            self._in_control = self._stream_on = False
             self._landing = True
             self._start_procedure("emergency stop", [CommandStep(
                 "emergency stop", MAV_CMD_COMPONENT_ARM_DISARM, (0.0, float(FORCE_DISARM_MAGIC), 0, 0, 0, 0, 0),
-                attempts=None, ack_timeout_s=0.2, done_when=lambda: not self._state.armed,
+                attempts=None, ack_timeout_s=0.2, done_when=lambda: not self._state.armed, stream="quiet",
             )])
 
     def set_velocity(self, forward_m_s: float, right_m_s: float, down_m_s: float, yaw_rate_rad_s: float) -> None:
@@ -176,13 +192,13 @@ class MavlinkDrone:
         with self._lock:
             return self._state.telemetry(self._clock.now())
 
-    def messages(self) -> list[str]:
-        """Nothing: this backend passes on no messages of the vehicle's own."""
-        return []
-
     def frame(self) -> Frame | None:
         """The latest frame of the optional camera (``;camera=SOURCE`` in the URI), or None."""
         return self._camera.latest() if self._camera is not None else None
+
+    def messages(self) -> list[str]:
+        """What the vehicle said since the last call, in its own words (each text once a minute at most)."""
+        return self._messages.take()
 
     # --------------------------------------------------------------------------------- extra state
 
@@ -197,14 +213,23 @@ class MavlinkDrone:
         with self._lock:
             return self._refusal
 
+    @property
+    def takeover(self) -> str | None:
+        """The mode the vehicle is in when it is not the one the adapter set (a failsafe or a pilot), or None."""
+        with self._lock:
+            return self._takeover
+
     # ------------------------------------------------------------------------------------ connecting
 
     def _wait_for_vehicle(self) -> None:
-        """Read until an autopilot heartbeat and a battery reading have arrived (heartbeating meanwhile)."""
+        """Read until an autopilot heartbeat and a battery reading have arrived, asking for the streams from
+        the first heartbeat on (ArduPilot sends nothing else until asked) and heartbeating meanwhile."""
         deadline_s = time.monotonic() + self._heartbeat_timeout_s
         while time.monotonic() < deadline_s:
             if self._clock.now() - self._last_heartbeat_s >= GCS_HEARTBEAT_PERIOD_S:
                 self._send_heartbeat()  # over udpout/tcp the vehicle only learns of us this way
+            if self._autopilot is not None:
+                self._request_missing_streams(self._clock.now())
             msg = self._conn.recv_match(blocking=True, timeout=0.1)
             if msg is None or msg.get_type() == "BAD_DATA":
                 continue
@@ -214,15 +239,23 @@ class MavlinkDrone:
                 self._state.handle(msg, self._clock.now(), self._target[1])
                 if self._state.battery_fraction is not None:
                     return
+        raise ConnectionError(self._no_vehicle_reason())
+
+    def _no_vehicle_reason(self) -> str:
+        """Why ``connect()`` gave up, as precisely as the messages that did (not) come tell."""
         if self._autopilot is None:
-            raise ConnectionError(
-                f"no autopilot heartbeat on {self._device!r} within {self._heartbeat_timeout_s:g} s: "
-                "is the vehicle on, and the URI right (e.g. udpin:0.0.0.0:14550, tcp:HOST:5760, serial:/dev/ttyACM0:57600)?"
-            )
-        raise ConnectionError(
-            f"the {self._autopilot.name} vehicle on {self._device!r} sent no battery level (SYS_STATUS or "
-            "BATTERY_STATUS battery_remaining): configure its battery monitor; ropescout will not fly without one"
-        )
+            return (f"no autopilot heartbeat on {self._device!r} within {self._heartbeat_timeout_s:g} s: "
+                    "is the vehicle on, and the URI right (e.g. udpin:0.0.0.0:14550, tcp:HOST:5760, serial:/dev/ttyACM0:57600)?")
+        vehicle = f"the {self._autopilot.name} vehicle on {self._device!r}"
+        if self._state.battery_unknown:
+            return (f"{vehicle} reports no battery charge (battery_remaining -1 in SYS_STATUS/BATTERY_STATUS): "
+                    "configure its battery monitor and capacity; ropescout will not fly without one")
+        seen = sorted(set(self._state.last_seen_s) - {"HEARTBEAT"})
+        if not seen:
+            return (f"{vehicle} sent only heartbeats in {self._heartbeat_timeout_s:g} s although asked for its telemetry "
+                    "(MAV_CMD_SET_MESSAGE_INTERVAL): is the link one-way, or its stream rates locked?")
+        return (f"{vehicle} sent no SYS_STATUS or BATTERY_STATUS in {self._heartbeat_timeout_s:g} s although asked "
+                f"(it sent {', '.join(seen)}): configure its battery monitor; ropescout will not fly without one")
 
     def _identify(self, msg: Any) -> None:
         """Take the first autopilot heartbeat as the vehicle to fly; refuse autopilots we do not know."""
@@ -239,26 +272,62 @@ class MavlinkDrone:
         self._state.handle(msg, self._clock.now(), self._target[1])
         log.info("connected to %s system %d on %s", autopilot.name, self._target[0], self._device)
 
-    def _request_telemetry(self) -> None:
-        """Ask for the messages the adapter reads at useful rates (vehicles that ignore this stream anyway)."""
+    def _request_missing_streams(self, now_s: float) -> None:
+        """Ask for every stream the first time, then again for each that has not come within the request period."""
+        if now_s - self._streams_asked_s < STREAM_REQUEST_PERIOD_S:
+            return
+        first = not math.isfinite(self._streams_asked_s)
+        self._streams_asked_s = now_s
         for name, rate_hz in TELEMETRY_RATES_HZ.items():
-            self.send_command(MAV_CMD_SET_MESSAGE_INTERVAL, (MESSAGE_IDS[name], 1e6 / rate_hz, 0, 0, 0, 0, 0), 0)
+            if first or now_s - self._state.last_seen_s.get(name, -math.inf) > max(STREAM_REQUEST_PERIOD_S, 2.0 / rate_hz):
+                self.send_command(MAV_CMD_SET_MESSAGE_INTERVAL, (MESSAGE_IDS[name], 1e6 / rate_hz, 0, 0, 0, 0, 0), 0)
 
     # ----------------------------------------------------------------------------- link threads
 
     def _receive(self) -> None:
-        """One read: a message from our vehicle goes into the state."""
+        """One read: a message from our vehicle goes into the state; its warnings and mode changes to the executive."""
         msg = self._conn.recv_match(blocking=True, timeout=RECEIVE_TIMEOUT_S)
         if msg is None or msg.get_type() == "BAD_DATA" or msg.get_srcSystem() != self._target[0]:
             return
+        kind = msg.get_type()
         with self._lock:
             self._state.handle(msg, self._clock.now(), self._target[1])
+            if kind == "STATUSTEXT" and self._state.status_texts and msg.severity <= MAV_SEVERITY_WARNING:
+                self._messages.put(f"vehicle: {self._state.status_texts[-1].text}")
+            elif kind == "HEARTBEAT" and msg.get_srcComponent() == self._target[1]:
+                self._watch_mode()
+
+    def _watch_mode(self) -> None:
+        """Notice a mode the adapter did not set while it has the vehicle (call with the lock held)."""
+        assert self._autopilot is not None
+        mode, autopilot = self._state.custom_mode, self._autopilot
+        if not self._in_control or mode is None:
+            return
+        if not self._state.armed:
+            self._in_control = self._stream_on = False  # down and disarmed: nothing to take over any more
+            return
+        ours = {autopilot.control_custom_mode} | (set(autopilot.land_custom_modes) if self._landing else set())
+        if mode in ours:
+            if self._takeover is not None:
+                self._messages.put(f"the vehicle is back in {autopilot.mode_name(mode)}: ropescout has control again")
+                self._takeover = None
+            return
+        name = autopilot.mode_name(mode)
+        if self._takeover == name:
+            return
+        self._takeover = name
+        said = self._state.warnings_since(self._clock.now() - TAKEOVER_REASON_WINDOW_S)
+        who = f"the vehicle said: {said}" if said else "the vehicle gave no reason: a pilot or another ground station"
+        self._messages.put(f"the vehicle switched to {name} by itself, not asked by ropescout ({who})")
+        log.warning("vehicle switched to %s (%s)", name, who)
 
     def _transmit(self) -> None:
-        """One tick of the sender: heartbeat when due, the current procedure step, the setpoint."""
+        """One tick of the sender: heartbeat when due, missing streams, the current procedure step, the setpoint."""
         now_s = self._clock.now()
         if now_s - self._last_heartbeat_s >= GCS_HEARTBEAT_PERIOD_S - 0.5 / SETPOINT_RATE_HZ:  # 1 Hz on average
             self._send_heartbeat()
+        if now_s - self._state.last_message_s < STREAM_REQUEST_PERIOD_S:  # only to a vehicle that is there
+            self._request_missing_streams(now_s)
         stream = self._advance_procedure(now_s)
         command = self._stream_command(stream)
         if command is None:
@@ -267,17 +336,19 @@ class MavlinkDrone:
         self._streaming_since_s = now_s if self._streaming_since_s is None else self._streaming_since_s
         self._send_setpoint(command, now_s)
 
-    def _advance_procedure(self, now_s: float) -> StreamMode:
-        """Run the current step; pop it when done, drop the procedure with its reason when it fails."""
+    def _advance_procedure(self, now_s: float) -> StreamMode | None:
+        """Run the current step; pop it when done, drop the procedure with its reason when it fails.
+
+        Returns the step's stream mode, or None when no procedure runs."""
         with self._lock:
             step = self._procedure[0] if self._procedure else None
             name = self._procedure_name
         if step is None:
-            return "setpoints"
+            return None
         outcome = step.run(self, now_s)
         with self._lock:
             if not self._procedure or self._procedure[0] is not step:
-                return "setpoints"  # replaced meanwhile (land during take-off)
+                return None  # replaced meanwhile (land during take-off)
             if outcome == DONE:
                 self._procedure.popleft()
                 if not self._procedure:
@@ -286,13 +357,19 @@ class MavlinkDrone:
                 self._refusal = f"{name} failed: {outcome}"
                 self._procedure.clear()
                 self._procedure_name = ""
+                self._messages.put(self._refusal)
                 log.warning("%s", self._refusal)
             return step.stream
 
-    def _stream_command(self, stream: StreamMode) -> Command | None:
-        """The setpoint to send this tick, or None to send none."""
+    def _stream_command(self, stream: StreamMode | None) -> Command | None:
+        """The setpoint to send this tick, or None to send none.
+
+        Setpoints go from the end of the take-off until a landing is accepted, and never in a mode the adapter
+        did not set; during the take-off as its step says (PX4 wants them before OFFBOARD; ArduPilot gets none)."""
         with self._lock:
-            if not self._stream_on or stream == "quiet":
+            if self._takeover is not None or stream == "quiet":
+                return None
+            if self._procedure_name != "take-off" and not self._stream_on:
                 return None
             landing = self._procedure_name == "land"
         if landing:
@@ -309,21 +386,24 @@ class MavlinkDrone:
         self._procedure_name = name
 
     def _finish_procedure(self, name: str) -> None:
-        """A procedure completed (lock held): after a landing the setpoint stream stops."""
+        """A procedure completed (lock held): the take-off hands the vehicle to the setpoints, a landing ends them."""
         self._procedure_name = ""
-        if name in ("land", "emergency stop"):
-            self._stream_on = False
+        self._stream_on = name == "take-off"
+        self._in_control = self._in_control or self._stream_on
         log.info("%s done", name)
 
     def _takeoff_steps(self, autopilot: Autopilot) -> list[Step]:
-        """Mode, arming and climb, in the order the autopilot wants them."""
+        """Mode, arming and climb, in the order the autopilot wants them; refusals for want of readiness are retried."""
         mode_params = (float(MAV_MODE_FLAG_CUSTOM_MODE_ENABLED), *autopilot.control_mode, 0, 0, 0, 0)
-        set_mode = CommandStep(f"{autopilot.control_mode_name} mode", MAV_CMD_DO_SET_MODE, mode_params)
-        arm = CommandStep("arming", MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0, 0, 0, 0, 0, 0))
+        px4 = not autopilot.takeoff_by_command
+        stream: StreamMode = "setpoints" if px4 else "quiet"
+        set_mode = CommandStep(f"{autopilot.control_mode_name} mode", MAV_CMD_DO_SET_MODE, mode_params,
+                               stream=stream, retry_not_ready=True)
+        arm = CommandStep("arming", MAV_CMD_COMPONENT_ARM_DISARM, (1.0, 0, 0, 0, 0, 0, 0), stream=stream, retry_not_ready=True)
         mode_and_arm: list[Step] = [arm, set_mode] if autopilot.arm_before_mode else [set_mode, arm]
         climb = f"climb to {self._takeoff_m:g} m"
         reached = lambda: self._state.height_m(self._clock.now()) >= 0.9 * self._takeoff_m  # noqa: E731
-        if autopilot.takeoff_by_command:
+        if not px4:
             takeoff = (0, 0, 0, math.nan, 0, 0, self._takeoff_m)
             return [
                 *mode_and_arm,
@@ -349,10 +429,14 @@ class MavlinkDrone:
             ack = self._state.acks.get(command)
         return ack if ack is not None and ack.time_s >= since_s else None
 
-    def status_text(self) -> str:
-        """The vehicle's recent warnings (its reason for refusing, usually)."""
+    def warnings_since(self, since_s: float) -> str:
+        """The vehicle's warnings since ``since_s`` (its reason for refusing, usually)."""
         with self._lock:
-            return self._state.recent_status_text(self._clock.now())
+            return self._state.warnings_since(since_s)
+
+    def notice(self, text: str) -> None:
+        """Queue a message for the executive."""
+        self._messages.put(text)
 
     def send_command(self, command: int, params: tuple[float, ...], confirmation: int) -> None:
         """COMMAND_LONG to the autopilot."""

@@ -32,33 +32,50 @@ class Ack:
     time_s: float
 
 
+@dataclass(frozen=True)
+class StatusText:
+    """One STATUSTEXT as it arrived."""
+
+    time_s: float
+    severity: int
+    text: str
+
+
 @dataclass
 class VehicleState:
     """The latest of everything the vehicle reported; the drone guards it with its lock."""
 
     last_message_s: float = -math.inf
     armed: bool = False
-    custom_mode: int = 0
+    custom_mode: int | None = None
     landed_state: int | None = None
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
     yaw_rad: float = 0.0
+    attitude_s: float = -math.inf
+    ned_position_m: tuple[float, float, float] | None = None
     ned_velocity_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    down_m: float | None = None
+    position_s: float = -math.inf
     ground_down_m: float | None = None
     range_m: float | None = None
     range_s: float = -math.inf
     ground_range_m: float = 0.0
     battery_fraction: float | None = None
+    battery_unknown: bool = False
+    """The vehicle reports its battery, but without a charge (battery_remaining -1)."""
     acks: dict[int, Ack] = field(default_factory=dict)
-    status_texts: list[tuple[float, str]] = field(default_factory=list)
+    status_texts: list[StatusText] = field(default_factory=list)
+    last_seen_s: dict[str, float] = field(default_factory=dict)
+    """When each message type last arrived (the streams the adapter asked for, and whether they came)."""
 
     def handle(self, msg: Any, now_s: float, autopilot_component: int) -> None:
         """Take in one message from the vehicle."""
         self.last_message_s = now_s
-        handler = getattr(self, f"_on_{msg.get_type().lower()}", None)
-        if msg.get_type() == "HEARTBEAT" and msg.get_srcComponent() != autopilot_component:
+        kind = msg.get_type()
+        if kind == "HEARTBEAT" and msg.get_srcComponent() != autopilot_component:
             return  # a camera or gimbal: alive, but not the autopilot's state
+        self.last_seen_s[kind] = now_s
+        handler = getattr(self, f"_on_{kind.lower()}", None)
         if handler is not None:
             handler(msg, now_s)
 
@@ -71,10 +88,12 @@ class VehicleState:
 
     def _on_attitude(self, msg: Any, now_s: float) -> None:
         self.roll_rad, self.pitch_rad, self.yaw_rad = msg.roll, msg.pitch, msg.yaw
+        self.attitude_s = now_s
 
     def _on_local_position_ned(self, msg: Any, now_s: float) -> None:
+        self.ned_position_m = (msg.x, msg.y, msg.z)
         self.ned_velocity_m_s = (msg.vx, msg.vy, msg.vz)
-        self.down_m = msg.z
+        self.position_s = now_s
         if self.ground_down_m is None:
             self.ground_down_m = msg.z
 
@@ -88,39 +107,43 @@ class VehicleState:
         self.range_m, self.range_s = msg.current_distance / 100.0, now_s
 
     def _on_sys_status(self, msg: Any, now_s: float) -> None:
-        if msg.battery_remaining >= 0:
-            self.battery_fraction = msg.battery_remaining / 100.0
+        self._battery(msg.battery_remaining)
 
     def _on_battery_status(self, msg: Any, now_s: float) -> None:
-        if msg.battery_remaining >= 0:
-            self.battery_fraction = msg.battery_remaining / 100.0
+        self._battery(msg.battery_remaining)
+
+    def _battery(self, remaining_pct: int) -> None:
+        if remaining_pct >= 0:
+            self.battery_fraction = remaining_pct / 100.0
+        else:
+            self.battery_unknown = True
 
     def _on_command_ack(self, msg: Any, now_s: float) -> None:
         self.acks[msg.command] = Ack(msg.result, now_s)
 
     def _on_statustext(self, msg: Any, now_s: float) -> None:
-        if msg.severity <= MAV_SEVERITY_WARNING:
-            text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
-            self.status_texts = [(t, s) for t, s in self.status_texts if now_s - t <= STATUS_TEXT_KEEP_S]
-            self.status_texts.append((now_s, text.rstrip("\x00")))
+        text = msg.text if isinstance(msg.text, str) else msg.text.decode(errors="replace")
+        self.status_texts = [s for s in self.status_texts if now_s - s.time_s <= STATUS_TEXT_KEEP_S]
+        self.status_texts.append(StatusText(now_s, msg.severity, text.rstrip("\x00").strip()))
 
     def mark_ground(self) -> None:
         """Take the current readings as the ground: heights count from here (called on take-off)."""
         if self.range_m is not None:
             self.ground_range_m = self.range_m
-        if self.down_m is not None:
-            self.ground_down_m = self.down_m
+        if self.ned_position_m is not None:
+            self.ground_down_m = self.ned_position_m[2]
 
-    def recent_status_text(self, now_s: float) -> str:
-        """The vehicle's recent warnings (e.g. "PreArm: ..."), joined, or an empty string."""
-        return "; ".join(text for t, text in self.status_texts if now_s - t <= STATUS_TEXT_KEEP_S)
+    def warnings_since(self, since_s: float) -> str:
+        """The vehicle's warnings (severity WARNING or worse: "PreArm: ...", "Arm: ...") since ``since_s``, joined."""
+        texts = [s.text for s in self.status_texts if s.time_s >= since_s and s.severity <= MAV_SEVERITY_WARNING]
+        return "; ".join(dict.fromkeys(texts))
 
     def height_m(self, now_s: float) -> float:
         """Height above the take-off point: rangefinder if fresh, else local position."""
         if self.range_m is not None and now_s - self.range_s <= RANGE_FRESH_S:
             return self.range_m - self.ground_range_m
-        if self.down_m is not None and self.ground_down_m is not None:
-            return self.ground_down_m - self.down_m
+        if self.ned_position_m is not None and self.ground_down_m is not None:
+            return self.ground_down_m - self.ned_position_m[2]
         return 0.0
 
     def flying(self) -> bool:

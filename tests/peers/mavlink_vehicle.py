@@ -1,10 +1,18 @@
 """A MAVLink multicopter on loopback, written with pymavlink, for testing the "mavlink" backend.
 
-It speaks as an ArduPilot Copter or a PX4 vehicle: answers mode changes (GUIDED / OFFBOARD / LAND),
-arming, take-off and land with COMMAND_ACK; flies the body-velocity setpoints it receives (recording
-each with its arrival time) with a first-order lag; streams HEARTBEAT, SYS_STATUS, BATTERY_STATUS,
+By default it behaves as ArduPilot Copter does out of the box (what the SITL runs in tests/test_sitl.py
+showed): it sends only its 1 Hz HEARTBEAT until a ground station asks for messages
+(MAV_CMD_SET_MESSAGE_INTERVAL or REQUEST_DATA_STREAM); it refuses to arm until its "EKF" is ready
+(``ekf_ready_s`` after start, 1 s unless set; PX4's start is not modelled), answering COMMAND_ACK FAILED and then a STATUSTEXT with the reason, and
+sends no LOCAL_POSITION_NED before then; and a second link (``second_link_port``) can switch its mode,
+as a pilot's transmitter or another ground station would. As PX4 it streams without being asked.
+
+It answers mode changes (GUIDED / LOITER / BRAKE / LAND, OFFBOARD / AUTO.LAND), arming, take-off and
+land with COMMAND_ACK; flies the body-velocity setpoints it receives in GUIDED / OFFBOARD (recording each
+with its arrival time) with a first-order lag; streams HEARTBEAT, SYS_STATUS, BATTERY_STATUS,
 EXTENDED_SYS_STATE, ATTITUDE, LOCAL_POSITION_NED and a downward DISTANCE_SENSOR. It can drain its battery
-fast, refuse to arm with a pre-arm message, and cut its link for a while (silent both ways). Like a real
+fast, report no charge (``battery_pct=None``), refuse to arm with a pre-arm message, refuse every stream
+request (``deny_streams``), and cut its link for a while (silent both ways). Like a real
 autopilot it has a ground-station-loss failsafe: no GCS heartbeat for ``gcs_loss_s`` in the air -> hold
 for ``failsafe_hold_s`` -> LAND. Its thread runs at 100 Hz and stops by itself after ``max_life_s``.
 """
@@ -21,14 +29,25 @@ from pymavlink import mavutil
 
 mavlink = mavutil.mavlink
 
-ARDUPILOT_MODES = {"STABILIZE": 0, "GUIDED": 4, "LAND": 9}
-PX4_MODES = {"POSCTL": 3 << 16, "OFFBOARD": 6 << 16, "AUTO.LAND": (4 << 16) | (6 << 24)}
+ARDUPILOT_MODES = {"STABILIZE": 0, "GUIDED": 4, "LOITER": 5, "LAND": 9, "BRAKE": 17}
+PX4_MODES = {"POSCTL": 3 << 16, "OFFBOARD": 6 << 16, "AUTO.LOITER": (4 << 16) | (3 << 24), "AUTO.LAND": (4 << 16) | (6 << 24)}
+HOLDING_MODES = {"LOITER", "BRAKE", "AUTO.LOITER", "POSCTL"}
+LANDING_MODES = {"LAND", "AUTO.LAND"}
 STEP_S = 0.01
 VELOCITY_LAG_S = 0.15
 RANGE_OFFSET_M = 0.05
 """The rangefinder sits 5 cm above the ground when the vehicle stands on it."""
 ARDUPILOT_SETPOINT_TIMEOUT_S = 3.0
 PX4_OFFBOARD_LOSS_S = 0.5
+NOT_READY_TEXT = "Arm: Need Position Estimate"
+"""What ArduPilot Copter 4.7 says when asked to arm in GUIDED before its EKF uses GPS (seen in SITL)."""
+EKF_READY_TEXT = "EKF3 IMU0 is using GPS"
+
+STREAMED = {  # message -> default period (s) once streams are on
+    "ATTITUDE": 0.05, "LOCAL_POSITION_NED": 0.05, "DISTANCE_SENSOR": 0.05,
+    "SYS_STATUS": 0.5, "EXTENDED_SYS_STATE": 0.5, "BATTERY_STATUS": 1.0,
+}
+MESSAGE_NAMES = {getattr(mavlink, f"MAVLINK_MSG_ID_{name}"): name for name in [*STREAMED, "HEARTBEAT"]}
 
 
 @dataclass(frozen=True)
@@ -83,24 +102,37 @@ class LoopbackVehicle:
     """The vehicle; ``start()`` it before connecting the adapter to ``udpin:127.0.0.1:<gcs_port>``."""
 
     def __init__(
-        self, gcs_port: int, autopilot: str = "ardupilot", battery_pct: float = 100.0, drain_pct_per_s: float = 0.0,
+        self, gcs_port: int, autopilot: str = "ardupilot", battery_pct: float | None = 100.0, drain_pct_per_s: float = 0.0,
         deny_arming: str | None = None, gcs_loss_s: float = 2.5, failsafe_hold_s: float = 1.0,
         climb_m_s: float = 2.0, land_m_s: float = 1.5, stream_hz: float = 20.0, max_life_s: float = 60.0,
+        ekf_ready_s: float | None = None, streams_on_request: bool | None = None, second_link_port: int | None = None,
+        deny_streams: bool = False,
     ) -> None:
         self.px4 = autopilot == "px4"
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{gcs_port}", source_system=1, source_component=1)
-        self.battery_pct = battery_pct
+        self.second = (
+            mavutil.mavlink_connection(f"udpin:127.0.0.1:{second_link_port}", source_system=1, source_component=1)
+            if second_link_port is not None else None
+        )
+        self.battery_pct = battery_pct if battery_pct is not None else 100.0
         self.drain_pct_per_s = drain_pct_per_s
         self.deny_arming = deny_arming
         self.gcs_loss_s = gcs_loss_s
         self.failsafe_hold_s = failsafe_hold_s
         self.climb_m_s = climb_m_s
         self.land_m_s = land_m_s
-        self.stream_period_s = 1.0 / stream_hz
         self.max_life_s = max_life_s
+        self.ekf_ready_s = ekf_ready_s if ekf_ready_s is not None else 1.0
+        self.deny_streams = deny_streams
+        self.battery_known = battery_pct is not None
+        on_request = not self.px4 if streams_on_request is None else streams_on_request
+        self.periods_s: dict[str, float] = {"HEARTBEAT": 1.0}
+        if not on_request:
+            self.periods_s.update({name: 1.0 / stream_hz if period_s < 0.1 else period_s for name, period_s in STREAMED.items()})
         self.record = Record()
         self.body = Body()
         self.armed = False
+        self.ekf_ready = self.px4  # PX4's start-up is not modelled
         self.mode = "POSCTL" if self.px4 else "STABILIZE"
         self.control = "idle"  # idle | takeoff | velocity | hold | land
         self.takeoff_target_m = 0.0
@@ -123,10 +155,12 @@ class LoopbackVehicle:
         return self
 
     def close(self) -> None:
-        """Stop the thread and close the socket."""
+        """Stop the thread and close the sockets."""
         self._stop.set()
         self._thread.join(2.0)
         self.conn.close()
+        if self.second is not None:
+            self.second.close()
 
     def cut_link(self, seconds: float) -> None:
         """Go silent both ways for ``seconds``: nothing sent, everything received dropped (and counted)."""
@@ -164,6 +198,10 @@ class LoopbackVehicle:
                     self.record.dropped_setpoints.append(received_setpoint(msg, now_s))
                 continue
             self._handle(msg, now_s)
+        while self.second is not None and (msg := self.second.recv_match(blocking=False)) is not None:
+            if msg.get_type() == "COMMAND_LONG" and msg.command == mavlink.MAV_CMD_DO_SET_MODE:
+                result = self._set_mode((msg.param1, msg.param2, msg.param3), now_s, "second link")
+                self.second.mav.command_ack_send(msg.command, result)
 
     def _handle(self, msg, now_s: float) -> None:
         kind = msg.get_type()
@@ -172,10 +210,15 @@ class LoopbackVehicle:
             self.record.gcs_heartbeats.append(now_s)
         elif kind == "SET_POSITION_TARGET_LOCAL_NED":
             self._on_setpoint(msg, now_s)
+        elif kind == "REQUEST_DATA_STREAM":
+            self._request_all_streams(msg.req_message_rate if msg.start_stop else 0.0)
         elif kind == "COMMAND_LONG":
             params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
             self.record.commands.append((now_s, msg.command, params))
-            self._ack(msg.command, self._on_command(msg.command, params, now_s))
+            result = self._on_command(msg.command, params, now_s)
+            self._ack(msg.command, result)
+            if result == mavlink.MAV_RESULT_FAILED and msg.command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+                self._status_text(mavlink.MAV_SEVERITY_CRITICAL, self._arming_refusal())  # after the ACK, as ArduPilot does
 
     def _on_setpoint(self, msg, now_s: float) -> None:
         self.record.setpoints.append(received_setpoint(msg, now_s))
@@ -198,9 +241,9 @@ class LoopbackVehicle:
     def _on_command(self, command: int, p: tuple[float, ...], now_s: float) -> int:
         """The MAV_RESULT of one command, with its effect."""
         if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
-            return mavlink.MAV_RESULT_ACCEPTED
+            return self._set_interval(int(p[0]), p[1])
         if command == mavlink.MAV_CMD_DO_SET_MODE:
-            return self._set_mode(p, now_s)
+            return self._set_mode(p, now_s, "ground station")
         if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
             return self._arm(p[0] == 1.0) if p[1] != 21196 else self._force_disarm()
         if command == mavlink.MAV_CMD_NAV_TAKEOFF and not self.px4:
@@ -216,24 +259,50 @@ class LoopbackVehicle:
             return mavlink.MAV_RESULT_ACCEPTED
         return mavlink.MAV_RESULT_UNSUPPORTED
 
-    def _set_mode(self, p: tuple[float, ...], now_s: float) -> int:
+    def _set_interval(self, message_id: int, interval_us: float) -> int:
+        """MAV_CMD_SET_MESSAGE_INTERVAL: -1 stops a message, 0 restores its default rate."""
+        name = MESSAGE_NAMES.get(message_id)
+        if name is None or self.deny_streams:
+            return mavlink.MAV_RESULT_DENIED
+        if interval_us < 0:
+            self.periods_s.pop(name, None)
+        else:
+            self.periods_s[name] = interval_us / 1e6 if interval_us > 0 else STREAMED.get(name, 1.0)
+        return mavlink.MAV_RESULT_ACCEPTED
+
+    def _request_all_streams(self, rate_hz: float) -> None:
+        """REQUEST_DATA_STREAM (MAV_DATA_STREAM_ALL): every streamed message at ``rate_hz``, or none at 0."""
+        if self.deny_streams:
+            return
+        for name in STREAMED:
+            if rate_hz > 0:
+                self.periods_s[name] = 1.0 / rate_hz
+            else:
+                self.periods_s.pop(name, None)
+
+    def _set_mode(self, p: tuple[float, ...], now_s: float, source: str) -> int:
         if self.px4:
-            wanted = {6: "OFFBOARD"}.get(int(p[1]))
+            wanted = {name: mode for mode, name in PX4_MODES.items()}.get(int(p[1]) << 16 | int(p[2]) << 24)
             streaming_s = now_s - self.stream_start_s if now_s - self.last_setpoint_s < PX4_OFFBOARD_LOSS_S else 0.0
             if wanted is None:
                 return mavlink.MAV_RESULT_UNSUPPORTED
-            if streaming_s < 1.0:
+            if wanted == "OFFBOARD" and streaming_s < 1.0:
                 self._event("OFFBOARD refused: no setpoint stream")
                 return mavlink.MAV_RESULT_TEMPORARILY_REJECTED
         else:
-            wanted = {4: "GUIDED", 9: "LAND"}.get(int(p[1]))
+            wanted = {mode: name for name, mode in ARDUPILOT_MODES.items()}.get(int(p[1]))
             if wanted is None:
                 return mavlink.MAV_RESULT_UNSUPPORTED
         self.mode = wanted
-        self._event(f"mode {wanted}")
-        if wanted == "LAND":
-            self._land("LAND mode")
+        self._event(f"mode {wanted}" + ("" if source == "ground station" else f" from the {source}"))
+        if wanted in LANDING_MODES:
+            self._land(f"{wanted} mode")
+        elif wanted in HOLDING_MODES and self.control in ("velocity", "takeoff"):
+            self.control = "hold"
         return mavlink.MAV_RESULT_ACCEPTED
+
+    def _arming_refusal(self) -> str:
+        return self.deny_arming or NOT_READY_TEXT
 
     def _arm(self, arm: bool) -> int:
         if not arm:
@@ -241,9 +310,8 @@ class LoopbackVehicle:
                 return mavlink.MAV_RESULT_DENIED
             self._disarm("disarmed")
             return mavlink.MAV_RESULT_ACCEPTED
-        if self.deny_arming:
-            self.conn.mav.statustext_send(mavlink.MAV_SEVERITY_CRITICAL, self.deny_arming.encode())
-            self._event("arming denied")
+        if self.deny_arming or not self.ekf_ready:
+            self._event(f"arming refused: {self._arming_refusal()}")
             return mavlink.MAV_RESULT_FAILED
         self.armed = True
         self._event("armed")
@@ -271,12 +339,20 @@ class LoopbackVehicle:
         if not self.link_cut():
             self.conn.mav.command_ack_send(command, result)
 
+    def _status_text(self, severity: int, text: str) -> None:
+        if not self.link_cut():
+            self.conn.mav.statustext_send(severity, text.encode())
+
     def _event(self, what: str) -> None:
         self.record.events.append((time.monotonic(), what))
 
     # --------------------------------------------------------------------------------------- physics
 
     def _step(self, now_s: float) -> None:
+        if not self.ekf_ready and now_s - self._start_s >= self.ekf_ready_s:
+            self.ekf_ready = True
+            self._event("EKF ready")
+            self._status_text(mavlink.MAV_SEVERITY_INFO, EKF_READY_TEXT)
         if self.armed:
             self.battery_pct = max(0.0, self.battery_pct - self.drain_pct_per_s * STEP_S)
             self._failsafes(now_s)
@@ -327,28 +403,33 @@ class LoopbackVehicle:
 
     # ------------------------------------------------------------------------------------- telemetry
 
-    def _due(self, name: str, period_s: float, now_s: float) -> bool:
-        if now_s < self._next_send_s.get(name, 0.0):
+    def _due(self, name: str, now_s: float) -> bool:
+        period_s = self.periods_s.get(name)
+        if period_s is None or now_s < self._next_send_s.get(name, 0.0):
             return False
         self._next_send_s[name] = now_s + period_s
         return True
 
     def _stream(self, now_s: float) -> None:
+        """Send each message whose period is due (ArduPilot sends no LOCAL_POSITION_NED before its EKF has a position)."""
         mav, b = self.conn.mav, self.body
         boot_ms = int(1000 * (now_s - self._start_s))
-        if self._due("heartbeat", 1.0, now_s):
+        if self._due("HEARTBEAT", now_s):
             mav.heartbeat_send(*self._heartbeat_fields())
-        if self._due("fast", self.stream_period_s, now_s):
+        if self._due("ATTITUDE", now_s):
             mav.attitude_send(boot_ms, 0.0, 0.0, b.yaw, 0.0, 0.0, 0.0)
+        if self._due("LOCAL_POSITION_NED", now_s) and (self.ekf_ready or self.px4):
             mav.local_position_ned_send(boot_ms, b.x, b.y, b.z, b.vx, b.vy, b.vz)
+        if self._due("DISTANCE_SENSOR", now_s):
             distance_cm = int(round(100 * (b.height_m + RANGE_OFFSET_M)))
             mav.distance_sensor_send(boot_ms, 2, 800, distance_cm, 0, 0, mavlink.MAV_SENSOR_ROTATION_PITCH_270, 0)
-        if self._due("slow", 0.5, now_s):
-            remaining = int(round(self.battery_pct))
+        remaining = int(round(self.battery_pct)) if self.battery_known else -1
+        if self._due("SYS_STATUS", now_s):
             mav.sys_status_send(0, 0, 0, 0, 11100 + 30 * remaining, 1000, remaining, 0, 0, 0, 0, 0, 0)
+        if self._due("EXTENDED_SYS_STATE", now_s):
             mav.extended_sys_state_send(0, self._landed_state())
-        if self._due("battery", 1.0, now_s):
-            mav.battery_status_send(0, 0, 0, 2500, [3900] * 3 + [65535] * 7, 1000, -1, -1, int(round(self.battery_pct)))
+        if self._due("BATTERY_STATUS", now_s):
+            mav.battery_status_send(0, 0, 0, 2500, [3900] * 3 + [65535] * 7, 1000, -1, -1, remaining)
 
     def _heartbeat_fields(self) -> tuple[int, int, int, int, int]:
         base_mode = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (mavlink.MAV_MODE_FLAG_SAFETY_ARMED if self.armed else 0)
