@@ -1,0 +1,154 @@
+"""The whole mission against ArduPilot's own copter SITL (``ARDUPILOT_SITL``: the ``arducopter`` binary).
+
+Each test starts a fresh vehicle in its own folder and instance (tests/peers/ardupilot_sitl.py), flies
+``ropescout run`` against it through a tap that sees the wire (tests/peers/mavlink_tap.py), and checks what
+the vehicle itself witnessed on a second link. The camera is the simulator's shaft rendered from the pose
+the autopilot reports (``camera=sim://``), so perception, the rope map and the inspection see the ropes
+while ArduPilot's controller and estimator fly. Skipped, with the reason, when ``ARDUPILOT_SITL`` is unset
+(``.ci/run`` sets it when ``../shared/sitl/arducopter`` exists beside the checkout).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+pytest.importorskip("pymavlink")
+
+from peers.ardupilot_sitl import SITL_ENV, SitlVehicle, sitl_binary  # noqa: E402
+
+ROOT = Path(__file__).resolve().parent.parent
+BINARY = sitl_binary()
+pytestmark = pytest.mark.skipif(
+    BINARY is None or not BINARY.is_file(),
+    reason=f"{SITL_ENV} is not set to an arducopter SITL binary (e.g. {SITL_ENV}=../shared/sitl/arducopter)",
+)
+SETPOINT = "SET_POSITION_TARGET_LOCAL_NED"
+
+
+@pytest.fixture
+def sitl(tmp_path: Path) -> Iterator[SitlVehicle]:
+    """A fresh ArduCopter, started (not yet ready: each test says with which parameters); stopped afterwards."""
+    assert BINARY is not None
+    vehicle = SitlVehicle(BINARY, tmp_path / "sitl").start()
+    try:
+        yield vehicle
+    finally:
+        vehicle.stop()
+
+
+def sitl_mission(uri: str, rope_length_m: float | None = None, camera: bool = True, **sections: Any) -> dict[str, Any]:
+    """missions/demo.yaml flown by the "mavlink" backend at ``uri`` (``sections`` replace or extend its own)."""
+    raw = yaml.safe_load((ROOT / "missions" / "demo.yaml").read_text())
+    raw["drone"] = {"backend": "mavlink", "uri": uri + (";camera=sim://" if camera else ""), "flight_budget_min": 25}
+    if rope_length_m is not None:
+        raw["building"]["rope_length_m"] = rope_length_m
+    for key, value in sections.items():
+        raw[key] = {**raw.get(key, {}), **value} if isinstance(value, dict) and isinstance(raw.get(key), dict) else value
+    return raw
+
+
+class Run:
+    """``ropescout run`` of one mission file in a child process (stopped by its pid if it outlives the test)."""
+
+    def __init__(self, raw: dict[str, Any], folder: Path) -> None:
+        folder.mkdir(parents=True, exist_ok=True)
+        self.out = folder / "flights"
+        path = folder / "mission.yaml"
+        path.write_text(yaml.safe_dump(raw, sort_keys=False))
+        self.stderr_path = folder / "ropescout.stderr"
+        with open(self.stderr_path, "w") as stderr:
+            self.process = subprocess.Popen(
+                [sys.executable, "-m", "mission", "run", str(path), "--out", str(self.out), "--quiet"],
+                cwd=ROOT, stdout=subprocess.PIPE, stderr=stderr, text=True, env={**os.environ, "PYTHONUNBUFFERED": "1"},
+            )
+
+    def finish(self, timeout_s: float) -> tuple[int, str]:
+        """Wait for the exit; the exit code and the printed outcome line."""
+        try:
+            stdout, _ = self.process.communicate(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            self.process.kill()
+            self.process.communicate()
+            pytest.fail(f"ropescout run still running after {timeout_s:g} s; stderr: {self.stderr_path.read_text()[-2000:]}")
+        return self.process.returncode, stdout
+
+    def report(self) -> dict[str, Any]:
+        (flight,) = self.out.iterdir()
+        return json.loads((flight / "report.json").read_text())
+
+    def events(self) -> list[str]:
+        return [event["what"] for event in self.report()["events"]]
+
+
+def airborne(vehicle: SitlVehicle, height_m: float = 0.8) -> bool:
+    return vehicle.seen.armed and vehicle.seen.altitude_m > height_m
+
+
+def rate_hz(times_s: list[float]) -> float:
+    return (len(times_s) - 1) / (times_s[-1] - times_s[0])
+
+
+def test_sigterm_lands_the_vehicle_and_ends_the_flight_with_the_operators_stop(sitl: SitlVehicle, tmp_path: Path) -> None:
+    sitl.wait_ready()
+    run = Run(sitl_mission(sitl.uri, camera=False), tmp_path)
+    assert sitl.wait_for(lambda: airborne(sitl), 40.0), run.stderr_path.read_text()[-2000:]
+    run.process.send_signal(signal.SIGTERM)
+    code, stdout = run.finish(60.0)
+    assert code == 3, stdout
+    report = run.report()
+    assert report["landed"] and report["landing_reason"] == "operator stop (SIGTERM)"
+    assert not sitl.seen.armed and sitl.seen.altitude_m < 0.3  # the vehicle's own account, on the watch link
+    assert sitl.seen.modes[-1][1] == 9  # it came down in LAND
+    print(f"\nSIGTERM: {report['outcome']}, flight {report['flight_time_s']:.1f} s, {report['landing_reason']}")
+
+
+def test_link_loss_holds_then_the_vehicles_own_failsafe_lands_it_and_the_flight_ends_landed(sitl: SitlVehicle, tmp_path: Path) -> None:
+    sitl.wait_ready(params={"FS_GCS_ENABLE": 5, "FS_GCS_TIMEOUT": 3})  # its GCS failsafe: land after 3 s of silence
+    run = Run(sitl_mission(sitl.uri, camera=False, safety={"link": {"hold_after_s": 0.5, "land_after_s": 2.0}}), tmp_path)
+    assert sitl.wait_for(lambda: airborne(sitl), 40.0), run.stderr_path.read_text()[-2000:]
+    time.sleep(1.0)
+    assert sitl.tap is not None
+    sitl.tap.cut()
+    cut_s = time.monotonic()
+    assert sitl.wait_for(lambda: not sitl.seen.armed, 30.0)  # down by itself: it heard nobody
+    landed_s = time.monotonic()
+    sitl.tap.restore()
+    code, stdout = run.finish(60.0)
+    assert code == 3, stdout
+    report = run.report()
+    assert report["landed"] and report["landing_reason"].startswith("link lost"), report["landing_reason"]
+    last_beat_s = max(s.time_s for s in sitl.tap.of_type("HEARTBEAT") if s.time_s < cut_s)
+    land_modes = [t for t, mode in sitl.seen.modes if mode == 9 and t > cut_s]
+    assert land_modes and 2.5 < land_modes[0] - last_beat_s < 5.0  # FS_GCS_TIMEOUT after the last heartbeat that got through
+    assert any("GCS" in text and "ailsafe" in text for text in sitl.texts()), sitl.texts()
+    events = run.events()
+    assert any(e.startswith("failsafe: link stale") for e in events) and any(e.startswith("failsafe: link lost") for e in events)
+    print(f"\nlink loss: {report['outcome']}, flight {report['flight_time_s']:.1f} s, vehicle landed "
+          f"{landed_s - cut_s:.1f} s after the cut; {report['landing_reason']}")
+
+
+def test_battery_reported_by_arducopter_lands_the_flight_early(sitl: SitlVehicle, tmp_path: Path) -> None:
+    sitl.wait_ready(params={"BATT_CAPACITY": 400})  # a 400 mAh pack: SITL's hover drains it at about 2 %/s
+    raw = sitl_mission(sitl.uri, camera=False, stages=[{"takeoff": {"height_m": 1.0}}, {"acquire_rope": {"timeout_s": 60}},
+                                                      "land", "inspect"])
+    raw["drone"]["battery"] = {"reserve_pct": 30, "critical_pct": 20}
+    run = Run(raw, tmp_path)
+    code, stdout = run.finish(90.0)
+    assert code == 3, stdout
+    report = run.report()
+    assert report["landed"] and report["landing_reason"].startswith("battery"), report["landing_reason"]
+    assert 20 < report["battery_at_landing_pct"] < 60
+    assert not sitl.seen.armed
+    print(f"\nbattery: {report['outcome']}, flight {report['flight_time_s']:.1f} s, {report['landing_reason']}, "
+          f"{report['battery_at_landing_pct']:.0f}% at landing")
