@@ -75,8 +75,8 @@ class CommandStep:
     _last_sent_s: float = field(default=0.0, init=False)
     _tries: int = field(default=0, init=False)
     """Sends in the current window (MAVLink's confirmation field counts re-transmissions of one request)."""
-    _not_ready: list[str] = field(default_factory=list, init=False)
     _waiting_since_s: float | None = field(default=None, init=False)
+    """When the vehicle first said it was not ready."""
 
     def run(self, link: StepLink, now_s: float) -> str:
         """Advance: send or re-send, and read the answer (sent at least once, whatever ``done_when`` says)."""
@@ -84,7 +84,7 @@ class CommandStep:
             return DONE
         ack = link.ack_since(self.command, self._window_s) if self._window_s is not None else None
         if ack is not None and ack.result == MAV_RESULT_ACCEPTED:
-            if self._not_ready and self._waiting_since_s is not None:
+            if self._waiting_since_s is not None:
                 link.notice(f"{self.label} accepted after {now_s - self._waiting_since_s:.0f} s of waiting for the vehicle")
             return DONE
         in_progress = ack is not None and ack.result == MAV_RESULT_IN_PROGRESS
@@ -103,12 +103,10 @@ class CommandStep:
         if not reason and now_s - ack.time_s < REASON_WAIT_S:
             return WAITING
         if self.retry_not_ready and says_not_ready(ack.result, reason):
-            said = reason or result_name(ack.result)
-            if said not in self._not_ready:
-                self._not_ready.append(said)
+            if self._waiting_since_s is None:  # said once; what the vehicle says on later refusals is in its own messages
+                self._waiting_since_s = ack.time_s
                 link.notice(f"{self.label} refused by the vehicle, not ready yet (retrying every "
-                            f"{NOT_READY_RETRY_S:g} s): {said}")
-            self._waiting_since_s = self._waiting_since_s if self._waiting_since_s is not None else ack.time_s
+                            f"{NOT_READY_RETRY_S:g} s): {reason or result_name(ack.result)}")
             if now_s - ack.time_s >= NOT_READY_RETRY_S:
                 self._send(link, now_s)
             return WAITING
@@ -121,10 +119,6 @@ class CommandStep:
         link.send_command(self.command, self.params, min(self._tries, 255))
         self._last_sent_s = now_s
         self._tries += 1
-
-    def not_ready_reasons(self) -> list[str]:
-        """What the vehicle said while it was not ready, in order (empty if it never said so)."""
-        return list(self._not_ready)
 
 
 @dataclass
