@@ -41,6 +41,7 @@ from plugins.mavlink.protocol import (  # noqa: E402
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_SET_MESSAGE_INTERVAL,
+    Takeover,
 )
 
 SET_POSITION_TARGET_LOCAL_NED = "SET_POSITION_TARGET_LOCAL_NED"
@@ -304,11 +305,11 @@ def test_a_mode_switch_from_a_second_link_is_noticed_within_a_second_and_ends_th
             pilot.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 5, 0, 0, 0, 0, 0)  # LOITER
             assert wait_until(lambda: "mode LOITER from the second link" in peer.events(), 1.0)
             switched_s = event_time_s(peer, "mode LOITER")
-            assert wait_until(lambda: drone.takeover == "LOITER", 1.0)
-            noticed_s = time.monotonic()
-            assert noticed_s - switched_s < 1.0
-            time.sleep(0.5)
-            assert [s for s in peer.record.setpoints if s.time_s > noticed_s + 0.1] == []
+            assert wait_until(lambda: drone.takeover is not None, 1.0)
+            told_s = time.monotonic()
+            assert told_s - switched_s < 1.0
+            assert drone.takeover == Takeover("LOITER", False, "the vehicle gave no reason: a pilot or another ground station")
+            assert [s for s in peer.record.setpoints if s.time_s > switched_s + 0.4] == []  # stopped at once
             assert ("the vehicle switched to LOITER by itself, not asked by ropescout "
                     "(the vehicle gave no reason: a pilot or another ground station)") in drone.messages()
 

@@ -42,6 +42,7 @@ from plugins.mavlink.protocol import (
     TELEMETRY_RATES_HZ,
     VELOCITY_YAW_RATE_TYPE_MASK,
     Autopilot,
+    Takeover,
 )
 from plugins.mavlink.state import Ack, VehicleState
 from plugins.mavlink.steps import DONE, WAITING, CommandStep, Step, StreamMode, WaitStep
@@ -72,6 +73,8 @@ PX4_STREAM_BEFORE_OFFBOARD_S = 1.0
 TAKEOFF_TIMEOUT_S = 30.0
 TAKEOVER_REASON_WINDOW_S = 2.0
 """A warning the vehicle sent this long before it changed mode by itself is taken as its reason."""
+TAKEOVER_REASON_WAIT_S = 0.5
+"""ArduPilot sends its reason ("Battery Failsafe") with or just after the heartbeat that shows the new mode."""
 
 
 def split_address(address: str, baud: int) -> tuple[str, int]:
@@ -110,7 +113,11 @@ class MavlinkDrone:
         """From the end of the adapter's take-off until disarmed: a mode it did not set is a takeover."""
         self._stream_on = False
         """From the end of the take-off until a landing is accepted: the setpoint stream runs."""
-        self._takeover: str | None = None
+        self._foreign_mode: int | None = None
+        """The mode of a takeover as soon as a heartbeat shows it: the setpoints stop at once."""
+        self._foreign_since_s = -math.inf
+        self._takeover: Takeover | None = None
+        """The takeover told to the executive, once the vehicle has had ``TAKEOVER_REASON_WAIT_S`` to say why."""
         self._refusal: str | None = None
         self._streaming_since_s: float | None = None
         self._streams_asked_s = -math.inf
@@ -153,7 +160,7 @@ class MavlinkDrone:
                 return
             self._refusal = None
             self._landing = False
-            self._takeover = None
+            self._foreign_mode, self._takeover = None, None
             self._state.mark_ground()
             self._start_procedure("take-off", self._takeoff_steps(self._autopilot))
 
@@ -214,8 +221,8 @@ class MavlinkDrone:
             return self._refusal
 
     @property
-    def takeover(self) -> str | None:
-        """The mode the vehicle is in when it is not the one the adapter set (a failsafe or a pilot), or None."""
+    def takeover(self) -> Takeover | None:
+        """Who has the vehicle when it is in a mode the adapter did not set (its failsafe, a pilot), or None."""
         with self._lock:
             return self._takeover
 
@@ -310,16 +317,22 @@ class MavlinkDrone:
         if mode in ours:
             if self._takeover is not None:
                 self._messages.put(f"the vehicle is back in {autopilot.mode_name(mode)}: ropescout has control again")
-                self._takeover = None
+            self._foreign_mode, self._takeover = None, None
+        elif mode != self._foreign_mode:
+            self._foreign_mode, self._foreign_since_s, self._takeover = mode, self._clock.now(), None
+            log.warning("vehicle switched to %s", autopilot.mode_name(mode))
+        self._settle_takeover(self._clock.now())
+
+    def _settle_takeover(self, now_s: float) -> None:
+        """Tell the executive of a takeover once the vehicle has had time to say why (call with the lock held)."""
+        if self._foreign_mode is None or self._takeover is not None or now_s - self._foreign_since_s < TAKEOVER_REASON_WAIT_S:
             return
-        name = autopilot.mode_name(mode)
-        if self._takeover == name:
-            return
-        self._takeover = name
-        said = self._state.warnings_since(self._clock.now() - TAKEOVER_REASON_WINDOW_S)
-        who = f"the vehicle said: {said}" if said else "the vehicle gave no reason: a pilot or another ground station"
-        self._messages.put(f"the vehicle switched to {name} by itself, not asked by ropescout ({who})")
-        log.warning("vehicle switched to %s (%s)", name, who)
+        assert self._autopilot is not None
+        said = self._state.warnings_since(self._foreign_since_s - TAKEOVER_REASON_WINDOW_S)
+        by = f"the vehicle said: {said}" if said else "the vehicle gave no reason: a pilot or another ground station"
+        name = self._autopilot.mode_name(self._foreign_mode)
+        self._takeover = Takeover(name, self._foreign_mode in self._autopilot.self_landing_modes, by)
+        self._messages.put(f"the vehicle switched to {name} by itself, not asked by ropescout ({by})")
 
     def _transmit(self) -> None:
         """One tick of the sender: heartbeat when due, missing streams, the current procedure step, the setpoint."""
@@ -328,6 +341,8 @@ class MavlinkDrone:
             self._send_heartbeat()
         if now_s - self._state.last_message_s < STREAM_REQUEST_PERIOD_S:  # only to a vehicle that is there
             self._request_missing_streams(now_s)
+        with self._lock:
+            self._settle_takeover(now_s)
         stream = self._advance_procedure(now_s)
         command = self._stream_command(stream)
         if command is None:
@@ -367,7 +382,7 @@ class MavlinkDrone:
         Setpoints go from the end of the take-off until a landing is accepted, and never in a mode the adapter
         did not set; during the take-off as its step says (PX4 wants them before OFFBOARD; ArduPilot gets none)."""
         with self._lock:
-            if self._takeover is not None or stream == "quiet":
+            if self._foreign_mode is not None or stream == "quiet":
                 return None
             if self._procedure_name != "take-off" and not self._stream_on:
                 return None

@@ -83,7 +83,8 @@ class Autopilot:
 
     ``control_mode`` is (param2, param3) of MAV_CMD_DO_SET_MODE with the custom-mode flag: ArduPilot's
     custom mode number, or PX4's (main mode, sub mode); ``control_custom_mode`` is the HEARTBEAT custom_mode
-    that shows it, ``land_custom_modes`` those its land command switches to.
+    that shows it, ``land_custom_modes`` those its land command switches to, ``self_landing_modes`` those
+    in which it comes down by itself (land, return).
     """
 
     name: str
@@ -97,17 +98,31 @@ class Autopilot:
     arm_before_mode: bool
     """PX4 wants setpoints streaming, then arming, then OFFBOARD; ArduPilot wants GUIDED, then arming."""
     mode_name: Callable[[int], str]
+    self_landing_modes: frozenset[int]
 
 
 ARDUPILOT = Autopilot(
     "ArduPilot", "GUIDED", (4.0, 0.0), 4, frozenset({9}), MAV_FRAME_BODY_OFFSET_NED,
     takeoff_by_command=True, arm_before_mode=False, mode_name=arducopter_mode_name,
+    self_landing_modes=frozenset({6, 9, 21, 27}),  # RTL, LAND, SMART_RTL, AUTO_RTL
 )
 PX4 = Autopilot(
     "PX4", "OFFBOARD", (6.0, 0.0), 6 << 16, frozenset({4 << 16 | 6 << 24}), MAV_FRAME_BODY_NED,
     takeoff_by_command=False, arm_before_mode=True, mode_name=px4_mode_name,
+    self_landing_modes=frozenset({4 << 16 | 5 << 24, 4 << 16 | 6 << 24, 4 << 16 | 9 << 24}),  # AUTO.RTL, .LAND, .PRECLAND
 )
 AUTOPILOTS = {MAV_AUTOPILOT_ARDUPILOTMEGA: ARDUPILOT, MAV_AUTOPILOT_PX4: PX4}
+
+
+@dataclass(frozen=True)
+class Takeover:
+    """The vehicle is in a mode the adapter did not set: its own failsafe, a pilot or another ground station took it."""
+
+    mode: str
+    lands: bool
+    """The mode brings the vehicle down by itself (a landing or a return)."""
+    by: str
+    """Who, in the vehicle's words where it gave some."""
 
 
 def result_name(result: int) -> str:
