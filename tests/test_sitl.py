@@ -99,6 +99,68 @@ def rate_hz(times_s: list[float]) -> float:
     return (len(times_s) - 1) / (times_s[-1] - times_s[0])
 
 
+PLACED = [(1, "rust", 4.0, 4.4), (2, "rouge", 8.0, 8.3), (3, "undersize", 6.0, 7.0)]
+"""The defects missions/demo.yaml places: rope, kind, from and to height (m)."""
+
+
+def test_demo_mission_against_a_just_started_arducopter_completes_finds_its_defects_and_streams_clean_setpoints(
+    sitl: SitlVehicle, tmp_path: Path,
+) -> None:
+    sitl.hand_over_early(boot_s=30.0)  # switched on just now: its EKF needs about 10 s more
+    raw = sitl_mission(sitl.uri, stages=[{"takeoff": {"height_m": 1.0, "timeout_s": 60}}, {"acquire_rope": {"standoff_cm": 25}},
+                                         {"track_up": {"standoff_cm": 25, "climb_m_s": 0.3}}, "land", "inspect"])
+    run = Run(raw, tmp_path)
+    code, stdout = run.finish(300.0)
+    report = run.report()
+    assert code == 0 and report["outcome"] == "complete", (stdout, report["landing_reason"], report["events"])
+    assert report["landed"] and report["coverage"]["fraction"] >= 0.95
+    found = {(rope["index"], d["kind"]): (d["from_m"], d["to_m"]) for rope in report["ropes"] for d in rope["defects"]}
+    for rope, kind, from_m, to_m in PLACED:
+        assert (rope, kind) in found, found
+        got_from_m, got_to_m = found[(rope, kind)]
+        assert got_from_m < to_m and got_to_m > from_m and abs(got_from_m - from_m) < 0.3 and abs(got_to_m - to_m) < 0.3
+    assert set(found) == {(rope, kind) for rope, kind, _f, _t in PLACED}, found  # nothing found where nothing was placed
+    assert report["ropes"][0]["verdict"] == "ok"
+
+    events = run.events()  # the vehicle's own words, then the retry that waited for it
+    refused = events.index("arming refused by the vehicle, not ready yet (retrying every 2 s): Arm: Need Position Estimate")
+    assert "vehicle: Arm: Need Position Estimate" in events[:refused + 1]
+    assert any(e.startswith("arming accepted after") for e in events[refused:])
+
+    assert sitl.tap is not None
+    takeoff_s = next(s.time_s for s in sitl.tap.of_type("COMMAND_LONG") if s.msg.command == 22)
+    setpoints = sitl.tap.of_type(SETPOINT)
+    times = [s.time_s for s in setpoints]
+    assert times[0] > takeoff_s + 1.0  # none before or during ArduPilot's own take-off
+    assert {(s.msg.coordinate_frame, s.msg.type_mask, s.msg.target_system) for s in setpoints} == {(9, 1479, 1)}
+    assert 19.0 <= rate_hz(times) <= 21.0 and max(b - a for a, b in zip(times, times[1:])) < 0.25
+    assert sitl.wait_for(lambda: not sitl.seen.armed, 10.0)  # its own account: it disarms once down
+    print(f"\ndemo: {report['outcome']}, flight {report['flight_time_s']:.1f} s, found "
+          + ", ".join(f"{kind} on rope {rope} at {a:.2f}-{b:.2f} m" for (rope, kind), (a, b) in sorted(found.items()))
+          + f"; setpoints {rate_hz(times):.2f} Hz over {times[-1] - times[0]:.0f} s, frame 9, mask 1479")
+
+
+def test_a_switch_to_land_from_a_second_ground_station_is_noticed_within_a_second_and_reported(
+    sitl: SitlVehicle, tmp_path: Path,
+) -> None:
+    sitl.wait_ready()
+    run = Run(sitl_mission(sitl.uri), tmp_path)
+    assert sitl.wait_for(lambda: airborne(sitl), 40.0), run.stderr_path.read_text()[-2000:]
+    time.sleep(2.0)
+    switched_s = sitl.set_mode("LAND")
+    code, stdout = run.finish(60.0)
+    assert code == 3, stdout
+    assert sitl.tap is not None
+    last_setpoint_s = max(s.time_s for s in sitl.tap.of_type(SETPOINT))
+    assert last_setpoint_s - switched_s < 1.0  # noticed: the adapter stopped streaming
+    report = run.report()
+    assert report["landed"] and "LAND" in report["landing_reason"] and "a pilot or another ground station" in report["landing_reason"]
+    assert any(e.startswith("the vehicle switched to LAND by itself, not asked by ropescout") for e in run.events())
+    assert sitl.wait_for(lambda: not sitl.seen.armed, 10.0)  # its own account: it disarms once down
+    print(f"\nmode change: {report['outcome']}, flight {report['flight_time_s']:.1f} s, setpoints stopped "
+          f"{last_setpoint_s - switched_s:.2f} s after the switch; {report['landing_reason']}")
+
+
 def test_sigterm_lands_the_vehicle_and_ends_the_flight_with_the_operators_stop(sitl: SitlVehicle, tmp_path: Path) -> None:
     sitl.wait_ready()
     run = Run(sitl_mission(sitl.uri, camera=False), tmp_path)
@@ -108,7 +170,7 @@ def test_sigterm_lands_the_vehicle_and_ends_the_flight_with_the_operators_stop(s
     assert code == 3, stdout
     report = run.report()
     assert report["landed"] and report["landing_reason"] == "operator stop (SIGTERM)"
-    assert not sitl.seen.armed and sitl.seen.altitude_m < 0.3  # the vehicle's own account, on the watch link
+    assert sitl.wait_for(lambda: not sitl.seen.armed, 10.0) and sitl.seen.altitude_m < 0.3  # its own account: down, disarmed
     assert sitl.seen.modes[-1][1] == 9  # it came down in LAND
     print(f"\nSIGTERM: {report['outcome']}, flight {report['flight_time_s']:.1f} s, {report['landing_reason']}")
 
@@ -149,6 +211,6 @@ def test_battery_reported_by_arducopter_lands_the_flight_early(sitl: SitlVehicle
     report = run.report()
     assert report["landed"] and report["landing_reason"].startswith("battery"), report["landing_reason"]
     assert 20 < report["battery_at_landing_pct"] < 60
-    assert not sitl.seen.armed
+    assert sitl.wait_for(lambda: not sitl.seen.armed, 10.0)  # its own account: it disarms once down
     print(f"\nbattery: {report['outcome']}, flight {report['flight_time_s']:.1f} s, {report['landing_reason']}, "
           f"{report['battery_at_landing_pct']:.0f}% at landing")
