@@ -13,8 +13,16 @@ from __future__ import annotations
 
 from mission import PROJECT, __version__, hookimpl
 from mission.clock import Clock, SimClock, WallClock
-from mission.drone import SETPOINT_TIMEOUT_S, Drone, DroneBackend
-from mission.flight.executive import EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, Flight, FlightResult, new_flight_dir
+from mission.drone import SETPOINT_TIMEOUT_S, CameraFactory, Drone, DroneBackend, FrameReader
+from mission.flight.executive import (
+    EXIT_COMPLETE,
+    EXIT_GROUNDED,
+    EXIT_INCOMPLETE,
+    EXIT_UNSAFE,
+    Flight,
+    FlightResult,
+    new_flight_dir,
+)
 from mission.flight.status import StatusView
 from mission.host.catalogue import plugin_catalogue
 from mission.host.manager import PluginError, drone_backends, load_plugins, stage_specs
@@ -48,9 +56,12 @@ from mission.types import (
     DefectKind,
     Frame,
     PerceptionResult,
+    Refusal,
     RopeDetection,
     RopeGeometry,
+    Takeover,
     Telemetry,
+    VehiclePose,
     position_class,
 )
 
@@ -58,10 +69,10 @@ __all__ = [
     # the package
     "PROJECT", "__version__", "hookimpl",
     # values that cross layers (SI units unless a name says otherwise)
-    "CameraIntrinsics", "Command", "DEFECT_KINDS", "Defect", "DefectKind", "Frame", "PerceptionResult",
-    "RopeDetection", "RopeGeometry", "Telemetry", "position_class",
-    # drones and clocks
-    "Clock", "Drone", "DroneBackend", "SETPOINT_TIMEOUT_S", "SimClock", "WallClock",
+    "CameraIntrinsics", "Command", "DEFECT_KINDS", "Defect", "DefectKind", "Frame", "PerceptionResult", "Refusal",
+    "RopeDetection", "RopeGeometry", "Takeover", "Telemetry", "VehiclePose", "position_class",
+    # drones, cameras and clocks
+    "CameraFactory", "Clock", "Drone", "DroneBackend", "FrameReader", "SETPOINT_TIMEOUT_S", "SimClock", "WallClock",
     # the mission file
     "BatterySettings", "Camera", "LoadedMission", "Mission", "MissionError", "Ropes", "Shaft", "Strict", "Takeoff", "load_mission",
     "load_mission_text",
@@ -69,7 +80,7 @@ __all__ = [
     "FlightBehaviour", "FlightContext", "HoldStandoff", "StageParams", "StageSpec", "TrackUpParams", "clip",
     "descent_time_s", "search_recovery",
     # flying a mission
-    "EXIT_COMPLETE", "EXIT_INCOMPLETE", "EXIT_UNSAFE", "Flight", "FlightResult", "StatusView", "new_flight_dir",
+    "EXIT_COMPLETE", "EXIT_GROUNDED", "EXIT_INCOMPLETE", "EXIT_UNSAFE", "Flight", "FlightResult", "StatusView", "new_flight_dir",
     # the plugin host
     "Pipeline", "PluginError", "drone_backends", "load_plugins", "pipeline_for_set", "plugin_catalogue",
     "stage_specs",

@@ -9,7 +9,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Callable, Protocol, runtime_checkable
 
-from mission.types import Frame, Telemetry
+import numpy as np
+
+from mission.types import Frame, Telemetry, VehiclePose
 
 if TYPE_CHECKING:
     from mission.clock import Clock
@@ -61,3 +63,20 @@ class DroneBackend:
     make: "Callable[[Mission, Clock], Drone]"
     simulated: bool = False
     prepare: "Callable[[Mission], Mission] | None" = None
+
+
+class FrameReader(Protocol):
+    """A camera a backend reads on its own thread: ``read()`` blocks until the next image (HxWx3 uint8 BGR) or
+    returns None if none came within the reader's own short timeout; ``close()`` releases it."""
+
+    def read(self) -> np.ndarray | None:
+        """The next BGR image, or None."""
+
+    def close(self) -> None:
+        """Release the camera."""
+
+
+CameraFactory = Callable[[str, "Mission", "Clock", Callable[[], "VehiclePose | None"]], FrameReader]
+"""A camera source for a URI scheme (``ropescout_camera_sources``): ``factory(uri, mission, clock, pose)`` opens
+``uri``; ``pose()`` is the drone's latest own estimate of where it is (None before it has one), for a
+source that renders a simulated view (``sim://``). Raising ``ConnectionError`` says the camera cannot open."""

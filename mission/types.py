@@ -56,6 +56,42 @@ class Frame:
 
 
 @dataclass(frozen=True)
+class Takeover:
+    """The drone is in a flight mode the executive did not ask for: its autopilot's own failsafe, a pilot's mode
+    switch or another ground station took control. ``lands``: the mode brings it down by itself (a landing or a
+    return); ``by``: who, in the drone's words where it gave some."""
+
+    mode: str
+    lands: bool
+    by: str
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """The drone refuses what it was asked (``what``: "take-off"), in its own words. ``final``: it has given up;
+    otherwise it is not ready yet (its estimator or GPS still starting) and keeps trying."""
+
+    what: str
+    reason: str
+    final: bool
+
+
+@dataclass(frozen=True)
+class VehiclePose:
+    """Where the drone's own estimator says it is: north, east, down in its local frame (m) and its attitude
+    (rad), at ``time_s``; ``flying`` as the drone says. What a camera source renders a simulated view from."""
+
+    time_s: float
+    north_m: float
+    east_m: float
+    down_m: float
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    flying: bool
+
+
+@dataclass(frozen=True)
 class Telemetry:
     """What the drone reports of itself: estimates, not truth."""
 
@@ -73,6 +109,10 @@ class Telemetry:
     link_age_s: float
     crashed: bool = False
     range_forward_m: float | None = None
+    takeover: Takeover | None = None
+    """Set while the drone is in a mode the executive did not ask for (real autopilots only)."""
+    refusal: Refusal | None = None
+    """Set while the drone refuses the last take-off (until the next is asked for)."""
 
 
 @dataclass(frozen=True)

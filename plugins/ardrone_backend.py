@@ -14,6 +14,7 @@ them (pitch = -forward / full stick), open loop: the stick sets a tilt, not a sp
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import select
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from mission import hookimpl
-from mission.api import Clock, Command, DroneBackend, Frame, Mission, Telemetry
+from mission.api import Clock, Command, DroneBackend, Frame, Mission, Refusal, Telemetry
 from plugins.real_drone import (
     LinkThreads,
     SetpointWatchdog,
@@ -340,9 +341,10 @@ class ARDroneDrone:
         self._setpoint.set(full)
 
     def telemetry(self) -> Telemetry:
-        """The latest navdata as telemetry; ``link_age_s`` is the time since the last packet."""
+        """The latest navdata as telemetry; ``link_age_s`` is the time since the last packet; a refused take-off."""
         with self._lock:
-            return telemetry_from(self._navdata, self._heard_s, self._clock.now())
+            refusal = Refusal("take-off", self._refusal, final=True) if self._refusal else None
+            return dataclasses.replace(telemetry_from(self._navdata, self._heard_s, self._clock.now()), refusal=refusal)
 
     def messages(self) -> list[str]:
         """Nothing: this backend passes on no messages of the vehicle's own."""

@@ -14,25 +14,27 @@ import threading
 import time
 from dataclasses import dataclass
 from types import ModuleType
-from typing import Callable, Protocol
+from collections.abc import Mapping
+from typing import Callable
 
 import cv2
 import numpy as np
 
 from mission.api import (
     SETPOINT_TIMEOUT_S,
+    CameraFactory,
     CameraIntrinsics,
     Clock,
     Command,
     Frame,
+    FrameReader,
     Mission,
+    VehiclePose,
 )
 
 log = logging.getLogger("ropescout.drones")
 
 HOLD = Command()
-MAX_YAW_RATE_RAD_S = math.radians(100.0)
-"""Yaw rate limit of every real backend (the simulator's too)."""
 
 
 def import_extra(module: str, backend: str, extra: str) -> ModuleType:
@@ -188,16 +190,6 @@ def rgb_to_bgr(image_rgb: np.ndarray) -> np.ndarray:
 NO_FRAME_BACKOFF_S = 0.05
 
 
-class FrameReader(Protocol):
-    """A video decoder: ``read()`` gives the next BGR image, or None if none came within its own short timeout."""
-
-    def read(self) -> np.ndarray | None:
-        """The next BGR image, or None."""
-
-    def close(self) -> None:
-        """Release the decoder."""
-
-
 @dataclass
 class _Latest:
     frame: Frame | None = None
@@ -284,6 +276,19 @@ class LinkThreads:
         self.rx.stop()
         if self.camera is not None:
             self.camera.close()
+
+
+def open_camera(
+    source: str, mission: Mission, clock: Clock, name: str, cameras: Mapping[str, CameraFactory],
+    pose: Callable[[], VehiclePose | None],
+) -> ThreadedCamera:
+    """The camera at ``source`` on a thread named ``name``: the installed camera source for its URI scheme
+    (``sim://``: the simulator's shaft from ``pose``), else OpenCV's VideoCapture."""
+    scheme, sep, _rest = source.partition("://")
+    factory = cameras.get(scheme) if sep else None
+    if factory is None:
+        return opencv_camera(source, mission, clock, name)
+    return ThreadedCamera(name, lambda: factory(source, mission, clock, pose), mission, clock)
 
 
 def opencv_camera(source: str, mission: Mission, clock: Clock, name: str) -> ThreadedCamera:

@@ -14,6 +14,7 @@ when djitellopy is installed (its RGB frames are converted to BGR).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import select
@@ -27,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from mission import hookimpl
-from mission.api import Clock, Command, DroneBackend, Frame, Mission, Telemetry
+from mission.api import Clock, Command, DroneBackend, Frame, Mission, Refusal, Telemetry
 from plugins.real_drone import (
     LinkThreads,
     OpenCVReader,
@@ -279,9 +280,10 @@ class TelloDrone:
             self._setpoint.set(Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s))
 
     def telemetry(self) -> Telemetry:
-        """The latest state; ``link_age_s`` is the time since the Tello was last heard."""
+        """The latest state; ``link_age_s`` is the time since the Tello was last heard; a refused take-off in its words."""
         with self._lock:
-            return self._state.telemetry(self._clock.now())
+            refusal = Refusal("take-off", self._refusal, final=True) if self._refusal else None
+            return dataclasses.replace(self._state.telemetry(self._clock.now()), refusal=refusal)
 
     def messages(self) -> list[str]:
         """Nothing: this backend passes on no messages of the vehicle's own."""

@@ -41,7 +41,7 @@ def test_plugins_json_lists_the_built_in_sets_with_their_hooks(capsys):
     listing = {entry["name"]: entry for entry in json.loads(capsys.readouterr().out)}
     assert {"ropescout_recognise_ropes", "ropescout_estimate_distance", "ropescout_detect_defects"} <= set(listing["paper"]["hooks"])
     assert listing["sim"]["hooks"] == [
-        "ropescout_cli_commands", "ropescout_drone_backends", "ropescout_flight_plugins", "ropescout_options_model"
+        "ropescout_camera_sources", "ropescout_cli_commands", "ropescout_drone_backends", "ropescout_flight_plugins", "ropescout_options_model"
     ]
     assert listing["builtin"]["hooks"] == ["ropescout_tree_stages"]
 

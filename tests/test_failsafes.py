@@ -26,7 +26,7 @@ from mission.state.pose import PoseEstimate
 from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
 from mission.flight.perception import GuardedPerception, PerceptionStep
-from mission.types import CameraIntrinsics, Frame, RopeDetection, Telemetry
+from mission.types import CameraIntrinsics, Frame, Refusal, RopeDetection, Takeover, Telemetry
 from mission.host.catalogue import plugin_catalogue
 from tree_harness import PM, STAGES, Harness, flying
 
@@ -34,12 +34,62 @@ def test_the_failsafes_run_in_the_documented_order() -> None:
     h = Harness()
     flight = [child.name for child in h.node("Flight").children]
     fly = [child.name for child in h.node("Fly").children]
-    assert flight == ["Crash", "Operator stop", "Battery critical", "Link lost", "Return", "Fly", "Abort and land"]
-    assert fly == ["Link stale", "Cage", "Stages"]
+    assert flight == ["Crash", "Taken over, down", "Operator stop", "Battery critical", "Link lost", "Return", "Fly",
+                      "Abort and land"]
+    assert fly == ["Taken over", "Link stale", "Cage", "Stages"]
     labels = [line.split("── ")[1] for line in (compiler.__doc__ or "").splitlines() if "── " in line]
     documented = [label.split(" ->")[0].split(" [")[0].strip() for label in labels]
-    assert documented == ["Flight", "Crashed", "Operator stop", "Battery critical", "Link lost", "Return required", "Fly",
-                          "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
+    assert documented == ["Flight", "Crashed", "Taken over, down", "Operator stop", "Battery critical", "Link lost",
+                          "Return required", "Fly", "Taken over", "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
+
+
+PILOT = Takeover("LOITER", lands=False, by="the vehicle gave no reason: a pilot or another ground station")
+
+
+def test_a_drone_a_pilot_took_is_left_alone_the_mission_resumes_when_it_is_back_and_ends_when_it_is_down() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    sent = len(h.drone.commands)
+    h.ticks(1.0, replace(flying(3.0), takeover=PILOT))
+    assert h.node("Hands off").status == Status.RUNNING and h.node("Track up").status == Status.RUNNING  # paused
+    assert len(h.drone.commands) == sent  # nothing asked of a drone someone else flies
+    h.ticks(0.5, flying(3.0))  # back in the executive's mode
+    assert h.node("Taken over").status == Status.FAILURE and h.node("Track up").status == Status.RUNNING
+    assert h.events.count("take-off") == 1 and len(h.drone.commands) > sent
+    h.ticks(1.0, replace(flying(3.0), takeover=PILOT))
+    on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0, takeover=PILOT)
+    h.ticks(0.2, on_ground)  # the pilot landed it
+    assert h.node("Flight over").status == Status.SUCCESS
+    assert h.ctx.state.landing_reason == ("the vehicle took control: LOITER, not asked by ropescout (the vehicle gave no "
+                                          "reason: a pilot or another ground station), and it is down")
+
+
+def test_a_drone_that_switches_to_a_landing_mode_of_its_own_is_landed_and_the_report_says_who() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    failsafe = Takeover("LAND", lands=True, by="the vehicle said: Battery 1 is low 10.45V; Battery Failsafe")
+    h.ticks(0.2, replace(flying(3.0), takeover=failsafe))
+    assert h.node("Land as taken over").status == Status.RUNNING and h.last("land") == ("land",)
+    h.ticks(0.2, flying(2.5))  # the land ropescout sent is accepted: LAND is its own mode now
+    assert h.node("Land as taken over").status == Status.RUNNING  # still landing: the failsafe stays fired
+    assert h.ctx.state.landing_reason == ("the vehicle took control: LAND, not asked by ropescout (the vehicle said: "
+                                          "Battery 1 is low 10.45V; Battery Failsafe)")
+
+
+def test_a_take_off_refused_for_good_fails_at_once_and_one_not_ready_yet_is_waited_for() -> None:
+    h = Harness()
+    on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0)
+    h.tick(on_ground)
+    waiting = replace(on_ground, refusal=Refusal("take-off", "Arm: Need Position Estimate", final=False))
+    h.ticks(2.0, waiting)
+    assert h.node("Take off").status == Status.RUNNING
+    assert h.node("Take off").feedback_message == "waiting for the drone: Arm: Need Position Estimate"
+    refused = replace(on_ground, refusal=Refusal("take-off", "arming refused (failed): PreArm: Compass not calibrated", True))
+    h.tick(refused)
+    h.ticks(0.2, on_ground)
+    assert h.node("Flight over").status == Status.SUCCESS
+    assert h.ctx.state.landing_reason == "Take off: refused by the drone: arming refused (failed): PreArm: Compass not calibrated"
+    assert not h.ctx.state.left_ground
 
 
 def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was() -> None:

@@ -31,6 +31,7 @@ from mission.drone import SETPOINT_TIMEOUT_S, Drone  # noqa: E402
 from mission.flight.executive import Flight, FlightResult  # noqa: E402
 from mission.record.jsonio import read_jsonl  # noqa: E402
 from mission.load.mission_file import Mission  # noqa: E402
+from mission.types import Refusal, Takeover  # noqa: E402
 from mission.host.manager import drone_backends, load_plugins  # noqa: E402
 from peers.mavlink_vehicle import LoopbackVehicle  # noqa: E402
 from peers.polling import poll_through_cut, wait_until  # noqa: E402
@@ -41,7 +42,6 @@ from plugins.mavlink.protocol import (  # noqa: E402
     MAV_CMD_NAV_LAND,
     MAV_CMD_NAV_TAKEOFF,
     MAV_CMD_SET_MESSAGE_INTERVAL,
-    Takeover,
 )
 
 SET_POSITION_TARGET_LOCAL_NED = "SET_POSITION_TARGET_LOCAL_NED"
@@ -183,6 +183,89 @@ def test_link_cut_mid_flight_ends_in_hold_then_land_not_a_hang(tmp_path: Path) -
     assert len(ticks) > 30 * 3
 
 
+def report_events(result: FlightResult) -> list[str]:
+    return [event["what"] for event in result.report["events"]]
+
+
+def test_a_take_off_the_vehicle_refuses_for_good_ends_grounded_at_once_in_its_words(tmp_path: Path) -> None:
+    port = free_udp_port()
+    peer = LoopbackVehicle(port, deny_arming="PreArm: Compass not calibrated").start()
+    raw = mission_dict(port, stages=[stage("takeoff", height_m=1.0, timeout_s=20), stage("acquire_rope"), stage("land"), stage("inspect")])
+    started_s = time.monotonic()
+    try:
+        result = fly(raw, tmp_path)
+    finally:
+        peer.close()
+    assert time.monotonic() - started_s < 10.0  # not the take-off stage's 20 s
+    summary = result.summary
+    assert (summary.outcome, result.exit_code, summary.landed) == ("grounded", 5, True)
+    reason = "take-off failed: arming refused by the vehicle (failed): PreArm: Compass not calibrated"
+    assert summary.landing_reason == f"Take off: refused by the drone: {reason}"
+    assert result.report["landing_reason"] == summary.landing_reason
+    assert json.loads((result.flight_dir / "flight.json").read_text())["outcome"] == "grounded"
+    events = report_events(result)
+    assert "vehicle: PreArm: Compass not calibrated" in events and reason in events
+
+
+def test_a_vehicle_that_never_gets_ready_ends_grounded_when_the_take_off_stage_gives_up(tmp_path: Path) -> None:
+    port = free_udp_port()
+    peer = LoopbackVehicle(port, ekf_ready_s=1000.0).start()
+    raw = mission_dict(port, stages=[stage("takeoff", height_m=1.0, timeout_s=5), stage("land"), stage("inspect")])
+    try:
+        result = fly(raw, tmp_path)
+    finally:
+        peer.close()
+    summary = result.summary
+    assert (summary.outcome, result.exit_code) == ("grounded", 5)
+    assert summary.landing_reason == ("Take off: not airborne within 5 s; the drone says it is not ready: "
+                                      "Arm: Need Position Estimate")
+    refusals = [e for e in peer.events() if e == "arming refused: Arm: Need Position Estimate"]
+    assert len(refusals) >= 2  # asked again while the stage waited (every 2 s)
+    assert peer.record.setpoints == []
+    assert "arming refused by the vehicle, not ready yet (retrying every 2 s): Arm: Need Position Estimate" in report_events(result)
+
+
+def test_a_pilot_takeover_pauses_the_mission_hands_off_and_a_landing_mode_lands_it_as_reported(tmp_path: Path) -> None:
+    port, second_port = free_udp_port(), free_udp_port()
+    peer = LoopbackVehicle(port, second_link_port=second_port).start()
+    stages = [stage("takeoff", height_m=1.0), stage("acquire_rope", timeout_s=60), stage("land"), stage("inspect")]
+    raw = mission_dict(port, stages=stages)
+    switched: dict[str, float] = {}
+
+    def pilot() -> None:
+        link = mavutil.mavlink_connection(f"udpout:127.0.0.1:{second_port}", source_system=254, source_component=190)
+        try:
+            if not wait_until(lambda: peer.body.height_m > 0.9 and len(peer.record.setpoints) > 10, 15.0):
+                return
+            for mode, name, after_s in ((5, "LOITER", 1.5), (4, "GUIDED", 1.5), (9, "LAND", 0.0)):
+                link.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, mode, 0, 0, 0, 0, 0)
+                switched[name] = time.monotonic()
+                time.sleep(after_s)
+        finally:
+            link.close()
+
+    try:
+        result = fly(raw, tmp_path, during=pilot)
+    finally:
+        peer.close()
+    assert set(switched) == {"LOITER", "GUIDED", "LAND"}
+    summary = result.summary
+    assert (summary.outcome, result.exit_code, summary.landed) == ("incomplete", 3, True)
+    assert summary.landing_reason == ("the vehicle took control: LAND, not asked by ropescout "
+                                      "(the vehicle gave no reason: a pilot or another ground station)")
+    events = report_events(result)
+    loiter = events.index("failsafe: the vehicle took control: LOITER, not asked by ropescout (the vehicle gave no "
+                          "reason: a pilot or another ground station); hands off")
+    assert events[loiter + 1] == "the vehicle is back in GUIDED: ropescout has control again"
+    assert events[loiter + 2].startswith("failsafe over: the vehicle taken over, after ")
+    assert events[loiter + 2].endswith(" s; the mission resumes")
+    setpoints = [s.time_s for s in peer.record.setpoints]
+    assert not [t for t in setpoints if switched["LOITER"] + 0.5 < t < switched["GUIDED"]]  # hands off while taken
+    assert [t for t in setpoints if switched["GUIDED"] + 0.5 < t < switched["LAND"]]  # the mission flew again
+    assert not [t for t in setpoints if t > switched["LAND"] + 0.5]
+    assert peer.events()[-1] == "landed and disarmed"
+
+
 # ---------------------------------------------------------------------------------------- the adapter
 
 
@@ -270,7 +353,8 @@ def test_streams_are_asked_for_at_the_first_heartbeat_of_a_vehicle_silent_until_
     with connected() as (peer, drone):  # the peer's ArduPilot default: heartbeats only, until asked
         connected_s = time.monotonic()
         asked = [(t, int(p[0]), p[1]) for t, command, p in peer.record.commands if command == MAV_CMD_SET_MESSAGE_INTERVAL]
-        assert asked and asked[0][0] - started_s < 0.5  # the peer sent its first heartbeat as it started
+        first_asked_s = asked[0][0]
+        assert any(0 <= first_asked_s - beat_s < 0.3 for beat_s in peer.record.heartbeats_sent)  # at a heartbeat
         intervals_us = {message_id: interval_us for _t, message_id, interval_us in asked}
         assert intervals_us[32] == pytest.approx(5e4) and intervals_us[30] == pytest.approx(5e4)  # position, attitude 20 Hz
         assert intervals_us[1] == pytest.approx(5e5) and intervals_us[0] == pytest.approx(2.5e5)  # SYS_STATUS, HEARTBEAT

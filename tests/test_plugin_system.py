@@ -36,7 +36,7 @@ BUILTIN_PLUGINS = {
     "builtin": ["ropescout_tree_stages"],
     "paper": ["ropescout_cli_commands", "ropescout_detect_defects", "ropescout_estimate_distance", "ropescout_measure_diameter",
               "ropescout_options_model", "ropescout_recognise_ropes"],
-    "sim": ["ropescout_cli_commands", "ropescout_drone_backends", "ropescout_flight_plugins", "ropescout_options_model"],
+    "sim": ["ropescout_camera_sources", "ropescout_cli_commands", "ropescout_drone_backends", "ropescout_flight_plugins", "ropescout_options_model"],
 }
 
 HOVER_PLUGIN = '''
@@ -277,7 +277,7 @@ def test_a_traced_hook_that_raises_says_so() -> None:
     lines: list[str] = []
     trace_hook_calls(pm, lines.append)
     with pytest.raises(ValueError):
-        pm.hook.ropescout_drone_backends()
+        pm.hook.ropescout_drone_backends(cameras={})
     assert lines[-1].startswith("ropescout_drone_backends [") and "failing" in lines[-1] and lines[-1].endswith("ms raised ValueError")
 
 

@@ -82,6 +82,8 @@ class Harness:
             perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
             self.ctx.state.rope_sighted(self.clock.now())
         telemetry = replace(telemetry, time_s=self.clock.now())
+        if telemetry.flying:
+            self.ctx.state.lifted_off()
         self.ctx.pose.integrate_telemetry(telemetry)
         self.bb.set(BLACKBOARD_TELEMETRY, telemetry)
         self.bb.set(BLACKBOARD_PERCEPTION, perception)

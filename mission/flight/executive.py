@@ -55,8 +55,9 @@ from mission.tree.context import (
 from mission.tree.post_flight_nodes import close_flight_record
 from mission.types import Command, PerceptionResult, Telemetry
 
-EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE = 0, 3, 4
-OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE}
+EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, EXIT_GROUNDED = 0, 3, 4, 5
+OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE,
+                      "grounded": EXIT_GROUNDED}
 OVERRUN_ALLOWANCE_S = 300.0
 """The executive stops a flight that is still airborne this long after its budget ran out."""
 
@@ -270,6 +271,8 @@ class Flight:
         self.drain.add(telemetry.time_s, telemetry.battery_fraction)
         self.ctx.pose.integrate_telemetry(telemetry)
         self.ctx.state.reached(telemetry.height_m)
+        if telemetry.flying:
+            self.ctx.state.lifted_off()
         self._perceive_new_frame(telemetry)
         self.blackboard.set(BLACKBOARD_TELEMETRY, telemetry)
         self.blackboard.set(BLACKBOARD_PERCEPTION, self.perception)

@@ -24,7 +24,9 @@ from mission import PROJECT
 if TYPE_CHECKING:
     from pydantic import BaseModel
 
-    from mission.drone import Drone, DroneBackend
+    from collections.abc import Mapping
+
+    from mission.drone import CameraFactory, Drone, DroneBackend
     from mission.subcommands import CliCommand
     from mission.stages import StageSpec
     from mission.types import Defect, Frame, RopeDetection, RopeGeometry, Telemetry
@@ -70,8 +72,16 @@ def ropescout_detect_defects(
 
 
 @hookspec
-def ropescout_drone_backends() -> "dict[str, DroneBackend]":
-    """Drone backends by name, as ``mission.drone.DroneBackend(make, simulated)``; a name two plugins offer is an error."""
+def ropescout_drone_backends(cameras: "Mapping[str, CameraFactory]") -> "dict[str, DroneBackend]":
+    """Drone backends by name, as ``mission.api.DroneBackend(make, simulated, prepare)``; a name two plugins offer
+    is an error. ``cameras`` are the installed camera sources by URI scheme (``ropescout_camera_sources``), for a
+    backend whose camera is a URI: open a URI whose scheme is there with its factory."""
+
+
+@hookspec
+def ropescout_camera_sources() -> "dict[str, CameraFactory]":
+    """Camera sources by URI scheme (``"sim"`` opens ``sim://...``), as ``mission.api.CameraFactory``; a scheme two
+    plugins offer is an error. The simulator offers ``sim``: its shaft rendered from the pose the drone reports."""
 
 
 @hookspec

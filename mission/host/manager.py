@@ -28,7 +28,7 @@ import pluggy
 from mission import PROJECT, __version__
 from mission.host import hookspecs
 from mission.tree import builtin_stages
-from mission.drone import Drone, DroneBackend
+from mission.drone import CameraFactory, Drone, DroneBackend
 from mission.stages import StageParams, StageSpec
 
 LOAD_ENV = "ROPESCOUT_LOAD_PLUGINS"
@@ -195,11 +195,23 @@ def _contributions(pm: pluggy.PluginManager, hook_name: str, **kwargs: Any) -> l
     return [(name, answer) for name in plugin_names(pm, hook_name) for answer in _only(pm, hook_name, name)(**kwargs)]
 
 
+def camera_sources(pm: pluggy.PluginManager) -> dict[str, CameraFactory]:
+    """Every installed camera source, by URI scheme; two plugins offering one scheme is a ``PluginError``."""
+    sources: dict[str, CameraFactory] = {}
+    owners: dict[str, str] = {}
+    for plugin, provided in _contributions(pm, "ropescout_camera_sources"):
+        for scheme, factory in (provided or {}).items():
+            _claim(owners, "camera source", scheme, plugin)
+            sources[scheme] = factory
+    return sources
+
+
 def drone_backends(pm: pluggy.PluginManager) -> dict[str, DroneBackend]:
-    """Every installed drone backend, by name; two plugins offering one name is a ``PluginError``."""
+    """Every installed drone backend, by name; two plugins offering one name is a ``PluginError``. The backends
+    are handed the installed camera sources."""
     backends: dict[str, DroneBackend] = {}
     owners: dict[str, str] = {}
-    for plugin, provided in _contributions(pm, "ropescout_drone_backends"):
+    for plugin, provided in _contributions(pm, "ropescout_drone_backends", cameras=camera_sources(pm)):
         for name, backend in (provided or {}).items():
             _claim(owners, "drone backend", name, plugin)
             backends[name] = backend

@@ -9,7 +9,8 @@ from typing import Any
 
 KIND_COLOURS = {"rust": "#c0571b", "rouge": "#c2185b", "undersize": "#1f6fd1", "broken_wire": "#7b1fa2"}
 OTHER_KIND_COLOUR = "#555555"
-OUTCOME_TEXT = {"complete": "Inspection complete", "incomplete": "Inspection incomplete", "unsafe": "Flight unsafe"}
+OUTCOME_TEXT = {"complete": "Inspection complete", "incomplete": "Inspection incomplete", "unsafe": "Flight unsafe",
+                "grounded": "Did not take off"}
 VERDICT_CLASS = {"ok": "ok", "replace": "replace", "not inspected": "none"}
 
 STRIP_HEIGHT_PX = 460
@@ -31,6 +32,7 @@ body { font-family: system-ui, -apple-system, "Segoe UI", Roboto, sans-serif; ma
 .outcome-complete { background: #dff3e3; color: #1b6b2f; }
 .outcome-incomplete { background: #fff1d6; color: #8a5a00; }
 .outcome-unsafe { background: #fbe0e0; color: #a11; }
+.outcome-grounded { background: #e8e8ee; color: #334; }
 .facts td { padding: .1rem 1.2rem .1rem 0; }
 .coverage { font-size: 1.4rem; margin: 1rem 0; }
 .verdict { font-weight: 700; padding: .1rem .5rem; border-radius: .3rem; }

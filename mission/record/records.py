@@ -36,7 +36,7 @@ class FlightSummary:
     """How a flight ended: what ``flight.json`` holds and the report's header repeats."""
 
     mission: str
-    outcome: str  # "complete" | "incomplete" | "unsafe"
+    outcome: str  # "complete" | "incomplete" | "unsafe" | "grounded"
     landed: bool
     flight_time_s: float
     battery_at_landing_pct: float

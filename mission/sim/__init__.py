@@ -2,19 +2,20 @@
 
 ``scene`` places the shaft, ropes and defects; ``render`` draws the camera's view and its exact labels;
 ``dynamics`` and ``battery`` are the flight model; ``faults`` schedules the faults a mission injects;
-``drone.SimDrone`` puts them behind the ``Drone`` interface; ``truth.SimTruth`` is the separate channel that
-only tests and evaluation read.
+``drone.SimDrone`` puts them behind the ``Drone`` interface; ``camera.ShaftCamera`` is the shaft as the camera of
+a real autopilot (``sim://``); ``truth.SimTruth`` is the separate channel that only tests and evaluation read.
 
 A plugin registered through the entry point ``sim`` like any third-party one, importing only ``mission.api``:
-it offers the ``sim`` drone backend (which prepares the missions it flies: ``sim.randomise``), the model of the
-mission's ``sim`` section, the hook wrapper that injects plugin faults into a simulated flight, and the
+it offers the ``sim`` drone backend (which prepares the missions it flies: ``sim.randomise``), the ``sim://``
+camera source (the shaft rendered from the pose a real autopilot reports), the model of the mission's ``sim`` section, the hook wrapper that injects plugin faults into a simulated flight, and the
 ``dataset`` and ``campaign`` commands.
 """
 
 from __future__ import annotations
 
 from mission import hookimpl
-from mission.api import CliCommand, DroneBackend, Mission
+from mission.api import CameraFactory, CliCommand, DroneBackend, Mission
+from mission.sim.camera import open_shaft_camera
 from mission.sim.campaign import CAMPAIGN_COMMAND
 from mission.sim.dataset import DATASET_COMMAND, write_dataset
 from mission.sim.drone import SimDrone
@@ -48,6 +49,12 @@ def prepare_mission(mission: Mission) -> Mission:
         takeoff = mission.building.takeoff.model_copy(update={"offset_m": offset_m, "distance_m": distance_m})
         mission = mission.model_copy(update={"building": mission.building.model_copy(update={"takeoff": takeoff})})
     return randomised(mission, sim) if sim.randomise else mission
+
+
+@hookimpl
+def ropescout_camera_sources() -> dict[str, CameraFactory]:
+    """``sim://``: the mission's simulated shaft, seen from the pose a real autopilot reports (e.g. ArduPilot SITL)."""
+    return {"sim": open_shaft_camera}
 
 
 @hookimpl

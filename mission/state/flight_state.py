@@ -1,6 +1,7 @@
 """The facts of one flight that the failsafes, the stages and the report share, changed only by named transitions.
 
-Each fact has one writer: the executive says when the rope was sighted and when the operator asked to stop;
+Each fact has one writer: the executive says when the rope was sighted, when the drone was first seen flying
+and when the operator asked to stop;
 the take-off stage says when it took off; a failsafe or landing behaviour says why the drone is coming
 down (the first reason given is the one the report keeps); the stages say when they all succeeded. Everyone
 else only reads.
@@ -19,6 +20,8 @@ class FlightState:
     """What has happened so far in the flight. Read the fields; change them through the methods."""
 
     takeoff_time_s: float | None = None
+    left_ground: bool = False
+    """The drone has been seen flying: a flight that never left the ground ends ``grounded``."""
     rope_last_seen_s: float | None = None
     landing_reason: str | None = None
     """Why the drone came down: the first reason any failsafe or landing stage gave."""
@@ -31,6 +34,10 @@ class FlightState:
         """The take-off was commanded at ``time_s``; flight time counts from the first one."""
         if self.takeoff_time_s is None:
             self.takeoff_time_s = time_s
+
+    def lifted_off(self) -> None:
+        """The drone reported itself flying."""
+        self.left_ground = True
 
     def rope_sighted(self, time_s: float) -> None:
         """Perception had the rope in sight on a frame at ``time_s``."""
@@ -60,9 +67,15 @@ class FlightState:
 
     def summary(self, mission_name: str, telemetry: Telemetry, now_s: float) -> FlightSummary:
         """How the flight ended: complete when the stages finished and the drone is down, incomplete when it came
-        down early, unsafe when it is not down (still flying, or crashed)."""
+        down early, unsafe when it is not down (still flying, or crashed), grounded when it never left the ground
+        (the drone refused the take-off, or was not airborne in the take-off stage's time)."""
         landed = not telemetry.flying and not telemetry.crashed
-        outcome = "unsafe" if not landed else "complete" if self.mission_complete else "incomplete"
+        if not landed:
+            outcome = "unsafe"
+        elif not self.left_ground:
+            outcome = "grounded"
+        else:
+            outcome = "complete" if self.mission_complete else "incomplete"
         return FlightSummary(
             mission=mission_name,
             outcome=outcome,

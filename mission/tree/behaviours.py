@@ -81,7 +81,8 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
 
 
 class TakeOff(FlightBehaviour):
-    """Arm and climb to the hover height. Fails if the drone is not flying within the timeout."""
+    """Arm and climb to the hover height. Fails at once if the drone refuses for good, and if it is not flying
+    within the timeout (a drone that says it is not ready yet is waited for until then)."""
 
     def __init__(self, name: str, ctx: FlightContext, height_m: float, timeout_s: float) -> None:
         super().__init__(name, ctx)
@@ -101,15 +102,20 @@ class TakeOff(FlightBehaviour):
         if t.flying and t.height_m >= 0.9 * self.height_m:
             self.feedback_message = f"at {t.height_m:.2f} m"
             return Status.SUCCESS
+        refusal = t.refusal if self._asked else None  # a refusal of an earlier take-off is not this one's
+        if refusal is not None and refusal.final:
+            self.feedback_message = f"refused by the drone: {refusal.reason}"
+            return Status.FAILURE
         if not self._asked:
             self.command(Command.takeoff())
             self._asked = True
         elif t.flying and t.height_m < self.height_m:
             self.command(Command(down_m_s=-0.4))
         if self.ctx.clock.now() - self._start_s > self.timeout_s:
-            self.feedback_message = "not airborne in time"
+            self.feedback_message = f"not airborne within {self.timeout_s:g} s" + (
+                f"; the drone says it is not ready: {refusal.reason}" if refusal is not None else "")
             return Status.FAILURE
-        self.feedback_message = f"climbing, {t.height_m:.2f} m"
+        self.feedback_message = f"waiting for the drone: {refusal.reason}" if refusal else f"climbing, {t.height_m:.2f} m"
         return Status.RUNNING
 
 
@@ -358,6 +364,15 @@ class Hold(FlightBehaviour):
     def update(self) -> Status:
         self.command(Command.hold())
         self.feedback_message = f"holding, link {self.telemetry.link_age_s:.1f} s old"
+        return Status.RUNNING
+
+
+class HandsOff(FlightBehaviour):
+    """Ask the drone for nothing while something else has taken control of it (a pilot, the autopilot's own mode)."""
+
+    def update(self) -> Status:
+        takeover = self.telemetry.takeover
+        self.feedback_message = f"hands off: the vehicle is in {takeover.mode}" if takeover else "hands off"
         return Status.RUNNING
 
 

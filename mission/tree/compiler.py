@@ -3,11 +3,14 @@
     Mission [sequence]
     ├── Flight [selector: the first branch that fires wins, and preempts those below]
     │   ├── Crashed          -> emergency stop
+    │   ├── Taken over, down -> land now               (a mode of the vehicle's own that lands or returns it, or
+    │   │                                                a takeover that ended on the ground)
     │   ├── Operator stop    -> descend and land       (Ctrl-C or SIGTERM; before take-off: never take off)
     │   ├── Battery critical -> land now
     │   ├── Link lost        -> land now               (telemetry stale for safety.link.land_after_s)
     │   ├── Return required  -> descend and land       (battery for the descent, or the flight budget)
     │   ├── Fly [pausing selector: a hold pauses the stages, which resume where they were]
+    │   │   ├── Taken over   -> hands off              (a pilot's or a ground station's mode; resumes in GUIDED)
     │   │   ├── Link stale   -> hold                   (telemetry older than safety.link.hold_after_s)
     │   │   ├── Cage         -> back off into the cage (outside the shaft minus safety.cage's margins)
     │   │   └── Stages       -> the airborne stages in file order, then "mission complete"
@@ -17,7 +20,9 @@
 
 Landing outranks holding (PX4 learned in its PR #12057 that a low battery must beat the geofence): a
 battery, budget or link failsafe lands the drone even outside the cage. Link stale outranks the cage
-because the cage is checked on the telemetry the stale link no longer brings. See docs/safety.md.
+because the cage is checked on the telemetry the stale link no longer brings. A takeover (a real autopilot
+in a mode the executive did not ask for) outranks the rest of its kind: whoever took the drone is not fought.
+See docs/safety.md.
 """
 
 from __future__ import annotations
@@ -25,7 +30,7 @@ from __future__ import annotations
 import py_trees
 from py_trees.common import OneShotPolicy
 
-from mission.tree.behaviours import BackOffIntoCage, DescendAndLand, Hold, LandNow, MarkMissionComplete
+from mission.tree.behaviours import BackOffIntoCage, DescendAndLand, HandsOff, Hold, LandNow, MarkMissionComplete
 from mission.clock import SimClock
 from mission.tree.context import FlightContext
 from mission.tree.post_flight_nodes import CloseFlightRecord
@@ -38,6 +43,8 @@ from mission.tree.failsafes import (
     OperatorStop,
     OutsideCage,
     ReturnRequired,
+    TakenOverHolding,
+    TakenOverLanding,
 )
 from mission.state.drain import DrainEstimator
 from mission.tree.composites import PausingSelector
@@ -80,6 +87,7 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
     fly = PausingSelector(
         "Fly",
         children=[
+            failsafe("Taken over", TakenOverHolding("Taken over?", ctx), HandsOff("Hands off", ctx)),
             failsafe("Link stale", LinkStale("Link stale?", ctx), Hold("Hold for the link", ctx)),
             failsafe("Cage", OutsideCage("Outside the cage?", ctx), BackOffIntoCage("Back off into the cage", ctx)),
             py_trees.decorators.OneShot("Stages", stages_sequence, policy=OneShotPolicy.ON_COMPLETION),
@@ -90,6 +98,8 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
         memory=False,
         children=[
             failsafe("Crash", Crashed("Crashed?", ctx), EmergencyStop("Emergency stop", ctx)),
+            failsafe("Taken over, down", TakenOverLanding("Taken over, coming down?", ctx),
+                     LandNow("Land as taken over", ctx, "the vehicle took control")),
             failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent)),
             failsafe("Battery critical", BatteryCritical("Battery critical?", ctx, hold_s), LandNow("Land now", ctx, "battery critical")),
             failsafe("Link lost", LinkLost("Link lost?", ctx), LandNow("Land for the link", ctx, "link lost")),

@@ -16,7 +16,7 @@ from py_trees.common import Status
 from mission.tree.behaviours import FlightBehaviour
 from mission.tree.context import FlightContext
 from mission.state.drain import DrainEstimator
-from mission.types import Command
+from mission.types import Command, Takeover
 
 LANDING_TIME_S = 5.0
 """Time from the hand-over height to the ground, added to every descent estimate."""
@@ -114,6 +114,30 @@ class LinkLost(Latched):
         return f"link lost: telemetry older than {hold_after_s:g} s for {self.hold_s:g} s"
 
 
+def takeover_reason(takeover: Takeover) -> str:
+    """The report's words for a takeover: what the vehicle switched to, and who did it."""
+    return f"the vehicle took control: {takeover.mode}, not asked by ropescout ({takeover.by})"
+
+
+class TakenOverLanding(FlightBehaviour):
+    """Fires when something else took control of the drone and brings it down: a landing or return mode of its
+    own (its battery or ground-station failsafe), or any takeover that ended with the drone on the ground (a
+    pilot who landed it). Stays fired; the action lands (a return becomes a landing where it is)."""
+
+    def __init__(self, name: str, ctx: FlightContext) -> None:
+        super().__init__(name, ctx)
+        self.fired = False
+
+    def update(self) -> Status:
+        takeover, t = self.telemetry.takeover, self.telemetry
+        if not self.fired and takeover is not None and self.ctx.state.left_ground and (takeover.lands or not t.flying):
+            self.fired = True
+            reason = takeover_reason(takeover) + ("" if takeover.lands else ", and it is down")
+            self.ctx.state.landing(reason)
+            self.ctx.event(f"failsafe: {reason}")
+        return Status.SUCCESS if self.fired else Status.FAILURE
+
+
 class OperatorStop(FlightBehaviour):
     """Fires once the operator asked the flight to end (Ctrl-C, SIGTERM), on the ground too: then it never starts."""
 
@@ -164,6 +188,20 @@ class Holding(FlightBehaviour):
             self.active = False
             self.ctx.event(f"failsafe over: {self.what}, after {now_s - self._since_s:.1f} s; the mission resumes")
         return Status.SUCCESS if self.active else Status.FAILURE
+
+
+class TakenOverHolding(Holding):
+    """Holds the mission hands-off while something else flies the drone in a mode that does not bring it down (a
+    pilot's LOITER, a ground station's BRAKE); the mission resumes if the drone comes back to the executive's mode."""
+
+    what = "the vehicle taken over"
+
+    def starts(self) -> str | None:
+        takeover = self.telemetry.takeover
+        return f"{takeover_reason(takeover)}; hands off" if takeover is not None and not takeover.lands else None
+
+    def ends(self) -> bool:
+        return self.telemetry.takeover is None
 
 
 class LinkStale(Holding):

@@ -20,9 +20,10 @@ import math
 import threading
 import time
 from collections import deque
+from collections.abc import Mapping
 from typing import Any
 
-from mission.api import Clock, Command, Frame, Mission, Telemetry
+from mission.api import CameraFactory, Clock, Command, Frame, Mission, Refusal, Takeover, Telemetry, VehiclePose
 from plugins.mavlink.protocol import (
     AUTOPILOTS,
     FORCE_DISARM_MAGIC,
@@ -42,7 +43,6 @@ from plugins.mavlink.protocol import (
     TELEMETRY_RATES_HZ,
     VELOCITY_YAW_RATE_TYPE_MASK,
     Autopilot,
-    Takeover,
 )
 from plugins.mavlink.state import Ack, VehicleState
 from plugins.mavlink.steps import DONE, WAITING, CommandStep, Step, StreamMode, WaitStep
@@ -55,7 +55,7 @@ from plugins.real_drone import (
     Worker,
     float_option,
     import_extra,
-    opencv_camera,
+    open_camera,
     parse_uri,
 )
 
@@ -90,7 +90,7 @@ def split_address(address: str, baud: int) -> tuple[str, int]:
 class MavlinkDrone:
     """A PX4 or ArduPilot vehicle flown in GUIDED / OFFBOARD with body-velocity setpoints."""
 
-    def __init__(self, mission: Mission, clock: Clock) -> None:
+    def __init__(self, mission: Mission, clock: Clock, cameras: Mapping[str, CameraFactory] | None = None) -> None:
         self._mavutil: Any = import_extra("pymavlink.mavutil", "mavlink", "mavlink")
         uri = mission.drone.uri
         address, options = parse_uri(uri, "mavlink", DEFAULT_ADDRESS, DEFAULT_OPTIONS)
@@ -100,7 +100,8 @@ class MavlinkDrone:
         self._mission = mission
         self._clock = clock
         self._camera: ThreadedCamera | None = (
-            opencv_camera(options["camera"], mission, clock, "mavlink-camera") if options["camera"] else None
+            open_camera(options["camera"], mission, clock, "mavlink-camera", cameras or {}, self._vehicle_pose)
+            if options["camera"] else None
         )
         self._lock = threading.Lock()
         self._state = VehicleState()
@@ -118,7 +119,8 @@ class MavlinkDrone:
         self._foreign_since_s = -math.inf
         self._takeover: Takeover | None = None
         """The takeover told to the executive, once the vehicle has had ``TAKEOVER_REASON_WAIT_S`` to say why."""
-        self._refusal: str | None = None
+        self._refusal: Refusal | None = None
+        """Why the last take-off failed for good, in the vehicle's words."""
         self._streaming_since_s: float | None = None
         self._streams_asked_s = -math.inf
         self._conn: Any = None
@@ -195,9 +197,10 @@ class MavlinkDrone:
         self._setpoint.set(Command(forward_m_s, right_m_s, down_m_s, yaw_rate_rad_s))
 
     def telemetry(self) -> Telemetry:
-        """The latest telemetry; ``link_age_s`` is the time since the vehicle's last message."""
+        """The latest telemetry; ``link_age_s`` is the time since the vehicle's last message; a takeover and a
+        refused take-off (for good, or while the vehicle says it is not ready) as the vehicle said them."""
         with self._lock:
-            return self._state.telemetry(self._clock.now())
+            return self._state.telemetry(self._clock.now(), takeover=self._takeover, refusal=self._current_refusal())
 
     def frame(self) -> Frame | None:
         """The latest frame of the optional camera (``;camera=SOURCE`` in the URI), or None."""
@@ -218,7 +221,7 @@ class MavlinkDrone:
     def takeoff_refusal(self) -> str | None:
         """Why the last take-off was refused or failed (arming denied, mode refused...), or None."""
         with self._lock:
-            return self._refusal
+            return self._refusal.reason if self._refusal is not None else None
 
     @property
     def takeover(self) -> Takeover | None:
@@ -313,11 +316,12 @@ class MavlinkDrone:
         if not self._state.armed:
             self._in_control = self._stream_on = False  # down and disarmed: nothing to take over any more
             return
-        ours = {autopilot.control_custom_mode} | (set(autopilot.land_custom_modes) if self._landing else set())
-        if mode in ours:
+        if mode == autopilot.control_custom_mode:
             if self._takeover is not None:
                 self._messages.put(f"the vehicle is back in {autopilot.mode_name(mode)}: ropescout has control again")
             self._foreign_mode, self._takeover = None, None
+        elif self._landing and mode in autopilot.land_custom_modes:
+            self._foreign_mode, self._takeover = None, None  # the landing ropescout asked for (of a vehicle taken over, too)
         elif mode != self._foreign_mode:
             self._foreign_mode, self._foreign_since_s, self._takeover = mode, self._clock.now(), None
             log.warning("vehicle switched to %s", autopilot.mode_name(mode))
@@ -369,11 +373,11 @@ class MavlinkDrone:
                 if not self._procedure:
                     self._finish_procedure(name)
             elif outcome != WAITING:
-                self._refusal = f"{name} failed: {outcome}"
+                self._refusal = Refusal(name, f"{name} failed: {outcome}", final=True)
                 self._procedure.clear()
                 self._procedure_name = ""
-                self._messages.put(self._refusal)
-                log.warning("%s", self._refusal)
+                self._messages.put(self._refusal.reason)
+                log.warning("%s", self._refusal.reason)
             return step.stream
 
     def _stream_command(self, stream: StreamMode | None) -> Command | None:
@@ -431,6 +435,24 @@ class MavlinkDrone:
             *mode_and_arm,
             WaitStep(climb, reached, TAKEOFF_TIMEOUT_S, stream="climb"),
         ]
+
+    def _current_refusal(self) -> Refusal | None:
+        """A take-off refused for good, or the vehicle's reason while its take-off waits for it to be ready (lock held)."""
+        if self._refusal is not None:
+            return self._refusal
+        step = self._procedure[0] if self._procedure_name == "take-off" and self._procedure else None
+        reason = step.not_ready_reason if isinstance(step, CommandStep) else None
+        return Refusal("take-off", reason, final=False) if reason else None
+
+    def _vehicle_pose(self) -> VehiclePose | None:
+        """Where the vehicle's estimator says it is (for a camera source that renders from it), or None before it knows."""
+        with self._lock:
+            state = self._state
+            if state.ned_position_m is None:
+                return None
+            north_m, east_m, down_m = state.ned_position_m
+            return VehiclePose(state.position_s, north_m, east_m, down_m, state.roll_rad, state.pitch_rad, state.yaw_rad,
+                               state.flying())
 
     def _streamed_s(self) -> float:
         since_s = self._streaming_since_s

@@ -114,17 +114,6 @@ PX4 = Autopilot(
 AUTOPILOTS = {MAV_AUTOPILOT_ARDUPILOTMEGA: ARDUPILOT, MAV_AUTOPILOT_PX4: PX4}
 
 
-@dataclass(frozen=True)
-class Takeover:
-    """The vehicle is in a mode the adapter did not set: its own failsafe, a pilot or another ground station took it."""
-
-    mode: str
-    lands: bool
-    """The mode brings the vehicle down by itself (a landing or a return)."""
-    by: str
-    """Who, in the vehicle's words where it gave some."""
-
-
 def result_name(result: int) -> str:
     """A COMMAND_ACK result in words."""
     return MAV_RESULT_NAMES.get(result, f"result {result}")

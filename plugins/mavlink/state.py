@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any
 
-from mission.api import Telemetry
+from mission.api import Refusal, Takeover, Telemetry
 from plugins.mavlink.protocol import (
     MAV_LANDED_STATE_ON_GROUND,
     MAV_MODE_FLAG_SAFETY_ARMED,
@@ -150,7 +150,7 @@ class VehicleState:
         """Armed and, if the vehicle reports it, not standing on the ground."""
         return self.armed and self.landed_state != MAV_LANDED_STATE_ON_GROUND
 
-    def telemetry(self, now_s: float) -> Telemetry:
+    def telemetry(self, now_s: float, takeover: Takeover | None = None, refusal: Refusal | None = None) -> Telemetry:
         """A snapshot at the time of the last message; ``link_age_s`` is how long ago that was."""
         north, east, down = self.ned_velocity_m_s
         sin_yaw, cos_yaw = math.sin(self.yaw_rad), math.cos(self.yaw_rad)
@@ -167,4 +167,6 @@ class VehicleState:
             height_m=self.height_m(now_s),
             battery_fraction=self.battery_fraction if self.battery_fraction is not None else 0.0,
             link_age_s=max(0.0, now_s - self.last_message_s),
+            takeover=takeover,
+            refusal=refusal,
         )

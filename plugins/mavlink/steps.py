@@ -77,6 +77,8 @@ class CommandStep:
     """Sends in the current window (MAVLink's confirmation field counts re-transmissions of one request)."""
     _waiting_since_s: float | None = field(default=None, init=False)
     """When the vehicle first said it was not ready."""
+    not_ready_reason: str | None = field(default=None, init=False)
+    """What the vehicle said on its latest not-ready refusal, while the step retries."""
 
     def run(self, link: StepLink, now_s: float) -> str:
         """Advance: send or re-send, and read the answer (sent at least once, whatever ``done_when`` says)."""
@@ -103,6 +105,7 @@ class CommandStep:
         if not reason and now_s - ack.time_s < REASON_WAIT_S:
             return WAITING
         if self.retry_not_ready and says_not_ready(ack.result, reason):
+            self.not_ready_reason = reason or result_name(ack.result)
             if self._waiting_since_s is None:  # said once; what the vehicle says on later refusals is in its own messages
                 self._waiting_since_s = ack.time_s
                 link.notice(f"{self.label} refused by the vehicle, not ready yet (retrying every "

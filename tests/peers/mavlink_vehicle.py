@@ -92,6 +92,7 @@ class Record:
 
     setpoints: list[ReceivedSetpoint] = field(default_factory=list)
     gcs_heartbeats: list[float] = field(default_factory=list)
+    heartbeats_sent: list[float] = field(default_factory=list)
     commands: list[tuple[float, int, tuple[float, ...]]] = field(default_factory=list)
     events: list[tuple[float, str]] = field(default_factory=list)
     dropped: Counter = field(default_factory=Counter)
@@ -416,6 +417,7 @@ class LoopbackVehicle:
         boot_ms = int(1000 * (now_s - self._start_s))
         if self._due("HEARTBEAT", now_s):
             mav.heartbeat_send(*self._heartbeat_fields())
+            self.record.heartbeats_sent.append(now_s)
         if self._due("ATTITUDE", now_s):
             mav.attitude_send(boot_ms, 0.0, 0.0, b.yaw, 0.0, 0.0, 0.0)
         if self._due("LOCAL_POSITION_NED", now_s) and (self.ekf_ready or self.px4):
