@@ -32,7 +32,7 @@ from mission.flight.executive import Flight, FlightResult  # noqa: E402
 from mission.record.jsonio import read_jsonl  # noqa: E402
 from mission.load.mission_file import Mission  # noqa: E402
 from mission.types import Refusal, Takeover  # noqa: E402
-from mission.host.manager import drone_backends, load_plugins  # noqa: E402
+from mission.host.manager import camera_sources, drone_backends, load_plugins  # noqa: E402
 from peers.mavlink_vehicle import LoopbackVehicle  # noqa: E402
 from peers.polling import poll_through_cut, wait_until  # noqa: E402
 from peers.ports import free_udp_port  # noqa: E402
@@ -45,6 +45,7 @@ from plugins.mavlink.protocol import (  # noqa: E402
 )
 
 SET_POSITION_TARGET_LOCAL_NED = "SET_POSITION_TARGET_LOCAL_NED"
+PM = load_plugins()
 
 
 
@@ -73,7 +74,7 @@ def connected(
     """A loopback vehicle and a MavlinkDrone connected to it; both closed afterwards."""
     port = free_udp_port()
     peer = LoopbackVehicle(port, **vehicle).start()
-    adapter = MavlinkDrone(Mission.model_validate(mission_dict(port, uri_options, drone)), WallClock())
+    adapter = MavlinkDrone(Mission.model_validate(mission_dict(port, uri_options, drone)), WallClock(), camera_sources(PM))
     try:
         adapter.connect()
         yield peer, adapter
@@ -404,6 +405,17 @@ def test_a_mode_switch_from_a_second_link_is_noticed_within_a_second_and_ends_th
             assert drone.messages() == ["the vehicle is back in GUIDED: ropescout has control again"]
         finally:
             pilot.close()
+
+
+def test_a_sim_camera_renders_the_shaft_once_the_vehicle_reports_where_it_is() -> None:
+    with connected(";camera=sim://", ekf_ready_s=2.0) as (peer, drone):  # no LOCAL_POSITION_NED before its EKF is ready
+        assert wait_until(lambda: drone.frame() is not None, 5.0)
+        seen_s, first = time.monotonic(), drone.frame()
+        assert first is not None and first.image.shape == (240, 320, 3)
+        assert seen_s > event_time_s(peer, "EKF ready")  # no pose, no frame
+        assert wait_until(lambda: drone.frame().seq >= first.seq + 5, 3.0)  # at the camera's rate
+        brightest_columns = np.argsort(first.image.mean(axis=(0, 2)))[-20:]
+        assert 100 < brightest_columns.mean() < 220  # the torch-lit ropes, ahead at take-off
 
 
 # ------------------------------------------------------------------------------------------ connecting

@@ -151,7 +151,9 @@ def test_a_switch_to_land_from_a_second_ground_station_is_noticed_within_a_secon
     code, stdout = run.finish(60.0)
     assert code == 3, stdout
     assert sitl.tap is not None
-    last_setpoint_s = max(s.time_s for s in sitl.tap.of_type(SETPOINT))
+    setpoints = [s.time_s for s in sitl.tap.of_type(SETPOINT)]
+    assert len([t for t in setpoints if switched_s - 1.0 < t < switched_s]) >= 15  # streaming when it was switched
+    last_setpoint_s = max(setpoints)
     assert last_setpoint_s - switched_s < 1.0  # noticed: the adapter stopped streaming
     report = run.report()
     assert report["landed"] and "LAND" in report["landing_reason"] and "a pilot or another ground station" in report["landing_reason"]

@@ -41,10 +41,9 @@ class Anchor:
 
     def place(self, pose: VehiclePose) -> Pose:
         """The camera pose in the shaft's world frame (x right, y towards the ropes, z up from the take-off height)."""
-        if not self._kept:
+        if self._spot is None or not (self._kept or pose.flying):  # on the ground before the first take-off
             self._spot = (pose.north_m, pose.east_m, pose.down_m, pose.yaw_rad)
-            self._kept = pose.flying
-        assert self._spot is not None
+        self._kept = self._kept or pose.flying
         north0_m, east0_m, down0_m, yaw0_rad = self._spot
         north_m, east_m = pose.north_m - north0_m, pose.east_m - east0_m
         cos0, sin0 = math.cos(yaw0_rad), math.sin(yaw0_rad)
