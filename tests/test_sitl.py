@@ -159,8 +159,8 @@ def test_a_switch_to_land_from_a_second_ground_station_is_noticed_within_a_secon
     assert report["landed"] and "LAND" in report["landing_reason"] and "a pilot or another ground station" in report["landing_reason"]
     assert any(e.startswith("the vehicle switched to LAND by itself, not asked by ropescout") for e in run.events())
     assert sitl.wait_for(lambda: not sitl.seen.armed, 10.0)  # its own account: it disarms once down
-    print(f"\nmode change: {report['outcome']}, flight {report['flight_time_s']:.1f} s, setpoints stopped "
-          f"{last_setpoint_s - switched_s:.2f} s after the switch; {report['landing_reason']}")
+    print(f"\nmode change: {report['outcome']}, flight {report['flight_time_s']:.1f} s, last setpoint on the wire "
+          f"{last_setpoint_s - switched_s:+.2f} s from the switch; {report['landing_reason']}")
 
 
 def test_sigterm_lands_the_vehicle_and_ends_the_flight_with_the_operators_stop(sitl: SitlVehicle, tmp_path: Path) -> None:
