@@ -68,6 +68,56 @@ class Frame:
 
 
 @dataclass(frozen=True)
+class Takeover:
+    """The drone is in a flight mode the executive did not ask for: its autopilot's own failsafe, a pilot's mode
+    switch or another ground station took control. ``lands``: the mode brings it down by itself (a landing or a
+    return); ``by``: who, in the drone's words where it gave some."""
+
+    mode: str
+    """The flight mode the drone is in, by the autopilot's name (``LAND``, ``RTL``, ``LOITER``)."""
+    lands: bool
+    """The mode brings the drone down by itself (a landing or a return)."""
+    by: str
+    """Who took control, in the drone's words where it gave some."""
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """The drone refuses what it was asked (``what``: "take-off"), in its own words. ``final``: it has given up;
+    otherwise it is not ready yet (its estimator or GPS still starting) and keeps trying."""
+
+    what: str
+    """What was refused ("take-off")."""
+    reason: str
+    """Why, in the drone's own words ("Arm: AHRS: waiting for home")."""
+    final: bool
+    """The drone has given up; False while it is not ready yet and keeps trying."""
+
+
+@dataclass(frozen=True)
+class VehiclePose:
+    """Where the drone's own estimator says it is: north, east, down in its local frame (m) and its attitude
+    (rad), at ``time_s``; ``flying`` as the drone says. What a camera source renders a simulated view from."""
+
+    time_s: float
+    """Time of the estimate on the flight's clock, in seconds."""
+    north_m: float
+    """North of the autopilot's local origin."""
+    east_m: float
+    """East of the autopilot's local origin."""
+    down_m: float
+    """Below the autopilot's local origin (positive down)."""
+    roll_rad: float
+    """Roll, right side down positive."""
+    pitch_rad: float
+    """Pitch, nose up positive."""
+    yaw_rad: float
+    """Heading, clockwise from north."""
+    flying: bool
+    """The drone says it is in the air."""
+
+
+@dataclass(frozen=True)
 class Telemetry:
     """What the drone reports of itself: estimates, not truth."""
 
@@ -99,6 +149,10 @@ class Telemetry:
     """The drone reports a crash."""
     range_forward_m: float | None = None
     """A forward range sensor's distance, if the drone has one; else None."""
+    takeover: Takeover | None = None
+    """Set while the drone is in a mode the executive did not ask for (real autopilots only)."""
+    refusal: Refusal | None = None
+    """Set while the drone refuses the last take-off (until the next is asked for)."""
 
 
 @dataclass(frozen=True)

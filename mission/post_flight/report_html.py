@@ -10,7 +10,8 @@ from typing import Any, Sequence
 
 KIND_COLOURS = {"rust": "#c0571b", "rouge": "#c2185b", "undersize": "#1f6fd1", "broken_wire": "#7b1fa2"}
 OTHER_KIND_COLOUR = "#555555"
-OUTCOME_TEXT = {"complete": "flight complete", "incomplete": "flight incomplete", "unsafe": "flight unsafe"}
+OUTCOME_TEXT = {"complete": "flight complete", "incomplete": "flight incomplete", "unsafe": "flight unsafe",
+                "grounded": "did not take off"}
 VERDICT_CLASS = {"ok": "ok", "monitor": "monitor", "replace": "replace", "not inspected": "none"}
 ACTION_CLASS = {"ok": "ok", "monitor": "monitor", "not inspected": "monitor", "replace": "replace"}
 
