@@ -29,10 +29,13 @@ from peers.ardupilot_sitl import SITL_ENV, SitlVehicle, sitl_binary  # noqa: E40
 
 ROOT = Path(__file__).resolve().parent.parent
 BINARY = sitl_binary()
-pytestmark = pytest.mark.skipif(
-    BINARY is None or not BINARY.is_file(),
-    reason=f"{SITL_ENV} is not set to an arducopter SITL binary (e.g. {SITL_ENV}=../shared/sitl/arducopter)",
-)
+pytestmark = [
+    pytest.mark.slow,
+    pytest.mark.skipif(
+        BINARY is None or not BINARY.is_file(),
+        reason=f"{SITL_ENV} is not set to an arducopter SITL binary (e.g. {SITL_ENV}=../shared/sitl/arducopter)",
+    ),
+]
 SETPOINT = "SET_POSITION_TARGET_LOCAL_NED"
 
 
