@@ -238,7 +238,7 @@ class Flight:
         if summary is None:
             assert self.ctx.post_flight is not None
             summary = close_flight_record(self.ctx, self.ctx.post_flight, self.telemetry or self.drone.telemetry())
-            if not self._stop_at_once():
+            if not self._stop_at_once() and self.ctx.post_flight.inspection_wanted():
                 return summary, inspect_recording(self.ctx, self.ctx.post_flight)
         report = self._board(BLACKBOARD_REPORT)
         if report is None:  # no inspection stage ran, or it failed: the report holds the header and the events

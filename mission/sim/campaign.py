@@ -19,7 +19,7 @@ import statistics
 import threading
 import time
 from collections import Counter
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from datetime import datetime
 from pathlib import Path
 from typing import Any, Iterable
@@ -227,8 +227,8 @@ class _FlightWatch:
         self.over_budget = False
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="campaign-flight-watch", daemon=True)
-        inspect = flight.ctx.post_flight
-        flight.ctx.post_flight = lambda: None if self.stopped else inspect()
+        assert flight.ctx.post_flight is not None
+        flight.ctx.post_flight = replace(flight.ctx.post_flight, inspection_wanted=lambda: not self.stopped)
 
     @property
     def stopped(self) -> bool:

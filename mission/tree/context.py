@@ -42,8 +42,9 @@ class Tally(Protocol):
 class PostFlightServices:
     """What the post-flight branch works with: the recorder it closes, the plugins that inspect the recording,
     the flight-long tallies it sums up into the events first, what the report's record says beyond the mission,
-    where earlier inspections of the lift are (None: compare with none), and a progress callback
-    ``(frames done, frames in all)`` for the inspection."""
+    where earlier inspections of the lift are (None: compare with none), a progress callback
+    ``(frames done, frames in all)`` for the inspection, and whether the inspection is still wanted when the
+    flight gets there (a campaign that is stopping skips it)."""
 
     recorder: FlightRecorder
     plugins: InspectionPlugins
@@ -51,6 +52,7 @@ class PostFlightServices:
     facts: RecordFacts = RecordFacts()
     history_dir: Path | None = None
     progress: Callable[[int, int], None] | None = None
+    inspection_wanted: Callable[[], bool] = lambda: True
 
 
 @dataclass

@@ -72,6 +72,10 @@ class InspectRecording(PostFlightNode):
     """Run the defect detectors over the recorded flight and write the report; a failure is an event, not a crash."""
 
     def update(self) -> Status:
+        if not self.services.inspection_wanted():
+            self.ctx.event("inspection skipped: the flight was stopped (run `ropescout inspect` on this folder)")
+            self.feedback_message = "inspection skipped"
+            return Status.SUCCESS
         try:
             report = inspect_recording(self.ctx, self.services)
         except Exception as exc:  # the report of a flight must never crash the executive
