@@ -163,7 +163,7 @@ def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_
     assert summary["landed"] + sum(summary["unsafe"].values()) == 3
     assert summary["defects"]["found"] + summary["defects"]["missed"] == summary["defects"]["placed"]
     assert summary["sim_s"] > 0 and summary["wall_s"] > 0
-    flights = sorted((tmp_path / "c").glob("campaign-small-*/small-*-seed*"))
+    flights = sorted((tmp_path / "c").glob("campaign-small-*/small-*-seed*"), key=lambda f: f.name[-5:])  # names start with the time
     assert [f.name[-5:] for f in flights] == ["seed0", "seed1", "seed2"]
     (results,) = (tmp_path / "c").glob("campaign-small-*/results.jsonl")  # one line per flight, the table's source
     assert sorted(json.loads(line)["seed"] for line in results.read_text().splitlines()) == [0, 1, 2]
