@@ -13,8 +13,10 @@ from __future__ import annotations
 
 from mission import PROJECT, __version__, hookimpl
 from mission.clock import Clock, SimClock, WallClock
-from mission.drone import SETPOINT_TIMEOUT_S, Drone, DroneBackend
-from mission.flight.executive import EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, Flight, FlightResult, new_flight_dir
+from mission.drone import SETPOINT_TIMEOUT_S, CameraFactory, Drone, DroneBackend, FrameReader
+from mission.flight.executive import (
+    EXIT_COMPLETE, EXIT_GROUNDED, EXIT_INCOMPLETE, EXIT_UNSAFE, OVERRUN_ALLOWANCE_S, Flight, FlightResult, new_flight_dir,
+)
 from mission.flight.status import StatusView
 from mission.host.catalogue import plugin_catalogue
 from mission.host.manager import PluginError, drone_backends, load_plugins, stage_specs
@@ -46,14 +48,19 @@ from mission.types import (
     Command,
     Defect,
     DefectKind,
+    DefectKindSpec,
+    ExtentRule,
     Frame,
     PerceptionResult,
     Reading,
+    Refusal,
     RopeConstruction,
     RopeDetection,
     RopeGeometry,
+    Takeover,
     Telemetry,
     TrustEnvelope,
+    VehiclePose,
     position_class,
 )
 
@@ -61,10 +68,11 @@ __all__ = [
     # the package
     "PROJECT", "__version__", "hookimpl",
     # values that cross layers (SI units unless a name says otherwise)
-    "CameraIntrinsics", "Command", "DEFECT_KINDS", "Defect", "DefectKind", "Frame", "PerceptionResult",
-    "Reading", "RopeConstruction", "RopeDetection", "RopeGeometry", "Telemetry", "TrustEnvelope", "position_class",
-    # drones and clocks
-    "Clock", "Drone", "DroneBackend", "SETPOINT_TIMEOUT_S", "SimClock", "WallClock",
+    "CameraIntrinsics", "Command", "DEFECT_KINDS", "Defect", "DefectKind", "DefectKindSpec", "ExtentRule", "Frame", "PerceptionResult",
+    "Reading", "Refusal", "RopeConstruction", "RopeDetection", "RopeGeometry", "Takeover", "Telemetry", "TrustEnvelope",
+    "VehiclePose", "position_class",
+    # drones, cameras and clocks
+    "CameraFactory", "Clock", "Drone", "DroneBackend", "FrameReader", "SETPOINT_TIMEOUT_S", "SimClock", "WallClock",
     # the mission file
     "BatterySettings", "Camera", "LoadedMission", "Mission", "MissionError", "Ropes", "Shaft", "Strict", "Takeoff", "load_mission",
     "load_mission_text",
@@ -72,7 +80,7 @@ __all__ = [
     "FlightBehaviour", "FlightContext", "HoldStandoff", "StageParams", "StageSpec", "TrackUpParams", "clip",
     "descent_time_s", "search_recovery",
     # flying a mission
-    "EXIT_COMPLETE", "EXIT_INCOMPLETE", "EXIT_UNSAFE", "Flight", "FlightResult", "StatusView", "new_flight_dir",
+    "EXIT_COMPLETE", "EXIT_GROUNDED", "EXIT_INCOMPLETE", "EXIT_UNSAFE", "Flight", "OVERRUN_ALLOWANCE_S", "FlightResult", "StatusView", "new_flight_dir",
     # the plugin host
     "Pipeline", "PluginError", "drone_backends", "load_plugins", "pipeline_for_set", "plugin_catalogue",
     "stage_specs",

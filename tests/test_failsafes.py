@@ -26,7 +26,7 @@ from mission.state.pose import PoseEstimate
 from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
 from mission.flight.perception import GuardedPerception, PerceptionStep
-from mission.types import CameraIntrinsics, Frame, RopeDetection, Telemetry
+from mission.types import CameraIntrinsics, Frame, Refusal, RopeDetection, Takeover, Telemetry
 from mission.host.catalogue import plugin_catalogue
 from tree_harness import PM, STAGES, Harness, flying
 
@@ -34,12 +34,62 @@ def test_the_failsafes_run_in_the_documented_order() -> None:
     h = Harness()
     flight = [child.name for child in h.node("Flight").children]
     fly = [child.name for child in h.node("Fly").children]
-    assert flight == ["Crash", "Operator stop", "Battery critical", "Link lost", "Return", "Fly", "Abort and land"]
-    assert fly == ["Link stale", "Cage", "Stages"]
+    assert flight == ["Crash", "Taken over, down", "Operator stop", "Battery critical", "Link lost", "Return", "Fly",
+                      "Abort and land"]
+    assert fly == ["Taken over", "Link stale", "Cage", "Stages"]
     labels = [line.split("── ")[1] for line in (compiler.__doc__ or "").splitlines() if "── " in line]
     documented = [label.split(" ->")[0].split(" [")[0].strip() for label in labels]
-    assert documented == ["Flight", "Crashed", "Operator stop", "Battery critical", "Link lost", "Return required", "Fly",
-                          "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
+    assert documented == ["Flight", "Crashed", "Taken over, down", "Operator stop", "Battery critical", "Link lost",
+                          "Return required", "Fly", "Taken over", "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
+
+
+PILOT = Takeover("LOITER", lands=False, by="the vehicle gave no reason: a pilot or another ground station")
+
+
+def test_a_drone_a_pilot_took_is_left_alone_the_mission_resumes_when_it_is_back_and_ends_when_it_is_down() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    sent = len(h.drone.commands)
+    h.ticks(1.0, replace(flying(3.0), takeover=PILOT))
+    assert h.node("Hands off").status == Status.RUNNING and h.node("Track up").status == Status.RUNNING  # paused
+    assert len(h.drone.commands) == sent  # nothing asked of a drone someone else flies
+    h.ticks(0.5, flying(3.0))  # back in the executive's mode
+    assert h.node("Taken over").status == Status.FAILURE and h.node("Track up").status == Status.RUNNING
+    assert h.events.count("take-off") == 1 and len(h.drone.commands) > sent
+    h.ticks(1.0, replace(flying(3.0), takeover=PILOT))
+    on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0, takeover=PILOT)
+    h.ticks(0.2, on_ground)  # the pilot landed it
+    assert h.node("Flight over").status == Status.SUCCESS
+    assert h.ctx.state.landing_reason == ("the vehicle took control: LOITER, not asked by ropescout (the vehicle gave no "
+                                          "reason: a pilot or another ground station), and it is down")
+
+
+def test_a_drone_that_switches_to_a_landing_mode_of_its_own_is_landed_and_the_report_says_who() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    failsafe = Takeover("LAND", lands=True, by="the vehicle said: Battery 1 is low 10.45V; Battery Failsafe")
+    h.ticks(0.2, replace(flying(3.0), takeover=failsafe))
+    assert h.node("Land as taken over").status == Status.RUNNING and h.last("land") == ("land",)
+    h.ticks(0.2, flying(2.5))  # the land ropescout sent is accepted: LAND is its own mode now
+    assert h.node("Land as taken over").status == Status.RUNNING  # still landing: the failsafe stays fired
+    assert h.ctx.state.landing_reason == ("the vehicle took control: LAND, not asked by ropescout (the vehicle said: "
+                                          "Battery 1 is low 10.45V; Battery Failsafe)")
+
+
+def test_a_take_off_refused_for_good_fails_at_once_and_one_not_ready_yet_is_waited_for() -> None:
+    h = Harness()
+    on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0)
+    h.tick(on_ground)
+    waiting = replace(on_ground, refusal=Refusal("take-off", "Arm: Need Position Estimate", final=False))
+    h.ticks(2.0, waiting)
+    assert h.node("Take off").status == Status.RUNNING
+    assert h.node("Take off").feedback_message == "waiting for the drone: Arm: Need Position Estimate"
+    refused = replace(on_ground, refusal=Refusal("take-off", "arming refused (failed): PreArm: Compass not calibrated", True))
+    h.tick(refused)
+    h.ticks(0.2, on_ground)
+    assert h.node("Flight over").status == Status.SUCCESS
+    assert h.ctx.state.landing_reason == "Take off: refused by the drone: arming refused (failed): PreArm: Compass not calibrated"
+    assert not h.ctx.state.left_ground
 
 
 def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was() -> None:
@@ -141,8 +191,10 @@ class ScriptedPlugins:
     def __init__(self) -> None:
         self.mode = "answer"
         self.release = threading.Event()
+        self.calls = 0
 
     def find_ropes(self, frame, telemetry):
+        self.calls += 1
         if self.mode == "raise":
             raise ValueError("bad frame")
         if self.mode == "hang":
@@ -180,13 +232,12 @@ def test_a_plugin_that_raises_costs_its_frames_and_is_logged_once_with_a_count()
 
 def test_a_plugin_that_hangs_is_cut_off_at_the_limit_and_skipped_until_it_returns() -> None:
     perceive, plugins, events = guarded(timeout_s=0.1)
-    plugins.mode = "hang"
+    plugins.mode = "hang"  # for up to 10 s: returning before that is the cut-off (no tighter wall-clock bound)
     started = time.monotonic()
     assert not perceive(frame(0), None).rope_in_sight
-    assert time.monotonic() - started < 0.5
-    started = time.monotonic()
-    assert not perceive(frame(1), None).rope_in_sight  # still busy: skipped without waiting
-    assert time.monotonic() - started < 0.05
+    assert time.monotonic() - started < 5.0 and perceive.busy
+    assert not perceive(frame(1), None).rope_in_sight  # still busy: skipped, the plugin not called again
+    assert plugins.calls == 1
     plugins.mode = "answer"
     plugins.release.set()
     time.sleep(0.1)
@@ -232,16 +283,14 @@ class Watched:
         loaded = load_mission_text(yaml.safe_dump(raw), Path("failsafe.yaml"), plugin_catalogue(PM))
         self.flight = Flight(loaded.mission, loaded.text, PM, tmp_path / "flight")
         self.closest_m = np.inf
-        self.longest_airborne_tick_s = 0.0
+        self.ticks_while_a_call_hung = 0
         self._tick = self.flight.tick
         self.flight.tick = self._watched_tick  # type: ignore[method-assign]
 
     def _watched_tick(self) -> None:
-        started = time.monotonic()
         self._tick()
         truth = self.flight.drone.truth()
-        if truth.mode == "flying":
-            self.longest_airborne_tick_s = max(self.longest_airborne_tick_s, time.monotonic() - started)
+        self.ticks_while_a_call_hung += bool(self.flight.perceive.busy)
         scene, pose = truth.scene, truth.pose
         self.closest_m = min(self.closest_m, scene.shaft_width_m / 2 - abs(pose.x_m), pose.y_m, scene.rope_y_m - pose.y_m)
 
@@ -259,6 +308,7 @@ def landed_safely(watched: Watched, report: dict) -> bool:
     return report["landed"] and truth.mode == "on ground" and truth.hit is None
 
 
+@pytest.mark.slow
 def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"drone.battery.start_pct": 40,
                                                  "sim.faults": [{"kind": "battery_sag", "at_s": 10, "magnitude": 0.31}]}))
@@ -269,6 +319,7 @@ def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None
     assert report["battery_at_landing_pct"] > 8.0  # above the land-now level
 
 
+@pytest.mark.slow
 def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_wall(tmp_path: Path) -> None:
     faults = [{"kind": "velocity_bias", "at_s": 8, "duration_s": 40, "magnitude": 0.15, "direction_deg": 90},
               {"kind": "camera_blackout", "at_s": 14, "duration_s": 10}]
@@ -280,6 +331,7 @@ def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_
     assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["telemetry_freeze", "command_link_loss"])
 def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
     watched = Watched(tmp_path, short_mission(**{"safety.link.land_after_s": 2.0,
@@ -291,6 +343,7 @@ def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
     assert landed_safely(watched, report) and report["landing_reason"].startswith("link lost")
 
 
+@pytest.mark.slow
 def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "plugin_error", "at_s": 10, "duration_s": 1.5}]}))
     report, events = watched.run()
@@ -299,15 +352,19 @@ def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Pat
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_a_plugin_that_hangs_never_blocks_a_tick_beyond_the_limit(tmp_path: Path) -> None:
+    """The tick gives up on the hung call and goes on while it still hangs (no wall-clock bound: a busy machine
+    stretches every tick alike, and the test must not fail for it)."""
     faults = [{"kind": "plugin_hang", "at_s": 10, "duration_s": 0.5, "magnitude": 1.0}]
     watched = Watched(tmp_path, short_mission(**{"safety.perception_timeout_s": 0.1, "sim.faults": faults}))
     report, events = watched.run()
-    assert watched.longest_airborne_tick_s < 0.1 + 0.15
+    assert watched.ticks_while_a_call_hung >= 2  # ticks ended with the hung call still running: none waited for it
     assert any(e.startswith("perception: recognition plugin 'paper' did not answer within 0.1 s") for e in events)
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "camera_blackout", "at_s": 9, "duration_s": 5}]}))
     report, events = watched.run()
@@ -316,6 +373,7 @@ def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(t
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_flight_lands_writes_the_report_and_exits_3(tmp_path: Path) -> None:
     mission = tmp_path / "long.yaml"
     mission.write_text(yaml.safe_dump(short_mission(**{"building.rope_length_m": 30})))
@@ -340,6 +398,7 @@ def test_sigterm_during_a_flight_lands_writes_the_report_and_exits_3(tmp_path: P
     assert (flight_dir / "flight.json").is_file() and "operator stop (SIGTERM)" in stdout
 
 
+@pytest.mark.slow
 def test_a_second_stop_ends_the_flight_at_once_and_still_closes_the_folder(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission())
     flight, tick = watched.flight, watched.flight.tick

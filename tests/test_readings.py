@@ -7,7 +7,8 @@ import pytest
 
 from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
-from mission.post_flight.inspection import DiameterSample, HeightSampler, diameter_profile, frame_quality, weighted_median_mm
+from mission.post_flight.evidence import EvidenceSite
+from mission.post_flight.inspection import DiameterReading, HeightSampler, diameter_profile, frame_quality, weighted_median_mm
 from mission.record.records import detection_dict, detection_from_dict
 from mission.types import Reading, RopeDetection, TrustEnvelope
 
@@ -44,12 +45,17 @@ def test_two_plugins_envelopes_overlap_to_the_tighter_bounds() -> None:
 
 def test_the_weighted_median_follows_the_sure_readings() -> None:
     """Three unsure readings at 9 mm and one sure one at 10 mm: the sure one's weight (1/0.1^2) outweighs the
-    three (3/0.5^2); without sigmas every reading counts alike."""
-    samples = [DiameterSample(1.0, 9.0, 0.5), DiameterSample(1.1, 9.0, 0.5), DiameterSample(1.2, 9.0, 0.5), DiameterSample(1.3, 10.0, 0.1)]
-    assert weighted_median_mm(samples) == 10.0
-    assert weighted_median_mm([DiameterSample(s.height_m, s.diameter_mm) for s in samples]) == 9.0
-    profile = diameter_profile(samples)
-    assert (profile.median_mm, profile.min_mm, profile.min_at_m) == (10.0, 9.0, 1.0)
+    three (3/0.5^2); without sigmas every reading counts alike. The profile's points are weighted medians too:
+    around 1.1 m only unsure readings (9 mm), around 1.2 m the sure one joins them (10 mm)."""
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    readings = [DiameterReading(h, mm, seq, site, sigma) for seq, (h, mm, sigma) in
+                enumerate([(1.0, 9.0, 0.5), (1.1, 9.0, 0.5), (1.2, 9.0, 0.5), (1.3, 10.0, 0.1)])]
+    assert weighted_median_mm(readings) == 10.0
+    assert weighted_median_mm([DiameterReading(r.height_m, r.diameter_mm, r.seq, site) for r in readings]) == 9.0
+    profile = diameter_profile(readings)
+    assert profile.median_mm == 10.0
+    assert dict((round(h, 2), mm) for h, mm in profile.points) == {1.1: 9.0, 1.2: 10.0}
+    assert (profile.min_mm, round(profile.min_at_m, 2)) == (9.0, 1.1)
 
 
 def test_frames_are_chosen_by_quality_inside_the_envelope_not_by_closeness() -> None:

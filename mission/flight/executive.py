@@ -34,11 +34,11 @@ from mission.clock import Clock, SimClock, WallClock
 from mission.drone import Drone
 from mission.flight.commands import send_command
 from mission.flight.perception import GuardedPerception, PerceptionStep
-from mission.flight.status import StatusView, telemetry_line, tree_statuses
-from mission.host.manager import drone_backends, flight_plugins, stage_specs
+from mission.flight.status import ProgressBar, StatusView, telemetry_line, tree_statuses
+from mission.host.manager import drone_backends, flight_plugins, plugin_listing, stage_specs
 from mission.host.pipeline import Pipeline
 from mission.load.mission_file import Mission
-from mission.post_flight import inspect_and_report
+from mission.post_flight.report import RecordFacts, started_at_of
 from mission.record.recorder import FlightRecorder
 from mission.record.records import FlightSummary
 from mission.state.drain import DrainEstimator
@@ -52,11 +52,12 @@ from mission.tree.context import (
     FlightContext,
     PostFlightServices,
 )
-from mission.tree.post_flight_nodes import close_flight_record
+from mission.tree.post_flight_nodes import close_flight_record, inspect_recording
 from mission.types import Command, PerceptionResult, Telemetry
 
-EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE = 0, 3, 4
-OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE}
+EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, EXIT_GROUNDED = 0, 3, 4, 5
+OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE,
+                      "grounded": EXIT_GROUNDED}
 OVERRUN_ALLOWANCE_S = 300.0
 """The executive stops a flight that is still airborne this long after its budget ran out."""
 
@@ -135,8 +136,10 @@ class Flight:
 
     def __init__(
         self, mission: Mission, mission_text: str, pm: pluggy.PluginManager, flight_dir: Path,
-        realtime: bool = False, status: StatusView | None = None,
+        realtime: bool = False, status: StatusView | None = None, history: bool = True,
     ) -> None:
+        """A connected drone and a compiled tree, ready to ``run()``; with ``history`` the report compares the flight
+        with the earlier inspections of the same lift in the folder beside ``flight_dir``."""
         self.mission = mission
         self.pm = pm
         self.pipeline = Pipeline.from_mission(pm, mission)
@@ -158,8 +161,13 @@ class Flight:
         self.overruns = TickOverruns(1.0 / mission.drone.control_hz, self._event_now)
         self.ctx = FlightContext(
             mission, self.clock, on_event=self._record_event,
-            post_flight=PostFlightServices(self.recorder, self.pipeline, (self.perceive, self.overruns)),
+            post_flight=PostFlightServices(
+                self.recorder, self.pipeline, (self.perceive, self.overruns),
+                RecordFacts(started_at_of(flight_dir), self.simulated, plugin_versions(pm)),
+                Path(flight_dir).parent if history else None, self._inspection_progress,
+            ),
         )
+        self._inspection_bar: ProgressBar | None = None
         self.flight_plugins = flight_plugins(pm, self.drone)
         py_trees.blackboard.Blackboard.clear()
         self.blackboard = py_trees.blackboard.Client(name="executive")
@@ -230,12 +238,21 @@ class Flight:
         if summary is None:
             assert self.ctx.post_flight is not None
             summary = close_flight_record(self.ctx, self.ctx.post_flight, self.telemetry or self.drone.telemetry())
-            if not self._stop_at_once():
-                return summary, inspect_and_report(self.flight_dir, self.flight_dir, self.mission, self.pipeline)
+            if not self._stop_at_once() and self.ctx.post_flight.inspection_wanted():
+                return summary, inspect_recording(self.ctx, self.ctx.post_flight)
         report = self._board(BLACKBOARD_REPORT)
         if report is None:  # no inspection stage ran, or it failed: the report holds the header and the events
             report = {**asdict(summary), "events": [{"t_s": t_s, "what": what} for t_s, what in self.events]}
         return summary, report
+
+    def _inspection_progress(self, done: int, total: int) -> None:
+        """The inspection's progress bar, below the last status drawing; closed when the last frame is done."""
+        if self._inspection_bar is None:
+            self.status.forget()
+            self._inspection_bar = self.status.progress("inspecting", total, "frames")
+        self._inspection_bar.update(done, total)
+        if done >= total:
+            self._inspection_bar.close()
 
     def _board(self, key: str) -> Any:
         return self.blackboard.get(key) if self.blackboard.exists(key) else None
@@ -270,6 +287,8 @@ class Flight:
         self.drain.add(telemetry.time_s, telemetry.battery_fraction)
         self.ctx.pose.integrate_telemetry(telemetry)
         self.ctx.state.reached(telemetry.height_m)
+        if telemetry.flying:
+            self.ctx.state.lifted_off()
         self._perceive_new_frame(telemetry)
         self.blackboard.set(BLACKBOARD_TELEMETRY, telemetry)
         self.blackboard.set(BLACKBOARD_PERCEPTION, self.perception)
@@ -309,3 +328,8 @@ class Flight:
         self.recorder.record_tick(telemetry, {"tree": self.root.status.value, "shaft_xy_m": pose_xy_m, "command": command})
         budget_left_s = 60 * self.mission.drone.flight_budget_min - self.ctx.flight_time_s()
         self.status.update(self.root, telemetry_line(telemetry, self.perception, budget_left_s, self.clock.now()))
+
+
+def plugin_versions(pm: pluggy.PluginManager) -> dict[str, str]:
+    """Each loaded plugin's version, for the report's record."""
+    return {entry["name"]: str(entry["version"]) for entry in plugin_listing(pm)}

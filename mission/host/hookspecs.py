@@ -24,10 +24,13 @@ from mission import PROJECT
 if TYPE_CHECKING:
     from pydantic import BaseModel
 
-    from mission.drone import Drone, DroneBackend
-    from mission.subcommands import CliCommand
+    from collections.abc import Mapping
+
+    from mission.drone import CameraFactory, Drone, DroneBackend
     from mission.stages import StageSpec
-    from mission.types import Defect, Frame, Reading, RopeConstruction, RopeDetection, RopeGeometry, Telemetry, TrustEnvelope
+    from mission.subcommands import CliCommand
+    from mission.types import (Defect, DefectKindSpec, Frame, Reading, RopeConstruction, RopeDetection, RopeGeometry, Telemetry,
+                               TrustEnvelope)
 
 hookspec = pluggy.HookspecMarker(PROJECT)
 
@@ -85,8 +88,24 @@ def ropescout_detect_defects(
 
 
 @hookspec
-def ropescout_drone_backends() -> "dict[str, DroneBackend]":
-    """Drone backends by name, as ``mission.drone.DroneBackend(make, simulated)``; a name two plugins offer is an error."""
+def ropescout_defect_kinds() -> "list[DefectKindSpec]":
+    """Defect kinds this plugin's detectors report beyond the built-in ones (rust, rouge, undersize, broken_wire):
+    each a ``DefectKindSpec`` with the label and colour the report shows and the ``ExtentRule`` that judges its
+    findings. A kind two plugins register, or a built-in one, is an error; a kind nobody registers is an event
+    in the report and asks to monitor the rope."""
+
+
+@hookspec
+def ropescout_drone_backends(cameras: "Mapping[str, CameraFactory]") -> "dict[str, DroneBackend]":
+    """Drone backends by name, as ``mission.api.DroneBackend(make, simulated, prepare)``; a name two plugins offer
+    is an error. ``cameras`` are the installed camera sources by URI scheme (``ropescout_camera_sources``), for a
+    backend whose camera is a URI: open a URI whose scheme is there with its factory."""
+
+
+@hookspec
+def ropescout_camera_sources() -> "dict[str, CameraFactory]":
+    """Camera sources by URI scheme (``"sim"`` opens ``sim://...``), as ``mission.api.CameraFactory``; a scheme two
+    plugins offer is an error. The simulator offers ``sim``: its shaft rendered from the pose the drone reports."""
 
 
 @hookspec

@@ -36,7 +36,7 @@ class FlightSummary:
     """How a flight ended: what ``flight.json`` holds and the report's header repeats."""
 
     mission: str
-    outcome: str  # "complete" | "incomplete" | "unsafe"
+    outcome: str  # "complete" | "incomplete" | "unsafe" | "grounded"
     landed: bool
     flight_time_s: float
     battery_at_landing_pct: float
@@ -92,8 +92,13 @@ DETECTION_TYPES = {"center_x_px": "number", "left_px": "number", "right_px": "nu
                    "edge_blur_px": "number?"}
 
 
+_TYPES_OF_KIND = {"number": (int, float), "whole": (int,), "number?": (int, float, type(None)), "whole?": (int, type(None))}
+
+
 def _type_problem(value: Any, kind: str) -> str | None:
     """Why ``value`` is not of ``kind`` ("number", "whole", with "?" also null), or None when it is."""
+    if type(value) in _TYPES_OF_KIND[kind]:  # the common case first: a flight has many thousand of these
+        return None
     if value is None and kind.endswith("?"):
         return None
     wanted = (int,) if kind.startswith("whole") else (int, float)

@@ -9,6 +9,8 @@ report.
 
 from __future__ import annotations
 
+from typing import Any
+
 from py_trees.common import Access, Status
 
 from mission.post_flight import inspect_and_report
@@ -26,6 +28,12 @@ def close_flight_record(ctx: FlightContext, services: PostFlightServices, teleme
     summary = ctx.state.summary(ctx.mission.mission, telemetry, ctx.clock.now())
     services.recorder.finish(summary)
     return summary
+
+
+def inspect_recording(ctx: FlightContext, services: PostFlightServices) -> dict[str, Any]:
+    """Inspect the closed flight folder and write its report there; the report.json content."""
+    folder = services.recorder.flight_dir
+    return inspect_and_report(folder, folder, ctx.mission, services.plugins, services.facts, services.progress, services.history_dir)
 
 
 class PostFlightNode(FlightBehaviour):
@@ -64,9 +72,12 @@ class InspectRecording(PostFlightNode):
     """Run the defect detectors over the recorded flight and write the report; a failure is an event, not a crash."""
 
     def update(self) -> Status:
-        folder = self.services.recorder.flight_dir
+        if not self.services.inspection_wanted():
+            self.ctx.event("inspection skipped: the flight was stopped (run `ropescout inspect` on this folder)")
+            self.feedback_message = "inspection skipped"
+            return Status.SUCCESS
         try:
-            report = inspect_and_report(folder, folder, self.ctx.mission, self.services.plugins)
+            report = inspect_recording(self.ctx, self.services)
         except Exception as exc:  # the report of a flight must never crash the executive
             self.ctx.event(f"inspection failed: {type(exc).__name__}: {exc}")
             self.feedback_message = "inspection failed"
