@@ -57,8 +57,9 @@ def camera_dict(intrinsics: CameraIntrinsics) -> dict[str, float]:
 
 
 def detection_dict(detection: RopeDetection) -> dict[str, Any]:
-    """One entry of a ``detections.jsonl`` record's ``detections`` list."""
-    return {
+    """One entry of a ``detections.jsonl`` record's ``detections`` list (``edge_blur_px`` only where the plugin
+    said it: DESIGN's entry is unchanged for plugins that do not)."""
+    entry = {
         "index": detection.index,
         "center_x_px": detection.center_x_px,
         "left_px": detection.left_px,
@@ -66,8 +67,10 @@ def detection_dict(detection: RopeDetection) -> dict[str, Any]:
         "score": detection.score,
         "box_px": list(detection.box_px),
         "position_class": detection.position_class,
-        "edge_blur_px": detection.edge_blur_px,
     }
+    if detection.edge_blur_px is not None:
+        entry["edge_blur_px"] = detection.edge_blur_px
+    return entry
 
 
 def detection_from_dict(entry: dict[str, Any]) -> RopeDetection:
