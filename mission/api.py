@@ -17,6 +17,7 @@ from mission.drone import SETPOINT_TIMEOUT_S, CameraFactory, Drone, DroneBackend
 from mission.flight.executive import (
     EXIT_COMPLETE, EXIT_GROUNDED, EXIT_INCOMPLETE, EXIT_UNSAFE, OVERRUN_ALLOWANCE_S, Flight, FlightResult, new_flight_dir,
 )
+from mission.flight.perception import SimulatedHang
 from mission.flight.status import StatusView
 from mission.host.catalogue import plugin_catalogue
 from mission.host.manager import PluginError, drone_backends, load_plugins, stage_specs
@@ -76,7 +77,8 @@ __all__ = [
     "FlightBehaviour", "FlightContext", "HoldStandoff", "StageParams", "StageSpec", "TrackUpParams", "clip",
     "descent_time_s", "search_recovery",
     # flying a mission
-    "EXIT_COMPLETE", "EXIT_GROUNDED", "EXIT_INCOMPLETE", "EXIT_UNSAFE", "Flight", "OVERRUN_ALLOWANCE_S", "FlightResult", "StatusView", "new_flight_dir",
+    "EXIT_COMPLETE", "EXIT_GROUNDED", "EXIT_INCOMPLETE", "EXIT_UNSAFE", "Flight", "OVERRUN_ALLOWANCE_S", "FlightResult", "SimulatedHang", "StatusView",
+    "new_flight_dir",
     # the plugin host
     "Pipeline", "PluginError", "drone_backends", "load_plugins", "pipeline_for_set", "plugin_catalogue",
     "stage_specs",

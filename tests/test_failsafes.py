@@ -25,7 +25,8 @@ from mission.state.drain import DrainEstimator
 from mission.state.pose import PoseEstimate
 from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
-from mission.flight.perception import GuardedPerception, PerceptionStep
+from mission.clock import SimClock
+from mission.flight.perception import WALL_BACKSTOP_S, GuardedPerception, PerceptionStep, SimulatedHang
 from mission.types import CameraIntrinsics, Frame, Refusal, RopeDetection, Takeover, Telemetry
 from mission.host.catalogue import plugin_catalogue
 from tree_harness import PM, STAGES, Harness, flying
@@ -192,28 +193,42 @@ class ScriptedPlugins:
         self.mode = "answer"
         self.release = threading.Event()
         self.calls = 0
+        self.simulated_hang_s = 0.0
 
     def find_ropes(self, frame, telemetry):
         self.calls += 1
+        found = [RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240))]
         if self.mode == "raise":
             raise ValueError("bad frame")
         if self.mode == "hang":
             self.release.wait(10.0)
-        return [RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240))]
+        if self.mode == "slow":  # longer than the limit on the wall clock, returning by itself
+            time.sleep(0.3)
+        if self.mode == "simulated hang":
+            raise SimulatedHang(self.simulated_hang_s, found)
+        return found
 
     def distance_cm(self, frame, detection, telemetry):
         return 25.0
 
 
-def guarded(timeout_s: float = 0.1) -> tuple[GuardedPerception, ScriptedPlugins, list[str]]:
+def guarded(timeout_s: float = 0.1, **simulated: object) -> tuple[GuardedPerception, ScriptedPlugins, list[str]]:
+    """A guard on a real drone (wall time), or with ``clock`` and ``wall_backstop_s`` as in a simulated flight."""
     mission = Mission.model_validate({"mission": "unit", "building": {"rope_length_m": 3}, "stages": [{"name": "takeoff"}],
                                       "ropes": {"count": 1}, "pipeline": {"recognition": "paper"}})
     plugins, events = ScriptedPlugins(), []
-    return GuardedPerception(PerceptionStep(mission, plugins), timeout_s, events.append), plugins, events
+    return GuardedPerception(PerceptionStep(mission, plugins), timeout_s, events.append, **simulated), plugins, events  # type: ignore[arg-type]
 
 
 def frame(seq: int) -> Frame:
     return Frame(np.zeros((240, 320, 3), np.uint8), seq / 18, seq, CameraIntrinsics.ardrone_front())
+
+
+def wait_for_the_abandoned_call(perceive: GuardedPerception) -> None:
+    """Until the released plugin call has returned on the worker thread (however busy the machine)."""
+    deadline = time.monotonic() + 30.0
+    while perceive.abandoned_call_running and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 def test_a_plugin_that_raises_costs_its_frames_and_is_logged_once_with_a_count() -> None:
@@ -240,11 +255,60 @@ def test_a_plugin_that_hangs_is_cut_off_at_the_limit_and_skipped_until_it_return
     assert plugins.calls == 1
     plugins.mode = "answer"
     plugins.release.set()
-    time.sleep(0.1)
+    wait_for_the_abandoned_call(perceive)
     assert perceive(frame(2), None).rope_in_sight
     events += perceive.summary_lines()
     assert events[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s on frame 0")
     assert events[-1] == "perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, 1 frames skipped while it was still busy"
+
+
+def test_in_a_simulated_flight_a_call_slow_on_the_wall_clock_is_waited_for() -> None:
+    """Computing takes no simulated time: a busy machine (a slow call) must not cost a frame."""
+    perceive, plugins, events = guarded(timeout_s=0.1, clock=SimClock(), wall_backstop_s=WALL_BACKSTOP_S)
+    plugins.mode = "slow"
+    assert perceive(frame(0), None).rope_in_sight and perceive(frame(1), None).rope_in_sight
+    assert events == [] and perceive.summary_lines() == []
+
+
+def test_a_simulated_hang_is_given_up_and_its_frames_skipped_until_the_simulated_clock_passes_its_end() -> None:
+    clock = SimClock(10.0)
+    perceive, plugins, events = guarded(timeout_s=0.1, clock=clock, wall_backstop_s=WALL_BACKSTOP_S)
+    plugins.mode, plugins.simulated_hang_s = "simulated hang", 1.0
+    assert not perceive(frame(0), None).rope_in_sight and perceive.busy
+    plugins.mode = "answer"
+    seen = []
+    for seq in range(1, 7):  # 0.25 s apart: the hang that began at 10.0 is over at 11.0, frame 4
+        clock.advance(0.25)
+        seen.append(perceive(frame(seq), None).rope_in_sight)
+    assert seen == [False, False, False, True, True, True] and plugins.calls == 4 and not perceive.busy
+    events += perceive.summary_lines()
+    assert events == [  # word for word what a hang on the wall clock says (above)
+        "perception: recognition plugin 'paper' did not answer within 0.1 s on frame 0; frames are skipped until it returns "
+        "(later ones are counted)",
+        "perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, 3 frames skipped while it was still busy",
+    ]
+
+
+def test_a_simulated_hang_within_the_limit_answers() -> None:
+    perceive, plugins, events = guarded(timeout_s=0.5, clock=SimClock(), wall_backstop_s=WALL_BACKSTOP_S)
+    plugins.mode, plugins.simulated_hang_s = "simulated hang", 0.3
+    assert perceive(frame(0), None).rope_in_sight and not perceive.busy and events == []
+
+
+def test_in_a_simulated_flight_a_call_stuck_past_the_wall_backstop_is_given_up() -> None:
+    perceive, plugins, events = guarded(timeout_s=0.5, clock=SimClock(), wall_backstop_s=0.1)
+    plugins.mode = "hang"
+    assert not perceive(frame(0), None).rope_in_sight and perceive.abandoned_call_running
+    assert not perceive(frame(1), None).rope_in_sight and plugins.calls == 1
+    plugins.mode = "answer"
+    plugins.release.set()
+    wait_for_the_abandoned_call(perceive)
+    assert perceive(frame(2), None).rope_in_sight
+    events += perceive.summary_lines()
+    assert events[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s of wall time on frame 0")
+    assert events[-1] == ("perception: recognition plugin 'paper' took longer than 0.1 s of wall time on 1 frames, "
+                          "1 frames skipped while it was still busy")
+    perceive.close()
 
 
 def test_ticks_that_overrun_their_period_are_counted() -> None:
@@ -353,14 +417,17 @@ def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Pat
 
 
 @pytest.mark.slow
-def test_a_plugin_that_hangs_never_blocks_a_tick_beyond_the_limit(tmp_path: Path) -> None:
-    """The tick gives up on the hung call and goes on while it still hangs (no wall-clock bound: a busy machine
-    stretches every tick alike, and the test must not fail for it)."""
+def test_a_plugin_that_hangs_costs_the_frames_of_its_hang_and_the_flight_completes(tmp_path: Path) -> None:
+    """An injected hang of 1 s per call past a 0.1 s limit, in simulated time: the frame is given up, the ticks go on
+    and the frames of the next second are skipped (on any machine, however busy), then the plugin answers again."""
     faults = [{"kind": "plugin_hang", "at_s": 10, "duration_s": 0.5, "magnitude": 1.0}]
     watched = Watched(tmp_path, short_mission(**{"safety.perception_timeout_s": 0.1, "sim.faults": faults}))
     report, events = watched.run()
-    assert watched.ticks_while_a_call_hung >= 2  # ticks ended with the hung call still running: none waited for it
-    assert any(e.startswith("perception: recognition plugin 'paper' did not answer within 0.1 s") for e in events)
+    assert watched.ticks_while_a_call_hung >= 29  # 1 s of 30 Hz ticks went on with the call not over
+    perception = [e for e in events if e.startswith("perception:")]
+    assert perception[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s on frame ")
+    assert perception[-1] == ("perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, "
+                              "18 frames skipped while it was still busy")  # 1 s of an 18 fps camera
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import math
 import re
-import threading
-import time
 from pathlib import Path
 from typing import get_args
 
@@ -23,6 +21,7 @@ from mission.load.mission_file import Mission, Safety
 from mission.sim.settings import FaultKind
 from mission.sim import SimDrone
 from mission.sim.drone import LINK_LOSS_LAND_S
+from mission.flight.perception import SimulatedHang
 from mission.sim.faults import FaultLog, FaultSchedule, FaultWindow, InjectedPluginError, PluginFaults
 from mission.types import CameraIntrinsics, Frame
 from mission.sim.settings import SimSettings
@@ -220,14 +219,10 @@ def test_plugin_faults_raise_or_hang_recognition_only_in_their_windows() -> None
     assert recognise(pm, 11.0) == ["rope"]
     with pytest.raises(InjectedPluginError):
         recognise(pm, 12.5)
-    answered: list = []
-    hung = threading.Thread(target=lambda: answered.append(recognise(pm, 15.5)))
-    hung.start()
-    time.sleep(0.1)
-    assert hung.is_alive()
-    pm.hook.ropescout_flight_finished()
-    hung.join(timeout=2.0)
-    assert answered == [["rope"]]
+    with pytest.raises(SimulatedHang) as hang:  # 30 s of simulated time, said at once, with the plugin's answer
+        recognise(pm, 15.5)
+    assert (hang.value.hang_s, hang.value.answer) == (30.0, ["rope"])
+    assert recognise(pm, 16.0) == ["rope"]  # the window is over
 
 
 def test_plugin_faults_wait_for_the_take_off() -> None:

@@ -33,7 +33,7 @@ from py_trees.common import Access, Status
 from mission.clock import Clock, SimClock, WallClock
 from mission.drone import Drone
 from mission.flight.commands import send_command
-from mission.flight.perception import GuardedPerception, PerceptionStep
+from mission.flight.perception import WALL_BACKSTOP_S, GuardedPerception, PerceptionStep
 from mission.flight.status import ProgressBar, StatusView, telemetry_line, tree_statuses
 from mission.host.manager import drone_backends, flight_plugins, plugin_listing, stage_specs
 from mission.host.pipeline import Pipeline
@@ -155,8 +155,9 @@ class Flight:
         self.recorder = FlightRecorder(flight_dir, mission_text)
         self.events: list[tuple[float, str]] = []
         self.drain = DrainEstimator(prior_per_s=1 / (60 * mission.drone.battery.hover_minutes))
-        self.perceive = GuardedPerception(
-            PerceptionStep(mission, self.pipeline), mission.safety.perception_timeout_s, self._event_now
+        self.perceive = GuardedPerception(  # judged on simulated time unless paced to the wall clock
+            PerceptionStep(mission, self.pipeline), mission.safety.perception_timeout_s, self._event_now, self.clock,
+            wall_backstop_s=WALL_BACKSTOP_S if self.simulated and not realtime else None,
         )
         self.overruns = TickOverruns(1.0 / mission.drone.control_hz, self._event_now)
         self.ctx = FlightContext(
@@ -222,6 +223,7 @@ class Flight:
     def _end_flight(self) -> None:
         """End the flight plugins, and close the drone, after a last landing command if stopped at once."""
         self.pm.hook.ropescout_flight_finished()
+        self.perceive.close()
         for plugin in self.flight_plugins:
             self.pm.unregister(plugin)
         if self._stop_at_once():
@@ -266,14 +268,14 @@ class Flight:
     def _wait_for_next_tick(self, period_s: float, tick_start_wall_s: float) -> None:
         """Advance simulated time by one period, or sleep to the next tick.
 
-        Simulated time is paced to the wall clock with --realtime, and also while a hung plugin call is
-        outstanding: a plugin that hangs for one wall second blinds the drone for one second, as it would
-        in the air, however fast the simulator runs.
+        Simulated time is paced to the wall clock with --realtime, and also while a plugin call stuck past the
+        perception guard's wall backstop is outstanding: until it returns, the drone is blind for as long as it
+        would be in the air, however fast the simulator runs.
         """
         if self.simulated:
             assert isinstance(self.clock, SimClock)
             self.clock.advance(period_s)
-            if not self.realtime and not self.perceive.busy:
+            if not self.realtime and not self.perceive.abandoned_call_running:
                 return
         time.sleep(max(0.0, period_s - (self.wall.now() - tick_start_wall_s)))
 

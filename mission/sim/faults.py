@@ -5,20 +5,19 @@ A fault is simulator truth. The simulated drone (``mission.sim.drone``) shows on
 telemetry and frames, and says each fault's start and end as its messages, which the executive writes into
 the flight's events (the record of what was done to the flight). ``plugin_error`` and ``plugin_hang``
 strike the recognition hook through ``PluginFaults``, a hook wrapper the simulator registers for the
-flight. Times are flight times: seconds since take-off.
+flight; a hang takes simulated time, not wall time. Times are flight times: seconds since take-off.
 """
 
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 from typing import Callable, Generator, Iterable
 
 import numpy as np
 
 from mission import hookimpl
-from mission.api import Frame, Mission, RopeDetection
+from mission.api import Frame, Mission, RopeDetection, SimulatedHang
 from mission.sim.settings import INSTANT_FAULTS, Fault
 
 FAULT_STREAM = 0xFA17
@@ -145,15 +144,15 @@ class InjectedPluginError(RuntimeError):
 
 
 class PluginFaults:
-    """A flight plugin (``ropescout_flight_plugins``) that wraps the recognition hook: it raises while a
-    ``plugin_error`` fault is active at the frame's flight time and waits while a ``plugin_hang`` is, whichever
-    plugin the mission names. A hang waits on an event that the end of the flight sets, so that calls the
-    executive abandoned end with it."""
+    """A flight plugin (``ropescout_flight_plugins``) that wraps the recognition hook, whichever plugin the mission
+    names: it raises while a ``plugin_error`` fault is active at the frame's flight time, and while a ``plugin_hang``
+    is, it answers with ``SimulatedHang``: the call took the hang's magnitude in simulated time. The executive's
+    guard then gives up that frame and the frames until the hang is over on the flight's clock, as it would a
+    plugin that hung on the wall clock, but the same frames on a quiet machine and on a busy one."""
 
     def __init__(self, schedule: FaultSchedule, takeoff_time_s: Callable[[], float | None]) -> None:
         self.schedule = schedule
         self.takeoff_time_s = takeoff_time_s
-        self._released = threading.Event()
 
     @hookimpl(wrapper=True)
     def ropescout_recognise_ropes(self, frame: Frame) -> Generator[None, list[RopeDetection] | None, list[RopeDetection] | None]:
@@ -163,11 +162,7 @@ class PluginFaults:
         if self.schedule.active("plugin_error", flight_s) is not None:
             raise InjectedPluginError("injected plugin_error fault")
         hang = self.schedule.active("plugin_hang", flight_s)
+        answer = yield
         if hang is not None:
-            self._released.wait(hang.magnitude)
-        return (yield)
-
-    @hookimpl
-    def ropescout_flight_finished(self) -> None:
-        """End every injected hang at once (the flight is over)."""
-        self._released.set()
+            raise SimulatedHang(hang.magnitude or 0.0, answer)
+        return answer
