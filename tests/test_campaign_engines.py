@@ -28,7 +28,6 @@ mission: small
 building: {rope_length_m: 3}
 ropes: {count: 3}
 stages: [takeoff, acquire_rope, track_up, land, inspect]
-safety: {perception_timeout_s: 10}   # a busy machine must not change a flight (frames given up on wall time)
 sim:
   defects:
     - {rope: 2, kind: rust, from_m: 1.5, to_m: 1.8, severity: 0.8}
