@@ -260,7 +260,8 @@ class Safety(Strict):
     cage: Cage = Cage()
     link: Link = Link()
     perception_timeout_s: float = Field(
-        0.5, gt=0.01, le=10, description="Wall time perception may take on one frame before the frame is given up"
+        0.5, gt=0.01, le=10, description="Time perception may take on one frame before the frame is given up (wall time on a real drone "
+        "and with --realtime, simulated time in a simulated flight)"
     )
 
 
