@@ -138,7 +138,7 @@ class Command:
 
     @classmethod
     def hold(cls) -> "Command":
-        """Hold position (the drone's own zero-velocity hold)."""
+        """Hold position (the drone's own position hold, on its own estimate)."""
         return cls(kind="hold")
 
     @classmethod

@@ -11,6 +11,7 @@ from mission.clock import SimClock
 from mission.drone import SETPOINT_TIMEOUT_S, Drone
 from mission.load.mission_file import Mission
 from mission.sim import SimDrone
+from mission.sim.dynamics import CAMERA_AHEAD_M, PROP_GUARD_RADIUS_M, BodyState, obstacle_hit
 
 TICK_S = 1 / 30
 
@@ -124,6 +125,59 @@ def test_watchdog_holds_when_setpoints_stop():
     assert math.hypot(*drone.truth().velocity_m_s[:2]) > 0.25
     fly(drone, clock, 1.5, command=None)
     assert math.hypot(*drone.truth().velocity_m_s) < 0.04
+
+
+@pytest.mark.parametrize("ask", ["hold", "watchdog"])
+def test_holding_holds_the_position_in_gusts_not_just_a_zero_velocity(ask: str):
+    """DESIGN: a drone told to hold, or left without setpoints, holds its position (PX4's Hold, the AR.Drone's
+    hover). A zero velocity setpoint alone lets every gust push it along."""
+    gusty = make_mission(turbulence={"gust_m_s2": 0.7, "correlation_s": 1.2})
+    drifts_m = {}
+    for how in (ask, "zero velocity"):
+        drone, clock = airborne(gusty, seed=4)
+        start = drone.truth().pose
+        farthest_m = 0.0
+        for _ in range(round(10.0 / TICK_S)):
+            if how == "hold":
+                drone.hold()
+            elif how == "zero velocity":
+                drone.set_velocity(0.0, 0.0, 0.0, 0.0)
+            clock.advance(TICK_S)
+            pose = drone.truth().pose
+            farthest_m = max(farthest_m, math.hypot(pose.x_m - start.x_m, pose.y_m - start.y_m))
+        drifts_m[how] = farthest_m
+    assert drifts_m[ask] < 0.15 and drifts_m[ask] < 0.7 * drifts_m["zero velocity"]
+
+
+@pytest.mark.parametrize("tilt_deg", [12.0, 25.0])
+def test_the_autopilot_tilts_no_further_than_the_missions_limit(tilt_deg: float):
+    drone, clock = airborne(make_mission(turbulence={"gust_m_s2": 0.0}, drone={"max_tilt_deg": tilt_deg}))
+    steepest_deg = 0.0
+    for _ in range(round(1.5 / TICK_S)):
+        drone.set_velocity(0.0, 3.0, 0.0, 0.0)  # far beyond the mission's speed limit: the tilt limit decides
+        clock.advance(TICK_S)
+        steepest_deg = max(steepest_deg, abs(math.degrees(drone.truth().pose.roll_rad)))
+    assert tilt_deg - 1.0 < steepest_deg <= tilt_deg + 0.01
+
+
+def test_the_prop_guards_touch_a_rope_at_its_radius_plus_theirs_and_a_wall_at_theirs():
+    """The guards are a 12 cm disc around the drone's centre, 6 cm behind the lens: a rope straight ahead
+    touches at its radius + 6 cm from the lens, one to the side at its radius + 12 cm from the centre, the
+    back wall at 18 cm from the lens, a side wall at 12 cm."""
+    scene = SimDrone(make_mission(ropes={"count": 1, "nominal_diameter_mm": 12}), SimClock()).truth().scene
+    radius_m, rope_y_m = scene.radius_m(0, 1.0), scene.rope_y_m
+
+    def hit(x_m: float, y_m: float) -> str | None:
+        return obstacle_hit(scene, BodyState(x_m=x_m, y_m=y_m, z_m=1.0, yaw_rad=0.0))
+
+    ahead_m = radius_m + PROP_GUARD_RADIUS_M - CAMERA_AHEAD_M
+    assert hit(0.0, rope_y_m - ahead_m + 0.002) == "rope 0" and hit(0.0, rope_y_m - ahead_m - 0.002) is None
+    side_m = radius_m + PROP_GUARD_RADIUS_M
+    assert hit(side_m - 0.002, rope_y_m + CAMERA_AHEAD_M) == "rope 0" and hit(side_m + 0.002, rope_y_m + CAMERA_AHEAD_M) is None
+    assert hit(0.0, PROP_GUARD_RADIUS_M + CAMERA_AHEAD_M - 0.002) == "back wall"
+    assert hit(0.0, PROP_GUARD_RADIUS_M + CAMERA_AHEAD_M + 0.002) is None
+    half_width_m = scene.shaft_width_m / 2
+    assert hit(half_width_m - PROP_GUARD_RADIUS_M + 0.002, 0.3) == "right wall"
 
 
 def test_flying_into_a_wall_crashes_and_says_so():

@@ -95,6 +95,11 @@ class DroneSettings(Strict):
     max_climb_m_s: float = Field(0.5, gt=0, le=3)
     max_descent_m_s: float = Field(0.5, gt=0, le=3)
     max_horizontal_m_s: float = Field(0.5, gt=0, le=3)
+    max_tilt_deg: float = Field(
+        25.0, ge=5, le=60,
+        description="Largest tilt the autopilot allows (PX4 MPC_TILTMAX_AIR, ArduPilot ANGLE_MAX): its sideways "
+                    "thrust, g tan(tilt), is all it has against a gust",
+    )
 
 
 class Stage(Strict):

@@ -10,6 +10,10 @@ or unlit frames, telemetry that stops or lags (its ``link_age_s`` says so), comm
 (``link_age_s`` then carries the drone's own count of the silence), a push, a velocity-estimate bias, a
 charge that drops. After ``LINK_LOSS_LAND_S`` of silence from the ground the drone lands by itself, as
 PX4's data-link-loss action and the AR.Drone do.
+
+Holding (``hold()``, or no setpoint for ``SETPOINT_TIMEOUT_S``) is a position hold on the drone's own
+estimate, as PX4's Hold mode and the AR.Drone's hover are: it stays where it was, give or take the drift of
+its velocity estimate's bias, instead of drifting with every gust as a zero velocity setpoint would.
 """
 
 from __future__ import annotations
@@ -49,7 +53,9 @@ TELEMETRY_EVERY_STEPS = 2
 """Telemetry (navdata) is refreshed at 60 Hz."""
 CAMERA_STREAM = 3
 """Seed-sequence key of the camera noise, apart from the flight's and the sensors' streams."""
-HOLD = Command()
+HOLD = Command.hold()
+HOLD_GAIN_PER_S = 1.5
+"""The autopilot's own position hold: speed asked for per metre away from where the hold began."""
 LINK_LOSS_LAND_S = 10.0
 """Silence from the ground after which the drone lands by itself."""
 
@@ -83,7 +89,8 @@ class SimDrone:
         start_x_m, start_distance_m = sim.start_xy_m(mission)
         start = BodyState(x_m=start_x_m, y_m=self._scene.rope_y_m - start_distance_m,
                           z_m=0.0, yaw_rad=0.0)
-        self._body = Quadrotor(start, sim.turbulence, np.random.default_rng(flight_seed))
+        tilt_rad = math.radians(mission.drone.max_tilt_deg)
+        self._body = Quadrotor(start, sim.turbulence, np.random.default_rng(flight_seed), tilt_rad)
         self._estimator = StateEstimator(np.random.default_rng(sensor_seed))
         self._battery = Battery(mission.drone.battery)
         self._faults = FaultSchedule.from_mission(mission, sim.faults, seed)
@@ -96,6 +103,9 @@ class SimDrone:
         self._start_s = clock.now()
         self._steps = 0
         self._command, self._command_s = HOLD, -math.inf
+        self._own_xy_m = (0.0, 0.0)
+        """Where the autopilot believes it is (its biased velocity, integrated): what its position hold holds."""
+        self._hold_at_m: tuple[float, float] | None = None
         self._takeoff_s: float | None = None
         self._hit: str | None = None
         self._crashed_at_s: float | None = None
@@ -131,8 +141,10 @@ class SimDrone:
             self._body.land()
 
     def hold(self) -> None:
-        """Zero velocity setpoint (refreshes the setpoint watchdog)."""
-        self.set_velocity(0.0, 0.0, 0.0, 0.0)
+        """Hold position where the drone is, by its own estimate (refreshes the setpoint watchdog)."""
+        self._advance()
+        if not self._uplink_lost():
+            self._command, self._command_s = HOLD, self._clock.now()
 
     def emergency_stop(self) -> None:
         """Cut the motors; in the air the drone falls."""
@@ -213,7 +225,7 @@ class SimDrone:
     def _step(self, time_s: float) -> None:
         """One sub-step: faults, flight model, contacts, battery, sensors, camera."""
         flight_s = self._flight_s(time_s)
-        command = self._command if time_s - self._command_s <= SETPOINT_TIMEOUT_S else HOLD
+        command = self._autopilot_setpoint(self._command if time_s - self._command_s <= SETPOINT_TIMEOUT_S else HOLD)
         if self._uplink_silence_s(time_s) >= LINK_LOSS_LAND_S:
             self._body.land()
         self._estimator.bias_step_m_s = self._bias_step_m_s(flight_s)
@@ -229,6 +241,22 @@ class SimDrone:
             self._publish(self._measure(time_s), flight_s)
         if time_s >= self._start_s + self._next_exposure * self._frame_period_s - 1e-9:
             self._expose(time_s)
+
+    def _autopilot_setpoint(self, command: Command) -> Command:
+        """The velocity the autopilot flies this sub-step: the command, or while holding, back towards where the
+        hold began by the drone's own (biased) position estimate."""
+        state, bias = self._body.state, self._estimator.total_bias_m_s
+        (fx, fy), (rx, ry) = state.forward(), state.right()
+        seen_x_m_s = state.vx_m_s + bias[0] * fx + bias[1] * rx
+        seen_y_m_s = state.vy_m_s + bias[0] * fy + bias[1] * ry
+        self._own_xy_m = (self._own_xy_m[0] + STEP_S * seen_x_m_s, self._own_xy_m[1] + STEP_S * seen_y_m_s)
+        if command.kind != "hold":
+            self._hold_at_m = None
+            return command
+        if self._hold_at_m is None:
+            self._hold_at_m = self._own_xy_m
+        away_x_m, away_y_m = self._own_xy_m[0] - self._hold_at_m[0], self._own_xy_m[1] - self._hold_at_m[1]
+        return Command(-HOLD_GAIN_PER_S * (away_x_m * fx + away_y_m * fy), -HOLD_GAIN_PER_S * (away_x_m * rx + away_y_m * ry))
 
     # ---------------------------------------------------------------------------------------- faults
 

@@ -1,8 +1,9 @@
 """Flight model of the simulated drone: a quadrotor as a point mass with a velocity loop, drag and gusts.
 
 The autopilot tracks a body-frame velocity setpoint with a PI loop on its own (biased) velocity estimate,
-so it drifts with the estimate's bias as a real optical-flow drone does; the thrust it can tilt sideways is limited by the maximum tilt (a_max = g tan(tilt)), and the
-thrust follows the command with the attitude loop's lag. Roll and pitch follow from the thrust direction.
+so it drifts with the estimate's bias as a real optical-flow drone does; the thrust it can tilt sideways is
+limited by the mission's ``drone.max_tilt_deg`` (a_max = g tan(tilt)), and the thrust follows the command
+with the attitude loop's lag. Roll and pitch follow from the thrust direction.
 Wind in the shaft is an Ornstein-Uhlenbeck gust acceleration. Plain floats: this runs 120 times a second.
 """
 
@@ -20,7 +21,6 @@ from mission.sim.scene import Scene
 from mission.sim.settings import Turbulence
 
 GRAVITY_M_S2 = 9.81
-MAX_TILT_RAD = math.radians(12.0)
 MAX_CLIMB_ACCEL_M_S2 = 2.0
 VELOCITY_TAU_S = 0.2
 """Time constant of the velocity loop's proportional part."""
@@ -39,8 +39,10 @@ TAKEOFF_APPROACH_PER_S = 1.5
 """Near the hover height the take-off climb slows in proportion to the remaining height."""
 TAKEOFF_DONE_M = 0.02
 LANDING_DESCENT_M_S = 0.4
-WALL_CLEARANCE_M = 0.12
-ROPE_CLEARANCE_M = 0.06
+PROP_GUARD_RADIUS_M = 0.12
+"""How far the prop guards reach from the drone's centre, horizontally: what touches a wall or a rope."""
+CAMERA_AHEAD_M = 0.06
+"""The front camera sits this far ahead of the centre, so the guards reach 6 cm past the lens."""
 CRASH_SPEED_M_S = 1.0
 
 
@@ -128,8 +130,9 @@ def _drag_m_s2(velocity_m_s: float, speed_m_s: float) -> float:
 class Quadrotor:
     """The flight model: modes, the velocity autopilot, and the physics of one fixed sub-step."""
 
-    def __init__(self, state: BodyState, turbulence: Turbulence, rng: np.random.Generator) -> None:
+    def __init__(self, state: BodyState, turbulence: Turbulence, rng: np.random.Generator, max_tilt_rad: float) -> None:
         self.state = state
+        self.max_tilt_rad = max_tilt_rad
         self.mode = FlightMode.GROUND
         self._gust = Gust(turbulence, rng)
         self._reset_loop()
@@ -216,7 +219,7 @@ class Quadrotor:
         seen_vz = s.vz_m_s - bias[2]
         tx, ty, tz, yaw_rate = target
         target_speed = math.hypot(tx, ty, tz)
-        limit = GRAVITY_M_S2 * math.tan(MAX_TILT_RAD)
+        limit = GRAVITY_M_S2 * math.tan(self.max_tilt_rad)
         ax, ay, az = (self._pi_m_s2(axis, wanted, seen, dt_s, limit) - _drag_m_s2(wanted, target_speed)
                       for axis, wanted, seen in ((0, tx, seen_vx), (1, ty, seen_vy), (2, tz, seen_vz)))
         sideways = math.hypot(ax, ay)
@@ -259,20 +262,29 @@ class Quadrotor:
 
 
 def obstacle_hit(scene: Scene, state: BodyState) -> str | None:
-    """What the drone's frame touches (a wall or a rope), or None: the collision check."""
+    """What the drone's prop guards touch (a wall or a rope), or None: the collision check.
+
+    The guards are a disc of ``PROP_GUARD_RADIUS_M`` around the drone's centre, which lies ``CAMERA_AHEAD_M``
+    behind the camera (the pose is the camera's): a wall touches them at their radius, a rope at its own
+    radius (the local one: an under-size stretch is thinner) plus theirs. Straight ahead that is the rope's
+    radius plus 6 cm from the lens; behind, 18 cm from the lens to the wall.
+    """
+    forward_x, forward_y = state.forward()
+    centre_x_m, centre_y_m = state.x_m - CAMERA_AHEAD_M * forward_x, state.y_m - CAMERA_AHEAD_M * forward_y
     half_w = scene.shaft_width_m / 2
     walls = {
-        "left wall": state.x_m + half_w,
-        "right wall": half_w - state.x_m,
-        "back wall": state.y_m,
-        "rope wall": scene.shaft_depth_m - state.y_m,
+        "left wall": centre_x_m + half_w,
+        "right wall": half_w - centre_x_m,
+        "back wall": centre_y_m,
+        "rope wall": scene.shaft_depth_m - centre_y_m,
     }
     for name, clearance_m in walls.items():
-        if clearance_m < WALL_CLEARANCE_M:
+        if clearance_m < PROP_GUARD_RADIUS_M:
             return name
     if scene.rope_bottom_m <= state.z_m <= scene.rope_top_m:
         for index, rope_x_m in enumerate(scene.rope_x_m):
-            if math.hypot(state.x_m - rope_x_m, state.y_m - scene.rope_y_m) < scene.radius_m(index, state.z_m) + ROPE_CLEARANCE_M:
+            reach_m = scene.radius_m(index, state.z_m) + PROP_GUARD_RADIUS_M
+            if math.hypot(centre_x_m - rope_x_m, centre_y_m - scene.rope_y_m) < reach_m:
                 return f"rope {index}"
     return None
 
