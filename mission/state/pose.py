@@ -5,18 +5,28 @@ Two horizontal frames: the take-off frame (metres, origin at the take-off spot, 
 as the camera looked at take-off) and the body frame (forward and right as the drone faces now). Yaw is
 clockwise seen from above, from the take-off heading.
 
-The position is dead reckoning of the telemetry's body velocity, pulled towards the position that a rope
-sighting gives (the ropes hang still, where the technician said the drone was put in front of them), with
-the velocity-estimate bias learned while the rope is in sight. Only sightings nearer than
-``safety.cage.fix_within_m`` count: the torch-lit distance models are trusted about the stand-off. Pure dead
-reckoning drifts tens of centimetres in half a minute, and its bias is the autopilot's own, so the drone
-drifts blind exactly where the integration cannot see it; the learned bias carries a sighting through a
-blind spell. A wrong sighting moves the estimate by at most ``MAX_FIX_SPEED_M_S``.
+A Kalman filter on (x, y, bias forward, bias right): dead reckoning of the telemetry's body velocity less the
+learned bias of that velocity, corrected by rope sightings. A sighting puts the drone at a known place,
+because the ropes hang still where the technician said (``building.takeoff``). Pure dead reckoning drifts
+tens of centimetres in half a minute, and its bias is the autopilot's own, so the drone drifts blind exactly
+where the integration cannot see it; the bias learned in sight carries the estimate through a blind spell.
+
+Sightings are not all alike:
+
+- one frame's sighting moves nothing: each correction is the median of the last ``MEDIAN_OF`` sightings'
+  disagreements with the estimate, so one misread frame (a dim torch reads a rope at 63 cm as 20) is outvoted;
+- a median that disagrees by more than ``GATE_SIGMA`` standard deviations is rejected; when the medians
+  keep disagreeing alike for ``RELOCALISE_S`` the estimate was wrong (the bias changed while the drone was
+  blind) and jumps to them;
+- beyond ``safety.cage.fix_within_m`` (where the distance model is not trusted) a sighting counts little and
+  never teaches the bias: a far rope misread short, alike frame after frame, must not move the drone, yet a
+  wrong estimate must not keep the drone out of the trusted range for good either.
 """
 
 from __future__ import annotations
 
 import math
+from collections import deque
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -39,28 +49,56 @@ def frame_to_body(yaw_rad: float, xy: np.ndarray) -> tuple[float, float]:
     return float(xy[0] * sin_yaw + xy[1] * cos_yaw), float(xy[0] * cos_yaw - xy[1] * sin_yaw)
 
 
-FIX_GAIN_PER_S = 1.5
-"""How fast a sighting pulls the position estimate towards itself."""
-BIAS_GAIN_PER_S2 = 0.6
-"""How fast sightings teach the velocity bias (with FIX_GAIN_PER_S: about critically damped, 5 s to learn)."""
-MAX_FIX_SPEED_M_S = 0.3
-MAX_BIAS_M_S = 0.5
-MAX_FIX_GAP_S = 0.2
-"""A sighting after a longer gap corrects as if it came this soon after the last one."""
+PLACEMENT_M = 0.03
+"""How well the technician's placement of the drone is known, before any sighting (one sigma)."""
+BIAS_PRIOR_M_S = 0.02
+"""Spread of the velocity estimate's bias before any sighting (optical flow: a few cm/s)."""
+POSITION_NOISE_M_S = 0.01
+"""White velocity error the dead reckoning integrates (telemetry noise, motion the velocity misses)."""
+BIAS_DRIFT_M_S_PER_ROOT_S = 0.01
+"""How fast the bias may wander."""
+RANGE_NOISE_M = 0.01
+RANGE_NOISE_PER_M = 0.04
+UNTRUSTED_RANGE_NOISE_PER_M = 0.5
+LATERAL_NOISE_M = 0.008
+LATERAL_NOISE_PER_M = 0.02
+MEDIAN_OF = 5
+MEDIAN_WINDOW_S = 0.6
+"""Sightings older than this take no part in a median."""
+OVERLAP = MEDIAN_OF / 2
+"""Each sighting takes part in several medians: its noise is counted this many times over."""
+GATE_SIGMA = 3.5
+RELOCALISE_S = 1.5
+RELOCALISE_SPREAD_M = 0.03
+"""Rejected medians this close to one another for ``RELOCALISE_S`` move the estimate to them."""
+HISTORY_S = 0.5
+"""How far back the estimate is kept, to compare a sighting with the estimate at its frame's time."""
 
 
 class PoseEstimate:
-    """Where the drone is in the take-off frame: dead reckoning, corrected by rope sightings, with a learned bias."""
+    """Position (take-off frame, m) and velocity-estimate bias (body forward, right; m/s), with their covariance."""
 
     def __init__(self, rope_group_xy_m: tuple[float, float], fix_within_m: float) -> None:
         self.rope_group_xy_m = np.array(rope_group_xy_m, dtype=float)
         self.fix_within_m = fix_within_m
-        self.xy_m = np.zeros(2)
+        self.state = np.zeros(4)
+        """(x, y, bias forward, bias right)."""
+        self.covariance = np.diag([PLACEMENT_M**2, PLACEMENT_M**2, BIAS_PRIOR_M_S**2, BIAS_PRIOR_M_S**2])
         self.yaw_rad = 0.0
-        self.bias_m_s = np.zeros(2)
-        """Learned (forward, right) bias of the telemetry's body velocity."""
+        self.fixes = 0
+        """Corrections applied so far (relocalisations included)."""
+        self.rejected = 0
+        """Medians the gate turned away."""
+        self.last_fix_s: float | None = None
         self._last_time_s: float | None = None
-        self._last_fix_s: float | None = None
+        self._travelled_m = np.zeros(2)
+        """Dead reckoning summed since the start: the estimate at an earlier time is the estimate now, less what
+        was travelled since."""
+        self._history: deque[tuple[float, np.ndarray]] = deque()
+        self._recent: list[tuple[float, np.ndarray, float]] = []
+        """The latest sightings: (frame time, disagreement with the estimate then, distance)."""
+        self._disagreeing: list[tuple[float, np.ndarray]] = []
+        """Rejected medians since the last accepted one: (time, median)."""
 
     @classmethod
     def from_mission(cls, mission: "Mission") -> "PoseEstimate":
@@ -68,35 +106,123 @@ class PoseEstimate:
         takeoff = mission.building.takeoff
         return cls((-takeoff.offset_m, takeoff.distance_m), mission.safety.cage.fix_within_m)
 
-    def integrate_telemetry(self, telemetry: Telemetry) -> None:
-        """Advance the position by the bias-corrected body velocity since the last telemetry; a snapshot no
-        newer than the last (a frozen or delayed link) adds nothing."""
-        if self._last_time_s is not None:
-            if telemetry.time_s <= self._last_time_s:
-                return
-            dt_s = telemetry.time_s - self._last_time_s
-            forward_m_s = telemetry.velocity_forward_m_s - self.bias_m_s[0]
-            right_m_s = telemetry.velocity_right_m_s - self.bias_m_s[1]
-            self.xy_m = self.xy_m + dt_s * body_to_frame(telemetry.yaw_rad, forward_m_s, right_m_s)
-        self._last_time_s = telemetry.time_s
-        self.yaw_rad = telemetry.yaw_rad
+    @property
+    def xy_m(self) -> np.ndarray:
+        """Where the drone is, in the take-off frame."""
+        return self.state[:2]
 
-    def observe_rope(self, distance_m: float, group_lateral_m: float, time_s: float) -> None:
-        """Pull the position towards where a sighting of the rope group puts the drone, and learn the bias."""
-        if distance_m > self.fix_within_m:
+    @xy_m.setter
+    def xy_m(self, xy_m: np.ndarray) -> None:
+        self.state[:2] = xy_m
+
+    @property
+    def bias_m_s(self) -> np.ndarray:
+        """The learned (forward, right) bias of the telemetry's body velocity."""
+        return self.state[2:]
+
+    def position_sigma_m(self) -> float:
+        """The position's uncertainty: its larger standard deviation."""
+        return float(math.sqrt(max(np.linalg.eigvalsh(self.covariance[:2, :2]))))
+
+    def integrate_telemetry(self, telemetry: Telemetry) -> None:
+        """Dead-reckon to the telemetry's time; a snapshot no newer than the last (a frozen or delayed link) adds nothing."""
+        self.yaw_rad = telemetry.yaw_rad
+        if self._last_time_s is not None and telemetry.time_s <= self._last_time_s:
             return
-        sighted_xy_m = self.rope_group_xy_m - body_to_frame(self.yaw_rad, distance_m, group_lateral_m)
-        gap_s = MAX_FIX_GAP_S if self._last_fix_s is None else min(MAX_FIX_GAP_S, max(0.0, time_s - self._last_fix_s))
-        self._last_fix_s = time_s
-        residual_m = sighted_xy_m - self.xy_m
-        pull_m_s = FIX_GAIN_PER_S * residual_m
-        speed_m_s = float(np.linalg.norm(pull_m_s))
-        if speed_m_s > MAX_FIX_SPEED_M_S:
-            pull_m_s *= MAX_FIX_SPEED_M_S / speed_m_s
-        self.xy_m = self.xy_m + gap_s * pull_m_s
-        forward_m, right_m = frame_to_body(self.yaw_rad, residual_m)
-        learned = self.bias_m_s - BIAS_GAIN_PER_S2 * gap_s * np.array([forward_m, right_m])
-        self.bias_m_s = np.clip(learned, -MAX_BIAS_M_S, MAX_BIAS_M_S)
+        if self._last_time_s is not None:
+            self._predict(telemetry.time_s - self._last_time_s, telemetry)
+        self._last_time_s = telemetry.time_s
+        self._history.append((telemetry.time_s, self._travelled_m.copy()))
+        while telemetry.time_s - self._history[0][0] > HISTORY_S:
+            self._history.popleft()
+
+    def _predict(self, dt_s: float, telemetry: Telemetry) -> None:
+        rotation = self._body_to_frame_matrix()
+        measured_m_s = np.array([telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s])
+        step_m = dt_s * rotation @ (measured_m_s - self.state[2:])
+        self.state[:2] += step_m
+        self._travelled_m += step_m
+        transition = np.eye(4)
+        transition[:2, 2:] = -dt_s * rotation
+        noise = np.diag([POSITION_NOISE_M_S**2 * dt_s] * 2 + [BIAS_DRIFT_M_S_PER_ROOT_S**2 * dt_s] * 2)
+        self.covariance = transition @ self.covariance @ transition.T + noise
+
+    def _body_to_frame_matrix(self) -> np.ndarray:
+        return np.column_stack([body_to_frame(self.yaw_rad, 1.0, 0.0), body_to_frame(self.yaw_rad, 0.0, 1.0)])
+
+    def sighted_xy_m(self, distance_m: float, group_lateral_m: float) -> np.ndarray:
+        """Where a sighting of the rope group, ``distance_m`` ahead and centred ``group_lateral_m`` right of the
+        camera, puts the drone."""
+        return self.rope_group_xy_m - body_to_frame(self.yaw_rad, distance_m, group_lateral_m)
+
+    def observe_rope(self, distance_m: float, group_lateral_m: float, time_s: float) -> bool:
+        """Take a sighting from the frame of ``time_s``; True when it corrected the estimate."""
+        disagreement = self.sighted_xy_m(distance_m, group_lateral_m) - self._estimate_at(time_s)
+        self._recent = [s for s in self._recent if time_s - s[0] <= MEDIAN_WINDOW_S][-(MEDIAN_OF - 1):]
+        self._recent.append((time_s, disagreement, distance_m))
+        if len(self._recent) < (MEDIAN_OF + 1) // 2:
+            return False
+        median = np.median(np.array([d for _t, d, _r in self._recent]), axis=0)
+        distance_m = float(np.median([r for _t, _d, r in self._recent]))
+        measured = self._sighting_covariance(distance_m, group_lateral_m)
+        innovation_cov = self.covariance[:2, :2] + measured
+        if float(median @ np.linalg.solve(innovation_cov, median)) > GATE_SIGMA**2:
+            self.rejected += 1
+            return self._relocalise_if_lost(time_s, median, distance_m)
+        self._disagreeing.clear()
+        gain = self.covariance[:, :2] @ np.linalg.inv(innovation_cov)
+        if distance_m > self.fix_within_m:
+            gain[2:] = 0.0  # an untrusted range never teaches the bias
+        self._correct(gain @ median, gain, measured, time_s)
+        return True
+
+    def _correct(self, correction: np.ndarray, gain: np.ndarray, measured: np.ndarray, time_s: float) -> None:
+        """Apply a correction (Joseph form: right for any gain) and take it out of the recent disagreements."""
+        self.state += correction
+        keep = np.eye(4) - gain @ np.eye(2, 4)
+        self.covariance = keep @ self.covariance @ keep.T + gain @ measured @ gain.T
+        self.covariance = (self.covariance + self.covariance.T) / 2
+        self._recent = [(t, d - correction[:2], r) for t, d, r in self._recent]
+        self.last_fix_s = time_s
+        self.fixes += 1
+
+    def _sighting_covariance(self, distance_m: float, group_lateral_m: float) -> np.ndarray:
+        """Covariance of one sighting's position in the take-off frame: range and lateral noise growing with the
+        distance, the range barely trusted beyond ``fix_within_m``."""
+        per_m = RANGE_NOISE_PER_M if distance_m <= self.fix_within_m else UNTRUSTED_RANGE_NOISE_PER_M
+        range_sigma_m = RANGE_NOISE_M + per_m * distance_m
+        lateral_sigma_m = (LATERAL_NOISE_M + LATERAL_NOISE_PER_M * distance_m
+                           + abs(group_lateral_m) * range_sigma_m / max(distance_m, 0.05))
+        rotation = self._body_to_frame_matrix()
+        return OVERLAP * rotation @ np.diag([range_sigma_m**2, lateral_sigma_m**2]) @ rotation.T
+
+    def _relocalise_if_lost(self, time_s: float, median: np.ndarray, distance_m: float) -> bool:
+        """Jump to the sightings when trusted medians have disagreed with the estimate, and agreed among
+        themselves, for ``RELOCALISE_S``: the estimate is lost, not the sightings wrong."""
+        if distance_m > self.fix_within_m:
+            return False
+        self._disagreeing = [(t, m) for t, m in self._disagreeing if time_s - t <= 2 * RELOCALISE_S]
+        self._disagreeing.append((time_s, median))
+        medians = np.array([m for _t, m in self._disagreeing])
+        if time_s - self._disagreeing[0][0] < RELOCALISE_S or float(np.max(np.std(medians, axis=0))) > RELOCALISE_SPREAD_M:
+            return False
+        correction = np.zeros(4)
+        correction[:2] = np.median(medians, axis=0)
+        self.state += correction
+        self.covariance = np.diag([PLACEMENT_M**2, PLACEMENT_M**2, BIAS_PRIOR_M_S**2, BIAS_PRIOR_M_S**2])
+        self._recent = [(t, d - correction[:2], r) for t, d, r in self._recent]
+        self._disagreeing.clear()
+        self.last_fix_s = time_s
+        self.fixes += 1
+        return True
+
+    def _estimate_at(self, time_s: float) -> np.ndarray:
+        """The position the estimate, as corrected now, puts the drone at ``time_s`` (a frame's exposure, up to
+        a frame period before the telemetry): now, less the dead reckoning since."""
+        then = [travelled for t_s, travelled in self._history if t_s <= time_s]
+        if not then:
+            return self.state[:2].copy()
+        return self.state[:2] - (self._travelled_m - then[-1])
 
     def rope_xy_m(self, distance_m: float, lateral_m: float) -> np.ndarray:
         """Where a rope seen ``distance_m`` ahead and ``lateral_m`` to the right of the camera is, in the take-off frame."""
@@ -105,4 +231,4 @@ class PoseEstimate:
     def command_for_m_s(self, velocity_xy_m_s: np.ndarray) -> tuple[float, float]:
         """The body (forward, right) setpoint that moves the drone at ``velocity_xy_m_s`` despite the learned bias."""
         forward_m_s, right_m_s = frame_to_body(self.yaw_rad, velocity_xy_m_s)
-        return forward_m_s + float(self.bias_m_s[0]), right_m_s + float(self.bias_m_s[1])
+        return forward_m_s + float(self.state[2]), right_m_s + float(self.state[3])

@@ -1,10 +1,10 @@
 """The paper's rope map (its "SLAM"): where the drone is and where the rope has been, on two small grids.
 
 Grid D holds the drone's cell, from the flight's pose estimate (``mission.state.pose``: dead reckoning
-corrected by rope sightings). Grid R is a histogram of where the tracked rope was seen, placed from the
+corrected by rope sightings). Grid R is a histogram of where the rope group was seen, placed from the
 same estimate. Both are ``cells x cells`` squares of ``cell_m`` in the horizontal plane, centred on the
-first place the rope was seen; positions beyond the edge fall in the edge cell. The search flies to the
-most likely rope cell first.
+first place the rope was seen; positions beyond the edge fall in the edge cell. A search starts where the
+rope was last seen (``last_seen_xy_m``), on the same estimate, and widens from there.
 """
 
 from __future__ import annotations
@@ -23,15 +23,20 @@ class RopeMap:
         self.cell_m = cell_m
         self.rope_counts = np.zeros((cells, cells), dtype=np.float64)
         self.origin_xy_m: np.ndarray | None = None
+        self.last_seen_xy_m: np.ndarray | None = None
+        """Where the rope group was last seen by a sighting the pose estimate took: where a search starts."""
 
     @property
     def drone_xy_m(self) -> np.ndarray:
         """Where the drone is, by the pose estimate."""
         return self.pose.xy_m
 
-    def observe_rope(self, distance_m: float, lateral_m: float) -> None:
-        """Count one sighting of the tracked rope, ``distance_m`` ahead and ``lateral_m`` right of the camera, in grid R."""
+    def observe_rope(self, distance_m: float, lateral_m: float, taken: bool = True) -> None:
+        """Count one sighting of the rope group, ``distance_m`` ahead and centred ``lateral_m`` right of the camera,
+        in grid R; one the pose estimate ``taken`` is also where the rope was last seen."""
         rope_xy = self.pose.rope_xy_m(distance_m, lateral_m)
+        if taken:
+            self.last_seen_xy_m = rope_xy
         if self.origin_xy_m is None:
             self.origin_xy_m = rope_xy
         row, col = self.cell_of(rope_xy)
