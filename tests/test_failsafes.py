@@ -34,25 +34,25 @@ def test_the_failsafes_run_in_the_documented_order() -> None:
     h = Harness()
     flight = [child.name for child in h.node("Flight").children]
     fly = [child.name for child in h.node("Fly").children]
-    assert flight == ["Crash", "Operator stop", "Battery critical", "Link lost", "Return", "Fly", "Abort and land"]
+    assert flight == ["Crash", "Operator stop", "Battery critical", "Link lost", "Turbulence", "Return", "Fly", "Abort and land"]
     assert fly == ["Link stale", "Cage", "Stages"]
     labels = [line.split("── ")[1] for line in (compiler.__doc__ or "").splitlines() if "── " in line]
     documented = [label.split(" ->")[0].split(" [")[0].strip() for label in labels]
-    assert documented == ["Flight", "Crashed", "Operator stop", "Battery critical", "Link lost", "Return required", "Fly",
+    assert documented == ["Flight", "Crashed", "Operator stop", "Battery critical", "Link lost", "Turbulence", "Return required", "Fly",
                           "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
 
 
 def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was() -> None:
     h = Harness()
     h.climb_to_tracking()
-    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_max_m + 0.05, 0.15])  # drifted past the right wall's margin
+    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_max_m + 0.05, 0.0])  # drifted past the right wall's margin
     h.ticks(0.5, flying(3.0))
     assert h.node("Back off into the cage").status == Status.RUNNING
     assert h.node("Track up").status == Status.RUNNING  # paused, not cancelled
     _, forward, right, down, _yaw = h.last("set_velocity")
     assert right < -0.1 and down == 0.0
     assert any(e.startswith("failsafe: outside the cage") and "right wall" in e for e in h.events)
-    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_max_m - 0.15, 0.15])  # back inside by more than the hysteresis
+    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_max_m - 0.15, 0.0])  # back inside by more than the hysteresis
     h.ticks(0.5, flying(3.0))
     assert h.node("Cage").status == Status.FAILURE and h.node("Track up").status == Status.RUNNING
     assert h.events.count("take-off") == 1 and any(e.startswith("failsafe over: outside the cage") for e in h.events)
@@ -62,7 +62,7 @@ def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was(
 def test_battery_outranks_the_cage() -> None:
     h = Harness()
     h.climb_to_tracking()
-    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_min_m - 0.05, 0.15])
+    h.ctx.pose.xy_m = np.array([h.ctx.cage.x_min_m - 0.05, 0.0])
     h.ticks(2.0, flying(10.0, battery=0.105))
     assert h.node("Return and land").status == Status.RUNNING
     assert h.node("Back off into the cage").status == Status.INVALID
@@ -260,10 +260,11 @@ def landed_safely(watched: Watched, report: dict) -> bool:
 
 
 def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None:
+    # 40 % less 30 % leaves 9 % at about 2 m: the Return fires at once and the descent costs 0.4 %
     watched = Watched(tmp_path, short_mission(**{"drone.battery.start_pct": 40,
-                                                 "sim.faults": [{"kind": "battery_sag", "at_s": 10, "magnitude": 0.31}]}))
+                                                 "sim.faults": [{"kind": "battery_sag", "at_s": 10, "magnitude": 0.30}]}))
     report, events = watched.run()
-    assert "fault: battery sag of 31% of a full charge" in events
+    assert "fault: battery sag of 30% of a full charge" in events
     assert any(e.startswith("failsafe: battery low") for e in events) and watched.tree_ran("Return and land")
     assert landed_safely(watched, report) and report["outcome"] == "incomplete"
     assert report["battery_at_landing_pct"] > 8.0  # above the land-now level
@@ -275,7 +276,7 @@ def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_
     watched = Watched(tmp_path, short_mission(**{"building.rope_length_m": 5, "sim.faults": faults,
                                                  "safety.rope_lost": {"search_timeout_s": 4, "retries": 1}}))
     report, events = watched.run()
-    assert "searching for the rope (7 waypoints from the rope map)" in events  # the search flew blind, by the pose
+    assert "searching for the rope (17 waypoints around where it was last seen)" in events  # it flew blind, by the pose
     assert watched.flight.ctx.pose.bias_m_s[1] == pytest.approx(0.15, abs=0.05)  # the bias learned before the blackout
     assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
 

@@ -47,7 +47,8 @@ class Harness:
     """A compiled tree, its blackboard and a fake clock, ticked by hand."""
 
     def __init__(self, **mission_overrides: object) -> None:
-        raw = {"mission": "unit", "building": {"rope_length_m": 12}, "stages": [{"name": n} for n in STAGES]}
+        raw = {"mission": "unit", "building": {"rope_length_m": 12, "takeoff": {"distance_m": 0.25}},
+               "stages": [{"name": n} for n in STAGES]}
         raw.update(mission_overrides)
         self.mission = Mission.model_validate(raw)
         self.clock = SimClock()
@@ -75,14 +76,17 @@ class Harness:
         return next(n for n in self.root.iterate() if n.name == name)
 
     def tick(self, telemetry: Telemetry, rope: bool = True, dt_s: float = 1 / 30) -> None:
-        """One tick at the clock's time; with ``rope`` the ropes are centred at 25 cm."""
+        """One tick at the clock's time; with ``rope`` the ropes are centred at 25 cm, where the drone was put
+        down (the pose estimate takes the sighting as the executive does)."""
         perception = None
+        telemetry = replace(telemetry, time_s=self.clock.now())
+        self.ctx.pose.integrate_telemetry(telemetry)
         if rope:
             det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)
             perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
             self.ctx.state.rope_sighted(self.clock.now())
-        telemetry = replace(telemetry, time_s=self.clock.now())
-        self.ctx.pose.integrate_telemetry(telemetry)
+            taken = self.ctx.pose.observe_rope(0.25, 0.0, self.clock.now())
+            self.ctx.rope_map.observe_rope(0.25, 0.0, taken)
         self.bb.set(BLACKBOARD_TELEMETRY, telemetry)
         self.bb.set(BLACKBOARD_PERCEPTION, perception)
         self.bb.set(BLACKBOARD_COMMAND, None)

@@ -26,6 +26,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
+import numpy as np
 import pluggy
 import py_trees
 from py_trees.common import Access, Status
@@ -171,6 +172,8 @@ class Flight:
         self.telemetry: Telemetry | None = None
         self.signals: list[str] = []
         self._last_frame_seq: int | None = None
+        self._setpoint_m_s = (0.0, 0.0)
+        """The horizontal velocity setpoint in force: the last velocity command sent (a hold asks for none)."""
         self._last_statuses: dict[str, str] = {}
 
     def _record_event(self, t_s: float, what: str) -> None:
@@ -269,6 +272,7 @@ class Flight:
             self.ctx.event(what)
         self.drain.add(telemetry.time_s, telemetry.battery_fraction)
         self.ctx.pose.integrate_telemetry(telemetry)
+        self._watch_gusts(telemetry)
         self.ctx.state.reached(telemetry.height_m)
         self._perceive_new_frame(telemetry)
         self.blackboard.set(BLACKBOARD_TELEMETRY, telemetry)
@@ -276,7 +280,16 @@ class Flight:
         self.blackboard.set(BLACKBOARD_COMMAND, None)
         self.tree.tick()
         sent = send_command(self.drone, self.mission.drone, self.blackboard.get(BLACKBOARD_COMMAND))
+        if sent is not None:
+            self._setpoint_m_s = (sent.forward_m_s, sent.right_m_s) if sent.kind == "velocity" else (0.0, 0.0)
         self._record_tick(telemetry, sent)
+
+    def _watch_gusts(self, telemetry: Telemetry) -> None:
+        """Give the gust estimate the measured velocity and the setpoint it answers to: the last velocity
+        command sent (a hold asks for none: the drone's own hold keeps it still)."""
+        if telemetry.flying:
+            measured_m_s = (telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s)
+            self.ctx.gusts.add(telemetry.time_s, np.array(self._setpoint_m_s), np.array(measured_m_s))
 
     def _take_stop_request(self) -> None:
         """Hand the operator's first stop request to the tree (its Operator stop failsafe lands the drone)."""
@@ -295,8 +308,8 @@ class Flight:
         if perception.rope_in_sight:
             assert perception.distance_cm is not None and perception.group_lateral_m is not None
             self.ctx.state.rope_sighted(self.clock.now())
-            self.ctx.pose.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, frame.time_s)
-            self.ctx.rope_map.observe_rope(perception.distance_cm / 100, perception.group_lateral_m)
+            taken = self.ctx.pose.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, frame.time_s)
+            self.ctx.rope_map.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, taken)
         self.recorder.record_frame(frame, telemetry, perception)
 
     def _record_tick(self, telemetry: Telemetry, sent: Command | None) -> None:

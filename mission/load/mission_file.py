@@ -145,6 +145,10 @@ class RopeLost(Strict):
     retries: int = Field(3, ge=0, le=20, description="Searches allowed before giving up and descending")
 
 
+FIX_SLACK_M = 0.02
+"""A stand-off is held at least this far inside ``safety.cage.fix_within_m``, so that sightings at it stay fixes."""
+
+
 class Cage(Strict):
     """The geofence: a box inside the shaft walls and in front of the rope plane, in the take-off frame."""
 

@@ -9,7 +9,7 @@ shaft. The drone's position in this frame is the pose estimate's (``mission.stat
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -39,6 +39,10 @@ class CageBox:
             y_min_m=cage.wall_margin_m - takeoff_y_m,
             y_max_m=shaft.depth_m / 2 - cage.rope_margin_m - takeoff_y_m,
         )
+
+    def widened(self, rope_margin_m: float) -> "CageBox":
+        """This cage with ``rope_margin_m`` more kept in front of the rope plane (the stopping distance, say)."""
+        return replace(self, y_max_m=self.y_max_m - max(0.0, rope_margin_m))
 
     def clearances_m(self, xy_m: np.ndarray) -> dict[str, float]:
         """Distance inside each bound (negative when past it), by the wall it keeps the drone from."""

@@ -16,6 +16,7 @@ import numpy as np
 import py_trees
 from py_trees.common import Access, Status
 
+from mission.state.cage import CageBox
 from mission.tree.context import BLACKBOARD_COMMAND, BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
 from mission.state.pose import body_to_frame, frame_to_body
 from mission.types import Command, PerceptionResult, Telemetry
@@ -60,13 +61,28 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
         seen = self.ctx.state.rope_last_seen_s
         return seen is not None and self.ctx.clock.now() - seen <= seconds
 
+    def towards_ropes_m_s(self) -> float:
+        """The drone's speed towards the rope plane: the telemetry's velocity less the learned bias."""
+        t, pose = self.telemetry, self.ctx.pose
+        velocity_xy_m_s = body_to_frame(pose.yaw_rad, t.velocity_forward_m_s - pose.bias_m_s[0], t.velocity_right_m_s - pose.bias_m_s[1])
+        return float(velocity_xy_m_s[1])
+
+    def cage_now(self) -> CageBox:
+        """The cage, its rope margin widened by the distance the drone needs to stop from its speed towards the ropes."""
+        margin_m = self.ctx.clearance.rope_margin_m(self.towards_ropes_m_s())
+        return self.ctx.cage.widened(margin_m - self.ctx.mission.safety.cage.rope_margin_m)
+
     def contained_command_m_s(self, inset_m: float) -> tuple[float, float]:
         """Body (forward, right) setpoint that holds the drone where it is in the shaft (the learned velocity
-        bias cancelled) or, if it is not ``inset_m`` inside the cage, takes it back in."""
+        bias cancelled) or, if it is not ``inset_m`` inside the cage, takes it back in: away from the ropes
+        at up to the horizontal speed limit, from a wall at the cage's back-off speed."""
         here_m = self.ctx.pose.xy_m
-        error_m = self.ctx.cage.nearest_point_inside_m(here_m, inset_m) - here_m
+        error_m = self.cage_now().nearest_point_inside_m(here_m, inset_m) - here_m
         velocity_m_s = CAGE_GAIN_PER_S * error_m
-        speed_m_s, limit_m_s = float(np.linalg.norm(velocity_m_s)), self.ctx.mission.safety.cage.back_off_m_s
+        drone, cage = self.ctx.mission.drone, self.ctx.mission.safety.cage
+        away_from_ropes = frame_to_body(self.ctx.pose.yaw_rad, error_m)[0] < -1e-3
+        limit_m_s = drone.max_horizontal_m_s if away_from_ropes else cage.back_off_m_s
+        speed_m_s = float(np.linalg.norm(velocity_m_s))
         if speed_m_s > limit_m_s:
             velocity_m_s *= limit_m_s / speed_m_s
         return self.ctx.pose.command_for_m_s(velocity_m_s)
@@ -114,30 +130,70 @@ class TakeOff(FlightBehaviour):
 
 
 class HoldStandoff(FlightBehaviour):
-    """Base for behaviours that keep the rope group centred at a stand-off distance."""
+    """Base for behaviours that keep the rope group centred at a stand-off distance, flying the pose estimate.
 
-    def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, gain_per_s: float = 1.2) -> None:
+    The stand-off widens with the gusts (``ctx.clearance``), the speed towards the ropes is one the drone can
+    stop from before the cage's rope margin, and the setpoint changes by at most ``ACCEL_M_S2`` (the gust
+    estimate would read a sudden change the autopilot is slow to follow as a push).
+    """
+
+    GAIN_PER_S = 4.0
+    """Speed asked for per metre between the pose and where it should be."""
+    ACCEL_M_S2 = 2.0
+
+    def __init__(self, name: str, ctx: FlightContext, standoff_cm: float) -> None:
         super().__init__(name, ctx)
         self.standoff_m = standoff_cm / 100
-        self.gain_per_s = gain_per_s
+        self._setpoint_m_s = np.zeros(2)
+
+    def initialise(self) -> None:
+        t, pose = self.telemetry, self.ctx.pose
+        self._setpoint_m_s = np.array([t.velocity_forward_m_s, t.velocity_right_m_s]) - pose.bias_m_s
+
+    def standoff_now_m(self) -> float:
+        """The stand-off to hold now: the stage's, widened by the gusts within what sightings correct."""
+        return self.ctx.clearance.hold_standoff_m(self.standoff_m)
 
     def errors_m(self, fix: PerceptionResult) -> tuple[float, float]:
-        """(lateral error right, range error forward) of the rope group from where it should be."""
+        """(lateral error right, range error forward) of the rope group from where it should be, as seen."""
         assert fix.distance_cm is not None and fix.group_lateral_m is not None
-        return fix.group_lateral_m, fix.distance_cm / 100 - self.standoff_m
+        return fix.group_lateral_m, fix.distance_cm / 100 - self.standoff_now_m()
 
-    def hold_command(self, fix: PerceptionResult, down_m_s: float = 0.0) -> None:
-        """Steer towards the stand-off: proportional on both errors, capped at the horizontal speed limit."""
-        lateral_m, range_m = self.errors_m(fix)
-        limit = self.ctx.mission.drone.max_horizontal_m_s
-        self.command(Command(clip(self.gain_per_s * range_m, limit), clip(self.gain_per_s * lateral_m, limit), down_m_s))
+    def standoff_point_m(self, rope_xy_m: np.ndarray | None = None) -> np.ndarray:
+        """Where the drone holds: the stand-off now in front of the rope group (or of ``rope_xy_m``)."""
+        pose = self.ctx.pose
+        rope_xy_m = pose.rope_group_xy_m if rope_xy_m is None else rope_xy_m
+        return rope_xy_m - body_to_frame(pose.yaw_rad, self.standoff_now_m(), 0.0)
+
+    def hold_command(self, down_m_s: float = 0.0) -> None:
+        """Steer the pose to the stand-off point in front of the rope group."""
+        self.fly_towards_m(self.standoff_point_m(), down_m_s)
+
+    def fly_towards_m(self, target_m: np.ndarray, down_m_s: float = 0.0, limit_m_s: float | None = None) -> None:
+        """Proportional flight of the pose to ``target_m``: within ``limit_m_s`` (default the horizontal speed
+        limit), no faster towards the ropes than the drone can stop from, changing by at most ``ACCEL_M_S2``."""
+        pose, drone = self.ctx.pose, self.ctx.mission.drone
+        forward_m_s, right_m_s = frame_to_body(pose.yaw_rad, self.GAIN_PER_S * (target_m - pose.xy_m))
+        wanted = np.array([min(forward_m_s, self.ctx.clearance.approach_limit_m_s()), right_m_s])
+        limit_m_s = min(limit_m_s or drone.max_horizontal_m_s, drone.max_horizontal_m_s)
+        speed_m_s = float(np.linalg.norm(wanted))
+        if speed_m_s > limit_m_s:
+            wanted *= limit_m_s / speed_m_s
+        step = wanted - self._setpoint_m_s
+        largest_step_m_s = self.ACCEL_M_S2 / drone.control_hz
+        if float(np.linalg.norm(step)) > largest_step_m_s:
+            wanted = self._setpoint_m_s + step * largest_step_m_s / float(np.linalg.norm(step))
+        self._setpoint_m_s = wanted
+        forward_m_s, right_m_s = pose.command_for_m_s(body_to_frame(pose.yaw_rad, float(wanted[0]), float(wanted[1])))
+        self.command(Command(forward_m_s, right_m_s, down_m_s))
 
 
 class AcquireRope(HoldStandoff):
     """Approach the rope group until it is centred at the stand-off distance for a few frames.
 
-    With no rope in sight it creeps forward, no farther than ``approach_m`` from where it started
-    (the ropes are ahead at take-off, but a torch-lit rope shows only within about 40 cm).
+    Until the first sighting corrects the pose it creeps forward, no farther than ``approach_m`` from where
+    it started (the ropes are ahead at take-off, but a torch-lit rope shows only within about 40 cm); after
+    that it flies the pose to the stand-off point, the rope in sight or not.
     """
 
     CREEP_M_S = 0.05
@@ -156,6 +212,7 @@ class AcquireRope(HoldStandoff):
         self._settled_since_s: float | None = None
 
     def initialise(self) -> None:
+        super().initialise()
         self._start_s = self.ctx.clock.now()
         self._start_xy_m = self.ctx.pose.xy_m.copy()
         self._settled_since_s = None
@@ -173,11 +230,14 @@ class AcquireRope(HoldStandoff):
             return Status.FAILURE
         fix = self.rope_fix()
         if fix is None:
-            self._creep_forward()
+            if self.ctx.pose.fixes:
+                self.hold_command()
+            else:
+                self._creep_forward()
             self._settled_since_s = None
             self.feedback_message = "looking for the rope"
             return Status.RUNNING
-        self.hold_command(fix)
+        self.hold_command()
         lateral_m, range_m = self.errors_m(fix)
         if max(abs(lateral_m), abs(range_m)) > self.tolerance_m:
             self._settled_since_s = None
@@ -214,7 +274,7 @@ class TrackUp(HoldStandoff):
             return Status.SUCCESS
         fix = self.rope_fix()
         if fix is None:
-            self.command(Command.hold())
+            self.hold_command()
             if not self.rope_seen_within_s(self.lost_after_s):
                 self.ctx.event(f"rope lost at {height_m:.2f} m")
                 self.feedback_message = "rope lost"
@@ -224,50 +284,63 @@ class TrackUp(HoldStandoff):
         lateral_m, range_m = self.errors_m(fix)
         worst_m = max(abs(lateral_m), abs(range_m))
         climb_m_s = self.climb_m_s * max(0.0, 1.0 - worst_m / 0.08)
-        self.hold_command(fix, down_m_s=-climb_m_s)
+        self.hold_command(down_m_s=-climb_m_s)
         self.feedback_message = f"{height_m:.2f} of {self.top_m:.1f} m"
         return Status.RUNNING
 
 
-class SearchRope(FlightBehaviour):
-    """Find the lost rope with the rope map: fly to the most likely rope cell, then sweep around it.
+class SearchRope(HoldStandoff):
+    """Find the lost rope: hold the stand-off in front of where it was last seen, then widen around that point,
+    then try where it was seen most (the paper's rope map).
 
-    Succeeds once the rope has been in sight for ``confirm_s``; fails after ``timeout_s``.
+    Both places are on the pose estimate, the one the cage checks, so the drift of a blind spell, which the
+    estimate carries as the learned velocity bias, does not move the search. Each waypoint is held for
+    ``WAYPOINT_HOLD_S`` to look. Succeeds once the rope has been in sight for ``confirm_s``; fails after
+    ``timeout_s``.
     """
 
     SWEEP_STEP_M = 0.05
+    RINGS = 3
+    WAYPOINT_HOLD_S = 1.0
+    AT_WAYPOINT_M = 0.02
 
     def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, confirm_s: float = 0.3) -> None:
-        super().__init__(name, ctx)
-        self.standoff_m = standoff_cm / 100
+        super().__init__(name, ctx, standoff_cm)
         self.timeout_s = timeout_s
         self.confirm_s = confirm_s
         self._start_s = 0.0
         self._seen_since_s: float | None = None
+        self._arrived_s: float | None = None
         self._waypoints: list[np.ndarray] = []
 
     def initialise(self) -> None:
+        super().initialise()
         self._start_s = self.ctx.clock.now()
         self._seen_since_s = None
+        self._arrived_s = None
         self._waypoints = self._plan_waypoints_m()
-        self.ctx.event(f"searching for the rope ({len(self._waypoints)} waypoints from the rope map)")
+        self.ctx.event(f"searching for the rope ({len(self._waypoints)} waypoints around where it was last seen)")
 
     def _plan_waypoints_m(self) -> list[np.ndarray]:
-        """Drone positions to visit: in front of the most likely rope cell, then a small square around it."""
-        rope_xy = self.ctx.rope_map.most_likely_rope_m()
-        if rope_xy is None:
-            return [self.ctx.pose.xy_m.copy()]
-        yaw = self.ctx.pose.yaw_rad
-        standoff_xy = rope_xy - body_to_frame(yaw, self.standoff_m, 0.0)
-        step = self.SWEEP_STEP_M
-        offsets = [(0, 0), (-1, 0), (1, 0), (0, -1), (-2, 0), (2, 0), (0, 1)]
-        return [standoff_xy + body_to_frame(yaw, step * f, step * r) for r, f in offsets]
+        """The stand-off point in front of where the rope was last seen, rings around it (sideways and back,
+        never closer to the ropes), then the stand-off point of the rope map's most seen cell."""
+        rope_map, yaw = self.ctx.rope_map, self.ctx.pose.yaw_rad
+        centre = self.standoff_point_m(rope_map.last_seen_xy_m)
+        waypoints = [centre]
+        for ring in range(1, self.RINGS + 1):
+            step = ring * self.SWEEP_STEP_M
+            for back, right in ((0, -1), (0, 1), (1, 0), (1, -1), (1, 1)):
+                waypoints.append(centre + body_to_frame(yaw, -back * step, right * step))
+        most_seen = rope_map.most_likely_rope_m()
+        if most_seen is not None:
+            waypoints.append(self.standoff_point_m(most_seen))
+        return waypoints
 
     def update(self) -> Status:
         now = self.ctx.clock.now()
         if self.rope_fix() is not None:
             self._seen_since_s = self._seen_since_s if self._seen_since_s is not None else now
-            self.command(Command.hold())
+            self.hold_command()
             if now - self._seen_since_s >= self.confirm_s:
                 self.ctx.event("rope found again")
                 self.feedback_message = "rope found"
@@ -276,30 +349,32 @@ class SearchRope(FlightBehaviour):
             return Status.RUNNING
         self._seen_since_s = None
         if now - self._start_s > self.timeout_s:
-            self.command(Command.hold())
+            self.hold_command()
             self.ctx.event("search timed out")
             self.feedback_message = "search timed out"
             return Status.FAILURE
-        self._fly_to_next_waypoint()
+        self._fly_to_next_waypoint(now)
         return Status.RUNNING
 
-    def _fly_to_next_waypoint(self) -> None:
-        """Proportional flight to the current waypoint in the map; the next one once within 2 cm."""
+    def _fly_to_next_waypoint(self, now_s: float) -> None:
+        """To the current waypoint; once there, look for ``WAYPOINT_HOLD_S``, then on to the next."""
         here = self.ctx.pose.xy_m
-        while len(self._waypoints) > 1 and np.linalg.norm(self._waypoints[0] - here) < 0.02:
-            self._waypoints.pop(0)
-        error_xy = self._waypoints[0] - here
-        forward_m, right_m = frame_to_body(self.ctx.pose.yaw_rad, error_xy)
-        limit = min(0.2, self.ctx.mission.drone.max_horizontal_m_s)
-        self.command(Command(clip(1.0 * forward_m, limit), clip(1.0 * right_m, limit), 0.0, 0.0))
-        self.feedback_message = f"to waypoint {np.linalg.norm(error_xy) * 100:.0f} cm away, {len(self._waypoints)} left"
+        if len(self._waypoints) > 1 and np.linalg.norm(self._waypoints[0] - here) < self.AT_WAYPOINT_M:
+            self._arrived_s = now_s if self._arrived_s is None else self._arrived_s
+            if now_s - self._arrived_s >= self.WAYPOINT_HOLD_S:
+                self._waypoints.pop(0)
+                self._arrived_s = None
+        target = self._waypoints[0]
+        self.fly_towards_m(target, limit_m_s=0.2)
+        self.feedback_message = f"to waypoint {np.linalg.norm(target - here) * 100:.0f} cm away, {len(self._waypoints)} left"
 
 
 class DescendAndLand(HoldStandoff):
-    """Come straight down (keeping off the rope if it is in sight), then let the drone land itself."""
+    """Come straight down at the filming stand-off, flying the pose (the rope in sight or not) and kept inside
+    the cage, then let the drone land itself."""
 
     def __init__(
-        self, name: str, ctx: FlightContext, reason: str | Callable[[], str], descent_m_s: float, standoff_cm: float = 25.0
+        self, name: str, ctx: FlightContext, reason: str | Callable[[], str], descent_m_s: float, standoff_cm: float
     ) -> None:
         super().__init__(name, ctx, standoff_cm)
         self.reason = reason
@@ -307,6 +382,7 @@ class DescendAndLand(HoldStandoff):
         self._landing = False
 
     def initialise(self) -> None:
+        super().initialise()
         self._landing = False
         reason = self.reason() if callable(self.reason) else self.reason
         self.ctx.state.landing(reason)
@@ -322,14 +398,19 @@ class DescendAndLand(HoldStandoff):
             self._landing = True
             self.feedback_message = "landing"
             return Status.RUNNING
-        fix = self.rope_fix()
-        if fix is not None:
-            self.hold_command(fix, down_m_s=self.descent_m_s)
-        else:
-            forward_m_s, right_m_s = self.contained_command_m_s(inset_m=0.0)
-            self.command(Command(forward_m_s, right_m_s, self.descent_m_s, 0.0))
+        self.fly_towards_m(self.cage_now().nearest_point_inside_m(self.standoff_point_m(), 0.0), down_m_s=self.descent_m_s)
         self.feedback_message = f"descending, {t.height_m:.2f} m"
         return Status.RUNNING
+
+
+class BackOffAndLand(DescendAndLand):
+    """The turbulence landing: back away from the rope plane as far as the gusts need, up to the middle of the
+    cage's depth (as far from the rope margin as from the back wall's), and come down there."""
+
+    def standoff_now_m(self) -> float:
+        cage, pose = self.ctx.cage, self.ctx.pose
+        middle_m = float(pose.rope_group_xy_m[1]) - (cage.y_min_m + cage.y_max_m) / 2
+        return max(self.standoff_m, min(middle_m, self.ctx.clearance.gust_standoff_m()))
 
 
 class LandNow(FlightBehaviour):
@@ -362,13 +443,14 @@ class Hold(FlightBehaviour):
 
 
 class BackOffIntoCage(FlightBehaviour):
-    """Fly back inside the cage, past its hysteresis, at the cage's back-off speed, holding the height."""
+    """Fly back inside the cage, past its hysteresis, holding the height: from the rope plane at up to the
+    horizontal speed limit, from a wall at the cage's back-off speed."""
 
     def update(self) -> Status:
         inset_m = min(self.ctx.mission.safety.cage.hysteresis_m + CAGE_OVERSHOOT_M, self.ctx.cage.deepest_inset_m())
         forward_m_s, right_m_s = self.contained_command_m_s(inset_m)
         self.command(Command(forward_m_s, right_m_s, 0.0, 0.0))
-        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.pose.xy_m)
+        bound, clearance_m = self.cage_now().nearest_bound(self.ctx.pose.xy_m)
         self.feedback_message = f"{clearance_m:+.2f} m inside the {bound} margin"
         return Status.RUNNING
 

@@ -8,6 +8,7 @@ from pydantic import Field
 from mission import hookimpl
 from mission.tree.behaviours import AcquireRope, DescendAndLand, SearchRope, TakeOff, TrackUp
 from mission.tree.context import FlightContext
+from mission.tree.compiler import filming_standoff_cm
 from mission.tree.composites import Recovery
 from mission.tree.post_flight_nodes import InspectRecording
 from mission.stages import StageParams, StageSpec
@@ -34,6 +35,9 @@ class TrackUpParams(StageParams):
 
 class LandParams(StageParams):
     descent_m_s: float | None = Field(None, gt=0, le=3, description="Descent speed (default: drone.max_descent_m_s)")
+    standoff_cm: float | None = Field(
+        None, ge=10, le=60, description="Camera-to-rope distance to hold on the way down (default: the climb's)"
+    )
 
 
 class InspectParams(StageParams):
@@ -65,7 +69,8 @@ def build_track_up(ctx: FlightContext, p: TrackUpParams) -> py_trees.behaviour.B
 
 def build_land(ctx: FlightContext, p: LandParams) -> py_trees.behaviour.Behaviour:
     descent = p.descent_m_s or ctx.mission.drone.max_descent_m_s
-    return DescendAndLand("Descend and land", ctx, "mission complete", descent)
+    standoff_cm = p.standoff_cm if p.standoff_cm is not None else filming_standoff_cm(ctx.mission)
+    return DescendAndLand("Descend and land", ctx, "mission complete", descent, standoff_cm)
 
 
 def build_inspect(ctx: FlightContext, p: InspectParams) -> py_trees.behaviour.Behaviour:

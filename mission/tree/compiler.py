@@ -6,6 +6,7 @@
     │   ├── Operator stop    -> descend and land       (Ctrl-C or SIGTERM; before take-off: never take off)
     │   ├── Battery critical -> land now
     │   ├── Link lost        -> land now               (telemetry stale for safety.link.land_after_s)
+    │   ├── Turbulence       -> back off and land      (the gusts need a stand-off sightings cannot correct)
     │   ├── Return required  -> descend and land       (battery for the descent, or the flight budget)
     │   ├── Fly [pausing selector: a hold pauses the stages, which resume where they were]
     │   │   ├── Link stale   -> hold                   (telemetry older than safety.link.hold_after_s)
@@ -25,7 +26,7 @@ from __future__ import annotations
 import py_trees
 from py_trees.common import OneShotPolicy
 
-from mission.tree.behaviours import BackOffIntoCage, DescendAndLand, Hold, LandNow, MarkMissionComplete
+from mission.tree.behaviours import BackOffAndLand, BackOffIntoCage, DescendAndLand, Hold, LandNow, MarkMissionComplete
 from mission.clock import SimClock
 from mission.tree.context import FlightContext
 from mission.tree.post_flight_nodes import CloseFlightRecord
@@ -38,11 +39,15 @@ from mission.tree.failsafes import (
     OperatorStop,
     OutsideCage,
     ReturnRequired,
+    Turbulence,
 )
 from mission.state.drain import DrainEstimator
 from mission.tree.composites import PausingSelector
 from mission.load.mission_file import Mission
 from mission.stages import StageSpec
+
+
+DEFAULT_STANDOFF_CM = 25.0
 
 
 class CompileError(Exception):
@@ -63,6 +68,13 @@ def failed_stage_reason(sequence: py_trees.composites.Sequence) -> str:
     return f"{failed[0]} failed" if failed else "a stage failed"
 
 
+def filming_standoff_cm(mission: Mission) -> float:
+    """The stand-off the mission films at: that of its last stage that names one (the built-in default, 25
+    cm, if none does). Every descent flies it, so the way down is filmed like the way up."""
+    standoffs = [stage.params["standoff_cm"] for stage in mission.stages if "standoff_cm" in stage.params]
+    return float(standoffs[-1]) if standoffs else DEFAULT_STANDOFF_CM
+
+
 def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainEstimator) -> py_trees.composites.Sequence:
     """The whole tree of a mission: failsafes over the airborne stages, then the post-flight stages."""
     airborne, post_flight = [], []
@@ -74,6 +86,7 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
         (airborne if spec.airborne else post_flight).append(behaviour)
     hold_s = ctx.mission.safety.trigger_hold_s
     descent = ctx.mission.drone.max_descent_m_s
+    standoff_cm = filming_standoff_cm(ctx.mission)
     stages_sequence = py_trees.composites.Sequence(
         "Inspection flight", memory=True, children=[*airborne, MarkMissionComplete("Mission complete", ctx)]
     )
@@ -90,16 +103,21 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
         memory=False,
         children=[
             failsafe("Crash", Crashed("Crashed?", ctx), EmergencyStop("Emergency stop", ctx)),
-            failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent)),
+            failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent, standoff_cm)),
             failsafe("Battery critical", BatteryCritical("Battery critical?", ctx, hold_s), LandNow("Land now", ctx, "battery critical")),
             failsafe("Link lost", LinkLost("Link lost?", ctx), LandNow("Land for the link", ctx, "link lost")),
             failsafe(
+                "Turbulence",
+                Turbulence("Too turbulent?", ctx, hold_s),
+                BackOffAndLand("Back off and land", ctx, "turbulence", descent, standoff_cm),
+            ),
+            failsafe(
                 "Return",
                 ReturnRequired("Return required?", ctx, hold_s, drain),
-                DescendAndLand("Return and land", ctx, "return required", descent),
+                DescendAndLand("Return and land", ctx, "return required", descent, standoff_cm),
             ),
             fly,
-            DescendAndLand("Abort and land", ctx, lambda: failed_stage_reason(stages_sequence), descent),
+            DescendAndLand("Abort and land", ctx, lambda: failed_stage_reason(stages_sequence), descent, standoff_cm),
         ],
     )
     return py_trees.composites.Sequence(

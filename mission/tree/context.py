@@ -5,7 +5,7 @@ before each tick, and a behaviour that wants the drone to do something writes th
 (behaviours never call the drone: the executive clips, sends and records the one command of each tick).
 The post-flight branch writes the flight's ``summary`` and ``report``. This object carries what does not
 change from tick to tick: the mission, the clock, and the state the flight builds up (the pose estimate, the
-rope map, the cage, the flight's facts), each with its one owner (see docs/architecture.md).
+rope map, the cage, the gust estimate and the clearances they give, the flight's facts), each with its one owner (see docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -18,7 +18,9 @@ from mission.load.mission_file import Mission
 from mission.post_flight.inspection import InspectionPlugins
 from mission.record.recorder import FlightRecorder
 from mission.state.cage import CageBox
+from mission.state.clearance import Clearance
 from mission.state.flight_state import FlightState
+from mission.state.gusts import GustEstimate
 from mission.state.pose import PoseEstimate
 from mission.state.rope_map import RopeMap
 
@@ -59,6 +61,8 @@ class FlightContext:
     pose: PoseEstimate = field(init=False)
     rope_map: RopeMap = field(init=False)
     cage: CageBox = field(init=False)
+    gusts: GustEstimate = field(init=False)
+    clearance: Clearance = field(init=False)
 
     def __post_init__(self) -> None:
         self.state = FlightState()
@@ -66,6 +70,8 @@ class FlightContext:
         settings = self.mission.rope_map
         self.rope_map = RopeMap(self.pose, settings.cells, settings.cell_cm / 100)
         self.cage = CageBox.from_mission(self.mission)
+        self.gusts = GustEstimate()
+        self.clearance = Clearance(self.mission, self.pose, self.gusts)
 
     def event(self, what: str) -> None:
         """Log a flight event at the current time."""

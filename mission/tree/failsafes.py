@@ -101,6 +101,19 @@ class ReturnRequired(Latched):
         return f"flight budget: {elapsed_s:.0f} s flown of {budget_s:.0f} s, descent needs {self.descent_s():.0f} s"
 
 
+class Turbulence(Latched):
+    """Fires when the gusts, measured long enough to judge, need a stand-off wider than sightings correct:
+    the drone cannot hold off the ropes in this shaft, so it backs away from them and lands."""
+
+    def check(self) -> str | None:
+        clearance = self.ctx.clearance
+        if not clearance.cannot_hold():
+            return None
+        return (f"turbulence: gusts of {100 * self.ctx.gusts.rms_m_s():.0f} cm/s RMS need a stand-off of "
+                f"{100 * clearance.gust_standoff_m():.0f} cm, beyond the {100 * clearance.largest_holdable_standoff_m():.0f} cm "
+                f"sightings correct (safety.cage.fix_within_m)")
+
+
 class LinkLost(Latched):
     """Fires when the link has been older than ``safety.link.hold_after_s`` for ``land_after_s``: land now."""
 
@@ -182,18 +195,19 @@ class LinkStale(Holding):
 
 class OutsideCage(Holding):
     """Holds the mission while the drone's shaft position is outside the cage, until it is back inside by
-    ``release_inset_m``."""
+    ``release_inset_m``. Towards the ropes the cage's margin grows with the distance the drone needs to stop
+    from its speed (``ctx.clearance``): the faster it closes on them, the sooner the cage turns it back."""
 
     what = "outside the cage"
 
     def starts(self) -> str | None:
-        bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.pose.xy_m)
+        bound, clearance_m = self.cage_now().nearest_bound(self.ctx.pose.xy_m)
         if clearance_m >= 0:
             return None
         return f"outside the cage: {-clearance_m:.2f} m past the {bound} margin; backing off"
 
     def ends(self) -> bool:
-        _bound, clearance_m = self.ctx.cage.nearest_bound(self.ctx.pose.xy_m)
+        _bound, clearance_m = self.cage_now().nearest_bound(self.ctx.pose.xy_m)
         return clearance_m >= release_inset_m(self.ctx)
 
 

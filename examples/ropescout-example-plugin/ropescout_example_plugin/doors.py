@@ -15,7 +15,6 @@ from py_trees.common import Status
 from pydantic import Field
 
 from mission.api import (
-    Command,
     FlightContext,
     HoldStandoff,
     PerceptionResult,
@@ -64,16 +63,16 @@ class VisitLandingDoors(HoldStandoff):
         error_m = self.telemetry.height_m - self.doors_m[self._door]
         if abs(error_m) > AT_DOOR_M:
             self._held_since_s = None
-            self.hold_command(fix, down_m_s=clip(VERTICAL_GAIN_PER_S * error_m, self.params.speed_m_s))
+            self.hold_command(down_m_s=clip(VERTICAL_GAIN_PER_S * error_m, self.params.speed_m_s))
             self.feedback_message = f"to the door at {self.doors_m[self._door]:g} m"
             return Status.RUNNING
-        self.hold_command(fix)
+        self.hold_command()
         self._hold_at_door(fix)
         return Status.RUNNING
 
     def _without_rope(self) -> Status:
-        """Hover while the rope is briefly out of sight; fail once it counts as lost."""
-        self.command(Command.hold())
+        """Hold the stand-off (by the pose estimate) while the rope is briefly out of sight; fail once it counts as lost."""
+        self.hold_command()
         if not self.rope_seen_within_s(self.ctx.mission.safety.rope_lost.lost_after_s):
             self.ctx.event(f"rope lost at {self.telemetry.height_m:.2f} m on the way to a landing door")
             self.feedback_message = "rope lost"

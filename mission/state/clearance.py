@@ -1,0 +1,98 @@
+"""How far the drone must keep from the ropes now: the cage's rope margin, the stand-off to hold and the speed
+to approach at, from the gusts, the drone's tilt and the pose estimate's uncertainty.
+
+All three are distances in front of the rope plane (camera to rope axis), from the mission's own numbers:
+
+- the cage's *rope margin*: ``safety.cage.rope_margin_m`` plus the distance the drone needs to stop from
+  its speed towards the ropes (``REACTION_S``, then braking at ``BRAKE_SHARE`` of the tilt's sideways
+  authority, g tan(``drone.max_tilt_deg``); the rest is left to the gusts);
+- the *hold stand-off*: the stage's stand-off, widened until the gusts' excursion
+  (``GustEstimate.excursion_m``) and the position's uncertainty fit between it and the rope margin;
+- the *approach speed*: the speed towards the ropes from which the drone still stops before the rope
+  margin, whatever the gusts push.
+
+When the stand-off the gusts need no longer fits within ``safety.cage.fix_within_m`` (beyond it no sighting
+corrects the position), the drone cannot hold off the ropes in these gusts: the Turbulence failsafe lands it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from mission.load import mission_file
+from mission.state.gusts import GustEstimate
+from mission.state.pose import PoseEstimate, frame_to_body
+
+if TYPE_CHECKING:
+    from mission.load.mission_file import Mission
+
+GRAVITY_M_S2 = 9.81
+REACTION_S = 0.15
+"""From a position that calls for braking to the thrust tilted against it: a tick, a frame, the attitude loop."""
+BRAKE_SHARE = 0.5
+"""Share of the tilt's sideways authority the margins count on for braking."""
+POSITION_SIGMAS = 3.0
+MAX_UNCERTAINTY_M = 0.05
+"""The position's uncertainty widens the stand-off by at most this: a blind spell must not push the drone off
+the ropes it needs to see again."""
+HOLD_SLACK_M = 0.02
+"""The hold stand-off keeps this much beyond the margin and the gusts' excursion, so holding does not trip the cage."""
+FIX_SLACK_M = mission_file.FIX_SLACK_M
+"""The hold stand-off keeps this much inside ``safety.cage.fix_within_m``, where sightings are fixes."""
+MAX_APPROACH_M_S = 0.2
+"""The fastest the drone closes on the ropes, however much room it has."""
+
+
+class Clearance:
+    """The flight's distances to keep from the ropes, from the mission, the pose estimate and the gust estimate."""
+
+    def __init__(self, mission: "Mission", pose: PoseEstimate, gusts: GustEstimate) -> None:
+        self.mission = mission
+        self.pose = pose
+        self.gusts = gusts
+        self.authority_m_s2 = GRAVITY_M_S2 * math.tan(math.radians(mission.drone.max_tilt_deg))
+        """The sideways acceleration the autopilot can command: g tan(max tilt)."""
+
+    def distance_to_ropes_m(self) -> float:
+        """The camera's distance to the rope plane, along the drone's heading, by the pose estimate."""
+        forward_m, _right_m = frame_to_body(self.pose.yaw_rad, self.pose.rope_group_xy_m - self.pose.xy_m)
+        return forward_m
+
+    def stopping_m(self, speed_m_s: float) -> float:
+        """How far the drone travels before it stops from ``speed_m_s``."""
+        speed_m_s = max(0.0, speed_m_s)
+        return speed_m_s * REACTION_S + speed_m_s**2 / (2 * BRAKE_SHARE * self.authority_m_s2)
+
+    def rope_margin_m(self, towards_ropes_m_s: float) -> float:
+        """The cage's distance to keep in front of the rope plane, moving at ``towards_ropes_m_s`` towards it."""
+        return self.mission.safety.cage.rope_margin_m + self.stopping_m(towards_ropes_m_s)
+
+    def gust_standoff_m(self) -> float:
+        """The closest stand-off the gusts allow: the rope margin plus their excursion, and some slack."""
+        return self.mission.safety.cage.rope_margin_m + self.gusts.excursion_m() + HOLD_SLACK_M
+
+    def largest_holdable_standoff_m(self) -> float:
+        """The farthest stand-off at which sightings still correct the position."""
+        return self.mission.safety.cage.fix_within_m - FIX_SLACK_M
+
+    def hold_standoff_m(self, standoff_m: float) -> float:
+        """The stand-off to hold instead of ``standoff_m``: wider when the gusts (and the position's uncertainty)
+        need the room, but never beyond where sightings still correct the position."""
+        uncertainty_m = min(MAX_UNCERTAINTY_M, POSITION_SIGMAS * self.pose.position_sigma_m())
+        needed_m = self.gust_standoff_m() + uncertainty_m
+        return max(standoff_m, min(needed_m, self.largest_holdable_standoff_m()))
+
+    def cannot_hold(self) -> bool:
+        """True when the gusts, measured long enough to judge, need a stand-off the sightings cannot correct."""
+        return self.gusts.settled() and self.gust_standoff_m() > self.largest_holdable_standoff_m()
+
+    def approach_limit_m_s(self) -> float:
+        """The speed towards the ropes from which the drone stops before the rope margin, gusts allowed for."""
+        room_m = self.distance_to_ropes_m() - self.mission.safety.cage.rope_margin_m - self.gusts.excursion_m()
+        if room_m <= 0:
+            return 0.0
+        braking_m_s2 = BRAKE_SHARE * self.authority_m_s2
+        reacting_m_s2 = braking_m_s2 * REACTION_S
+        speed_m_s = -reacting_m_s2 + math.sqrt(reacting_m_s2**2 + 2 * braking_m_s2 * room_m)  # room = v t + v^2 / 2a
+        return min(MAX_APPROACH_M_S, speed_m_s)
