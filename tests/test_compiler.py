@@ -96,6 +96,37 @@ def test_the_rope_may_be_lost_only_retries_times():
     assert h.node("Abort and land").status == Status.RUNNING
 
 
+def lose_and_find(h: Harness, tracked_s: float) -> None:
+    """Lose the rope long enough to start a search, find it again, then track for ``tracked_s``."""
+    for _ in range(45):
+        h.tick(flying(4.0, 0.9, 0), rope=False)
+    for _ in range(round(30 * tracked_s)):
+        h.tick(flying(4.0, 0.9, 0))
+
+
+def test_retries_count_per_loss_a_long_climb_with_losses_far_apart_goes_on():
+    """Issue 10: three losses re-acquired at once, then a fourth ended a 30 m climb with 77 % battery left.
+    A stretch of good tracking gives a retry back, so losses far apart never exhaust the budget."""
+    h = Harness(safety={"rope_lost": {"retries": 2, "regain_after_s": 5}})
+    h.climb_to_tracking()
+    for _loss in range(5):
+        lose_and_find(h, tracked_s=6)
+    assert h.events.count("rope found again") == 5
+    assert h.node("Track up").status == Status.RUNNING
+    assert h.node("Abort and land").status == Status.INVALID
+
+
+def test_losses_in_quick_succession_still_end_the_climb():
+    h = Harness(safety={"rope_lost": {"retries": 2, "regain_after_s": 5}})
+    h.climb_to_tracking()
+    lose_and_find(h, tracked_s=6)  # one retry in use, given back after 5 s
+    for _loss in range(3):
+        lose_and_find(h, tracked_s=1)  # no time to give one back
+    assert h.events.count("rope found again") == 3
+    assert h.node("Abort and land").status == Status.RUNNING
+    assert "gave up: 2 of 2 recoveries in use" in h.ctx.state.landing_reason
+
+
 def test_post_flight_inspection_runs_after_landing_whatever_happened():
     h = Harness()
     h.climb_to_tracking()

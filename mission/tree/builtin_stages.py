@@ -45,10 +45,10 @@ class InspectParams(StageParams):
 
 
 def search_recovery(ctx: FlightContext, main: py_trees.behaviour.Behaviour, standoff_cm: float) -> Recovery:
-    """Wrap a rope-following stage so that a lost rope is searched for with the map, a limited number of times."""
+    """Wrap a rope-following stage so that a lost rope is searched for, a limited number of times in quick succession."""
     lost = ctx.mission.safety.rope_lost
     search = SearchRope(f"Search by rope map ({main.name})", ctx, standoff_cm, lost.search_timeout_s)
-    return Recovery(f"{main.name} (search on loss)", main, search, retries=lost.retries)
+    return Recovery(f"{main.name} (search on loss)", main, search, lost.retries, lost.regain_after_s, ctx.clock)
 
 
 def build_takeoff(ctx: FlightContext, p: TakeOffParams) -> py_trees.behaviour.Behaviour:

@@ -2,28 +2,46 @@
 
 from __future__ import annotations
 
-
 import py_trees
 from py_trees.common import Status
 
+from mission.clock import Clock
 
 
 class Recovery(py_trees.composites.Selector):
-    """Nav2's RecoveryNode: tick the first child; when it fails, tick the second (the recovery).
+    """Nav2's RecoveryNode, its retries counted per loss: tick the first child; when it fails, tick the
+    second (the recovery).
 
-    When the recovery succeeds the first child starts again; after ``retries`` recoveries, or
-    when the recovery fails, the node fails. Succeeds when the first child succeeds. A selector
-    (a fallback) in spirit, and drawn as one in the tree display.
+    When the recovery succeeds the first child starts again; when the recovery fails, or the first child
+    fails with no retry left, the node fails. Each recovery takes one of ``retries``; every ``regain_after_s``
+    of the first child running without a failure gives one back, so a long climb with a loss now and then is
+    not cut short, while losses in quick succession still end it. Succeeds when the first child succeeds.
+    A selector (a fallback) in spirit, and drawn as one in the tree display.
     """
 
-    def __init__(self, name: str, main: py_trees.behaviour.Behaviour, recovery: py_trees.behaviour.Behaviour, retries: int) -> None:
+    def __init__(self, name: str, main: py_trees.behaviour.Behaviour, recovery: py_trees.behaviour.Behaviour,
+                 retries: int, regain_after_s: float, clock: Clock) -> None:
         super().__init__(name, memory=True, children=[main, recovery])
         self.retries = retries
+        self.regain_after_s = regain_after_s
+        self.clock = clock
         self.recoveries = 0
+        """Retries in use now: recoveries not yet given back."""
+        self._good_since_s: float | None = None
 
     def initialise(self) -> None:
         self.recoveries = 0
+        self._good_since_s = None
         self.current_child = self.children[0]
+
+    def _regain(self) -> None:
+        """Give back a retry for each ``regain_after_s`` the first child has run since it last failed."""
+        now_s = self.clock.now()
+        if self._good_since_s is None:
+            self._good_since_s = now_s
+        while self.recoveries > 0 and now_s - self._good_since_s >= self.regain_after_s:
+            self.recoveries -= 1
+            self._good_since_s += self.regain_after_s
 
     def tick(self):  # type: ignore[override]
         if self.status != Status.RUNNING:
@@ -33,10 +51,13 @@ class Recovery(py_trees.composites.Selector):
             yield node
         status = self.current_child.status
         if self.current_child is main:
-            if status == Status.FAILURE and self.recoveries < self.retries:
+            if status == Status.RUNNING:
+                self._regain()
+            elif status == Status.FAILURE and self.recoveries < self.retries:
                 self.recoveries += 1
+                self._good_since_s = None
                 self.current_child = recovery
-                self.feedback_message = f"recovery {self.recoveries} of {self.retries}"
+                self.feedback_message = f"recovery {self.recoveries} of {self.retries} in use"
                 status = Status.RUNNING
         elif status == Status.SUCCESS:
             recovery.stop(Status.INVALID)
@@ -44,7 +65,7 @@ class Recovery(py_trees.composites.Selector):
             self.current_child = main
             status = Status.RUNNING
         if status == Status.FAILURE:
-            self.feedback_message = f"gave up after {self.recoveries} of {self.retries} recoveries"
+            self.feedback_message = f"gave up: {self.recoveries} of {self.retries} recoveries in use"
         if status != Status.RUNNING:
             self.stop(status)
         else:
@@ -87,3 +108,4 @@ class PausingSelector(py_trees.composites.Selector):
         else:
             self.stop(mission.status)
         yield self
+
