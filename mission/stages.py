@@ -21,7 +21,8 @@ class StageSpec:
     flight's ``FlightContext`` (``mission.api.FlightContext``) and the stage's validated parameters.
 
     ``airborne`` stages fly (take-off to landing) and run under the failsafes; the others run after
-    landing (post-flight inspection).
+    landing (post-flight inspection). ``plugin`` is set by the host to the plugin that offered the stage (a
+    plugin leaves it out): the flight's events name it when the stage fails.
     """
 
     name: str
@@ -29,3 +30,4 @@ class StageSpec:
     build: Callable[..., py_trees.behaviour.Behaviour]
     description: str
     airborne: bool = True
+    plugin: str = ""

@@ -209,6 +209,34 @@ def test_a_failing_plugin_is_reported_once_and_the_others_go_on(recording: Fligh
     assert [r.verdict for r in inspection.ropes] == ["replace", "replace", "ok", "not inspected"]
 
 
+def test_a_detector_that_returns_dicts_is_an_event_and_the_others_findings_stand(recording: FlightRecording) -> None:
+    """Issue 10: a defect detector returning a dict instead of a Defect crashed the whole inspection."""
+    fake = FakeDetector()
+
+    def dicts(**_kwargs: object) -> list[list[dict]]:
+        return [[{"kind": "rust", "severity": 0.5}]]
+
+    def working(frame: Frame, detection: RopeDetection, distance_cm: float | None, **_kwargs: object) -> list[list[Defect]]:
+        return [fake.defects(frame, detection, distance_cm)]
+
+    pipeline = Pipeline(
+        name="dicts+fake",
+        recognise=lambda **_: [],
+        distance=lambda **_: None,
+        diameter=lambda frame, detection, distance_cm, **_kwargs: "10 mm",  # not a number either
+        defect_callers=[("dicts", dicts, None), ("fake", working, None)],
+        recognition_options=None,
+        distance_options=None,
+        diameter_options=None,
+    )
+    inspection = inspect_flight(recording, mission(), pipeline)
+    events = [e.what for e in inspection.events]
+    assert any(e.startswith("defect plugin dicts failed on frame 0: TypeError: returned dict") and "not a mission.api.Defect" in e
+               for e in events)
+    assert any(e.startswith("defect plugin diameter failed on frame 0: TypeError: returned str") for e in events)
+    assert inspection.ropes[1].verdict == "replace"  # the working detector's rust on rope 1 stands
+
+
 def test_a_failing_pipeline_like_object_does_not_stop_the_inspection(recording: FlightRecording) -> None:
     class Exploding(FakeDetector):
         def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:

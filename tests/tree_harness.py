@@ -5,6 +5,7 @@ from __future__ import annotations
 import tempfile
 from dataclasses import replace
 from pathlib import Path
+from typing import Sequence
 
 import py_trees
 import pytest
@@ -22,6 +23,7 @@ from mission.load.mission_file import Mission
 from mission.host.manager import load_plugins, stage_specs
 from mission.host.pipeline import Pipeline
 from mission.record.recorder import FlightRecorder
+from mission.stages import StageSpec
 from mission.types import PerceptionResult, RopeDetection, Telemetry
 
 STAGES = ["takeoff", "acquire_rope", "track_up", "land", "inspect"]
@@ -46,7 +48,7 @@ def flying(height_m: float = 2.0, battery: float = 0.9, link_age_s: float = 0.0)
 class Harness:
     """A compiled tree, its blackboard and a fake clock, ticked by hand."""
 
-    def __init__(self, **mission_overrides: object) -> None:
+    def __init__(self, *, more_stages: Sequence[StageSpec] = (), **mission_overrides: object) -> None:
         raw = {"mission": "unit", "building": {"rope_length_m": 12, "takeoff": {"distance_m": 0.25}},
                "stages": [{"name": n} for n in STAGES]}
         raw.update(mission_overrides)
@@ -64,7 +66,8 @@ class Harness:
         self.bb = py_trees.blackboard.Client(name="test")
         for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND, BLACKBOARD_SUMMARY, BLACKBOARD_REPORT):
             self.bb.register_key(key, access=Access.WRITE)
-        self.root = compile_tree(self.ctx, stage_specs(PM), DrainEstimator())
+        specs = {**stage_specs(PM), **{spec.name: spec for spec in more_stages}}
+        self.root = compile_tree(self.ctx, specs, DrainEstimator())
         self.tree = py_trees.trees.BehaviourTree(self.root)
 
     @property

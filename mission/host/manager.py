@@ -21,6 +21,7 @@ import importlib.metadata
 import os
 import sys
 import time
+from dataclasses import replace
 from typing import Any, Callable, Mapping, Sequence
 
 import pluggy
@@ -230,7 +231,7 @@ def stage_specs(pm: pluggy.PluginManager) -> dict[str, StageSpec]:
         for spec in provided or []:
             _check_stage_spec(plugin, spec)
             _claim(owners, "stage", spec.name, plugin)
-            specs[spec.name] = spec
+            specs[spec.name] = replace(spec, plugin=plugin)
     return specs
 
 

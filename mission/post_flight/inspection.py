@@ -289,6 +289,9 @@ class _Collector:
             return
         if diameter_mm is None:
             return
+        if isinstance(diameter_mm, bool) or not isinstance(diameter_mm, (int, float)):
+            self._plugin_failed("diameter", frame, TypeError(f"returned {type(diameter_mm).__name__}, not a number of mm or None"))
+            return
         self.diameters[rope].append((height_m, float(diameter_mm)))
         if diameter_mm < self.undersize_limit_mm:
             severity = 1.0 - diameter_mm / self.reference_mm
@@ -309,10 +312,16 @@ class _Collector:
         return confirmed
 
     def _defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        """Every defect plugin's findings; one that raises, or returns anything but ``Defect``s, is an event
+        and gives none for this frame (the other plugins' findings stand)."""
         found: list[Defect] = []
         for name, source in self.sources:
             try:
-                found.extend(source.defects(frame, detection, distance_cm))
+                answer = list(source.defects(frame, detection, distance_cm))
+                wrong = [item for item in answer if not isinstance(item, Defect)]
+                if wrong:
+                    raise TypeError(f"returned {type(wrong[0]).__name__} {wrong[0]!r:.60}, not a mission.api.Defect")
+                found.extend(answer)
             except Exception as exc:  # a plugin's bug must not end the inspection
                 self._plugin_failed(name, frame, exc)
         return found

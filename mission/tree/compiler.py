@@ -12,7 +12,7 @@
     │   │   ├── Link stale   -> hold                   (telemetry older than safety.link.hold_after_s)
     │   │   ├── Cage         -> back off into the cage (outside the shaft minus safety.cage's margins)
     │   │   └── Stages       -> the airborne stages in file order, then "mission complete"
-    │   └── Abort            -> descend and land       (a stage failed: rope lost for good, timeout)
+    │   └── Abort            -> descend and land       (a stage failed: rope lost for good, timeout, a stage plugin raised)
     └── Post-flight [sequence] -> close the flight record, then the post-flight stages (inspection), run
                                   whatever happened in the air
 
@@ -42,7 +42,7 @@ from mission.tree.failsafes import (
     Turbulence,
 )
 from mission.state.drain import DrainEstimator
-from mission.tree.composites import PausingSelector
+from mission.tree.composites import IsolatedStage, PausingSelector
 from mission.load.mission_file import Mission
 from mission.stages import StageSpec
 
@@ -68,6 +68,19 @@ def failed_stage_reason(sequence: py_trees.composites.Sequence) -> str:
     return f"{failed[0]} failed" if failed else "a stage failed"
 
 
+def build_stage(ctx: FlightContext, spec: StageSpec, params: dict[str, object]) -> py_trees.behaviour.Behaviour | str:
+    """The stage's behaviour, as its plugin builds it, or what went wrong when the build raised or returned
+    something else (the stage then fails when its turn comes, and the drone lands: ``IsolatedStage``)."""
+    validated = spec.params_model.model_validate(params)  # the loader checked them: an error here is the host's
+    try:
+        built = spec.build(ctx, validated)
+    except Exception as exc:  # a plugin's bug must not keep the flight from being flown safely and reported
+        return f"could not be built: {type(exc).__name__}: {exc}"
+    if not isinstance(built, py_trees.behaviour.Behaviour):
+        return f"could not be built: its build returned {type(built).__name__}, not a py_trees behaviour"
+    return built
+
+
 def filming_standoff_cm(mission: Mission) -> float:
     """The stand-off the mission films at: that of its last stage that names one (the built-in default, 25
     cm, if none does). Every descent flies it, so the way down is filmed like the way up."""
@@ -82,7 +95,7 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
         spec = stages.get(stage.name)
         if spec is None:
             raise CompileError(f"unknown stage {stage.name!r}; installed: {', '.join(sorted(stages))}")
-        behaviour = spec.build(ctx, spec.params_model.model_validate(stage.params))
+        behaviour = IsolatedStage(stage.name, spec.plugin or "ropescout", build_stage(ctx, spec, stage.params), ctx.event)
         (airborne if spec.airborne else post_flight).append(behaviour)
     hold_s = ctx.mission.safety.trigger_hold_s
     descent = ctx.mission.drone.max_descent_m_s

@@ -1,6 +1,9 @@
-"""Composites the compiler builds the tree from: Nav2's recovery node, and a selector whose holds pause the mission."""
+"""Composites the compiler builds the tree from: Nav2's recovery node, a selector whose holds pause the mission,
+and the decorator that keeps a stage plugin's failure inside its stage."""
 
 from __future__ import annotations
+
+from typing import Callable
 
 import py_trees
 from py_trees.common import Status
@@ -109,3 +112,56 @@ class PausingSelector(py_trees.composites.Selector):
             self.stop(mission.status)
         yield self
 
+
+class IsolatedStage(py_trees.decorators.Decorator):
+    """A stage as the plugin that offers it built it, kept from taking the flight down with it (like
+    perception, ``mission.flight.perception``). Named as the mission file names the stage (``track_up``).
+
+    An exception anywhere in the stage's subtree, or a status that is not a py_trees ``Status`` (py_trees
+    sets INVALID for it), ends the stage as a failure: the stages fail, the abort branch lands the drone and
+    the report says why. ``on_event`` is told once, naming the stage and its plugin. A stage whose ``build``
+    raised or returned no behaviour compiles to one of these around nothing: it fails when its turn comes.
+    """
+
+    def __init__(self, stage: str, plugin: str, built: py_trees.behaviour.Behaviour | str, on_event: Callable[[str], None]) -> None:
+        broken = isinstance(built, str)
+        super().__init__(stage, py_trees.behaviours.Dummy("Not built") if broken else built)
+        self.stage = stage
+        self.plugin = plugin
+        self.on_event = on_event
+        self.trouble: str | None = built if broken else None
+        """Why the stage failed, once it has; it then fails at once every time it is ticked."""
+
+    def tick(self):  # type: ignore[override]
+        if self.trouble is None:
+            try:
+                for node in super().tick():
+                    if node is self:
+                        break
+                    yield node
+            except Exception as exc:  # a plugin's bug must not crash the flight
+                self._fail(f"raised {type(exc).__name__}: {exc}")
+            else:
+                if self.decorated.status == Status.INVALID:
+                    self._fail("returned something that is not a py_trees Status")
+                else:
+                    yield self
+                    return
+        self._fail(self.trouble or "failed")
+        yield self
+
+    def update(self) -> Status:
+        return self.decorated.status
+
+    def _fail(self, why: str) -> None:
+        """End the stage as a failure, telling ``on_event`` why the first time."""
+        if self.trouble is None:
+            self.trouble = why
+        if not self.feedback_message:
+            self.feedback_message = f"plugin {self.plugin!r}: {self.trouble}"
+            self.on_event(f"stage {self.stage!r} (plugin {self.plugin!r}) {self.trouble}; the stage failed")
+        try:
+            self.decorated.stop(Status.INVALID)
+        except Exception:  # its terminate() may be as broken as its update()
+            pass
+        self.status = Status.FAILURE
