@@ -14,6 +14,7 @@ from mission.drone import DroneBackend
 from mission import PROJECT, hookimpl
 from mission.host import hookspecs
 from mission.host.catalogue import plugin_catalogue
+from mission.host.manager import load_plugins, stage_specs
 from mission.load.loader import Catalogue, MissionError, Problem, apply_overrides, load_mission, load_mission_text
 from mission.load.schema import mission_json_schema
 from mission.stages import StageParams, StageSpec
@@ -459,6 +460,42 @@ def test_budget_check_uses_the_drone_speeds() -> None:
         "m.yaml:8:22: drone.flight_budget_min: 1 min is too short; climbing 60 m at 1 m/s and coming down at "
         "2 m/s needs at least 1.5 min with no stops"
     ]
+
+
+def test_a_stand_off_beyond_the_fix_distance_is_rejected_at_the_stand_off() -> None:
+    """Issue 10: a 40 cm stand-off with fix_within_m 0.32 blinded the cage (it drifted 0.59 m, 7 false holds)."""
+    pm = load_plugins()
+    text = demo_with("  - track_up\n", "  - track_up: {standoff_cm: 40}\n")
+    assert problems(text, stage_specs(pm), pm) == [
+        "m.yaml:12:29: stages[2].track_up.standoff_cm: a stand-off of 40 cm is beyond where rope sightings correct the "
+        "position: safety.cage.fix_within_m is 0.32 m, which allows at most 30 cm; lower the stand-off, or raise "
+        "fix_within_m as far as the distance plugin is trusted"
+    ]
+    trusted = text.replace("  flight_budget_min: 25\n", "  flight_budget_min: 25\nsafety: {cage: {fix_within_m: 0.45}}\n")
+    assert load_mission(write(trusted), plugin_catalogue(pm)).mission.safety.cage.fix_within_m == 0.45
+
+
+def test_a_default_stand_off_beyond_a_lowered_fix_distance_is_rejected_at_its_stage() -> None:
+    pm = load_plugins()
+    text = demo_with("  flight_budget_min: 25\n", "  flight_budget_min: 25\nsafety: {cage: {fix_within_m: 0.2}}\n")
+    found = problems(text, stage_specs(pm), pm)
+    assert [line.split(": a stand-off")[0] for line in found] == [
+        "m.yaml:12:19: stages[1].acquire_rope.standoff_cm", "m.yaml:13:5: stages[2].track_up.standoff_cm"
+    ]
+
+
+@pytest.mark.parametrize(("tilt", "gust", "accepted"), [(25, 1.0, True), (25, 1.6, False), (12, 0.8, False), (45, 3.0, True)])
+def test_turbulence_must_be_one_the_drones_tilt_can_hold_against(tilt: float, gust: float, accepted: bool) -> None:
+    """Issue 10: validation accepted turbulence up to 20 m/s^2 RMS. A 3-sigma gust may take all the drone's
+    sideways thrust, g tan(max tilt), and no more."""
+    text = demo_with("  flight_budget_min: 25\n", f"  flight_budget_min: 25\n  max_tilt_deg: {tilt}\n")
+    text = text.replace("sim:\n  seed: 1\n", f"sim:\n  seed: 1\n  turbulence: {{gust_m_s2: {gust}}}\n")
+    if accepted:
+        assert SimSettings.of(load_mission(write(text), catalogue()).mission).turbulence.gust_m_s2 == gust
+    else:
+        (line,) = problems(text)
+        assert line.startswith(f"m.yaml:19:27: sim.turbulence.gust_m_s2: {gust:g} m/s^2 RMS is more than a drone tilting "
+                               f"at most {tilt} deg (drone.max_tilt_deg) can hold against")
 
 
 def test_defect_above_the_rope_length() -> None:

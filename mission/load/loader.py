@@ -21,7 +21,7 @@ import yaml
 from pydantic import BaseModel, ValidationError
 from pydantic_core import ErrorDetails
 
-from mission.load.mission_file import DroneSettings, Mission
+from mission.load.mission_file import FIX_SLACK_M, DroneSettings, Mission
 from mission.stages import StageParams, StageSpec
 
 Loc = tuple[str | int, ...]
@@ -243,6 +243,8 @@ def load_mission_text(text: str, path: Path, catalogue: Catalogue = Catalogue(),
         plugin_sections = _section_problems(data, catalogue, marks, None)
         raise MissionError(problems + _from_validation(exc, (), Mission, marks) + plugin_sections) from None
     problems += _whole_mission_problems(mission, catalogue, marks)
+    if catalogue.stages is not None:
+        problems += _standoff_problems(mission, entries, catalogue.stages, marks)
     if problems:
         raise MissionError(problems)
     flown = _prepared(mission, catalogue, marks)
@@ -511,6 +513,32 @@ def _budget_problems(mission: Mission, marks: _Marks) -> list[Problem]:
         f"{drone.max_descent_m_s:g} m/s needs at least {minimum:g} min with no stops"
     )
     return [marks.value(("drone", "flight_budget_min")).problem(message)]
+
+
+def _standoff_problems(mission: Mission, entries: list[_StageEntry | None], stages: dict[str, StageSpec], marks: _Marks) -> list[Problem]:
+    """Every stage's stand-off (written or its default) must be one at which a rope sighting still corrects
+    the position: beyond ``safety.cage.fix_within_m`` the cage flies blind on dead reckoning (issue 10)."""
+    fix_within_m = mission.safety.cage.fix_within_m
+    largest_cm = 100 * (fix_within_m - FIX_SLACK_M)
+    problems = []
+    for entry in filter(None, entries):
+        spec = stages.get(entry.name)
+        if spec is None:
+            continue
+        try:
+            standoff_cm = getattr(spec.params_model.model_validate(entry.params), "standoff_cm", None)
+        except ValidationError:  # reported by _check_stages
+            continue
+        if standoff_cm is None or standoff_cm <= largest_cm + 1e-9:
+            continue
+        loc = entry.loc + ("standoff_cm",)
+        message = (
+            f"{_dotted(loc)}: a stand-off of {standoff_cm:g} cm is beyond where rope sightings correct the position: "
+            f"safety.cage.fix_within_m is {fix_within_m:g} m, which allows at most {largest_cm:g} cm; lower the "
+            f"stand-off, or raise fix_within_m as far as the distance plugin is trusted"
+        )
+        problems.append(marks.value(loc).problem(message))
+    return problems
 
 
 def _unused_options(mission: Mission, marks: _Marks) -> list[Problem]:

@@ -6,6 +6,7 @@ the simulator's turbulence, lighting, camera, faults and placed defects are the 
 
 from __future__ import annotations
 
+import math
 from typing import Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
@@ -19,9 +20,35 @@ def _mission(info: ValidationInfo) -> Mission | None:
     return context.get("mission") if isinstance(context, dict) else None
 
 
+GRAVITY_M_S2 = 9.81
+GUST_SIGMAS = 3.0
+"""A gust this many RMS strong may take all the drone's sideways thrust, and no more: stronger turbulence blows
+any drone of that tilt off station whatever its executive does, so the simulator refuses to fly it."""
+
+
+def sideways_authority_m_s2(mission: Mission) -> float:
+    """The sideways acceleration the mission's drone can command: g tan(``drone.max_tilt_deg``)."""
+    return GRAVITY_M_S2 * math.tan(math.radians(mission.drone.max_tilt_deg))
+
+
 class Turbulence(Strict):
-    gust_m_s2: float = Field(0.15, ge=0, le=20, description="RMS of the random gust acceleration")
+    gust_m_s2: float = Field(
+        0.15, ge=0, le=5, description="RMS of the random gust acceleration (at most a third of g tan(drone.max_tilt_deg))"
+    )
     correlation_s: float = Field(1.5, gt=0, le=60, description="How long a gust lasts")
+
+    @field_validator("gust_m_s2")
+    @classmethod
+    def _within_the_drones_authority(cls, gust_m_s2: float, info: ValidationInfo) -> float:
+        mission = _mission(info)
+        if mission is not None and GUST_SIGMAS * gust_m_s2 > sideways_authority_m_s2(mission):
+            authority = sideways_authority_m_s2(mission)
+            raise ValueError(
+                f"{gust_m_s2:g} m/s^2 RMS is more than a drone tilting at most {mission.drone.max_tilt_deg:g} deg "
+                f"(drone.max_tilt_deg) can hold against: its {GUST_SIGMAS:g}-sigma gusts would need more than its "
+                f"{authority:.2f} m/s^2 of sideways thrust; at most {authority / GUST_SIGMAS:.2f}"
+            )
+        return gust_m_s2
 
 
 class Lighting(Strict):
