@@ -34,7 +34,7 @@ from py_trees.common import Access, Status
 from mission.clock import Clock, SimClock, WallClock
 from mission.drone import Drone
 from mission.flight.commands import send_command
-from mission.flight.perception import GuardedPerception, PerceptionStep
+from mission.flight.perception import GroupPrior, GuardedPerception, PerceptionStep
 from mission.flight.status import StatusView, telemetry_line, tree_statuses
 from mission.host.manager import drone_backends, flight_plugins, stage_specs
 from mission.host.pipeline import Pipeline
@@ -43,6 +43,7 @@ from mission.post_flight import inspect_and_report
 from mission.record.recorder import FlightRecorder
 from mission.record.records import FlightSummary
 from mission.state.drain import DrainEstimator
+from mission.state.pose import frame_to_body
 from mission.tree.compiler import compile_tree
 from mission.tree.context import (
     BLACKBOARD_COMMAND,
@@ -303,7 +304,7 @@ class Flight:
         if frame is None or frame.seq == self._last_frame_seq:
             return
         self._last_frame_seq = frame.seq
-        perception = self.perceive(frame, telemetry)
+        perception = self.perceive(frame, telemetry, self._group_prior())
         self.perception = perception
         if perception.rope_in_sight:
             assert perception.distance_cm is not None and perception.group_lateral_m is not None
@@ -311,6 +312,12 @@ class Flight:
             taken = self.ctx.pose.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, frame.time_s)
             self.ctx.rope_map.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, taken)
         self.recorder.record_frame(frame, telemetry, perception)
+
+    def _group_prior(self) -> GroupPrior:
+        """Where the pose estimate puts the rope group, for numbering the ropes in the next frame."""
+        pose = self.ctx.pose
+        forward_m, right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
+        return GroupPrior(right_m, forward_m, pose.position_sigma_m())
 
     def _record_tick(self, telemetry: Telemetry, sent: Command | None) -> None:
         statuses = tree_statuses(self.root)

@@ -1,8 +1,9 @@
 """One perception step per new frame: find the ropes, number them left to right, range the tracked one.
 
-The plugins answer "where are ropes in this image"; this module keeps their numbering stable from
-frame to frame (ropes hang in a known order at a known spacing) and says where the rope group's
-centre lies relative to the camera, which is what the tracking and the rope map steer by.
+The plugins answer "where are ropes in this image"; this module numbers them from the shaft (ropes hang in
+a known order at a known spacing, where the pose estimate puts them) and says where the rope group's
+centre lies relative to the camera, which is what the pose estimate, the tracking and the rope map steer by.
+A plugin's answer of the wrong type is a failure of its frame, like an exception.
 
 In flight the plugins run behind ``GuardedPerception``: on a worker thread with a wall-time limit, so
 that a plugin that raises costs its frame and one that hangs costs the frames until it returns, never
@@ -24,45 +25,91 @@ from mission.load.mission_file import Mission
 from mission.types import Frame, PerceptionResult, RopeDetection, Telemetry
 
 
-@dataclass
-class GroupEstimate:
-    """Where the rope group was last seen: its centre's lateral offset (m, right positive) and range (m)."""
+@dataclass(frozen=True)
+class GroupPrior:
+    """Where the pose estimate puts the rope group at a frame's time, as the camera sees it."""
 
     lateral_m: float
+    """The group centre's offset right of the camera axis."""
     distance_m: float
+    """Forward distance from the camera to the rope plane."""
+    sigma_m: float
+    """The pose estimate's uncertainty (one standard deviation)."""
+
+
+MISSING_ROPE_COST = 3.0
+"""Cost of a numbering that puts a rope well inside the view where none was found, in squared sigmas of the
+pose's lateral uncertainty: a recogniser misses a rope now and then, so this is strong evidence, not proof."""
+VIEW_MARGIN = 0.08
+"""A rope this close to the image's side (as a fraction of the width) may be cut off; its absence says little."""
 
 
 class RopeIndexer:
-    """Gives detections stable rope indices: by order when all ropes are in view, else by prediction."""
+    """Numbers detections from the shaft: the mission's rope count and spacing, and the pose estimate.
 
-    def __init__(self, rope_count: int, spacing_m: float) -> None:
+    The detections' spacing fixes their numbers relative to one another; which rope the leftmost one is
+    comes from the pose's prior (where it puts the group) weighed against the view's edges (a numbering
+    that leaves a rope unseen in the middle of the image is unlikely). With all ropes in view that is the
+    order; after a long blackout, with the pose uncertain, it is the group's edge in view.
+    """
+
+    def __init__(self, rope_count: int, spacing_m: float, nominal_diameter_m: float) -> None:
         self.rope_count = rope_count
         self.spacing_m = spacing_m
+        self.nominal_diameter_m = nominal_diameter_m
 
     def rope_offset_m(self, index: int) -> float:
         """Lateral offset of rope ``index`` from the group's centre."""
         return (index - (self.rope_count - 1) / 2) * self.spacing_m
 
-    def assign(self, detections: list[RopeDetection], frame: Frame, last: GroupEstimate | None) -> list[RopeDetection]:
+    def assign(self, detections: list[RopeDetection], frame: Frame, prior: GroupPrior | None) -> list[RopeDetection]:
         """Detections left to right with ``index`` set where it can be told, None where it cannot."""
         ordered = sorted(detections, key=lambda d: d.center_x_px)
-        if len(ordered) == self.rope_count:
-            return [replace(d, index=i) for i, d in enumerate(ordered)]
-        if last is None:
+        if not ordered:
+            return []
+        distance_m = prior.distance_m if prior is not None else self._distance_from_widths_m(ordered, frame)
+        lateral_m = [(d.center_x_px - frame.intrinsics.cx_px) / frame.intrinsics.fx_px * distance_m for d in ordered]
+        steps = [round((lat - lateral_m[0]) / self.spacing_m) for lat in lateral_m]
+        if any(b <= a for a, b in zip(steps, steps[1:])) or steps[-1] >= self.rope_count:
+            return self._assign_nearest(ordered, lateral_m, prior)
+        first = min(range(self.rope_count - steps[-1]), key=lambda k: self._cost(k, steps, lateral_m, frame, distance_m, prior))
+        if prior is None and self._cost(first, steps, lateral_m, frame, distance_m, None) > 0:
             return [replace(d, index=None) for d in ordered]
-        return self._assign_by_prediction(ordered, frame, last)
+        return [replace(d, index=first + step) for d, step in zip(ordered, steps)]
 
-    def _assign_by_prediction(self, ordered: list[RopeDetection], frame: Frame, last: GroupEstimate) -> list[RopeDetection]:
+    def _distance_from_widths_m(self, ordered: list[RopeDetection], frame: Frame) -> float:
+        """Without a prior: the distance at which a nominal rope is as wide as the detections."""
+        widths_px = sorted(max(d.right_px - d.left_px, 1.0) for d in ordered)
+        return frame.intrinsics.fx_px * self.nominal_diameter_m / widths_px[len(widths_px) // 2]
+
+    def _cost(self, first: int, steps: list[int], lateral_m: list[float], frame: Frame, distance_m: float,
+              prior: GroupPrior | None) -> float:
+        """How unlikely it is that the leftmost detection is rope ``first``: against the prior, and for each
+        rope the numbering puts well inside the view unseen."""
+        cost = 0.0
+        if prior is not None:
+            predicted_m = prior.lateral_m + self.rope_offset_m(first)
+            sigma_m = max(prior.sigma_m, 0.1 * self.spacing_m)
+            cost += (lateral_m[0] - predicted_m) ** 2 / (2 * sigma_m**2)
+        seen = {first + step for step in steps}
         intr = frame.intrinsics
-        px_per_m = intr.fx_px / max(last.distance_m, 0.05)
-        predicted_px = [intr.cx_px + px_per_m * (last.lateral_m + self.rope_offset_m(i)) for i in range(self.rope_count)]
-        gate_px = 0.5 * self.spacing_m * px_per_m
+        low_px, high_px = VIEW_MARGIN * intr.width_px, (1 - VIEW_MARGIN) * intr.width_px
+        for index in set(range(self.rope_count)) - seen:
+            rope_lateral_m = lateral_m[0] + (index - first) * self.spacing_m
+            if low_px <= intr.cx_px + intr.fx_px * rope_lateral_m / distance_m <= high_px:
+                cost += MISSING_ROPE_COST
+        return cost
+
+    def _assign_nearest(self, ordered: list[RopeDetection], lateral_m: list[float], prior: GroupPrior | None) -> list[RopeDetection]:
+        """Detections that do not fit one rope group (a rail, a cable): each to the predicted rope within half a spacing."""
+        if prior is None:
+            return [replace(d, index=None) for d in ordered]
         taken: set[int] = set()
         assigned = []
-        for det in ordered:
-            errors = [(abs(det.center_x_px - p), i) for i, p in enumerate(predicted_px) if i not in taken]
-            error_px, index = min(errors, default=(float("inf"), None))
-            if index is not None and error_px <= gate_px:
+        for det, lat in zip(ordered, lateral_m):
+            errors = [(abs(lat - prior.lateral_m - self.rope_offset_m(i)), i) for i in range(self.rope_count) if i not in taken]
+            error_m, index = min(errors, default=(float("inf"), None))
+            if index is not None and error_m <= 0.5 * self.spacing_m:
                 taken.add(index)
                 assigned.append(replace(det, index=index))
             else:
@@ -92,15 +139,15 @@ T = TypeVar("T")
 
 
 class PerceptionStep:
-    """Runs the mission's plugins on a frame and keeps the rope group's estimate between frames.
+    """Runs the mission's plugins on a frame and numbers the ropes they find, from the pose's prior.
 
-    ``analyse`` only reads that estimate (it may run on a worker thread); ``accept`` updates it from a result.
+    ``analyse`` keeps no state between frames (it may run on a worker thread).
     """
 
     def __init__(self, mission: Mission, plugins: RopePlugins) -> None:
         self.plugins = plugins
-        self.indexer = RopeIndexer(mission.ropes.count, mission.ropes.spacing_mm / 1000)
-        self.last_group: GroupEstimate | None = None
+        ropes = mission.ropes
+        self.indexer = RopeIndexer(ropes.count, ropes.spacing_mm / 1000, ropes.nominal_diameter_mm / 1000)
         self.recognition_job = f"recognition plugin {mission.pipeline.recognition!r}"
         self.distance_job = f"distance plugin {mission.pipeline.distance!r}"
         self.current_job = self.recognition_job
@@ -114,19 +161,22 @@ class PerceptionStep:
         except Exception as exc:
             raise PluginCallError(job, exc) from exc
 
-    def analyse(self, frame: Frame, telemetry: Telemetry | None) -> PerceptionResult:
+    def analyse(self, frame: Frame, telemetry: Telemetry | None, prior: GroupPrior | None = None) -> PerceptionResult:
         """Detections, the tracked rope (nearest the image centre), the group's range and offset.
 
         The ropes hang in one plane, so the group's range is the median of every numbered rope's:
         one rope that reads wrong (a rusty rope is not white to the paper's model) cannot steer the drone.
         """
-        found = self._ask(self.recognition_job, self.plugins.find_ropes, frame, telemetry)
-        detections = self.indexer.assign(list(found or []), frame, self.last_group)
+        found = list(self._ask(self.recognition_job, self.plugins.find_ropes, frame, telemetry) or [])
+        wrong = [item for item in found if not isinstance(item, RopeDetection)]
+        if wrong:
+            raise PluginCallError(self.recognition_job, TypeError(f"returned {type(wrong[0]).__name__}, not a mission.api.RopeDetection"))
+        detections = self.indexer.assign(found, frame, prior)
         indexed = [d for d in detections if d.index is not None]
         if not indexed:
             return PerceptionResult(frame.seq, frame.time_s, tuple(detections))
         tracked = min(indexed, key=lambda d: abs(d.center_x_px - frame.intrinsics.cx_px))
-        ranged = [(d, self._ask(self.distance_job, self.plugins.distance_cm, frame, d, telemetry)) for d in indexed]
+        ranged = [(d, self._range_cm(frame, d, telemetry)) for d in indexed]
         ranged = [(d, cm) for d, cm in ranged if cm is not None and cm > 0]
         if not ranged:
             return PerceptionResult(frame.seq, frame.time_s, tuple(detections), tracked=tracked)
@@ -134,11 +184,12 @@ class PerceptionStep:
         lateral_m = statistics.median(self._group_lateral_m(d, frame, distance_cm / 100) for d, _cm in ranged)
         return PerceptionResult(frame.seq, frame.time_s, tuple(detections), distance_cm, tracked, lateral_m)
 
-    def accept(self, result: PerceptionResult) -> None:
-        """Remember where a result saw the rope group, for numbering the next frame's ropes."""
-        if result.rope_in_sight:
-            assert result.distance_cm is not None and result.group_lateral_m is not None
-            self.last_group = GroupEstimate(result.group_lateral_m, result.distance_cm / 100)
+    def _range_cm(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> float | None:
+        """The distance plugin's range to one rope: a number of cm, or None."""
+        cm = self._ask(self.distance_job, self.plugins.distance_cm, frame, detection, telemetry)
+        if cm is not None and (isinstance(cm, bool) or not isinstance(cm, (int, float))):
+            raise PluginCallError(self.distance_job, TypeError(f"returned {type(cm).__name__}, not a number of cm or None"))
+        return cm
 
     def _group_lateral_m(self, rope: RopeDetection, frame: Frame, distance_m: float) -> float:
         """The group centre's lateral offset, right of the camera axis, from one numbered rope's pixel offset."""
@@ -179,13 +230,13 @@ class GuardedPerception:
         self._running: Future | None = None
         self._running_job = step.recognition_job
 
-    def __call__(self, frame: Frame, telemetry: Telemetry | None) -> PerceptionResult:
+    def __call__(self, frame: Frame, telemetry: Telemetry | None, prior: GroupPrior | None = None) -> PerceptionResult:
         """The perception of ``frame``, or an empty result (no rope in sight) if its plugins failed it."""
         empty = PerceptionResult(frame.seq, frame.time_s)
         if self._running is not None and not self._running.done():
             self._trouble(self._running_job).skipped_busy += 1
             return empty
-        self._running = self._start(frame, telemetry)
+        self._running = self._start(frame, telemetry, prior)
         try:
             result = self._running.result(timeout=self.timeout_s)
         except FutureTimeout:
@@ -199,7 +250,6 @@ class GuardedPerception:
         except Exception as exc:  # the host's own step failed: the frame is lost all the same
             self._note("perception step", "raised", f"raised {type(exc).__name__}: {exc} on frame {frame.seq}")
             return empty
-        self.step.accept(result)
         return result
 
     @property
@@ -207,13 +257,13 @@ class GuardedPerception:
         """True while an abandoned (hung) plugin call has not returned."""
         return self._running is not None and not self._running.done()
 
-    def _start(self, frame: Frame, telemetry: Telemetry | None) -> Future:
+    def _start(self, frame: Frame, telemetry: Telemetry | None, prior: GroupPrior | None) -> Future:
         """Run ``step.analyse`` on a new daemon thread; its future holds the result or the exception."""
         future: Future = Future()
 
         def work() -> None:
             try:
-                future.set_result(self.step.analyse(frame, telemetry))
+                future.set_result(self.step.analyse(frame, telemetry, prior))
             except BaseException as exc:  # delivered to the waiting tick, never raised on this thread
                 future.set_exception(exc)
 

@@ -1,0 +1,74 @@
+"""Rope numbers from the shaft (issue 10): the mission's count and spacing and the pose estimate, on rendered
+frames with some ropes out of view, as after a long blackout."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from mission.flight.perception import GroupPrior, RopeIndexer
+from mission.host.manager import load_plugins
+from mission.host.pipeline import Pipeline
+from mission.load.mission_file import Mission
+from mission.sim.render import Pose, render_view
+from mission.sim.scene import Scene
+from mission.sim.settings import Lighting
+from mission.types import CameraIntrinsics, Frame
+
+SPACING_M = 0.07
+
+
+@pytest.fixture(scope="module")
+def world():
+    mission = Mission.model_validate({
+        "mission": "numbering", "building": {"rope_length_m": 10},
+        "ropes": {"count": 4, "nominal_diameter_mm": 10, "spacing_mm": 1000 * SPACING_M},
+        "stages": [{"name": "takeoff"}], "sim": {"seed": 3},
+    })
+    camera = mission.drone.camera
+    intrinsics = CameraIntrinsics.from_fov(camera.width_px, camera.height_px, camera.hfov_deg, camera.vfov_deg)
+    return mission, Scene.from_mission(mission), intrinsics, Pipeline.from_mission(load_plugins(), mission)
+
+
+def frame_at(world, lateral_m: float, standoff_m: float = 0.25) -> Frame:
+    """The view from ``lateral_m`` right of the group's centre, ``standoff_m`` in front of it."""
+    _mission, scene, intrinsics, _pipeline = world
+    image = render_view(scene, Pose(lateral_m, scene.rope_y_m - standoff_m, 3.0, 0.0), intrinsics, Lighting(),
+                        np.random.default_rng(1), 0.02, jpeg_quality=80)
+    return Frame(image=image, time_s=0.0, seq=0, intrinsics=intrinsics)
+
+
+def numbers(world, frame: Frame, prior: GroupPrior | None) -> list[int | None]:
+    mission, _scene, _intrinsics, pipeline = world
+    ropes = mission.ropes
+    indexer = RopeIndexer(ropes.count, ropes.spacing_mm / 1000, ropes.nominal_diameter_mm / 1000)
+    return [d.index for d in indexer.assign(pipeline.find_ropes(frame, None), frame, prior)]
+
+
+@pytest.mark.parametrize("lateral_m, expected", [(0.11, [1, 2, 3]), (-0.11, [0, 1, 2]), (0.16, [2, 3]), (-0.16, [0, 1])])
+def test_a_partial_view_is_numbered_from_the_groups_edge_even_with_a_stale_prior(world, lateral_m, expected):
+    """After a long blind spell the pose believes the drone is still centred (and knows it may be wrong by
+    20 cm): the empty wall beyond the group's edge, in view, tells which ropes these are. The old indexer,
+    numbering from the stale prediction, called [1, 2, 3] [None, 0, 1] and [0, 1] [2, 3]."""
+    frame = frame_at(world, lateral_m)
+    stale = GroupPrior(lateral_m=0.0, distance_m=0.25, sigma_m=0.2)
+    assert numbers(world, frame, stale) == expected
+
+
+@pytest.mark.parametrize("lateral_m", [0.11, -0.11, 0.0])
+def test_a_sure_prior_numbers_as_the_pose_says(world, lateral_m):
+    frame = frame_at(world, lateral_m)
+    sure = GroupPrior(lateral_m=-lateral_m, distance_m=0.25, sigma_m=0.01)
+    found = numbers(world, frame, sure)
+    assert found and all(index is not None for index in found) and found == sorted(found)
+    for index in found:  # every numbered rope is in view where that rope hangs
+        assert abs((index - 1.5) * SPACING_M - lateral_m) < 0.2
+
+
+def test_all_ropes_in_view_are_numbered_by_their_order_without_any_prior(world):
+    assert numbers(world, frame_at(world, 0.0, standoff_m=0.35), None) == [0, 1, 2, 3]
+
+
+def test_a_partial_view_without_any_prior_is_numbered_from_the_edge_in_view(world):
+    """Before any sighting the empty wall beside the group is the only evidence, and enough."""
+    assert numbers(world, frame_at(world, 0.11), None) == [1, 2, 3]
