@@ -147,10 +147,12 @@ class ScriptedPlugins:
             raise ValueError("bad frame")
         if self.mode == "hang":
             self.release.wait(10.0)
+        if self.mode == "dicts":
+            return [{"center_x_px": 160}]
         return [RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240))]
 
     def distance_cm(self, frame, detection, telemetry):
-        return 25.0
+        return "25 cm" if self.mode == "text distance" else 25.0
 
 
 def guarded(timeout_s: float = 0.1) -> tuple[GuardedPerception, ScriptedPlugins, list[str]]:
@@ -176,6 +178,23 @@ def test_a_plugin_that_raises_costs_its_frames_and_is_logged_once_with_a_count()
         "perception: recognition plugin 'paper' raised ValueError: bad frame on frame 1 (later ones are counted)",
         "perception: recognition plugin 'paper' raised on 5 frames",
     ]
+
+
+def test_a_plugin_answer_of_the_wrong_type_costs_its_frame_like_an_exception() -> None:
+    perceive, plugins, events = guarded()
+    plugins.mode = "dicts"
+    assert not perceive(frame(0), None).rope_in_sight
+    plugins.mode = "text distance"
+    assert not perceive(frame(1), None).rope_in_sight
+    plugins.mode = "answer"
+    assert perceive(frame(2), None).rope_in_sight
+    assert events[:2] == [
+        "perception: recognition plugin 'paper' raised TypeError: returned dict, not a mission.api.RopeDetection on frame 0 "
+        "(later ones are counted)",
+        "perception: distance plugin 'default' raised TypeError: returned str, not a number of cm or None on frame 1 "
+        "(later ones are counted)",
+    ]
+    assert len(events) == 2
 
 
 def test_a_plugin_that_hangs_is_cut_off_at_the_limit_and_skipped_until_it_returns() -> None:

@@ -135,6 +135,14 @@ class PluginCallError(Exception):
         self.job = job
 
 
+def _wrong_type(job: str, what: str) -> PluginCallError:
+    """The error of a plugin that answered with the wrong type: a ``TypeError`` of ``job``, like one it raised."""
+    cause = TypeError(what)
+    error = PluginCallError(job, cause)
+    error.__cause__ = cause
+    return error
+
+
 T = TypeVar("T")
 
 
@@ -170,7 +178,7 @@ class PerceptionStep:
         found = list(self._ask(self.recognition_job, self.plugins.find_ropes, frame, telemetry) or [])
         wrong = [item for item in found if not isinstance(item, RopeDetection)]
         if wrong:
-            raise PluginCallError(self.recognition_job, TypeError(f"returned {type(wrong[0]).__name__}, not a mission.api.RopeDetection"))
+            raise _wrong_type(self.recognition_job, f"returned {type(wrong[0]).__name__}, not a mission.api.RopeDetection")
         detections = self.indexer.assign(found, frame, prior)
         indexed = [d for d in detections if d.index is not None]
         if not indexed:
@@ -188,7 +196,7 @@ class PerceptionStep:
         """The distance plugin's range to one rope: a number of cm, or None."""
         cm = self._ask(self.distance_job, self.plugins.distance_cm, frame, detection, telemetry)
         if cm is not None and (isinstance(cm, bool) or not isinstance(cm, (int, float))):
-            raise PluginCallError(self.distance_job, TypeError(f"returned {type(cm).__name__}, not a number of cm or None"))
+            raise _wrong_type(self.distance_job, f"returned {type(cm).__name__}, not a number of cm or None")
         return cm
 
     def _group_lateral_m(self, rope: RopeDetection, frame: Frame, distance_m: float) -> float:
