@@ -81,16 +81,27 @@ def test_reasons_lose_their_figures() -> None:
     assert reason_category("mission complete") == "mission complete"
 
 
-def test_defects_are_scored_by_rope_and_height_within_half_a_metre() -> None:
+def test_defects_are_scored_by_rope_kind_and_height_within_half_a_metre() -> None:
     placed = [PlacedDefect(rope=1, kind="rust", from_m=4.0, to_m=4.4), PlacedDefect(rope=2, kind="rouge", from_m=8.0, to_m=8.3),
               PlacedDefect(rope=0, kind="rust", from_m=11.0, to_m=11.2)]
     covered = {"spans_m": [[0.0, 10.0]]}
     report = {"ropes": [
         {"index": 0, "coverage": covered, "defects": []},  # its defect lies above the inspected stretch
-        {"index": 1, "coverage": covered, "defects": [{"from_m": 4.7, "to_m": 4.9}, {"from_m": 6.0, "to_m": 6.1}]},
-        {"index": 2, "coverage": covered, "defects": [{"from_m": 4.0, "to_m": 4.4}]},  # right height, wrong rope
+        {"index": 1, "coverage": covered, "defects": [{"kind": "rust", "from_m": 4.7, "to_m": 4.9},
+                                                      {"kind": "rust", "from_m": 6.0, "to_m": 6.1}]},
+        {"index": 2, "coverage": covered, "defects": [{"kind": "rust", "from_m": 4.0, "to_m": 4.4}]},  # right height, wrong rope
     ]}
     assert defect_counts(report, placed) == (2, 1, 2)
+
+
+def test_a_finding_of_the_wrong_kind_is_a_miss_and_a_false_finding() -> None:
+    """Issue 10: the campaign counted a finding of any kind as found."""
+    placed = [PlacedDefect(rope=0, kind="rouge", from_m=4.0, to_m=4.4)]
+    covered = {"spans_m": [[0.0, 10.0]]}
+    wrong = {"ropes": [{"index": 0, "coverage": covered, "defects": [{"kind": "rust", "from_m": 4.0, "to_m": 4.4}]}]}
+    right = {"ropes": [{"index": 0, "coverage": covered, "defects": [{"kind": "rouge", "from_m": 4.1, "to_m": 4.3}]}]}
+    assert defect_counts(wrong, placed) == (1, 0, 1)
+    assert defect_counts(right, placed) == (1, 1, 0)
 
 
 def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
@@ -106,7 +117,7 @@ def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
     assert summary["unsafe"] == {"crashed: left wall": 1, "executive error": 1}
     assert summary["failed_seeds"] == [2, 3, 4] and summary["collisions"] == 1 and summary["landed"] == 3
     assert summary["battery_at_landing_pct"] == {"min": 12.0, "median": 50.0}
-    assert summary["defects"] == {"placed": 8, "found": 4, "missed": 4, "false": 4}
+    assert summary["defects"] == {"placed": 8, "found": 4, "missed": 4, "false": 4, "flights_without_false": 0}
     assert campaign.campaign_exit_code(scores) == 4 and campaign.campaign_exit_code(scores[:3]) == 3
 
 

@@ -107,9 +107,12 @@ def sagged_pct(mission: Mission, flight_s: float) -> float:
     return sum(100 * (fault.magnitude or 0.0) * (1.0 if fault.at_s is not None else (fault.rate_per_min or 0.0) * flight_s / 60) for fault in sags)
 
 
-def near(finding: dict[str, Any], defect: PlacedDefect) -> bool:
-    """Whether a report finding lies within MATCH_M of a placed defect's span (same rope assumed)."""
-    return finding["from_m"] <= defect.to_m + MATCH_M and finding["to_m"] >= defect.from_m - MATCH_M
+def matches(finding: dict[str, Any], defect: PlacedDefect) -> bool:
+    """Whether a report finding is the placed defect (same rope assumed): the same kind, within MATCH_M of its
+    span. Rust reported where rouge was placed is a miss and a false finding, as it is to the engineer who
+    signs the record."""
+    near = finding["from_m"] <= defect.to_m + MATCH_M and finding["to_m"] >= defect.from_m - MATCH_M
+    return near and finding["kind"] == defect.kind
 
 
 def inspected(defect: PlacedDefect, spans_m: Iterable[Iterable[float]]) -> bool:
@@ -118,12 +121,13 @@ def inspected(defect: PlacedDefect, spans_m: Iterable[Iterable[float]]) -> bool:
 
 
 def defect_counts(report: dict[str, Any], placed: Iterable[PlacedDefect]) -> tuple[int, int, int]:
-    """(placed on the inspected stretch, of those found, false findings) of one report against the truth."""
+    """(placed on the inspected stretch, of those found with the right kind, false findings) of one report
+    against the truth."""
     ropes = {rope["index"]: rope for rope in report["ropes"]}
     seen = [d for d in placed if d.rope in ropes and inspected(d, ropes[d.rope]["coverage"]["spans_m"])]
-    found = sum(any(near(f, d) for f in ropes[d.rope]["defects"]) for d in seen)
+    found = sum(any(matches(f, d) for f in ropes[d.rope]["defects"]) for d in seen)
     false = sum(
-        not any(near(f, d) for d in placed if d.rope == rope["index"]) for rope in report["ropes"] for f in rope["defects"]
+        not any(matches(f, d) for d in placed if d.rope == rope["index"]) for rope in report["ropes"] for f in rope["defects"]
     )
     return len(seen), found, false
 
@@ -236,6 +240,7 @@ def summary_dict(scores: list[FlightScore], wall_s: float) -> dict[str, Any]:
             "found": sum(s.found for s in scores),
             "missed": sum(s.placed - s.found for s in scores),
             "false": sum(s.false_findings for s in scores),
+            "flights_without_false": sum(s.false_findings == 0 for s in scores if not s.failed),
         },
         "failed_seeds": [s.seed for s in scores if s.failed],
         "sim_s": round(sum(s.sim_s for s in scores), 1),
@@ -269,8 +274,9 @@ def table_text(summary: dict[str, Any], scores: list[FlightScore], mission_path:
         ("collisions", f"{summary['collisions']}"),
         ("battery at landing", shown_battery),
         ("placed defects", f"{defects['placed']} on inspected rope: {defects['found']} found, {defects['missed']} missed "
-                           f"(recall {_percent(defects['found'], defects['placed'])})"),
-        ("false findings", f"{defects['false']}"),
+                           f"(recall {_percent(defects['found'], defects['placed'])}, kind and rope matched)"),
+        ("false findings", f"{defects['false']}; {defects['flights_without_false']} flights with none "
+                           f"({_percent(defects['flights_without_false'], n)})"),
         ("time", f"simulated {summary['sim_s']:.0f} s, wall {summary['wall_s']:.0f} s"),
     ]
     width = max(len(name) for name, _ in rows)
