@@ -47,16 +47,29 @@ def test_a_seed_draws_the_same_mission_every_time_and_seeds_differ() -> None:
     assert load(SMALL).mission.building.shaft.width_m == 1.8  # without the switch nothing is drawn
 
 
-def test_the_draw_keeps_placed_defects_on_existing_ropes_and_stays_valid() -> None:
+def test_the_draw_spans_the_shafts_users_fly_and_stays_valid() -> None:
+    """Issue 10's ranges: 1 to 8 ropes of 8 to 16 mm, 10 to 100 m of rope, stand-offs of 15 to 40 cm,
+    turbulence up to 1.0 m/s^2 RMS, blackouts of up to 10 s, dim torches, a starting charge from 30 %."""
+    drawn = []
     for path in sorted((ROOT / "missions").glob("*.yaml")):
         plain = load_mission(path, plugin_catalogue(PM)).mission
         for seed in range(40):
             mission = load_mission(path, plugin_catalogue(PM), [f"sim.seed={seed}", "sim.randomise=true"]).mission
-            assert SimSettings.of(mission).defects == SimSettings.of(plain).defects
-            assert all(defect.rope < mission.ropes.count for defect in SimSettings.of(mission).defects)
-            assert SimSettings.of(mission).faults[: len(SimSettings.of(plain).faults)] == SimSettings.of(plain).faults
-            assert mission.drone.battery.start_pct <= plain.drone.battery.start_pct
-            assert not SimSettings.of(mission).randomise
+            sim, plain_sim = SimSettings.of(mission), SimSettings.of(plain)
+            assert sorted((d.kind, d.severity) for d in sim.defects) == sorted((d.kind, d.severity) for d in plain_sim.defects)
+            assert all(d.rope < mission.ropes.count and d.to_m < mission.building.rope_length_m for d in sim.defects)
+            assert sim.faults[: len(plain_sim.faults)] == plain_sim.faults
+            assert all(f.duration_s <= 10 for f in sim.faults[len(plain_sim.faults):] if f.kind == "camera_blackout")
+            standoffs = [stage.params["standoff_cm"] for stage in mission.stages if "standoff_cm" in stage.params]
+            assert standoffs and len(set(standoffs)) == 1
+            assert mission.safety.cage.fix_within_m >= standoffs[0] / 100 + 0.05  # the loader would refuse it otherwise
+            assert not sim.randomise
+            drawn.append((mission.ropes.count, mission.ropes.nominal_diameter_mm, mission.building.rope_length_m,
+                          standoffs[0], sim.turbulence.gust_m_s2, mission.drone.battery.start_pct,
+                          sim.lighting.torch_power / plain_sim.lighting.torch_power))
+    for (low, high), values in zip([(1, 8), (8, 16), (10, 100), (15, 40), (0, 1.0), (30, 100), (0.33, 1.0)], zip(*drawn)):
+        assert low <= min(values) and max(values) <= high
+        assert max(values) - min(values) > 0.8 * (high - low)  # the whole range, not a corner of it
 
 
 def test_extreme_missions_still_draw_valid_missions() -> None:

@@ -259,4 +259,4 @@ def test_the_command_line_says_file_line_col_and_exits_2(raw: bytes) -> None:
 @pytest.mark.parametrize("seed", range(3))
 def test_a_randomised_sample_loads_for_any_seed(seed: int) -> None:
     loaded = load_mission_text(SAMPLE.replace("seed: 7", f"seed: {seed}"), Path("sample.yaml"), plugin_catalogue(PM))
-    assert not SimSettings.of(loaded.mission).randomise and loaded.mission.ropes.count >= 5
+    assert not SimSettings.of(loaded.mission).randomise and 1 <= loaded.mission.ropes.count <= 8

@@ -1,12 +1,21 @@
-"""``sim.randomise``: the simulator-facing parts of a mission drawn from its seed, so one seed is one flight.
+"""``sim.randomise``: a shaft drawn from the seed, over the range of shafts users fly, so one seed is one flight.
 
-Drawn: the shaft's width and depth, the ropes' count, diameter and spacing, the turbulence, the starting
-charge, and up to three extra ``sim.faults`` of any kind (see ``FAULT_RANGES``).
+Drawn, whatever the mission says of them (``RANGES``; docs/campaign.md says which part of that range the drone
+must complete and which it must only survive): the ropes (1 to 8 of 8 to 16 mm, 3 to 6 diameters apart), the
+length of rope to inspect (10 to 100 m), the stand-off of every stage that holds one (15 to 40 cm), where the
+drone is put down, the shaft around the ropes, the turbulence (up to 1.0 m/s^2 RMS, gusts of 0.5 to 3 s), the
+torch (down to a third of the mission's power), the starting charge (30 to 100 %), camera blackouts (up to
+three, of up to 10 s), a telemetry freeze, and up to two more faults of any kind. The mission's own faults are
+kept; its placed defects keep their kind, severity and (room allowing) length, and are put on a drawn rope at
+a drawn height. ``safety.cage.fix_within_m`` is widened to the drawn stand-off plus ``FIX_BEYOND_STANDOFF_M``,
+as a user flying that stand-off sets it (the loader refuses a stand-off beyond it). Everything else is the
+mission's: its stages, pipeline, limits and failsafes.
 
 ``randomised(mission, sim)`` is a pure function of the mission and its ``sim.seed``. The simulator applies it
-to every mission it is about to fly with ``sim.randomise`` true (``DroneBackend.prepare``), so ``ropescout run MISSION --seed S --set sim.randomise=true`` flies
-exactly the flight a campaign flew for seed S. Each aspect draws from its own random stream, keyed by
-(seed, aspect), so adding an aspect never changes what the others draw. See docs/campaign.md.
+to every mission it is about to fly with ``sim.randomise`` true (``DroneBackend.prepare``), so
+``ropescout run MISSION --seed S --set sim.randomise=true`` flies exactly the flight a campaign flew for seed
+S. Each aspect draws from its own random stream, keyed by (seed, aspect), so drawing something new never
+changes what the others draw.
 """
 
 from __future__ import annotations
@@ -15,29 +24,43 @@ from typing import Any
 
 import numpy as np
 
-from mission.api import Mission, Ropes, Shaft
-from mission.sim.settings import SimSettings, Turbulence
+from mission.api import Mission, Shaft
+from mission.sim.settings import SimSettings
 
-STREAM = 0x7A2D
+STREAM = 0x7A2E
 """Seed-sequence key of the randomisation, apart from the simulator's own streams."""
-SHAFT_SCALE = {"width_m": (0.8, 1.4), "depth_m": (0.85, 1.4)}
-MIN_DEPTH_M = 1.2
+RANGES: dict[str, tuple[float, float]] = {
+    "rope_count": (1, 8),
+    "diameter_mm": (8.0, 16.0),
+    "spacing_diameters": (3.0, 6.0),
+    "rope_length_m": (10.0, 100.0),
+    "standoff_cm": (15.0, 40.0),
+    "gust_m_s2": (0.0, 1.0),
+    "correlation_s": (0.5, 3.0),
+    "torch_fraction": (0.33, 1.0),
+    "start_pct": (30.0, 100.0),
+}
+"""What the randomiser draws from, uniformly: the range of shafts the drone must fly (docs/campaign.md)."""
+STANDOFF_STAGES = ("acquire_rope", "track_up")
+"""Stages whose stand-off is drawn (besides any stage that names a ``standoff_cm``)."""
+FIX_BEYOND_STANDOFF_M = 0.07
+"""``safety.cage.fix_within_m`` is at least the drawn stand-off plus this: room for the gusts to widen it."""
+TAKEOFF_BEYOND_STANDOFF_M = (0.05, 0.25)
+"""The drone is put down this much farther from the ropes than the stand-off it will hold."""
 SIDE_ROOM_M = 0.5
 """Room beside the rope group on either side."""
 CAGE_SLACK_M = 0.05
 """Room beyond the cage's wall margin and hysteresis between the take-off spot and any wall."""
-ROPE_COUNT_SPREAD = 2
-DIAMETER_SCALE = (0.8, 1.3)
-SPACING_SCALE = (0.85, 1.3)
-MIN_SPACING_DIAMETERS = 3.0
-GUST_SCALE = (0.5, 2.0)
-CORRELATION_SCALE = (0.6, 1.6)
-START_CHARGE_SCALE = (0.25, 1.0)
-START_ABOVE_RESERVE_PCT = 5.0
-FAULTS_PER_FLIGHT_MAX = 3
+WIDTH_SLACK_M = (0.0, 0.8)
+DEPTH_SLACK_M = (0.0, 0.6)
+DEFECT_END_ROOM_M = 1.5
+"""Placed defects stay this far from either end of the inspected rope."""
+BLACKOUTS_MAX = 3
+FREEZES_MAX = 1
+OTHER_FAULTS_MAX = 2
 FIRST_FAULT_S = 2.0
 FAULT_RANGES: dict[str, tuple[tuple[float, float] | None, tuple[float, float] | None]] = {
-    "camera_blackout": ((0.5, 4.0), None),
+    "camera_blackout": ((0.5, 10.0), None),
     "frame_drop": ((0.5, 4.0), None),
     "torch_failure": ((0.5, 4.0), None),
     "telemetry_freeze": ((0.3, 3.0), None),
@@ -50,95 +73,118 @@ FAULT_RANGES: dict[str, tuple[tuple[float, float] | None, tuple[float, float] | 
     "plugin_hang": ((0.3, 1.0), (0.6, 1.5)),
 }
 """Per fault kind: the range of its duration_s (None: instantaneous) and of its magnitude (None: it has none)."""
-ASPECTS = ("shaft", "ropes", "turbulence", "battery", "faults")
+ASPECTS = ("shaft", "ropes", "turbulence", "battery", "faults", "length", "standoff", "lighting", "defects", "takeoff")
 
 
 def randomised(mission: Mission, sim: SimSettings) -> Mission:
-    """``mission`` with its shaft, ropes, turbulence, starting charge and extra faults drawn from its seed."""
+    """``mission`` in a shaft drawn from its seed (see the module's docstring for what is drawn)."""
     data, sim_data = mission.model_dump(), sim.model_dump(exclude_none=True)
     draws = {aspect: np.random.default_rng([sim.seed, STREAM, index]) for index, aspect in enumerate(ASPECTS)}
-    data["ropes"] = _ropes(mission, sim, draws["ropes"])
-    data["building"]["shaft"] = _shaft(mission, data["ropes"], draws["shaft"])
-    sim_data["turbulence"] = _turbulence(sim, draws["turbulence"])
-    data["drone"]["battery"]["start_pct"] = _start_pct(mission, draws["battery"])
-    sim_data["faults"] = sim_data["faults"] + _faults(mission, draws["faults"])
+    data["ropes"] = _ropes(mission, draws["ropes"])
+    length_m = _kept(draws["length"].uniform(*RANGES["rope_length_m"]))
+    data["building"]["rope_length_m"] = length_m
+    standoff_cm = _kept(draws["standoff"].uniform(*RANGES["standoff_cm"]), 1)
+    data["stages"] = [_with_standoff(stage, standoff_cm) for stage in data["stages"]]
+    cage = data["safety"]["cage"]
+    cage["fix_within_m"] = _kept(max(cage["fix_within_m"], standoff_cm / 100 + FIX_BEYOND_STANDOFF_M))
+    takeoff_m = _kept(standoff_cm / 100 + draws["takeoff"].uniform(*TAKEOFF_BEYOND_STANDOFF_M))
+    data["building"]["takeoff"] = {"distance_m": takeoff_m, "offset_m": 0.0}
+    sim_data.pop("start_distance_m", None)
+    sim_data.pop("start_offset_m", None)
+    data["building"]["shaft"] = _shaft(mission, data["ropes"], takeoff_m, draws["shaft"])
+    sim_data["turbulence"] = {key: _kept(draws["turbulence"].uniform(*RANGES[key])) for key in ("gust_m_s2", "correlation_s")}
+    sim_data["lighting"]["torch_power"] = _kept(sim.lighting.torch_power * draws["lighting"].uniform(*RANGES["torch_fraction"]))
+    data["drone"]["battery"]["start_pct"] = _kept(draws["battery"].uniform(*RANGES["start_pct"]), 1)
+    sim_data["faults"] = sim_data["faults"] + _faults(_flight_s(mission, length_m), draws["faults"])
+    sim_data["defects"] = _defects(sim, data["ropes"]["count"], length_m, draws["defects"])
     sim_data["randomise"] = False
     data["sim"] = sim_data
     return Mission.model_validate(data)
 
 
-def _uniform(rng: np.random.Generator, value: float, scale: tuple[float, float], low: float, high: float) -> float:
-    """``value`` times a uniform draw from ``scale``, kept within [low, high]."""
-    return _kept(value * rng.uniform(*scale), low, high)
+def _kept(value: float, places: int = 3) -> float:
+    """A drawn value rounded for people."""
+    return round(float(value), places)
 
 
-def _kept(value: float, low: float, high: float) -> float:
-    """``value`` within [low, high], rounded for people."""
-    return round(float(np.clip(value, low, high)), 3)
-
-
-def _shaft(mission: Mission, ropes: dict[str, Any], rng: np.random.Generator) -> dict[str, float]:
-    """Width and depth around the mission's, never so small that the rope group or the take-off spot crowds a wall."""
-    shaft, cage, takeoff = mission.building.shaft, mission.safety.cage, mission.building.takeoff
-    room_m = cage.wall_margin_m + cage.hysteresis_m + CAGE_SLACK_M  # from the take-off spot to a wall, at least
-    group_m = (ropes["count"] - 1) * ropes["spacing_mm"] / 1000 + 2 * SIDE_ROOM_M
-    narrowest_m = max(group_m, 2 * (abs(takeoff.offset_m) + room_m))
-    shallowest_m = max(MIN_DEPTH_M, 2 * (takeoff.distance_m + room_m))
-    return {
-        "width_m": _uniform(rng, shaft.width_m, SHAFT_SCALE["width_m"], min(shaft.width_m, narrowest_m), _limit(Shaft, "width_m")),
-        "depth_m": _uniform(rng, shaft.depth_m, SHAFT_SCALE["depth_m"], min(shaft.depth_m, shallowest_m), _limit(Shaft, "depth_m")),
-    }
-
-
-def _ropes(mission: Mission, sim: SimSettings, rng: np.random.Generator) -> dict[str, Any]:
-    """Count, diameter and spacing around the mission's; every placed defect keeps its rope."""
+def _ropes(mission: Mission, rng: np.random.Generator) -> dict[str, Any]:
+    """Count, diameter and spacing from ``RANGES``; the lay keeps the mission's length in diameters."""
     ropes = mission.ropes
-    fewest = max([1, ropes.count - ROPE_COUNT_SPREAD] + [defect.rope + 1 for defect in sim.defects])
-    most = max(fewest, min(ropes.count + ROPE_COUNT_SPREAD, _limit(Ropes, "count")))
-    top_mm = _limit(Ropes, "nominal_diameter_mm")
-    diameter_mm = _uniform(rng, ropes.nominal_diameter_mm, DIAMETER_SCALE, 4.0, top_mm)
-    reference = ropes.reference_diameter_mm
+    low, high = RANGES["rope_count"]
+    diameter_mm = _kept(rng.uniform(*RANGES["diameter_mm"]), 2)
+    lay_diameters = ropes.lay_length_mm / ropes.nominal_diameter_mm
     return {
         **ropes.model_dump(),
-        "count": int(rng.integers(fewest, most + 1)),
+        "count": int(rng.integers(int(low), int(high) + 1)),
         "nominal_diameter_mm": diameter_mm,
-        "reference_diameter_mm": None if reference is None else _kept(reference * diameter_mm / ropes.nominal_diameter_mm, 4.0, top_mm),
-        "spacing_mm": _uniform(rng, ropes.spacing_mm, SPACING_SCALE, MIN_SPACING_DIAMETERS * diameter_mm, _limit(Ropes, "spacing_mm")),
+        "reference_diameter_mm": None,
+        "spacing_mm": _kept(diameter_mm * rng.uniform(*RANGES["spacing_diameters"]), 1),
+        "lay_length_mm": _kept(diameter_mm * lay_diameters, 1),
     }
 
 
-def _turbulence(sim: SimSettings, rng: np.random.Generator) -> dict[str, float]:
-    """Gust strength and length around the mission's."""
-    turbulence = sim.turbulence
+def _with_standoff(stage: dict[str, Any], standoff_cm: float) -> dict[str, Any]:
+    """A stage (as dumped) with the drawn stand-off, if it holds one."""
+    if stage["name"] not in STANDOFF_STAGES and "standoff_cm" not in stage["params"]:
+        return stage
+    return {**stage, "params": {**stage["params"], "standoff_cm": standoff_cm}}
+
+
+def _shaft(mission: Mission, ropes: dict[str, Any], takeoff_m: float, rng: np.random.Generator) -> dict[str, float]:
+    """A shaft with room for the rope group beside it and for the cage around the take-off spot."""
+    cage = mission.safety.cage
+    room_m = cage.wall_margin_m + cage.hysteresis_m + CAGE_SLACK_M
+    group_m = (ropes["count"] - 1) * ropes["spacing_mm"] / 1000 + 2 * SIDE_ROOM_M
+    narrowest_m = max(group_m, 2 * room_m)
+    shallowest_m = 2 * (takeoff_m + room_m)
+    width_limit, depth_limit = (_limit(Shaft, name) for name in ("width_m", "depth_m"))
     return {
-        "gust_m_s2": _uniform(rng, turbulence.gust_m_s2, GUST_SCALE, 0.0, _limit(Turbulence, "gust_m_s2")),
-        "correlation_s": _uniform(rng, turbulence.correlation_s, CORRELATION_SCALE, 0.01, _limit(Turbulence, "correlation_s")),
+        "width_m": _kept(min(width_limit, narrowest_m + rng.uniform(*WIDTH_SLACK_M))),
+        "depth_m": _kept(min(depth_limit, shallowest_m + rng.uniform(*DEPTH_SLACK_M))),
     }
 
 
-def _start_pct(mission: Mission, rng: np.random.Generator) -> float:
-    """A starting charge between a quarter of the mission's (never near the reserve) and the mission's."""
-    battery = mission.drone.battery
-    floor_pct = min(battery.start_pct, battery.reserve_pct + START_ABOVE_RESERVE_PCT)
-    return _uniform(rng, battery.start_pct, START_CHARGE_SCALE, floor_pct, battery.start_pct)
-
-
-def _faults(mission: Mission, rng: np.random.Generator) -> list[dict[str, Any]]:
-    """Up to three faults of any kind, each at a random time of the climb or the descent, of moderate strength."""
+def _flight_s(mission: Mission, rope_length_m: float) -> float:
+    """How long the climb and the descent take at the drone's limits: where faults may strike."""
     drone = mission.drone
-    flight_s = mission.building.rope_length_m * (1 / drone.max_climb_m_s + 1 / drone.max_descent_m_s)
-    return [_fault(str(rng.choice(list(FAULT_RANGES))), flight_s, rng) for _ in range(int(rng.integers(0, FAULTS_PER_FLIGHT_MAX + 1)))]
+    return rope_length_m * (1 / drone.max_climb_m_s + 1 / drone.max_descent_m_s)
+
+
+def _faults(flight_s: float, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """Camera blackouts, a telemetry freeze and a few faults of any kind, each at a random time of the flight."""
+    kinds = ["camera_blackout"] * int(rng.integers(0, BLACKOUTS_MAX + 1))
+    kinds += ["telemetry_freeze"] * int(rng.integers(0, FREEZES_MAX + 1))
+    kinds += [str(rng.choice(list(FAULT_RANGES))) for _ in range(int(rng.integers(0, OTHER_FAULTS_MAX + 1)))]
+    return [_fault(kind, flight_s, rng) for kind in kinds]
 
 
 def _fault(kind: str, flight_s: float, rng: np.random.Generator) -> dict[str, Any]:
     """One fault of ``kind`` starting within ``flight_s`` of take-off (its direction, if any, follows the seed)."""
     durations, magnitudes = FAULT_RANGES[kind]
-    fault: dict[str, Any] = {"kind": kind, "at_s": round(float(rng.uniform(FIRST_FAULT_S, FIRST_FAULT_S + flight_s)), 2)}
+    fault: dict[str, Any] = {"kind": kind, "at_s": _kept(rng.uniform(FIRST_FAULT_S, FIRST_FAULT_S + flight_s), 2)}
     if durations is not None:
-        fault["duration_s"] = round(float(rng.uniform(*durations)), 2)
+        fault["duration_s"] = _kept(rng.uniform(*durations), 2)
     if magnitudes is not None:
-        fault["magnitude"] = round(float(rng.uniform(*magnitudes)), 3)
+        fault["magnitude"] = _kept(rng.uniform(*magnitudes))
     return fault
+
+
+def _defects(sim: SimSettings, rope_count: int, rope_length_m: float, rng: np.random.Generator) -> list[dict[str, Any]]:
+    """The mission's placed defects, each on a drawn rope at a drawn height in a stretch of its own (so two
+    never overlap), with its kind and severity, and its length if it fits half its stretch."""
+    defects = sim.defects
+    if not defects:
+        return []
+    slot_m = (rope_length_m - 2 * DEFECT_END_ROOM_M) / len(defects)
+    placed = []
+    for slot, index in enumerate(rng.permutation(len(defects))):
+        defect = defects[int(index)]
+        span_m = min(defect.to_m - defect.from_m, slot_m / 2)
+        low_m = DEFECT_END_ROOM_M + slot * slot_m
+        from_m = _kept(rng.uniform(low_m, low_m + slot_m - span_m), 2)
+        placed.append({**defect.model_dump(), "rope": int(rng.integers(0, rope_count)), "from_m": from_m,
+                       "to_m": _kept(from_m + span_m, 2)})
+    return sorted(placed, key=lambda d: d["from_m"])
 
 
 def _limit(model: type, field: str) -> float:
