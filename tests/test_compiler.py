@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pytest
 from py_trees.common import Status
 
 from mission.types import Telemetry
@@ -140,3 +142,20 @@ def test_post_flight_inspection_runs_after_landing_whatever_happened():
     assert h.root.status == Status.SUCCESS
     assert h.post_flight_runs == 1
     assert not h.ctx.state.mission_complete
+
+
+def test_the_search_starts_where_the_rope_was_last_seen_not_where_it_was_seen_most():
+    """Issue 10: after a 5 s blackout the search flew to the rope map's most-sighted cell, 19 cm off; searching
+    around where the rope was last seen, on the pose the cage checks, completed the same flight."""
+    h = Harness()
+    h.climb_to_tracking()
+    h.ticks(3.0, flying(4.0))  # the rope seen most in front of the take-off spot
+    assert h.ctx.rope_map.most_likely_rope_m() == pytest.approx(h.ctx.pose.rope_group_xy_m, abs=0.03)
+    h.ctx.rope_map.last_seen_xy_m = h.ctx.pose.rope_group_xy_m + np.array([0.12, 0.0])  # last seen 12 cm right
+    for _ in range(45):
+        h.tick(flying(4.0), rope=False)
+    assert h.node("Search by rope map (Track up)").status == Status.RUNNING
+    assert "searching for the rope (17 waypoints around where it was last seen)" in h.events
+    h.ticks(0.5, flying(4.0), rope=False)
+    _name, _forward, right, _down, *_ = h.last("set_velocity")
+    assert right > 0.05  # on its way to the stand-off point in front of the last sighting

@@ -27,6 +27,10 @@ CAGE_GAIN_PER_S = 1.0
 """Speed per metre of distance to the point the drone steers to inside the cage."""
 CAGE_OVERSHOOT_M = 0.03
 """A back-off aims this far beyond the hysteresis, so that it ends."""
+GUST_BACK_OFF_SIGMAS = 3.0
+"""A back-off from a wall may go this many gust RMS velocities fast: faster than most gusts push."""
+TAKEOFF_GAIN_PER_S = 2.0
+"""Speed asked for per metre between the pose and the take-off spot while climbing to the hover height."""
 
 
 def clip(value: float, limit: float) -> float:
@@ -75,16 +79,20 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
     def contained_command_m_s(self, inset_m: float) -> tuple[float, float]:
         """Body (forward, right) setpoint that holds the drone where it is in the shaft (the learned velocity
         bias cancelled) or, if it is not ``inset_m`` inside the cage, takes it back in: away from the ropes
-        at up to the horizontal speed limit, from a wall at the cage's back-off speed."""
+        at up to the horizontal speed limit, from a wall at the cage's back-off speed, or faster when the
+        gusts push harder than that (``GUST_BACK_OFF_SIGMAS`` times their RMS)."""
         here_m = self.ctx.pose.xy_m
         error_m = self.cage_now().nearest_point_inside_m(here_m, inset_m) - here_m
         velocity_m_s = CAGE_GAIN_PER_S * error_m
         drone, cage = self.ctx.mission.drone, self.ctx.mission.safety.cage
         away_from_ropes = frame_to_body(self.ctx.pose.yaw_rad, error_m)[0] < -1e-3
-        limit_m_s = drone.max_horizontal_m_s if away_from_ropes else cage.back_off_m_s
+        gust_m_s = min(drone.max_horizontal_m_s, GUST_BACK_OFF_SIGMAS * self.ctx.gusts.rms_m_s())
+        limit_m_s = drone.max_horizontal_m_s if away_from_ropes else max(cage.back_off_m_s, gust_m_s)
         speed_m_s = float(np.linalg.norm(velocity_m_s))
         if speed_m_s > limit_m_s:
             velocity_m_s *= limit_m_s / speed_m_s
+        elif 1e-6 < speed_m_s < gust_m_s:  # a slow return would lose to the gusts
+            velocity_m_s *= gust_m_s / speed_m_s
         return self.ctx.pose.command_for_m_s(velocity_m_s)
 
     def rope_fix(self) -> PerceptionResult | None:
@@ -97,7 +105,7 @@ class FlightBehaviour(py_trees.behaviour.Behaviour):
 
 
 class TakeOff(FlightBehaviour):
-    """Arm and climb to the hover height. Fails if the drone is not flying within the timeout."""
+    """Arm and climb to the hover height over the take-off spot. Fails if the drone is not flying within the timeout."""
 
     def __init__(self, name: str, ctx: FlightContext, height_m: float, timeout_s: float) -> None:
         super().__init__(name, ctx)
@@ -121,12 +129,22 @@ class TakeOff(FlightBehaviour):
             self.command(Command.takeoff())
             self._asked = True
         elif t.flying and t.height_m < self.height_m:
-            self.command(Command(down_m_s=-0.4))
+            forward_m_s, right_m_s = self._back_to_the_spot_m_s()
+            self.command(Command(forward_m_s, right_m_s, down_m_s=-0.4))
         if self.ctx.clock.now() - self._start_s > self.timeout_s:
             self.feedback_message = "not airborne in time"
             return Status.FAILURE
         self.feedback_message = f"climbing, {t.height_m:.2f} m"
         return Status.RUNNING
+
+    def _back_to_the_spot_m_s(self) -> tuple[float, float]:
+        """Body setpoint that keeps the drone over the take-off spot, by the pose estimate: a zero velocity
+        would let every gust of the climb carry it off (issue 10: 17 cm towards the back wall in 2 s)."""
+        velocity_m_s = -TAKEOFF_GAIN_PER_S * self.ctx.pose.xy_m
+        speed_m_s, limit_m_s = float(np.linalg.norm(velocity_m_s)), self.ctx.mission.drone.max_horizontal_m_s
+        if speed_m_s > limit_m_s:
+            velocity_m_s = velocity_m_s * limit_m_s / speed_m_s
+        return self.ctx.pose.command_for_m_s(velocity_m_s)
 
 
 class HoldStandoff(FlightBehaviour):

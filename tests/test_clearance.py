@@ -1,0 +1,151 @@
+"""Issue 10, never hit a rope: the gust estimate, the distances it sets (the cage's rope margin from the
+stopping distance, the hold stand-off, the approach speed), and the Turbulence failsafe that lands the drone
+when the gusts need more room than sightings can correct."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from py_trees.common import Status
+
+from mission.load.mission_file import Mission
+from mission.state.clearance import Clearance
+from mission.state.gusts import RESPONSE_S, GustEstimate
+from mission.state.pose import PoseEstimate
+from mission.tree.compiler import filming_standoff_cm
+from tree_harness import Harness, flying
+
+TICK_S = 1 / 30
+
+
+def pushed(gusts: GustEstimate, seconds: float, push_rms_m_s: float, start_s: float = 0.0, seed: int = 0,
+           commanded=lambda t: (0.0, 0.0)) -> None:
+    """Feed ``gusts`` a drone that follows ``commanded`` with the modelled lag, plus a random push of
+    ``push_rms_m_s`` RMS per axis (a first-order random walk lasting about 1 s)."""
+    rng = np.random.default_rng(seed)
+    push, response = np.zeros(2), np.zeros(2)
+    keep = math.exp(-TICK_S / 1.0)
+    for k in range(round(seconds / TICK_S)):
+        t = start_s + k * TICK_S
+        push = keep * push + math.sqrt(1 - keep**2) * push_rms_m_s * rng.standard_normal(2)
+        command = np.array(commanded(t))
+        response += (command - response) * TICK_S / RESPONSE_S
+        gusts.add(t, command, response + push)
+
+
+def mission(**overrides: object) -> Mission:
+    raw = {"mission": "unit", "building": {"rope_length_m": 10, "takeoff": {"distance_m": 0.25}}, "stages": [{"name": "takeoff"}]}
+    raw.update(overrides)
+    return Mission.model_validate(raw)
+
+
+@pytest.mark.parametrize("push_rms_m_s", [0.02, 0.05, 0.1, 0.2])
+def test_the_gust_estimate_reads_the_push_beyond_the_response_to_commands(push_rms_m_s: float) -> None:
+    gusts = GustEstimate()
+    pushed(gusts, 40.0, push_rms_m_s, commanded=lambda t: (0.2 * math.sin(t), 0.1 if int(t) % 4 < 2 else -0.1))
+    assert gusts.rms_m_s() == pytest.approx(push_rms_m_s, rel=0.35)
+    assert gusts.settled()
+
+
+def test_commands_followed_in_calm_air_are_not_gusts() -> None:
+    gusts = GustEstimate()
+    pushed(gusts, 20.0, 0.0, commanded=lambda t: (0.3 if int(t) % 6 < 3 else -0.3, 0.0))  # steps of 0.6 m/s
+    assert gusts.rms_m_s() < 0.015
+
+
+def test_the_estimate_is_not_settled_before_most_of_its_window() -> None:
+    gusts = GustEstimate()
+    pushed(gusts, 3.0, 0.2)
+    assert not gusts.settled() and gusts.rms_m_s() > 0.1
+
+
+def test_the_cages_rope_margin_grows_with_the_stopping_distance() -> None:
+    clearance = Clearance(mission(), PoseEstimate((0.0, 0.25), 0.32), GustEstimate())
+    authority_m_s2 = 9.81 * math.tan(math.radians(25))
+    assert clearance.rope_margin_m(0.0) == pytest.approx(0.12)
+    assert clearance.rope_margin_m(-0.3) == pytest.approx(0.12)  # moving away: no more room needed
+    expected = 0.12 + 0.5 * 0.15 + 0.5**2 / (2 * 0.5 * authority_m_s2)
+    assert clearance.rope_margin_m(0.5) == pytest.approx(expected)
+    tilted = Clearance(mission(drone={"max_tilt_deg": 10}), PoseEstimate((0.0, 0.25), 0.32), GustEstimate())
+    assert tilted.rope_margin_m(0.5) > clearance.rope_margin_m(0.5) + 0.02  # less tilt, longer stop
+
+
+def test_the_hold_stand_off_widens_with_the_gusts_but_never_past_the_fix_distance() -> None:
+    gusts = GustEstimate()
+    clearance = Clearance(mission(), PoseEstimate((0.0, 0.25), 0.32), gusts)
+    assert clearance.hold_standoff_m(0.20) == pytest.approx(0.20, abs=0.03)  # calm: the stage's own, give or take its uncertainty
+    pushed(gusts, 20.0, 0.06)
+    widened = clearance.hold_standoff_m(0.20)
+    assert widened > 0.12 + 1.6 * 0.04 and widened <= 0.30 + 1e-9
+    pushed(gusts, 20.0, 0.3, start_s=20.0)
+    assert clearance.hold_standoff_m(0.20) == pytest.approx(0.30)  # fix_within_m less 2 cm
+    assert clearance.cannot_hold()
+
+
+def test_the_approach_stops_before_the_rope_margin() -> None:
+    pose = PoseEstimate((0.0, 0.60), 0.32)  # the ropes 60 cm ahead
+    clearance = Clearance(mission(), pose, GustEstimate())
+    far = clearance.approach_limit_m_s()
+    pose.xy_m = np.array([0.0, 0.45])  # 15 cm ahead: 3 cm of room before the margin
+    near = clearance.approach_limit_m_s()
+    assert far == pytest.approx(0.2) and 0 < near < far
+    assert clearance.stopping_m(near) == pytest.approx(0.03, abs=1e-6)
+    pose.xy_m = np.array([0.0, 0.50])  # 10 cm ahead: inside the margin
+    assert clearance.approach_limit_m_s() == 0.0
+
+
+def test_in_gusts_it_cannot_hold_against_the_drone_backs_away_from_the_ropes_and_lands() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    start_s = h.clock.now()
+    pushed(h.ctx.gusts, 12.0, 0.25, start_s=start_s)  # about 1 m/s^2 RMS of 1 s gusts
+    h.ticks(2.0, flying(4.0))
+    assert h.node("Back off and land").status == Status.RUNNING
+    assert h.ctx.state.landing_reason.startswith("turbulence: gusts of")
+    assert "safety.cage.fix_within_m" in h.ctx.state.landing_reason
+    _name, forward, _right, down, *_ = h.last("set_velocity")
+    assert forward < 0 and down > 0  # away from the rope plane, on the way down
+
+
+def test_moderate_gusts_widen_the_stand_off_and_the_climb_goes_on() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    pushed(h.ctx.gusts, 12.0, 0.08, start_s=h.clock.now())  # needs 12 + 1.6 x 8 + 2 = 27 cm
+    h.ticks(1.0, flying(4.0))
+    assert h.node("Track up").status == Status.RUNNING and h.node("Back off and land").status == Status.INVALID
+    assert h.ctx.clearance.hold_standoff_m(0.25) > 0.25
+
+
+def test_every_descent_flies_the_missions_filming_stand_off() -> None:
+    """Issue 10: descents flew 25 cm whatever the mission said; with eight ropes the outer ones sat on the
+    image border on the way down and read thin (6 false findings in a 100 m shaft)."""
+    stages = [{"name": "takeoff"}, {"name": "acquire_rope", "params": {"standoff_cm": 30}},
+              {"name": "track_up", "params": {"standoff_cm": 30}}, {"name": "land"}, {"name": "inspect"}]
+    h = Harness(stages=stages)
+    assert filming_standoff_cm(h.mission) == 30
+    for name in ("Descend and land", "Return and land", "Abort and land", "Stop and land", "Back off and land"):
+        assert h.node(name).standoff_m == pytest.approx(0.30), name
+
+
+def test_the_climb_after_take_off_keeps_the_drone_over_its_spot() -> None:
+    """Issue 10 (gusts, seed 1): a zero velocity while climbing let a gust carry the drone 17 cm back in 2 s,
+    into the back wall."""
+    h = Harness()
+    h.ticks(0.2, flying(0.05))
+    h.ctx.pose.xy_m = np.array([0.0, -0.12])  # pushed back towards the back wall
+    h.ticks(0.1, flying(0.3))
+    _name, forward, right, down, *_ = h.last("set_velocity")
+    assert forward == pytest.approx(0.24, abs=0.03) and abs(right) < 0.02 and down < 0
+
+
+def test_a_back_off_from_a_wall_outruns_the_gusts() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    pushed(h.ctx.gusts, 12.0, 0.08, start_s=h.clock.now())
+    h.ctx.pose.xy_m = np.array([0.0, h.ctx.cage.y_min_m - 0.05])  # past the back wall's margin
+    h.ticks(0.3, flying(3.0))
+    assert h.node("Back off into the cage").status == Status.RUNNING
+    _name, forward, _right, _down, *_ = h.last("set_velocity")
+    assert forward > 0.2  # about 3 x 8 cm/s, not the 18 cm/s its distance asks for in calm air
