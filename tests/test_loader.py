@@ -484,6 +484,23 @@ def test_a_default_stand_off_beyond_a_lowered_fix_distance_is_rejected_at_its_st
     ]
 
 
+HARD_SHAFTS = sorted((Path(__file__).resolve().parent.parent / "missions" / "hard-shafts").glob("*.yaml"))
+
+
+@pytest.mark.parametrize("path", HARD_SHAFTS, ids=lambda path: path.name)
+def test_the_hard_shafts_of_issue_10_load(path: Path) -> None:
+    pm = load_plugins()
+    assert load_mission(path, plugin_catalogue(pm)).mission.stages
+
+
+def test_the_40_cm_stand_off_loads_only_with_a_fix_distance_that_covers_it() -> None:
+    pm = load_plugins()
+    (path,) = [p for p in HARD_SHAFTS if p.name == "standoff-40cm.yaml"]
+    text = path.read_text().replace("safety: {cage: {fix_within_m: 0.45}}\n", "")
+    with pytest.raises(MissionError, match=r"stages\[1\].acquire_rope.standoff_cm: a stand-off of 40 cm is beyond"):
+        load_mission_text(text, path, plugin_catalogue(pm))
+
+
 @pytest.mark.parametrize(("tilt", "gust", "accepted"), [(25, 1.0, True), (25, 1.6, False), (12, 0.8, False), (45, 3.0, True)])
 def test_turbulence_must_be_one_the_drones_tilt_can_hold_against(tilt: float, gust: float, accepted: bool) -> None:
     """Issue 10: validation accepted turbulence up to 20 m/s^2 RMS. A 3-sigma gust may take all the drone's
