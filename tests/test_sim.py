@@ -149,6 +149,23 @@ def test_holding_holds_the_position_in_gusts_not_just_a_zero_velocity(ask: str):
     assert drifts_m[ask] < 0.15 and drifts_m[ask] < 0.7 * drifts_m["zero velocity"]
 
 
+def test_a_take_off_holds_its_spot_in_gusts():
+    """As PX4's take-off does: issue 10's gusty shaft blew a take-off that climbed at zero velocity 17 cm back
+    in 2 s, into the back wall."""
+    clock = SimClock()
+    drone = SimDrone(make_mission(turbulence={"gust_m_s2": 0.7, "correlation_s": 1.2}), clock, 4)
+    drone.connect()
+    drone.takeoff()
+    start, farthest_m = drone.truth().pose, 0.0
+    clock.advance(TICK_S)
+    while drone.truth().mode == "taking off":
+        drone.set_velocity(0.0, 0.0, 0.0, 0.0)  # a zero velocity: the take-off holds its spot regardless
+        clock.advance(TICK_S)
+        pose = drone.truth().pose
+        farthest_m = max(farthest_m, math.hypot(pose.x_m - start.x_m, pose.y_m - start.y_m))
+    assert drone.truth().pose.z_m > 0.9 and farthest_m < 0.13  # 0.20 m when it climbed at zero velocity
+
+
 @pytest.mark.parametrize("tilt_deg", [12.0, 25.0])
 def test_the_autopilot_tilts_no_further_than_the_missions_limit(tilt_deg: float):
     drone, clock = airborne(make_mission(turbulence={"gust_m_s2": 0.0}, drone={"max_tilt_deg": tilt_deg}))

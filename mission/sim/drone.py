@@ -243,14 +243,14 @@ class SimDrone:
             self._expose(time_s)
 
     def _autopilot_setpoint(self, command: Command) -> Command:
-        """The velocity the autopilot flies this sub-step: the command, or while holding, back towards where the
-        hold began by the drone's own (biased) position estimate."""
+        """The velocity the autopilot flies this sub-step: the command, or while holding or taking off (as PX4's
+        take-off does), back towards where the hold began by the drone's own (biased) position estimate."""
         state, bias = self._body.state, self._estimator.total_bias_m_s
         (fx, fy), (rx, ry) = state.forward(), state.right()
         seen_x_m_s = state.vx_m_s + bias[0] * fx + bias[1] * rx
         seen_y_m_s = state.vy_m_s + bias[0] * fy + bias[1] * ry
         self._own_xy_m = (self._own_xy_m[0] + STEP_S * seen_x_m_s, self._own_xy_m[1] + STEP_S * seen_y_m_s)
-        if command.kind != "hold":
+        if command.kind != "hold" and self._body.mode is not FlightMode.TAKEOFF:  # a take-off holds its spot
             self._hold_at_m = None
             return command
         if self._hold_at_m is None:

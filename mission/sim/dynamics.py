@@ -199,15 +199,14 @@ class Quadrotor:
 
     def _target_world_velocity(self, command: Command) -> tuple[float, float, float, float]:
         """World (vx, vy, vz) and yaw rate the autopilot aims for in the current mode."""
-        if self.mode is FlightMode.TAKEOFF:
-            climb = min(TAKEOFF_CLIMB_M_S, TAKEOFF_APPROACH_PER_S * (HOVER_HEIGHT_M - self.state.z_m))
-            return 0.0, 0.0, climb, 0.0
         if self.mode is FlightMode.LANDING:
             return 0.0, 0.0, -LANDING_DESCENT_M_S, 0.0
         fx, fy = self.state.forward()
         rx, ry = self.state.right()
-        return (command.forward_m_s * fx + command.right_m_s * rx, command.forward_m_s * fy + command.right_m_s * ry,
-                -command.down_m_s, command.yaw_rate_rad_s)
+        vx, vy = command.forward_m_s * fx + command.right_m_s * rx, command.forward_m_s * fy + command.right_m_s * ry
+        if self.mode is FlightMode.TAKEOFF:  # its own climb; the horizontal setpoint is the drone's position hold
+            return vx, vy, min(TAKEOFF_CLIMB_M_S, TAKEOFF_APPROACH_PER_S * (HOVER_HEIGHT_M - self.state.z_m)), 0.0
+        return vx, vy, -command.down_m_s, command.yaw_rate_rad_s
 
     def _steer(self, dt_s: float, target: tuple[float, float, float, float], bias: tuple[float, float, float]) -> None:
         """The velocity loop (with drag feed-forward, tilt-limited) and the attitude loop's lag."""
