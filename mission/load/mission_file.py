@@ -144,7 +144,7 @@ class RopeLost(Strict):
     search_timeout_s: float = Field(20.0, gt=0, le=600, description="Give one search this long")
     retries: int = Field(3, ge=0, le=20, description="Searches in use at once before giving up and descending")
     regain_after_s: float = Field(
-        20.0, gt=0, le=3600, description="Each stretch this long of following the rope without a loss gives one search back"
+        10.0, gt=0, le=3600, description="Each stretch this long of following the rope without a loss gives one search back"
     )
 
 
