@@ -25,8 +25,9 @@ from mission.state.drain import DrainEstimator
 from mission.state.pose import PoseEstimate
 from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
-from mission.flight.perception import GuardedPerception, PerceptionStep
-from mission.types import CameraIntrinsics, Frame, RopeDetection, Telemetry
+from mission.clock import SimClock
+from mission.flight.perception import WALL_BACKSTOP_S, GuardedPerception, PerceptionStep, SimulatedHang
+from mission.types import CameraIntrinsics, Frame, Refusal, RopeDetection, Takeover, Telemetry
 from mission.host.catalogue import plugin_catalogue
 from tree_harness import PM, STAGES, Harness, flying
 
@@ -34,12 +35,62 @@ def test_the_failsafes_run_in_the_documented_order() -> None:
     h = Harness()
     flight = [child.name for child in h.node("Flight").children]
     fly = [child.name for child in h.node("Fly").children]
-    assert flight == ["Crash", "Operator stop", "Battery critical", "Link lost", "Turbulence", "Return", "Fly", "Abort and land"]
-    assert fly == ["Link stale", "Cage", "Stages"]
+    assert flight == ["Crash", "Taken over, down", "Operator stop", "Battery critical", "Link lost", "Turbulence", "Return",
+                      "Fly", "Abort and land"]
+    assert fly == ["Taken over", "Link stale", "Cage", "Stages"]
     labels = [line.split("── ")[1] for line in (compiler.__doc__ or "").splitlines() if "── " in line]
     documented = [label.split(" ->")[0].split(" [")[0].strip() for label in labels]
-    assert documented == ["Flight", "Crashed", "Operator stop", "Battery critical", "Link lost", "Turbulence", "Return required", "Fly",
-                          "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
+    assert documented == ["Flight", "Crashed", "Taken over, down", "Operator stop", "Battery critical", "Link lost",
+                          "Turbulence", "Return required", "Fly", "Taken over", "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
+
+
+PILOT = Takeover("LOITER", lands=False, by="the vehicle gave no reason: a pilot or another ground station")
+
+
+def test_a_drone_a_pilot_took_is_left_alone_the_mission_resumes_when_it_is_back_and_ends_when_it_is_down() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    sent = len(h.drone.commands)
+    h.ticks(1.0, replace(flying(3.0), takeover=PILOT))
+    assert h.node("Hands off").status == Status.RUNNING and h.node("Track up").status == Status.RUNNING  # paused
+    assert len(h.drone.commands) == sent  # nothing asked of a drone someone else flies
+    h.ticks(0.5, flying(3.0))  # back in the executive's mode
+    assert h.node("Taken over").status == Status.FAILURE and h.node("Track up").status == Status.RUNNING
+    assert h.events.count("take-off") == 1 and len(h.drone.commands) > sent
+    h.ticks(1.0, replace(flying(3.0), takeover=PILOT))
+    on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0, takeover=PILOT)
+    h.ticks(0.2, on_ground)  # the pilot landed it
+    assert h.node("Flight over").status == Status.SUCCESS
+    assert h.ctx.state.landing_reason == ("the vehicle took control: LOITER, not asked by ropescout (the vehicle gave no "
+                                          "reason: a pilot or another ground station), and it is down")
+
+
+def test_a_drone_that_switches_to_a_landing_mode_of_its_own_is_landed_and_the_report_says_who() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    failsafe = Takeover("LAND", lands=True, by="the vehicle said: Battery 1 is low 10.45V; Battery Failsafe")
+    h.ticks(0.2, replace(flying(3.0), takeover=failsafe))
+    assert h.node("Land as taken over").status == Status.RUNNING and h.last("land") == ("land",)
+    h.ticks(0.2, flying(2.5))  # the land ropescout sent is accepted: LAND is its own mode now
+    assert h.node("Land as taken over").status == Status.RUNNING  # still landing: the failsafe stays fired
+    assert h.ctx.state.landing_reason == ("the vehicle took control: LAND, not asked by ropescout (the vehicle said: "
+                                          "Battery 1 is low 10.45V; Battery Failsafe)")
+
+
+def test_a_take_off_refused_for_good_fails_at_once_and_one_not_ready_yet_is_waited_for() -> None:
+    h = Harness()
+    on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0)
+    h.tick(on_ground)
+    waiting = replace(on_ground, refusal=Refusal("take-off", "Arm: Need Position Estimate", final=False))
+    h.ticks(2.0, waiting)
+    assert h.node("Take off").status == Status.RUNNING
+    assert h.node("Take off").feedback_message == "waiting for the drone: Arm: Need Position Estimate"
+    refused = replace(on_ground, refusal=Refusal("take-off", "arming refused (failed): PreArm: Compass not calibrated", True))
+    h.tick(refused)
+    h.ticks(0.2, on_ground)
+    assert h.node("Flight over").status == Status.SUCCESS
+    assert h.ctx.state.landing_reason == "Take off: refused by the drone: arming refused (failed): PreArm: Compass not calibrated"
+    assert not h.ctx.state.left_ground
 
 
 def test_outside_the_cage_the_mission_pauses_backs_off_and_resumes_where_it_was() -> None:
@@ -141,29 +192,45 @@ class ScriptedPlugins:
     def __init__(self) -> None:
         self.mode = "answer"
         self.release = threading.Event()
+        self.calls = 0
+        self.simulated_hang_s = 0.0
 
     def find_ropes(self, frame, telemetry):
+        self.calls += 1
+        found = [RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240))]
         if self.mode == "raise":
             raise ValueError("bad frame")
         if self.mode == "hang":
             self.release.wait(10.0)
         if self.mode == "dicts":
             return [{"center_x_px": 160}]
-        return [RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240))]
+        if self.mode == "slow":  # longer than the limit on the wall clock, returning by itself
+            time.sleep(0.3)
+        if self.mode == "simulated hang":
+            raise SimulatedHang(self.simulated_hang_s, found)
+        return found
 
     def distance_cm(self, frame, detection, telemetry):
         return "25 cm" if self.mode == "text distance" else 25.0
 
 
-def guarded(timeout_s: float = 0.1) -> tuple[GuardedPerception, ScriptedPlugins, list[str]]:
+def guarded(timeout_s: float = 0.1, **simulated: object) -> tuple[GuardedPerception, ScriptedPlugins, list[str]]:
+    """A guard on a real drone (wall time), or with ``clock`` and ``wall_backstop_s`` as in a simulated flight."""
     mission = Mission.model_validate({"mission": "unit", "building": {"rope_length_m": 3}, "stages": [{"name": "takeoff"}],
                                       "ropes": {"count": 1}, "pipeline": {"recognition": "paper"}})
     plugins, events = ScriptedPlugins(), []
-    return GuardedPerception(PerceptionStep(mission, plugins), timeout_s, events.append), plugins, events
+    return GuardedPerception(PerceptionStep(mission, plugins), timeout_s, events.append, **simulated), plugins, events  # type: ignore[arg-type]
 
 
 def frame(seq: int) -> Frame:
     return Frame(np.zeros((240, 320, 3), np.uint8), seq / 18, seq, CameraIntrinsics.ardrone_front())
+
+
+def wait_for_the_abandoned_call(perceive: GuardedPerception) -> None:
+    """Until the released plugin call has returned on the worker thread (however busy the machine)."""
+    deadline = time.monotonic() + 30.0
+    while perceive.abandoned_call_running and time.monotonic() < deadline:
+        time.sleep(0.01)
 
 
 def test_a_plugin_that_raises_costs_its_frames_and_is_logged_once_with_a_count() -> None:
@@ -199,20 +266,68 @@ def test_a_plugin_answer_of_the_wrong_type_costs_its_frame_like_an_exception() -
 
 def test_a_plugin_that_hangs_is_cut_off_at_the_limit_and_skipped_until_it_returns() -> None:
     perceive, plugins, events = guarded(timeout_s=0.1)
-    plugins.mode = "hang"
+    plugins.mode = "hang"  # for up to 10 s: returning before that is the cut-off (no tighter wall-clock bound)
     started = time.monotonic()
     assert not perceive(frame(0), None).rope_in_sight
-    assert time.monotonic() - started < 0.5
-    started = time.monotonic()
-    assert not perceive(frame(1), None).rope_in_sight  # still busy: skipped without waiting
-    assert time.monotonic() - started < 0.05
+    assert time.monotonic() - started < 5.0 and perceive.busy
+    assert not perceive(frame(1), None).rope_in_sight  # still busy: skipped, the plugin not called again
+    assert plugins.calls == 1
     plugins.mode = "answer"
     plugins.release.set()
-    time.sleep(0.1)
+    wait_for_the_abandoned_call(perceive)
     assert perceive(frame(2), None).rope_in_sight
     events += perceive.summary_lines()
     assert events[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s on frame 0")
     assert events[-1] == "perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, 1 frames skipped while it was still busy"
+
+
+def test_in_a_simulated_flight_a_call_slow_on_the_wall_clock_is_waited_for() -> None:
+    """Computing takes no simulated time: a busy machine (a slow call) must not cost a frame."""
+    perceive, plugins, events = guarded(timeout_s=0.1, clock=SimClock(), wall_backstop_s=WALL_BACKSTOP_S)
+    plugins.mode = "slow"
+    assert perceive(frame(0), None).rope_in_sight and perceive(frame(1), None).rope_in_sight
+    assert events == [] and perceive.summary_lines() == []
+
+
+def test_a_simulated_hang_is_given_up_and_its_frames_skipped_until_the_simulated_clock_passes_its_end() -> None:
+    clock = SimClock(10.0)
+    perceive, plugins, events = guarded(timeout_s=0.1, clock=clock, wall_backstop_s=WALL_BACKSTOP_S)
+    plugins.mode, plugins.simulated_hang_s = "simulated hang", 1.0
+    assert not perceive(frame(0), None).rope_in_sight and perceive.busy
+    plugins.mode = "answer"
+    seen = []
+    for seq in range(1, 7):  # 0.25 s apart: the hang that began at 10.0 is over at 11.0, frame 4
+        clock.advance(0.25)
+        seen.append(perceive(frame(seq), None).rope_in_sight)
+    assert seen == [False, False, False, True, True, True] and plugins.calls == 4 and not perceive.busy
+    events += perceive.summary_lines()
+    assert events == [  # word for word what a hang on the wall clock says (above)
+        "perception: recognition plugin 'paper' did not answer within 0.1 s on frame 0; frames are skipped until it returns "
+        "(later ones are counted)",
+        "perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, 3 frames skipped while it was still busy",
+    ]
+
+
+def test_a_simulated_hang_within_the_limit_answers() -> None:
+    perceive, plugins, events = guarded(timeout_s=0.5, clock=SimClock(), wall_backstop_s=WALL_BACKSTOP_S)
+    plugins.mode, plugins.simulated_hang_s = "simulated hang", 0.3
+    assert perceive(frame(0), None).rope_in_sight and not perceive.busy and events == []
+
+
+def test_in_a_simulated_flight_a_call_stuck_past_the_wall_backstop_is_given_up() -> None:
+    perceive, plugins, events = guarded(timeout_s=0.5, clock=SimClock(), wall_backstop_s=0.1)
+    plugins.mode = "hang"
+    assert not perceive(frame(0), None).rope_in_sight and perceive.abandoned_call_running
+    assert not perceive(frame(1), None).rope_in_sight and plugins.calls == 1
+    plugins.mode = "answer"
+    plugins.release.set()
+    wait_for_the_abandoned_call(perceive)
+    assert perceive(frame(2), None).rope_in_sight
+    events += perceive.summary_lines()
+    assert events[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s of wall time on frame 0")
+    assert events[-1] == ("perception: recognition plugin 'paper' took longer than 0.1 s of wall time on 1 frames, "
+                          "1 frames skipped while it was still busy")
+    perceive.close()
 
 
 def test_ticks_that_overrun_their_period_are_counted() -> None:
@@ -251,16 +366,14 @@ class Watched:
         loaded = load_mission_text(yaml.safe_dump(raw), Path("failsafe.yaml"), plugin_catalogue(PM))
         self.flight = Flight(loaded.mission, loaded.text, PM, tmp_path / "flight")
         self.closest_m = np.inf
-        self.longest_airborne_tick_s = 0.0
+        self.ticks_while_a_call_hung = 0
         self._tick = self.flight.tick
         self.flight.tick = self._watched_tick  # type: ignore[method-assign]
 
     def _watched_tick(self) -> None:
-        started = time.monotonic()
         self._tick()
         truth = self.flight.drone.truth()
-        if truth.mode == "flying":
-            self.longest_airborne_tick_s = max(self.longest_airborne_tick_s, time.monotonic() - started)
+        self.ticks_while_a_call_hung += bool(self.flight.perceive.busy)
         scene, pose = truth.scene, truth.pose
         self.closest_m = min(self.closest_m, scene.shaft_width_m / 2 - abs(pose.x_m), pose.y_m, scene.rope_y_m - pose.y_m)
 
@@ -278,6 +391,7 @@ def landed_safely(watched: Watched, report: dict) -> bool:
     return report["landed"] and truth.mode == "on ground" and truth.hit is None
 
 
+@pytest.mark.slow
 def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None:
     # 40 % less 30 % leaves 9 % at about 2 m: the Return fires at once and the descent costs 0.4 %
     watched = Watched(tmp_path, short_mission(**{"drone.battery.start_pct": 40,
@@ -289,6 +403,7 @@ def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None
     assert report["battery_at_landing_pct"] > 8.0  # above the land-now level
 
 
+@pytest.mark.slow
 def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_wall(tmp_path: Path) -> None:
     faults = [{"kind": "velocity_bias", "at_s": 8, "duration_s": 40, "magnitude": 0.15, "direction_deg": 90},
               {"kind": "camera_blackout", "at_s": 14, "duration_s": 10}]
@@ -300,6 +415,7 @@ def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_
     assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("kind", ["telemetry_freeze", "command_link_loss"])
 def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
     watched = Watched(tmp_path, short_mission(**{"safety.link.land_after_s": 2.0,
@@ -311,6 +427,7 @@ def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
     assert landed_safely(watched, report) and report["landing_reason"].startswith("link lost")
 
 
+@pytest.mark.slow
 def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "plugin_error", "at_s": 10, "duration_s": 1.5}]}))
     report, events = watched.run()
@@ -319,15 +436,22 @@ def test_a_plugin_that_raises_is_isolated_and_the_flight_completes(tmp_path: Pat
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
-def test_a_plugin_that_hangs_never_blocks_a_tick_beyond_the_limit(tmp_path: Path) -> None:
+@pytest.mark.slow
+def test_a_plugin_that_hangs_costs_the_frames_of_its_hang_and_the_flight_completes(tmp_path: Path) -> None:
+    """An injected hang of 1 s per call past a 0.1 s limit, in simulated time: the frame is given up, the ticks go on
+    and the frames of the next second are skipped (on any machine, however busy), then the plugin answers again."""
     faults = [{"kind": "plugin_hang", "at_s": 10, "duration_s": 0.5, "magnitude": 1.0}]
     watched = Watched(tmp_path, short_mission(**{"safety.perception_timeout_s": 0.1, "sim.faults": faults}))
     report, events = watched.run()
-    assert watched.longest_airborne_tick_s < 0.1 + 0.15
-    assert any(e.startswith("perception: recognition plugin 'paper' did not answer within 0.1 s") for e in events)
+    assert watched.ticks_while_a_call_hung >= 29  # 1 s of 30 Hz ticks went on with the call not over
+    perception = [e for e in events if e.startswith("perception:")]
+    assert perception[0].startswith("perception: recognition plugin 'paper' did not answer within 0.1 s on frame ")
+    assert perception[-1] == ("perception: recognition plugin 'paper' took longer than 0.1 s on 1 frames, "
+                              "18 frames skipped while it was still busy")  # 1 s of an 18 fps camera
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission(**{"sim.faults": [{"kind": "camera_blackout", "at_s": 9, "duration_s": 5}]}))
     report, events = watched.run()
@@ -336,6 +460,7 @@ def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(t
     assert report["outcome"] == "complete" and landed_safely(watched, report)
 
 
+@pytest.mark.slow
 def test_sigterm_during_a_flight_lands_writes_the_report_and_exits_3(tmp_path: Path) -> None:
     mission = tmp_path / "long.yaml"
     mission.write_text(yaml.safe_dump(short_mission(**{"building.rope_length_m": 30})))
@@ -360,6 +485,7 @@ def test_sigterm_during_a_flight_lands_writes_the_report_and_exits_3(tmp_path: P
     assert (flight_dir / "flight.json").is_file() and "operator stop (SIGTERM)" in stdout
 
 
+@pytest.mark.slow
 def test_a_second_stop_ends_the_flight_at_once_and_still_closes_the_folder(tmp_path: Path) -> None:
     watched = Watched(tmp_path, short_mission())
     flight, tick = watched.flight, watched.flight.tick

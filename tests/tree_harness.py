@@ -83,6 +83,8 @@ class Harness:
         down (the pose estimate takes the sighting as the executive does)."""
         perception = None
         telemetry = replace(telemetry, time_s=self.clock.now())
+        if telemetry.flying:
+            self.ctx.state.lifted_off()
         self.ctx.pose.integrate_telemetry(telemetry)
         if rope:
             det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)

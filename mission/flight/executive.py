@@ -34,12 +34,12 @@ from py_trees.common import Access, Status
 from mission.clock import Clock, SimClock, WallClock
 from mission.drone import Drone
 from mission.flight.commands import send_command
-from mission.flight.perception import GroupPrior, GuardedPerception, PerceptionStep
-from mission.flight.status import StatusView, telemetry_line, tree_statuses
-from mission.host.manager import drone_backends, flight_plugins, stage_specs
+from mission.flight.perception import WALL_BACKSTOP_S, GroupPrior, GuardedPerception, PerceptionStep
+from mission.flight.status import ProgressBar, StatusView, telemetry_line, tree_statuses
+from mission.host.manager import drone_backends, flight_plugins, plugin_listing, stage_specs
 from mission.host.pipeline import Pipeline
 from mission.load.mission_file import Mission
-from mission.post_flight import inspect_and_report
+from mission.post_flight.report import RecordFacts, started_at_of
 from mission.record.recorder import FlightRecorder
 from mission.record.records import FlightSummary
 from mission.state.drain import DrainEstimator
@@ -54,11 +54,12 @@ from mission.tree.context import (
     FlightContext,
     PostFlightServices,
 )
-from mission.tree.post_flight_nodes import close_flight_record
+from mission.tree.post_flight_nodes import close_flight_record, inspect_recording
 from mission.types import Command, PerceptionResult, Telemetry
 
-EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE = 0, 3, 4
-OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE}
+EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, EXIT_GROUNDED = 0, 3, 4, 5
+OUTCOME_EXIT_CODES = {"complete": EXIT_COMPLETE, "incomplete": EXIT_INCOMPLETE, "unsafe": EXIT_UNSAFE,
+                      "grounded": EXIT_GROUNDED}
 OVERRUN_ALLOWANCE_S = 300.0
 """The executive stops a flight that is still airborne this long after its budget ran out."""
 
@@ -137,8 +138,10 @@ class Flight:
 
     def __init__(
         self, mission: Mission, mission_text: str, pm: pluggy.PluginManager, flight_dir: Path,
-        realtime: bool = False, status: StatusView | None = None,
+        realtime: bool = False, status: StatusView | None = None, history: bool = True,
     ) -> None:
+        """A connected drone and a compiled tree, ready to ``run()``; with ``history`` the report compares the flight
+        with the earlier inspections of the same lift in the folder beside ``flight_dir``."""
         self.mission = mission
         self.pm = pm
         self.pipeline = Pipeline.from_mission(pm, mission)
@@ -154,14 +157,20 @@ class Flight:
         self.recorder = FlightRecorder(flight_dir, mission_text)
         self.events: list[tuple[float, str]] = []
         self.drain = DrainEstimator(prior_per_s=1 / (60 * mission.drone.battery.hover_minutes))
-        self.perceive = GuardedPerception(
-            PerceptionStep(mission, self.pipeline), mission.safety.perception_timeout_s, self._event_now
+        self.perceive = GuardedPerception(  # judged on simulated time unless paced to the wall clock
+            PerceptionStep(mission, self.pipeline), mission.safety.perception_timeout_s, self._event_now, self.clock,
+            wall_backstop_s=WALL_BACKSTOP_S if self.simulated and not realtime else None,
         )
         self.overruns = TickOverruns(1.0 / mission.drone.control_hz, self._event_now)
         self.ctx = FlightContext(
             mission, self.clock, on_event=self._record_event,
-            post_flight=PostFlightServices(self.recorder, self.pipeline, (self.perceive, self.overruns)),
+            post_flight=PostFlightServices(
+                self.recorder, self.pipeline, (self.perceive, self.overruns),
+                RecordFacts(started_at_of(flight_dir), self.simulated, plugin_versions(pm)),
+                Path(flight_dir).parent if history else None, self._inspection_progress,
+            ),
         )
+        self._inspection_bar: ProgressBar | None = None
         self.flight_plugins = flight_plugins(pm, self.drone)
         py_trees.blackboard.Blackboard.clear()
         self.blackboard = py_trees.blackboard.Client(name="executive")
@@ -218,6 +227,7 @@ class Flight:
     def _end_flight(self) -> None:
         """End the flight plugins, and close the drone, after a last landing command if stopped at once."""
         self.pm.hook.ropescout_flight_finished()
+        self.perceive.close()
         for plugin in self.flight_plugins:
             self.pm.unregister(plugin)
         if self._stop_at_once():
@@ -234,12 +244,21 @@ class Flight:
         if summary is None:
             assert self.ctx.post_flight is not None
             summary = close_flight_record(self.ctx, self.ctx.post_flight, self.telemetry or self.drone.telemetry())
-            if not self._stop_at_once():
-                return summary, inspect_and_report(self.flight_dir, self.flight_dir, self.mission, self.pipeline)
+            if not self._stop_at_once() and self.ctx.post_flight.inspection_wanted():
+                return summary, inspect_recording(self.ctx, self.ctx.post_flight)
         report = self._board(BLACKBOARD_REPORT)
         if report is None:  # no inspection stage ran, or it failed: the report holds the header and the events
             report = {**asdict(summary), "events": [{"t_s": t_s, "what": what} for t_s, what in self.events]}
         return summary, report
+
+    def _inspection_progress(self, done: int, total: int) -> None:
+        """The inspection's progress bar, below the last status drawing; closed when the last frame is done."""
+        if self._inspection_bar is None:
+            self.status.forget()
+            self._inspection_bar = self.status.progress("inspecting", total, "frames")
+        self._inspection_bar.update(done, total)
+        if done >= total:
+            self._inspection_bar.close()
 
     def _board(self, key: str) -> Any:
         return self.blackboard.get(key) if self.blackboard.exists(key) else None
@@ -253,14 +272,14 @@ class Flight:
     def _wait_for_next_tick(self, period_s: float, tick_start_wall_s: float) -> None:
         """Advance simulated time by one period, or sleep to the next tick.
 
-        Simulated time is paced to the wall clock with --realtime, and also while a hung plugin call is
-        outstanding: a plugin that hangs for one wall second blinds the drone for one second, as it would
-        in the air, however fast the simulator runs.
+        Simulated time is paced to the wall clock with --realtime, and also while a plugin call stuck past the
+        perception guard's wall backstop is outstanding: until it returns, the drone is blind for as long as it
+        would be in the air, however fast the simulator runs.
         """
         if self.simulated:
             assert isinstance(self.clock, SimClock)
             self.clock.advance(period_s)
-            if not self.realtime and not self.perceive.busy:
+            if not self.realtime and not self.perceive.abandoned_call_running:
                 return
         time.sleep(max(0.0, period_s - (self.wall.now() - tick_start_wall_s)))
 
@@ -275,6 +294,8 @@ class Flight:
         self.ctx.pose.integrate_telemetry(telemetry)
         self._watch_gusts(telemetry)
         self.ctx.state.reached(telemetry.height_m)
+        if telemetry.flying:
+            self.ctx.state.lifted_off()
         self._perceive_new_frame(telemetry)
         self.blackboard.set(BLACKBOARD_TELEMETRY, telemetry)
         self.blackboard.set(BLACKBOARD_PERCEPTION, self.perception)
@@ -329,3 +350,8 @@ class Flight:
         self.recorder.record_tick(telemetry, {"tree": self.root.status.value, "shaft_xy_m": pose_xy_m, "command": command})
         budget_left_s = 60 * self.mission.drone.flight_budget_min - self.ctx.flight_time_s()
         self.status.update(self.root, telemetry_line(telemetry, self.perception, budget_left_s, self.clock.now()))
+
+
+def plugin_versions(pm: pluggy.PluginManager) -> dict[str, str]:
+    """Each loaded plugin's version, for the report's record."""
+    return {entry["name"]: str(entry["version"]) for entry in plugin_listing(pm)}

@@ -19,18 +19,21 @@ from __future__ import annotations
 import difflib
 import importlib.metadata
 import os
+import re
 import sys
 import time
 from dataclasses import replace
 from typing import Any, Callable, Mapping, Sequence
 
 import pluggy
+from pydantic import BaseModel
 
 from mission import PROJECT, __version__
 from mission.host import hookspecs
 from mission.tree import builtin_stages
-from mission.drone import Drone, DroneBackend
+from mission.drone import CameraFactory, Drone, DroneBackend
 from mission.stages import StageParams, StageSpec
+from mission.types import DEFECT_KINDS, DefectKindSpec, ExtentRule
 
 LOAD_ENV = "ROPESCOUT_LOAD_PLUGINS"
 BLOCK_ENV = "ROPESCOUT_BLOCK_PLUGINS"
@@ -196,11 +199,23 @@ def _contributions(pm: pluggy.PluginManager, hook_name: str, **kwargs: Any) -> l
     return [(name, answer) for name in plugin_names(pm, hook_name) for answer in _only(pm, hook_name, name)(**kwargs)]
 
 
+def camera_sources(pm: pluggy.PluginManager) -> dict[str, CameraFactory]:
+    """Every installed camera source, by URI scheme; two plugins offering one scheme is a ``PluginError``."""
+    sources: dict[str, CameraFactory] = {}
+    owners: dict[str, str] = {}
+    for plugin, provided in _contributions(pm, "ropescout_camera_sources"):
+        for scheme, factory in (provided or {}).items():
+            _claim(owners, "camera source", scheme, plugin)
+            sources[scheme] = factory
+    return sources
+
+
 def drone_backends(pm: pluggy.PluginManager) -> dict[str, DroneBackend]:
-    """Every installed drone backend, by name; two plugins offering one name is a ``PluginError``."""
+    """Every installed drone backend, by name; two plugins offering one name is a ``PluginError``. The backends
+    are handed the installed camera sources."""
     backends: dict[str, DroneBackend] = {}
     owners: dict[str, str] = {}
-    for plugin, provided in _contributions(pm, "ropescout_drone_backends"):
+    for plugin, provided in _contributions(pm, "ropescout_drone_backends", cameras=camera_sources(pm)):
         for name, backend in (provided or {}).items():
             _claim(owners, "drone backend", name, plugin)
             backends[name] = backend
@@ -233,6 +248,38 @@ def stage_specs(pm: pluggy.PluginManager) -> dict[str, StageSpec]:
             _claim(owners, "stage", spec.name, plugin)
             specs[spec.name] = replace(spec, plugin=plugin)
     return specs
+
+
+def defect_kinds(pm: pluggy.PluginManager) -> list[DefectKindSpec]:
+    """Every defect kind plugins register, each checked; a built-in kind or one two plugins offer is a ``PluginError``."""
+    kinds: list[DefectKindSpec] = []
+    owners = {kind: "ropescout" for kind in DEFECT_KINDS}
+    for plugin, provided in _contributions(pm, "ropescout_defect_kinds"):
+        for spec in provided or []:
+            _check_kind_spec(plugin, spec)
+            _claim(owners, "defect kind", spec.name, plugin)
+            kinds.append(spec)
+    return kinds
+
+
+def _check_kind_spec(plugin: str, spec: Any) -> None:
+    """A registered kind must be a ``DefectKindSpec`` with an ``#rrggbb`` colour and an ``ExtentRule``."""
+    if not isinstance(spec, DefectKindSpec):
+        raise PluginError(f"plugin {plugin!r}: ropescout_defect_kinds returned {spec!r}, not a DefectKindSpec")
+    if not re.fullmatch(r"#[0-9a-fA-F]{6}", spec.colour):
+        raise PluginError(f"plugin {plugin!r}: defect kind {spec.name!r} has colour {spec.colour!r}, not #rrggbb")
+    if not isinstance(spec.rule, ExtentRule):
+        raise PluginError(f"plugin {plugin!r}: defect kind {spec.name!r} needs a rule, an ExtentRule, to judge its findings")
+
+
+def options_models(pm: pluggy.PluginManager) -> dict[str, type[BaseModel]]:
+    """Each plugin's ``pipeline.options`` model, by plugin name (plugins without options left out)."""
+    models = {}
+    for name in plugin_names(pm, "ropescout_options_model"):
+        model = _only(pm, "ropescout_options_model", name)()
+        if isinstance(model, type) and issubclass(model, BaseModel):
+            models[name] = model
+    return models
 
 
 def _check_stage_spec(plugin: str, spec: Any) -> None:
@@ -288,8 +335,10 @@ def plugin_names(pm: pluggy.PluginManager, hook_name: str) -> list[str]:
 
 
 def unknown_name_message(kind: str, name: str, known: list[str]) -> str:
-    """``unknown <kind> 'name'; installed: a, b`` for a name a mission file gives."""
-    return f"unknown {kind} {name!r}; installed: {', '.join(known) or 'none'}"
+    """``unknown <kind> 'name' (did you mean 'b'?); installed: a, b`` for a name a mission file gives."""
+    close = difflib.get_close_matches(str(name), known, n=1)
+    hint = f" (did you mean {close[0]!r}?)" if close else ""
+    return f"unknown {kind} {name!r}{hint}; installed: {', '.join(known) or 'none'}"
 
 
 def _only(pm: pluggy.PluginManager, hook_name: str, name: str) -> Any:

@@ -110,16 +110,43 @@ class Gust:
     def __init__(self, turbulence: Turbulence, rng: np.random.Generator) -> None:
         self._rms_m_s2 = turbulence.gust_m_s2
         self._correlation_s = turbulence.correlation_s
-        self._rng = rng
+        self._normals = NormalDraws(rng)
+        self._factors: tuple[float, float, float] = (math.nan, 0.0, 0.0)
+        """(dt_s, keep, kick) of the last step: the sub-step is fixed, so they are worked out once."""
         self.acceleration_m_s2 = (0.0, 0.0, 0.0)
 
     def step(self, dt_s: float) -> tuple[float, float, float]:
         """Advance by ``dt_s`` (exact discretisation) and return the gust acceleration."""
-        keep = math.exp(-dt_s / self._correlation_s)
-        kick = self._rms_m_s2 * math.sqrt(1 - keep * keep)
-        draws = self._rng.standard_normal(3).tolist()
-        self.acceleration_m_s2 = tuple(keep * g + kick * n for g, n in zip(self.acceleration_m_s2, draws))
+        if self._factors[0] != dt_s:
+            keep = math.exp(-dt_s / self._correlation_s)
+            self._factors = (dt_s, keep, self._rms_m_s2 * math.sqrt(1 - keep * keep))
+        _, keep, kick = self._factors
+        n0, n1, n2 = self._normals.take(3)
+        gx, gy, gz = self.acceleration_m_s2
+        self.acceleration_m_s2 = (keep * gx + kick * n0, keep * gy + kick * n1, keep * gz + kick * n2)
         return self.acceleration_m_s2
+
+
+class NormalDraws:
+    """Standard normal draws from a generator, fetched a block at a time: the same numbers in the same
+    order as drawing them a few at a time, without a NumPy call per sub-step."""
+
+    BLOCK = 3 * 512
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self._rng = rng
+        self._block: list[float] = []
+        self._next = 0
+
+    def take(self, count: int) -> list[float]:
+        """The next ``count`` draws."""
+        end = self._next + count
+        if end > len(self._block):
+            self._block = self._block[self._next:] + self._rng.standard_normal(self.BLOCK).tolist()
+            self._next, end = 0, count
+        draws = self._block[self._next:end]
+        self._next = end
+        return draws
 
 
 def _drag_m_s2(velocity_m_s: float, speed_m_s: float) -> float:
@@ -280,11 +307,14 @@ def obstacle_hit(scene: Scene, state: BodyState) -> str | None:
     for name, clearance_m in walls.items():
         if clearance_m < PROP_GUARD_RADIUS_M:
             return name
-    if scene.rope_bottom_m <= state.z_m <= scene.rope_top_m:
-        for index, rope_x_m in enumerate(scene.rope_x_m):
-            reach_m = scene.radius_m(index, state.z_m) + PROP_GUARD_RADIUS_M
-            if math.hypot(centre_x_m - rope_x_m, centre_y_m - scene.rope_y_m) < reach_m:
-                return f"rope {index}"
+    if not scene.rope_bottom_m <= state.z_m <= scene.rope_top_m:
+        return None
+    if abs(centre_y_m - scene.rope_y_m) >= scene.nominal_radius_m + PROP_GUARD_RADIUS_M:
+        return None  # farther from the rope plane than any rope reaches (no rope is thicker than nominal)
+    for index, rope_x_m in enumerate(scene.rope_x_m):
+        reach_m = scene.radius_m(index, state.z_m) + PROP_GUARD_RADIUS_M
+        if math.hypot(centre_x_m - rope_x_m, centre_y_m - scene.rope_y_m) < reach_m:
+            return f"rope {index}"
     return None
 
 
@@ -301,30 +331,38 @@ class StateEstimator:
     YAW_NOISE_RAD = math.radians(0.3)
 
     def __init__(self, rng: np.random.Generator) -> None:
-        self._rng = rng
-        self.velocity_bias_m_s = self._bounded(rms * n for rms, n in zip(self.BIAS_RMS_M_S, rng.standard_normal(3).tolist()))
+        self._normals = NormalDraws(rng)
+        self.velocity_bias_m_s = self._bounded(rms * n for rms, n in zip(self.BIAS_RMS_M_S, self._normals.take(3)))
         self.bias_step_m_s = (0.0, 0.0, 0.0)
         """An injected step (forward, right, down) on top of the drifting bias (the velocity_bias fault)."""
+        self._factors: tuple[float, float, float] = (math.nan, 0.0, 0.0)
+        """(dt_s, keep, spread) of the last step, worked out once for the fixed sub-step."""
 
     @property
     def total_bias_m_s(self) -> tuple[float, float, float]:
         """The bias the velocity estimate carries now: the drift plus any injected step."""
-        return tuple(b + s for b, s in zip(self.velocity_bias_m_s, self.bias_step_m_s))  # type: ignore[return-value]
+        (b0, b1, b2), (s0, s1, s2) = self.velocity_bias_m_s, self.bias_step_m_s
+        return b0 + s0, b1 + s1, b2 + s2
 
     def step(self, dt_s: float) -> None:
         """Let the velocity bias drift (Ornstein-Uhlenbeck)."""
-        keep = math.exp(-dt_s / self.BIAS_CORRELATION_S)
-        spread = math.sqrt(1 - keep * keep)
-        draws = self._rng.standard_normal(3).tolist()
-        self.velocity_bias_m_s = self._bounded(keep * b + rms * spread * n
-                                               for b, rms, n in zip(self.velocity_bias_m_s, self.BIAS_RMS_M_S, draws))
+        if self._factors[0] != dt_s:
+            keep = math.exp(-dt_s / self.BIAS_CORRELATION_S)
+            self._factors = (dt_s, keep, math.sqrt(1 - keep * keep))
+        _, keep, spread = self._factors
+        n0, n1, n2 = self._normals.take(3)
+        (b0, b1, b2), (r0, r1, r2) = self.velocity_bias_m_s, self.BIAS_RMS_M_S
+        self.velocity_bias_m_s = self._bounded((keep * b0 + r0 * spread * n0, keep * b1 + r1 * spread * n1,
+                                                keep * b2 + r2 * spread * n2))
 
     def _bounded(self, bias_m_s: Iterable[float]) -> tuple[float, float, float]:
-        return tuple(max(-2 * rms, min(2 * rms, b)) for b, rms in zip(bias_m_s, self.BIAS_RMS_M_S))
+        """The bias kept within twice its spread on each axis."""
+        (b0, b1, b2), (r0, r1, r2) = bias_m_s, self.BIAS_RMS_M_S
+        return max(-2 * r0, min(2 * r0, b0)), max(-2 * r1, min(2 * r1, b1)), max(-2 * r2, min(2 * r2, b2))
 
     def measure(self, state: BodyState) -> dict[str, float]:
         """One noisy reading of attitude, body velocity (forward, right, down) and height."""
-        n = self._rng.standard_normal(7).tolist()
+        n = self._normals.take(7)
         roll, pitch = state.roll_pitch_rad()
         forward, right, down = state.body_velocity()
         bias = self.total_bias_m_s
