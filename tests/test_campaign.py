@@ -49,16 +49,29 @@ def test_a_seed_draws_the_same_mission_every_time_and_seeds_differ() -> None:
 
 
 @pytest.mark.slow
-def test_the_draw_keeps_placed_defects_on_existing_ropes_and_stays_valid() -> None:
+def test_the_draw_spans_the_shafts_users_fly_and_stays_valid() -> None:
+    """Issue 10's ranges: 1 to 8 ropes of 8 to 16 mm, 10 to 100 m of rope, stand-offs of 15 to 40 cm,
+    turbulence up to 1.0 m/s^2 RMS, blackouts of up to 10 s, dim torches, a starting charge from 30 %."""
+    drawn = []
     for path in sorted((ROOT / "missions").glob("*.yaml")):
         plain = load_mission(path, plugin_catalogue(PM)).mission
         for seed in range(40):
             mission = load_mission(path, plugin_catalogue(PM), [f"sim.seed={seed}", "sim.randomise=true"]).mission
-            assert SimSettings.of(mission).defects == SimSettings.of(plain).defects
-            assert all(defect.rope < mission.ropes.count for defect in SimSettings.of(mission).defects)
-            assert SimSettings.of(mission).faults[: len(SimSettings.of(plain).faults)] == SimSettings.of(plain).faults
-            assert mission.drone.battery.start_pct <= plain.drone.battery.start_pct
-            assert not SimSettings.of(mission).randomise
+            sim, plain_sim = SimSettings.of(mission), SimSettings.of(plain)
+            assert sorted((d.kind, d.severity) for d in sim.defects) == sorted((d.kind, d.severity) for d in plain_sim.defects)
+            assert all(d.rope < mission.ropes.count and d.to_m < mission.building.rope_length_m for d in sim.defects)
+            assert sim.faults[: len(plain_sim.faults)] == plain_sim.faults
+            assert all(f.duration_s <= 10 for f in sim.faults[len(plain_sim.faults):] if f.kind == "camera_blackout")
+            standoffs = [stage.params["standoff_cm"] for stage in mission.stages if "standoff_cm" in stage.params]
+            assert standoffs and len(set(standoffs)) == 1
+            assert mission.safety.cage.fix_within_m >= standoffs[0] / 100 + 0.05  # the loader would refuse it otherwise
+            assert not sim.randomise
+            drawn.append((mission.ropes.count, mission.ropes.nominal_diameter_mm, mission.building.rope_length_m,
+                          standoffs[0], sim.turbulence.gust_m_s2, mission.drone.battery.start_pct,
+                          sim.lighting.torch_power / plain_sim.lighting.torch_power))
+    for (low, high), values in zip([(1, 8), (8, 16), (10, 100), (15, 40), (0, 1.0), (30, 100), (0.33, 1.0)], zip(*drawn)):
+        assert low <= min(values) and max(values) <= high
+        assert max(values) - min(values) > 0.8 * (high - low)  # the whole range, not a corner of it
 
 
 def test_extreme_missions_still_draw_valid_missions() -> None:
@@ -83,16 +96,27 @@ def test_reasons_lose_their_figures() -> None:
     assert reason_category("mission complete") == "mission complete"
 
 
-def test_defects_are_scored_by_rope_and_height_within_half_a_metre() -> None:
+def test_defects_are_scored_by_rope_kind_and_height_within_half_a_metre() -> None:
     placed = [PlacedDefect(rope=1, kind="rust", from_m=4.0, to_m=4.4), PlacedDefect(rope=2, kind="rouge", from_m=8.0, to_m=8.3),
               PlacedDefect(rope=0, kind="rust", from_m=11.0, to_m=11.2)]
     covered = {"spans_m": [[0.0, 10.0]]}
     report = {"ropes": [
         {"index": 0, "coverage": covered, "defects": []},  # its defect lies above the inspected stretch
-        {"index": 1, "coverage": covered, "defects": [{"from_m": 4.7, "to_m": 4.9}, {"from_m": 6.0, "to_m": 6.1}]},
-        {"index": 2, "coverage": covered, "defects": [{"from_m": 4.0, "to_m": 4.4}]},  # right height, wrong rope
+        {"index": 1, "coverage": covered, "defects": [{"kind": "rust", "from_m": 4.7, "to_m": 4.9},
+                                                      {"kind": "rust", "from_m": 6.0, "to_m": 6.1}]},
+        {"index": 2, "coverage": covered, "defects": [{"kind": "rust", "from_m": 4.0, "to_m": 4.4}]},  # right height, wrong rope
     ]}
     assert defect_counts(report, placed) == (2, 1, 2)
+
+
+def test_a_finding_of_the_wrong_kind_is_a_miss_and_a_false_finding() -> None:
+    """Issue 10: the campaign counted a finding of any kind as found."""
+    placed = [PlacedDefect(rope=0, kind="rouge", from_m=4.0, to_m=4.4)]
+    covered = {"spans_m": [[0.0, 10.0]]}
+    wrong = {"ropes": [{"index": 0, "coverage": covered, "defects": [{"kind": "rust", "from_m": 4.0, "to_m": 4.4}]}]}
+    right = {"ropes": [{"index": 0, "coverage": covered, "defects": [{"kind": "rouge", "from_m": 4.1, "to_m": 4.3}]}]}
+    assert defect_counts(wrong, placed) == (1, 0, 1)
+    assert defect_counts(right, placed) == (1, 1, 0)
 
 
 def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
@@ -108,7 +132,7 @@ def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
     assert summary["unsafe"] == {"crashed: left wall": 1, "executive error": 1}
     assert summary["failed_seeds"] == [2, 3, 4] and summary["collisions"] == 1 and summary["landed"] == 3
     assert summary["battery_at_landing_pct"] == {"min": 12.0, "median": 50.0}
-    assert summary["defects"] == {"placed": 8, "found": 4, "missed": 4, "false": 4}
+    assert summary["defects"] == {"placed": 8, "found": 4, "missed": 4, "false": 4, "flights_without_false": 0}
     assert campaign.campaign_exit_code(scores) == 4 and campaign.campaign_exit_code(scores[:3]) == 3
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+import pytest
 from py_trees.common import Status
 
 from mission.types import Telemetry
@@ -96,6 +98,37 @@ def test_the_rope_may_be_lost_only_retries_times():
     assert h.node("Abort and land").status == Status.RUNNING
 
 
+def lose_and_find(h: Harness, tracked_s: float) -> None:
+    """Lose the rope long enough to start a search, find it again, then track for ``tracked_s``."""
+    for _ in range(45):
+        h.tick(flying(4.0, 0.9, 0), rope=False)
+    for _ in range(round(30 * tracked_s)):
+        h.tick(flying(4.0, 0.9, 0))
+
+
+def test_retries_count_per_loss_a_long_climb_with_losses_far_apart_goes_on():
+    """Issue 10: three losses re-acquired at once, then a fourth ended a 30 m climb with 77 % battery left.
+    A stretch of good tracking gives a retry back, so losses far apart never exhaust the budget."""
+    h = Harness(safety={"rope_lost": {"retries": 2, "regain_after_s": 5}})
+    h.climb_to_tracking()
+    for _loss in range(5):
+        lose_and_find(h, tracked_s=6)
+    assert h.events.count("rope found again") == 5
+    assert h.node("Track up").status == Status.RUNNING
+    assert h.node("Abort and land").status == Status.INVALID
+
+
+def test_losses_in_quick_succession_still_end_the_climb():
+    h = Harness(safety={"rope_lost": {"retries": 2, "regain_after_s": 5}})
+    h.climb_to_tracking()
+    lose_and_find(h, tracked_s=6)  # one retry in use, given back after 5 s
+    for _loss in range(3):
+        lose_and_find(h, tracked_s=1)  # no time to give one back
+    assert h.events.count("rope found again") == 3
+    assert h.node("Abort and land").status == Status.RUNNING
+    assert "gave up: 2 of 2 recoveries in use" in h.ctx.state.landing_reason
+
+
 def test_post_flight_inspection_runs_after_landing_whatever_happened():
     h = Harness()
     h.climb_to_tracking()
@@ -109,3 +142,20 @@ def test_post_flight_inspection_runs_after_landing_whatever_happened():
     assert h.root.status == Status.SUCCESS
     assert h.post_flight_runs == 1
     assert not h.ctx.state.mission_complete
+
+
+def test_the_search_starts_where_the_rope_was_last_seen_not_where_it_was_seen_most():
+    """Issue 10: after a 5 s blackout the search flew to the rope map's most-sighted cell, 19 cm off; searching
+    around where the rope was last seen, on the pose the cage checks, completed the same flight."""
+    h = Harness()
+    h.climb_to_tracking()
+    h.ticks(3.0, flying(4.0))  # the rope seen most in front of the take-off spot
+    assert h.ctx.rope_map.most_likely_rope_m() == pytest.approx(h.ctx.pose.rope_group_xy_m, abs=0.03)
+    h.ctx.rope_map.last_seen_xy_m = h.ctx.pose.rope_group_xy_m + np.array([0.12, 0.0])  # last seen 12 cm right
+    for _ in range(45):
+        h.tick(flying(4.0), rope=False)
+    assert h.node("Search by rope map (Track up)").status == Status.RUNNING
+    assert "searching for the rope (17 waypoints around where it was last seen)" in h.events
+    h.ticks(0.5, flying(4.0), rope=False)
+    _name, _forward, right, _down, *_ = h.last("set_velocity")
+    assert right > 0.05  # on its way to the stand-off point in front of the last sighting

@@ -5,6 +5,7 @@ from __future__ import annotations
 import tempfile
 from dataclasses import replace
 from pathlib import Path
+from typing import Sequence
 
 import py_trees
 import pytest
@@ -22,6 +23,7 @@ from mission.load.mission_file import Mission
 from mission.host.manager import load_plugins, stage_specs
 from mission.host.pipeline import Pipeline
 from mission.record.recorder import FlightRecorder
+from mission.stages import StageSpec
 from mission.types import PerceptionResult, RopeDetection, Telemetry
 
 STAGES = ["takeoff", "acquire_rope", "track_up", "land", "inspect"]
@@ -46,8 +48,9 @@ def flying(height_m: float = 2.0, battery: float = 0.9, link_age_s: float = 0.0)
 class Harness:
     """A compiled tree, its blackboard and a fake clock, ticked by hand."""
 
-    def __init__(self, **mission_overrides: object) -> None:
-        raw = {"mission": "unit", "building": {"rope_length_m": 12}, "stages": [{"name": n} for n in STAGES]}
+    def __init__(self, *, more_stages: Sequence[StageSpec] = (), **mission_overrides: object) -> None:
+        raw = {"mission": "unit", "building": {"rope_length_m": 12, "takeoff": {"distance_m": 0.25}},
+               "stages": [{"name": n} for n in STAGES]}
         raw.update(mission_overrides)
         self.mission = Mission.model_validate(raw)
         self.clock = SimClock()
@@ -63,7 +66,8 @@ class Harness:
         self.bb = py_trees.blackboard.Client(name="test")
         for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND, BLACKBOARD_SUMMARY, BLACKBOARD_REPORT):
             self.bb.register_key(key, access=Access.WRITE)
-        self.root = compile_tree(self.ctx, stage_specs(PM), DrainEstimator())
+        specs = {**stage_specs(PM), **{spec.name: spec for spec in more_stages}}
+        self.root = compile_tree(self.ctx, specs, DrainEstimator())
         self.tree = py_trees.trees.BehaviourTree(self.root)
 
     @property
@@ -75,16 +79,19 @@ class Harness:
         return next(n for n in self.root.iterate() if n.name == name)
 
     def tick(self, telemetry: Telemetry, rope: bool = True, dt_s: float = 1 / 30) -> None:
-        """One tick at the clock's time; with ``rope`` the ropes are centred at 25 cm."""
+        """One tick at the clock's time; with ``rope`` the ropes are centred at 25 cm, where the drone was put
+        down (the pose estimate takes the sighting as the executive does)."""
         perception = None
-        if rope:
-            det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)
-            perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
-            self.ctx.state.rope_sighted(self.clock.now())
         telemetry = replace(telemetry, time_s=self.clock.now())
         if telemetry.flying:
             self.ctx.state.lifted_off()
         self.ctx.pose.integrate_telemetry(telemetry)
+        if rope:
+            det = RopeDetection(160, 156, 164, 0.9, (156, 0, 8, 240), index=0, position_class=3)
+            perception = PerceptionResult(0, self.clock.now(), (det,), 25.0, det, 0.0)
+            self.ctx.state.rope_sighted(self.clock.now())
+            taken = self.ctx.pose.observe_rope(0.25, 0.0, self.clock.now())
+            self.ctx.rope_map.observe_rope(0.25, 0.0, taken)
         self.bb.set(BLACKBOARD_TELEMETRY, telemetry)
         self.bb.set(BLACKBOARD_PERCEPTION, perception)
         self.bb.set(BLACKBOARD_COMMAND, None)

@@ -159,6 +159,11 @@ class DroneSettings(Strict):
     max_climb_m_s: float = Field(0.5, gt=0, le=3)
     max_descent_m_s: float = Field(0.5, gt=0, le=3)
     max_horizontal_m_s: float = Field(0.5, gt=0, le=3)
+    max_tilt_deg: float = Field(
+        25.0, ge=5, le=60,
+        description="Largest tilt the autopilot allows (PX4 MPC_TILTMAX_AIR, ArduPilot ANGLE_MAX): its sideways "
+                    "thrust, g tan(tilt), is all it has against a gust",
+    )
 
 
 class Stage(Strict):
@@ -229,7 +234,14 @@ class RopeLost(Strict):
 
     lost_after_s: float = Field(1.0, gt=0, le=60, description="Rope unseen this long counts as lost")
     search_timeout_s: float = Field(20.0, gt=0, le=600, description="Give one search this long")
-    retries: int = Field(3, ge=0, le=20, description="Searches allowed before giving up and descending")
+    retries: int = Field(3, ge=0, le=20, description="Searches in use at once before giving up and descending")
+    regain_after_s: float = Field(
+        10.0, gt=0, le=3600, description="Each stretch this long of following the rope without a loss gives one search back"
+    )
+
+
+FIX_SLACK_M = 0.02
+"""A stand-off is held at least this far inside ``safety.cage.fix_within_m``, so that sightings at it stay fixes."""
 
 
 class Cage(Strict):

@@ -1,8 +1,9 @@
 """Flight model of the simulated drone: a quadrotor as a point mass with a velocity loop, drag and gusts.
 
 The autopilot tracks a body-frame velocity setpoint with a PI loop on its own (biased) velocity estimate,
-so it drifts with the estimate's bias as a real optical-flow drone does; the thrust it can tilt sideways is limited by the maximum tilt (a_max = g tan(tilt)), and the
-thrust follows the command with the attitude loop's lag. Roll and pitch follow from the thrust direction.
+so it drifts with the estimate's bias as a real optical-flow drone does; the thrust it can tilt sideways is
+limited by the mission's ``drone.max_tilt_deg`` (a_max = g tan(tilt)), and the thrust follows the command
+with the attitude loop's lag. Roll and pitch follow from the thrust direction.
 Wind in the shaft is an Ornstein-Uhlenbeck gust acceleration. Plain floats: this runs 120 times a second.
 """
 
@@ -20,9 +21,6 @@ from mission.sim.scene import Scene
 from mission.sim.settings import Turbulence
 
 GRAVITY_M_S2 = 9.81
-MAX_TILT_RAD = math.radians(12.0)
-MAX_TILT_ACCEL_M_S2 = GRAVITY_M_S2 * math.tan(MAX_TILT_RAD)
-"""The sideways thrust acceleration the maximum tilt allows."""
 MAX_CLIMB_ACCEL_M_S2 = 2.0
 VELOCITY_TAU_S = 0.2
 """Time constant of the velocity loop's proportional part."""
@@ -41,8 +39,10 @@ TAKEOFF_APPROACH_PER_S = 1.5
 """Near the hover height the take-off climb slows in proportion to the remaining height."""
 TAKEOFF_DONE_M = 0.02
 LANDING_DESCENT_M_S = 0.4
-WALL_CLEARANCE_M = 0.12
-ROPE_CLEARANCE_M = 0.06
+PROP_GUARD_RADIUS_M = 0.12
+"""How far the prop guards reach from the drone's centre, horizontally: what touches a wall or a rope."""
+CAMERA_AHEAD_M = 0.06
+"""The front camera sits this far ahead of the centre, so the guards reach 6 cm past the lens."""
 CRASH_SPEED_M_S = 1.0
 
 
@@ -157,8 +157,9 @@ def _drag_m_s2(velocity_m_s: float, speed_m_s: float) -> float:
 class Quadrotor:
     """The flight model: modes, the velocity autopilot, and the physics of one fixed sub-step."""
 
-    def __init__(self, state: BodyState, turbulence: Turbulence, rng: np.random.Generator) -> None:
+    def __init__(self, state: BodyState, turbulence: Turbulence, rng: np.random.Generator, max_tilt_rad: float) -> None:
         self.state = state
+        self.max_tilt_rad = max_tilt_rad
         self.mode = FlightMode.GROUND
         self._gust = Gust(turbulence, rng)
         self._reset_loop()
@@ -225,15 +226,14 @@ class Quadrotor:
 
     def _target_world_velocity(self, command: Command) -> tuple[float, float, float, float]:
         """World (vx, vy, vz) and yaw rate the autopilot aims for in the current mode."""
-        if self.mode is FlightMode.TAKEOFF:
-            climb = min(TAKEOFF_CLIMB_M_S, TAKEOFF_APPROACH_PER_S * (HOVER_HEIGHT_M - self.state.z_m))
-            return 0.0, 0.0, climb, 0.0
         if self.mode is FlightMode.LANDING:
             return 0.0, 0.0, -LANDING_DESCENT_M_S, 0.0
         fx, fy = self.state.forward()
         rx, ry = self.state.right()
-        return (command.forward_m_s * fx + command.right_m_s * rx, command.forward_m_s * fy + command.right_m_s * ry,
-                -command.down_m_s, command.yaw_rate_rad_s)
+        vx, vy = command.forward_m_s * fx + command.right_m_s * rx, command.forward_m_s * fy + command.right_m_s * ry
+        if self.mode is FlightMode.TAKEOFF:  # its own climb; the horizontal setpoint is the drone's position hold
+            return vx, vy, min(TAKEOFF_CLIMB_M_S, TAKEOFF_APPROACH_PER_S * (HOVER_HEIGHT_M - self.state.z_m)), 0.0
+        return vx, vy, -command.down_m_s, command.yaw_rate_rad_s
 
     def _steer(self, dt_s: float, target: tuple[float, float, float, float], bias: tuple[float, float, float]) -> None:
         """The velocity loop (with drag feed-forward, tilt-limited) and the attitude loop's lag."""
@@ -245,10 +245,9 @@ class Quadrotor:
         seen_vz = s.vz_m_s - bias[2]
         tx, ty, tz, yaw_rate = target
         target_speed = math.hypot(tx, ty, tz)
-        limit = MAX_TILT_ACCEL_M_S2
-        ax = self._pi_m_s2(0, tx, seen_vx, dt_s, limit) - _drag_m_s2(tx, target_speed)
-        ay = self._pi_m_s2(1, ty, seen_vy, dt_s, limit) - _drag_m_s2(ty, target_speed)
-        az = self._pi_m_s2(2, tz, seen_vz, dt_s, limit) - _drag_m_s2(tz, target_speed)
+        limit = GRAVITY_M_S2 * math.tan(self.max_tilt_rad)
+        ax, ay, az = (self._pi_m_s2(axis, wanted, seen, dt_s, limit) - _drag_m_s2(wanted, target_speed)
+                      for axis, wanted, seen in ((0, tx, seen_vx), (1, ty, seen_vy), (2, tz, seen_vz)))
         sideways = math.hypot(ax, ay)
         if sideways > limit:
             ax, ay = ax * limit / sideways, ay * limit / sideways
@@ -289,18 +288,32 @@ class Quadrotor:
 
 
 def obstacle_hit(scene: Scene, state: BodyState) -> str | None:
-    """What the drone's frame touches (a wall or a rope), or None: the collision check."""
+    """What the drone's prop guards touch (a wall or a rope), or None: the collision check.
+
+    The guards are a disc of ``PROP_GUARD_RADIUS_M`` around the drone's centre, which lies ``CAMERA_AHEAD_M``
+    behind the camera (the pose is the camera's): a wall touches them at their radius, a rope at its own
+    radius (the local one: an under-size stretch is thinner) plus theirs. Straight ahead that is the rope's
+    radius plus 6 cm from the lens; behind, 18 cm from the lens to the wall.
+    """
+    forward_x, forward_y = state.forward()
+    centre_x_m, centre_y_m = state.x_m - CAMERA_AHEAD_M * forward_x, state.y_m - CAMERA_AHEAD_M * forward_y
     half_w = scene.shaft_width_m / 2
-    for name, clearance_m in (("left wall", state.x_m + half_w), ("right wall", half_w - state.x_m),
-                              ("back wall", state.y_m), ("rope wall", scene.shaft_depth_m - state.y_m)):
-        if clearance_m < WALL_CLEARANCE_M:
+    walls = {
+        "left wall": centre_x_m + half_w,
+        "right wall": half_w - centre_x_m,
+        "back wall": centre_y_m,
+        "rope wall": scene.shaft_depth_m - centre_y_m,
+    }
+    for name, clearance_m in walls.items():
+        if clearance_m < PROP_GUARD_RADIUS_M:
             return name
     if not scene.rope_bottom_m <= state.z_m <= scene.rope_top_m:
         return None
-    if abs(state.y_m - scene.rope_y_m) >= scene.nominal_radius_m + ROPE_CLEARANCE_M:
+    if abs(centre_y_m - scene.rope_y_m) >= scene.nominal_radius_m + PROP_GUARD_RADIUS_M:
         return None  # farther from the rope plane than any rope reaches (no rope is thicker than nominal)
     for index, rope_x_m in enumerate(scene.rope_x_m):
-        if math.hypot(state.x_m - rope_x_m, state.y_m - scene.rope_y_m) < scene.radius_m(index, state.z_m) + ROPE_CLEARANCE_M:
+        reach_m = scene.radius_m(index, state.z_m) + PROP_GUARD_RADIUS_M
+        if math.hypot(centre_x_m - rope_x_m, centre_y_m - scene.rope_y_m) < reach_m:
             return f"rope {index}"
     return None
 

@@ -8,13 +8,14 @@
     │   ├── Operator stop    -> descend and land       (Ctrl-C or SIGTERM; before take-off: never take off)
     │   ├── Battery critical -> land now
     │   ├── Link lost        -> land now               (telemetry stale for safety.link.land_after_s)
+    │   ├── Turbulence       -> back off and land      (the gusts need a stand-off sightings cannot correct)
     │   ├── Return required  -> descend and land       (battery for the descent, or the flight budget)
     │   ├── Fly [pausing selector: a hold pauses the stages, which resume where they were]
     │   │   ├── Taken over   -> hands off              (a pilot's or a ground station's mode; resumes in GUIDED)
     │   │   ├── Link stale   -> hold                   (telemetry older than safety.link.hold_after_s)
     │   │   ├── Cage         -> back off into the cage (outside the shaft minus safety.cage's margins)
     │   │   └── Stages       -> the airborne stages in file order, then "mission complete"
-    │   └── Abort            -> descend and land       (a stage failed: rope lost for good, timeout)
+    │   └── Abort            -> descend and land       (a stage failed: rope lost for good, timeout, a stage plugin raised)
     └── Post-flight [sequence] -> close the flight record, then the post-flight stages (inspection), run
                                   whatever happened in the air
 
@@ -30,7 +31,9 @@ from __future__ import annotations
 import py_trees
 from py_trees.common import OneShotPolicy
 
-from mission.tree.behaviours import BackOffIntoCage, DescendAndLand, HandsOff, Hold, LandNow, MarkMissionComplete
+from mission.tree.behaviours import (
+    BackOffAndLand, BackOffIntoCage, DescendAndLand, HandsOff, Hold, LandNow, MarkMissionComplete,
+)
 from mission.clock import SimClock
 from mission.tree.context import FlightContext
 from mission.tree.post_flight_nodes import CloseFlightRecord
@@ -45,11 +48,15 @@ from mission.tree.failsafes import (
     ReturnRequired,
     TakenOverHolding,
     TakenOverLanding,
+    Turbulence,
 )
 from mission.state.drain import DrainEstimator
-from mission.tree.composites import PausingSelector
+from mission.tree.composites import IsolatedStage, PausingSelector
 from mission.load.mission_file import Mission
 from mission.stages import StageSpec
+
+
+DEFAULT_STANDOFF_CM = 25.0
 
 
 class CompileError(Exception):
@@ -70,6 +77,26 @@ def failed_stage_reason(sequence: py_trees.composites.Sequence) -> str:
     return f"{failed[0]} failed" if failed else "a stage failed"
 
 
+def build_stage(ctx: FlightContext, spec: StageSpec, params: dict[str, object]) -> py_trees.behaviour.Behaviour | str:
+    """The stage's behaviour, as its plugin builds it, or what went wrong when the build raised or returned
+    something else (the stage then fails when its turn comes, and the drone lands: ``IsolatedStage``)."""
+    validated = spec.params_model.model_validate(params)  # the loader checked them: an error here is the host's
+    try:
+        built = spec.build(ctx, validated)
+    except Exception as exc:  # a plugin's bug must not keep the flight from being flown safely and reported
+        return f"could not be built: {type(exc).__name__}: {exc}"
+    if not isinstance(built, py_trees.behaviour.Behaviour):
+        return f"could not be built: its build returned {type(built).__name__}, not a py_trees behaviour"
+    return built
+
+
+def filming_standoff_cm(mission: Mission) -> float:
+    """The stand-off the mission films at: that of its last stage that names one (the built-in default, 25
+    cm, if none does). Every descent flies it, so the way down is filmed like the way up."""
+    standoffs = [stage.params["standoff_cm"] for stage in mission.stages if "standoff_cm" in stage.params]
+    return float(standoffs[-1]) if standoffs else DEFAULT_STANDOFF_CM
+
+
 def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainEstimator) -> py_trees.composites.Sequence:
     """The whole tree of a mission: failsafes over the airborne stages, then the post-flight stages."""
     airborne, post_flight = [], []
@@ -77,10 +104,11 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
         spec = stages.get(stage.name)
         if spec is None:
             raise CompileError(f"unknown stage {stage.name!r}; installed: {', '.join(sorted(stages))}")
-        behaviour = spec.build(ctx, spec.params_model.model_validate(stage.params))
+        behaviour = IsolatedStage(stage.name, spec.plugin or "ropescout", build_stage(ctx, spec, stage.params), ctx.event)
         (airborne if spec.airborne else post_flight).append(behaviour)
     hold_s = ctx.mission.safety.trigger_hold_s
     descent = ctx.mission.drone.max_descent_m_s
+    standoff_cm = filming_standoff_cm(ctx.mission)
     stages_sequence = py_trees.composites.Sequence(
         "Inspection flight", memory=True, children=[*airborne, MarkMissionComplete("Mission complete", ctx)]
     )
@@ -100,16 +128,21 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
             failsafe("Crash", Crashed("Crashed?", ctx), EmergencyStop("Emergency stop", ctx)),
             failsafe("Taken over, down", TakenOverLanding("Taken over, coming down?", ctx),
                      LandNow("Land as taken over", ctx, "the vehicle took control")),
-            failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent)),
+            failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent, standoff_cm)),
             failsafe("Battery critical", BatteryCritical("Battery critical?", ctx, hold_s), LandNow("Land now", ctx, "battery critical")),
             failsafe("Link lost", LinkLost("Link lost?", ctx), LandNow("Land for the link", ctx, "link lost")),
             failsafe(
+                "Turbulence",
+                Turbulence("Too turbulent?", ctx, hold_s),
+                BackOffAndLand("Back off and land", ctx, "turbulence", descent, standoff_cm),
+            ),
+            failsafe(
                 "Return",
                 ReturnRequired("Return required?", ctx, hold_s, drain),
-                DescendAndLand("Return and land", ctx, "return required", descent),
+                DescendAndLand("Return and land", ctx, "return required", descent, standoff_cm),
             ),
             fly,
-            DescendAndLand("Abort and land", ctx, lambda: failed_stage_reason(stages_sequence), descent),
+            DescendAndLand("Abort and land", ctx, lambda: failed_stage_reason(stages_sequence), descent, standoff_cm),
         ],
     )
     return py_trees.composites.Sequence(
