@@ -4,7 +4,6 @@ an ordinary frame), and the simulator's injected ``plugin_hang`` costs the same 
 
 from __future__ import annotations
 
-import json
 import time
 from pathlib import Path
 from typing import Generator

@@ -359,14 +359,15 @@ class _Collector:
         if not self.trust.admits(detection, recorded_cm, self.camera.width_px):
             return
         try:
-            reading = as_reading(self.diameter(frame, detection, recorded_cm))
+            answer = self.diameter(frame, detection, recorded_cm)
         except Exception as exc:  # a plugin's bug must not end the inspection
             self._plugin_failed("diameter", frame, exc)
             return
-        if reading is None:
+        if isinstance(answer, bool) or not isinstance(answer, (int, float, Reading, type(None))):
+            self._plugin_failed("diameter", frame, TypeError(f"returned {type(answer).__name__}, not a Reading, a number of mm or None"))
             return
-        if isinstance(diameter_mm, bool) or not isinstance(diameter_mm, (int, float)):
-            self._plugin_failed("diameter", frame, TypeError(f"returned {type(diameter_mm).__name__}, not a number of mm or None"))
+        reading = as_reading(answer)
+        if reading is None:
             return
         x, _y, w, _h = detection.box_px
         middle_box = (x, frame.intrinsics.height_px // 2 - 4, w, 8)
