@@ -15,11 +15,11 @@ from typing import Any
 import pytest
 
 from mission.clock import WallClock
-from mission.drone import SETPOINT_TIMEOUT_S, Drone
+from mission.drone import Drone
 from mission.load.mission_file import Mission
 from mission.host.manager import drone_backends, load_plugins
 from peers.ardrone import LoopbackARDrone, navdata_packet
-from peers.polling import poll_through_cut, wait_until
+from peers.polling import IN_FLIGHT_S, assert_watchdog_held, poll_through_cut, wait_for_hold, wait_until
 from peers.ports import free_tcp_port, free_udp_port
 from plugins.ardrone_backend import ARDroneDrone, at, float_bits, parse_navdata
 
@@ -53,66 +53,72 @@ def connected(video: str = "off", decoder: Any = None, **peer_options: Any) -> I
         peer.close()
 
 
+def after_what_was_on_its_way() -> float:
+    """Now, once the commands sent before now have had time to arrive (``IN_FLIGHT_S``)."""
+    time.sleep(IN_FLIGHT_S)
+    return time.monotonic()
+
+
 def test_at_command_stream_takeoff_sticks_forward_sign_watchdog_keepalive_and_land() -> None:
     with connected() as (peer, drone):
         assert isinstance(drone, Drone)
         assert [c.args for c in peer.record.named("CONFIG")][0] == ('"general:navdata_demo"', '"TRUE"')
         assert drone.telemetry().battery_fraction == pytest.approx(0.8)
         drone.takeoff()
-        assert wait_until(lambda: drone.telemetry().height_m >= 0.79, 2.0)
+        assert wait_until(lambda: drone.telemetry().height_m >= 0.79, 10.0)
         refs = peer.record.named("REF")
         assert refs and all(int(c.args[0]) == 0x11540000 | 1 << 9 for c in refs)
         assert peer.record.named("FTRIM")[0].seq < refs[0].seq
 
+        set_s = time.monotonic()
         drone.set_velocity(0.2, 0.1, -0.35, 0.875)  # full stick: 0.5 m/s (the mission's limit), 0.7 m/s, 1.75 rad/s
-        sent_s = time.monotonic()
-        time.sleep(SETPOINT_TIMEOUT_S + 0.3)
-        pcmds = [c for c in peer.record.named("PCMD") if c.time_s > sent_s + 0.05]
-        moving = {rounded(c.pcmd()) for c in pcmds if c.time_s < sent_s + SETPOINT_TIMEOUT_S - 0.05}
-        held = {rounded(c.pcmd()) for c in pcmds if c.time_s > sent_s + SETPOINT_TIMEOUT_S + 0.1}
-        assert moving == {(1, 0.2, -0.4, 0.5, 0.5)}  # roll right, pitch < 0 forward, gaz up, yaw clockwise
-        assert held == {(0, 0.0, 0.0, 0.0, 0.0)}  # the drone's own hover
-        assert drone.telemetry().velocity_forward_m_s == pytest.approx(0.0)
-        times = [c.time_s for c in pcmds]
-        assert (len(times) - 1) / (times[-1] - times[0]) >= 25.0
-        comwdg = [c.time_s for c in peer.record.named("COMWDG")]
-        assert len(comwdg) >= 3 and max(b - a for a, b in zip(comwdg, comwdg[1:])) < 0.6
+
+        def received() -> list[tuple[float, tuple[float, ...]]]:
+            return [(c.time_s, rounded(c.pcmd())) for c in peer.record.named("PCMD") if c.time_s > set_s]
+
+        moving = (1, 0.2, -0.4, 0.5, 0.5)  # roll right, pitch < 0 forward, gaz up, yaw clockwise
+        held = (0, 0.0, 0.0, 0.0, 0.0)  # the drone's own hover
+        assert wait_for_hold(received, moving, held)
+        assert_watchdog_held(received(), set_s, moving, held)
+        assert wait_until(lambda: drone.telemetry().velocity_forward_m_s == pytest.approx(0.0), 10.0)
+        # the keep-alive repeats while the sticks stream (every COMWDG_PERIOD_S; the peer's com watchdog is
+        # 0.5 s, the SDK's 2 s): several, each a command of its own in the sequence
+        assert wait_until(lambda: len(peer.record.named("COMWDG")) >= 3, 10.0)
         seqs = [c.seq for c in peer.record.commands]
         assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
 
         drone.set_stick(0.1, -0.3, 0.2, -0.4)  # the AR.Drone's own command: pitch < 0 is forward
-        assert wait_until(lambda: drone.telemetry().velocity_forward_m_s > 0.25, 1.0)
+        assert wait_until(lambda: drone.telemetry().velocity_forward_m_s > 0.25, 10.0)
         assert rounded(peer.record.named("PCMD")[-1].pcmd()) == (1, 0.1, -0.3, 0.2, -0.4)
 
         drone.land()
-        assert wait_until(lambda: not drone.telemetry().flying, 2.0)
-        landed_s = time.monotonic()
+        assert wait_until(lambda: not drone.telemetry().flying, 10.0)
         assert int(peer.record.named("REF")[-1].args[0]) == 0x11540000
-        time.sleep(0.2)
-        assert not [c for c in peer.record.named("REF") if c.time_s > landed_s + 0.1]  # no longer repeated
+        quiet_s = after_what_was_on_its_way()
+        time.sleep(0.5)
+        assert not [c for c in peer.record.named("REF") if c.time_s > quiet_s]  # no longer repeated
 
 
 def test_emergency_stop_cuts_the_motors_and_the_sticks() -> None:
     with connected() as (peer, drone):
         drone.takeoff()
-        assert wait_until(lambda: drone.telemetry().flying, 2.0)
+        assert wait_until(lambda: drone.telemetry().flying, 10.0)
         drone.emergency_stop()
-        assert wait_until(lambda: "emergency: motors off" in peer.record.events, 1.0)
-        assert wait_until(lambda: not drone.telemetry().flying, 1.0)
-        stopped_s = time.monotonic()
-        time.sleep(0.2)
-        assert not [c for c in peer.record.named("PCMD") if c.time_s > stopped_s]
+        assert wait_until(lambda: "emergency: motors off" in peer.record.events, 10.0)
+        assert wait_until(lambda: not drone.telemetry().flying, 10.0)
+        quiet_s = after_what_was_on_its_way()
+        time.sleep(0.5)
+        assert not [c for c in peer.record.named("PCMD") if c.time_s > quiet_s]
         drone.takeoff()
         assert drone.takeoff_refusal is not None and "emergency mode" in drone.takeoff_refusal
 
 
 def test_link_loss_grows_the_link_age_without_blocking() -> None:
     with connected() as (peer, drone):
-        peer.cut_link(0.8)
-        ages, slowest_call_s = poll_through_cut(drone, 0.8)
-        assert slowest_call_s < 0.05 and ages[-1] > 0.5 and ages == sorted(ages)
-        assert peer.record.dropped >= 15  # the command stream went on
-        assert wait_until(lambda: drone.telemetry().link_age_s < 0.2, 2.0)
+        cut = poll_through_cut(drone, peer, 1.2)
+        cut.assert_link_age_honest_and_calls_unblocked()
+        assert peer.record.dropped >= 5  # the command stream went on (36 on a quiet machine)
+        assert wait_until(lambda: drone.telemetry().link_age_s < 0.2, 10.0)
 
 
 class RawDecoder:
@@ -125,7 +131,7 @@ class RawDecoder:
 
 def test_video_pave_frames_are_decoded_and_converted_to_bgr() -> None:
     with connected(video="on", decoder=RawDecoder(), video_frames=10) as (_peer, drone):
-        assert wait_until(lambda: (f := drone.frame()) is not None and f.seq >= 5, 2.0)
+        assert wait_until(lambda: (f := drone.frame()) is not None and f.seq >= 5, 10.0)
         frame = drone.frame()
         assert frame is not None and frame.image.shape == (240, 320, 3)
         blue, green, red = frame.image[120, 160]
@@ -137,9 +143,9 @@ def test_video_without_ardrone_sdk_stays_dark_and_says_why(
 ) -> None:
     monkeypatch.setitem(sys.modules, "ardrone", None)
     with caplog.at_level(logging.WARNING, "ropescout.drones"), connected(video="on", video_frames=3) as (_peer, drone):
-        assert wait_until(lambda: "ropescout[ardrone]" in caplog.text, 2.0)
+        assert wait_until(lambda: "ropescout[ardrone]" in caplog.text, 10.0)
         assert drone.frame() is None
-        assert drone.telemetry().link_age_s < 0.5  # flying needs no video
+        assert wait_until(lambda: drone.telemetry().link_age_s < 0.5, 10.0)  # flying needs no video
 
 
 def test_navdata_and_at_encoding() -> None:

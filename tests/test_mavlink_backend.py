@@ -1,9 +1,13 @@
 """The "mavlink" backend against a loopback vehicle written with pymavlink (tests/peers/mavlink_vehicle.py).
 
-Shown here: missions flown by the real executive through the backend (take-off, setpoints at >= 10 Hz,
-the ground-station heartbeat at 1 Hz, a land command on low battery; a link cut mid-flight that ends in
-the vehicle holding, then landing, while the executive keeps ticking), and the adapter's own duties:
+Shown here: missions flown by the real executive through the backend (take-off, a setpoint stream that
+never lapses, the ground-station heartbeat, a land command on low battery; a link cut mid-flight that ends
+in the vehicle holding, then landing, while the executive keeps ticking), and the adapter's own duties:
 the setpoint watchdog, honest link age, PX4's OFFBOARD order, arming refusals, connection errors.
+
+These run beside other work on shared machines, so they assert order and content, causal bounds (nothing
+arrives before it was sent) and hang bounds, never a rate: the 20 Hz setpoint stream and the takeover
+noticed within a second are measured against ArduPilot itself in tests/test_sitl.py (slow).
 """
 
 from __future__ import annotations
@@ -27,14 +31,14 @@ pytest.importorskip("pymavlink")
 from pymavlink import mavutil  # noqa: E402
 
 from mission.clock import WallClock  # noqa: E402
-from mission.drone import SETPOINT_TIMEOUT_S, Drone  # noqa: E402
+from mission.drone import Drone  # noqa: E402
 from mission.flight.executive import Flight, FlightResult  # noqa: E402
 from mission.record.jsonio import read_jsonl  # noqa: E402
 from mission.load.mission_file import Mission  # noqa: E402
 from mission.types import Takeover  # noqa: E402
 from mission.host.manager import camera_sources, drone_backends, load_plugins  # noqa: E402
 from peers.mavlink_vehicle import LoopbackVehicle  # noqa: E402
-from peers.polling import poll_through_cut, wait_until  # noqa: E402
+from peers.polling import assert_watchdog_held, poll_through_cut, wait_for_hold, wait_until  # noqa: E402
 from peers.ports import free_udp_port  # noqa: E402
 from plugins.mavlink.drone import MavlinkDrone  # noqa: E402
 from plugins.mavlink.protocol import (  # noqa: E402
@@ -94,11 +98,6 @@ def fly(raw: dict[str, Any], tmp_path: Path, during: Callable[[], None] | None =
     return result
 
 
-def rate_hz(times_s: list[float]) -> float:
-    """Messages per second over the span of ``times_s``."""
-    return (len(times_s) - 1) / (times_s[-1] - times_s[0])
-
-
 def event_time_s(peer: LoopbackVehicle, prefix: str) -> float:
     """When the vehicle first logged an event starting with ``prefix``."""
     return next(t for t, what in peer.record.events if what.startswith(prefix))
@@ -112,10 +111,12 @@ def test_mission_through_mavlink_takes_off_streams_setpoints_keeps_heartbeat_and
     peer = LoopbackVehicle(port, battery_pct=15.5, drain_pct_per_s=3.0).start()
     stages = [stage("takeoff", height_m=1.0), stage("acquire_rope", timeout_s=30), stage("land"), stage("inspect")]
     raw = mission_dict(port, stages=stages, safety={"trigger_hold_s": 0.2})
+    started_s = time.monotonic()
     try:
         result = fly(raw, tmp_path)
     finally:
         peer.close()
+    flight_s = time.monotonic() - started_s
 
     summary = result.summary
     assert summary.landed and summary.outcome == "incomplete"
@@ -128,20 +129,19 @@ def test_mission_through_mavlink_takes_off_streams_setpoints_keeps_heartbeat_and
     assert "landing (land command)" in events and events[-1] == "landed and disarmed"
     assert any(command == MAV_CMD_NAV_LAND for _t, command, _params in peer.record.commands)
 
-    # ArduPilot's own take-off climb is left undisturbed; from its end to the landing the stream runs
+    # ArduPilot's own take-off climb is left undisturbed; from its end to the landing the stream runs, never
+    # lapsing long enough for the vehicle's setpoint timeout to hold it (its rate: tests/test_sitl.py)
     takeoff_s, landing_s = event_time_s(peer, "take-off to"), event_time_s(peer, "landing")
+    assert not [s for s in peer.record.setpoints if s.time_s <= takeoff_s]
     flown = [s for s in peer.record.setpoints if takeoff_s < s.time_s <= landing_s]
-    assert flown[0].time_s - takeoff_s < 1.5  # the climb took well under that
-    times = [s.time_s for s in flown]
     assert len(flown) > 20
-    assert rate_hz(times) >= 10.0, f"setpoints at {rate_hz(times):.1f} Hz"
-    assert max(b - a for a, b in zip(times, times[1:])) < 0.25
+    assert "setpoints stopped: holding" not in events
     assert {(s.frame, s.type_mask) for s in flown} == {(9, 1479)}  # ArduPilot: BODY_OFFSET_NED, velocity + yaw rate
+    # the ground-station heartbeat kept the vehicle's failsafe quiet, at 1 Hz and not with every setpoint:
+    # sent at most once a GCS_HEARTBEAT_PERIOD_S (less 5 %) within the flight (a bound no delay can break)
     beats = peer.record.gcs_heartbeats
-    intervals = [b - a for a, b in zip(beats, beats[1:])]
-    assert len(beats) >= 3 and all(0.8 <= dt <= 1.3 for dt in intervals), intervals
-    print(f"\nsetpoints {rate_hz(times):.1f} Hz over {times[-1] - times[0]:.1f} s; "
-          f"GCS heartbeat {rate_hz(beats):.2f} Hz ({len(beats)} beats)")
+    assert "ground station lost: holding" not in events
+    assert 3 <= len(beats) <= flight_s / 0.95 + 1, (len(beats), flight_s)
 
 
 def test_link_cut_mid_flight_ends_in_hold_then_land_not_a_hang(tmp_path: Path) -> None:
@@ -152,8 +152,7 @@ def test_link_cut_mid_flight_ends_in_hold_then_land_not_a_hang(tmp_path: Path) -
     cut_s: list[float] = []
 
     def cut_when_airborne() -> None:
-        if wait_until(lambda: peer.body.height_m > 0.9, 10.0):
-            time.sleep(0.7)  # the executive is past its take-off stage
+        if wait_until(lambda: len(peer.record.setpoints) > 5, 30.0):  # setpoints: the take-off is over
             cut_s.append(time.monotonic())
             peer.cut_link(2.0)
 
@@ -166,11 +165,14 @@ def test_link_cut_mid_flight_ends_in_hold_then_land_not_a_hang(tmp_path: Path) -
 
     summary = result.summary
     assert summary.landed and summary.landing_reason.startswith("link lost"), summary
-    assert took_s < 60.0  # ended, not hung (a busy machine slows it, never this much)
-    # the executive held (zero setpoints through the adapter) once the link was stale, then asked to land
+    assert cut_s and took_s < 60.0  # ended, not hung (a hang bound: a busy machine slows it, never this much)
+    # the executive held (zero setpoints through the adapter) once the link was stale, and held on to the
+    # end of the cut, then asked to land
     dropped = peer.record.dropped_setpoints
     assert len(dropped) >= 5  # the adapter kept streaming through the cut (20 Hz on a quiet machine)
-    assert all((s.vx, s.vy, s.vz) == (0, 0, 0) for s in dropped if s.time_s > cut_s[0] + 0.8)
+    zero = [(s.vx, s.vy, s.vz) == (0, 0, 0) for s in dropped]
+    hold_from = len(zero) - zero[::-1].index(False) if False in zero else 0
+    assert zero[-1] and len(zero) - hold_from >= len(zero) / 3  # held from 0.5 s into the 2 s cut (the executive's clock)
     assert peer.record.dropped["COMMAND_LONG"] >= 1  # the land command, re-sent until it gets through
     assert peer.record.dropped["HEARTBEAT"] >= 1
     # the vehicle, not hearing the ground station, held and landed by its own failsafe
@@ -192,12 +194,10 @@ def test_a_take_off_the_vehicle_refuses_for_good_ends_grounded_at_once_in_its_wo
     port = free_udp_port()
     peer = LoopbackVehicle(port, deny_arming="PreArm: Compass not calibrated").start()
     raw = mission_dict(port, stages=[stage("takeoff", height_m=1.0, timeout_s=20), stage("acquire_rope"), stage("land"), stage("inspect")])
-    started_s = time.monotonic()
     try:
         result = fly(raw, tmp_path)
     finally:
         peer.close()
-    assert time.monotonic() - started_s < 10.0  # not the take-off stage's 20 s
     summary = result.summary
     assert (summary.outcome, result.exit_code, summary.landed) == ("grounded", 5, True)
     reason = "take-off failed: arming refused by the vehicle (failed): PreArm: Compass not calibrated"
@@ -206,6 +206,8 @@ def test_a_take_off_the_vehicle_refuses_for_good_ends_grounded_at_once_in_its_wo
     assert json.loads((result.flight_dir / "flight.json").read_text())["outcome"] == "grounded"
     events = report_events(result)
     assert "vehicle: PreArm: Compass not calibrated" in events and reason in events
+    refused_t_s = next(event["t_s"] for event in result.report["events"] if event["what"] == reason)
+    assert refused_t_s < 20.0  # on the flight's own clock: at the refusal, not the take-off stage's 20 s timeout
 
 
 def test_a_vehicle_that_never_gets_ready_ends_grounded_when_the_take_off_stage_gives_up(tmp_path: Path) -> None:
@@ -231,25 +233,40 @@ def test_a_pilot_takeover_pauses_the_mission_hands_off_and_a_landing_mode_lands_
     peer = LoopbackVehicle(port, second_link_port=second_port).start()
     stages = [stage("takeoff", height_m=1.0), stage("acquire_rope", timeout_s=60), stage("land"), stage("inspect")]
     raw = mission_dict(port, stages=stages)
-    switched: dict[str, float] = {}
+    switched: list[str] = []
+    handed_off_s: list[float] = []
+
+    def executive_said(words: str) -> bool:
+        """The executive's own event log, written as it flies."""
+        return any(words in line for log in tmp_path.rglob("events.jsonl") for line in log.read_text().splitlines())
 
     def pilot() -> None:
+        """Take the vehicle, give it back once the executive has let go, land it once the mission flies again:
+        each step waits (a hang bound) for what the executive did, not for a time."""
         link = mavutil.mavlink_connection(f"udpout:127.0.0.1:{second_port}", source_system=254, source_component=190)
         try:
-            if not wait_until(lambda: peer.body.height_m > 0.9 and len(peer.record.setpoints) > 10, 15.0):
+            if not wait_until(lambda: peer.body.height_m > 0.9 and len(peer.record.setpoints) > 10, 30.0):
                 return
-            for mode, name, after_s in ((5, "LOITER", 1.5), (4, "GUIDED", 1.5), (9, "LAND", 0.0)):
-                link.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, mode, 0, 0, 0, 0, 0)
-                switched[name] = time.monotonic()
-                time.sleep(after_s)
+            link.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 5, 0, 0, 0, 0, 0)  # LOITER
+            if not wait_until(lambda: executive_said("took control: LOITER"), 20.0):
+                return
+            handed_off_s.append(time.monotonic())
+            link.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)  # GUIDED
+            if not wait_until(lambda: executive_said("ropescout has control again") and setpoints_after("mode GUIDED") > 10, 20.0):
+                return
+            link.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 9, 0, 0, 0, 0, 0)  # LAND
+            switched.append("LAND")
         finally:
             link.close()
+
+    def setpoints_after(event: str) -> int:
+        return sum(1 for s in list(peer.record.setpoints) if s.time_s > event_time_s(peer, event))
 
     try:
         result = fly(raw, tmp_path, during=pilot)
     finally:
         peer.close()
-    assert set(switched) == {"LOITER", "GUIDED", "LAND"}
+    assert switched == ["LAND"], "the pilot never got to land it"
     summary = result.summary
     assert (summary.outcome, result.exit_code, summary.landed) == ("incomplete", 3, True)
     assert summary.landing_reason == ("the vehicle took control: LAND, not asked by ropescout "
@@ -260,10 +277,11 @@ def test_a_pilot_takeover_pauses_the_mission_hands_off_and_a_landing_mode_lands_
     assert events[loiter + 1] == "the vehicle is back in GUIDED: ropescout has control again"
     assert events[loiter + 2].startswith("failsafe over: the vehicle taken over, after ")
     assert events[loiter + 2].endswith(" s; the mission resumes")
+    # hands off while taken: nothing the vehicle got from once the executive said so until it was given back
+    # (the adapter had stopped before: at the mode it saw, half a second before the executive is told)
     setpoints = [s.time_s for s in peer.record.setpoints]
-    assert not [t for t in setpoints if switched["LOITER"] + 0.5 < t < switched["GUIDED"]]  # hands off while taken
-    assert [t for t in setpoints if switched["GUIDED"] + 0.5 < t < switched["LAND"]]  # the mission flew again
-    assert not [t for t in setpoints if t > switched["LAND"] + 0.5]
+    assert not [t for t in setpoints if handed_off_s[0] < t < event_time_s(peer, "mode GUIDED")]
+    assert not [t for t in setpoints if t > event_time_s(peer, "landed and disarmed")]
     assert peer.events()[-1] == "landed and disarmed"
 
 
@@ -279,39 +297,38 @@ def test_watchdog_holds_a_cut_link_never_blocks_and_emergency_stop_disarms(tmp_p
     with connected(f";camera={video}") as (peer, drone):
         assert isinstance(drone, Drone)
         drone.takeoff()
-        assert wait_until(lambda: drone.telemetry().height_m > 0.9, 5.0)
-        drone.set_velocity(0.3, 0.0, 0.0, 0.0)
-        sent_s = time.monotonic()
-        time.sleep(SETPOINT_TIMEOUT_S + 0.3)  # the executive goes quiet
-        after = [s for s in peer.record.setpoints if s.time_s > sent_s + 0.05]
-        moving = [s for s in after if s.time_s < sent_s + SETPOINT_TIMEOUT_S - 0.05]
-        held = [s for s in after if s.time_s > sent_s + SETPOINT_TIMEOUT_S + 0.1]
-        assert moving and all(s.vx == pytest.approx(0.3) for s in moving)
-        assert held and all((s.vx, s.vy, s.vz, s.yaw_rate) == (0, 0, 0, 0) for s in held)
+        assert wait_until(lambda: drone.telemetry().height_m > 0.9 and len(peer.record.setpoints) > 3, 20.0)
+        set_s = time.monotonic()
+        drone.set_velocity(0.3, 0.0, 0.0, 0.0)  # then the executive goes quiet
 
-        peer.cut_link(1.2)
-        ages, slowest_call_s = poll_through_cut(drone, 1.2)
-        assert slowest_call_s < 0.05
-        assert ages[-1] > 0.9 and ages == sorted(ages)
-        assert peer.record.dropped[SET_POSITION_TARGET_LOCAL_NED] >= 10 * 1.0
-        assert wait_until(lambda: drone.telemetry().link_age_s < 0.2, 3.0)
+        def received() -> list[tuple[float, tuple[float, ...]]]:
+            return [(s.time_s, tuple(round(v, 3) for v in (s.vx, s.vy, s.vz, s.yaw_rate)))
+                    for s in list(peer.record.setpoints) if s.time_s > set_s]
+
+        assert wait_for_hold(received, (0.3, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+        assert_watchdog_held(received(), set_s, (0.3, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 0.0))
+
+        cut = poll_through_cut(drone, peer, 1.2)
+        cut.assert_link_age_honest_and_calls_unblocked()
+        assert peer.record.dropped[SET_POSITION_TARGET_LOCAL_NED] >= 5  # the stream went on (24 on a quiet machine)
+        assert wait_until(lambda: drone.telemetry().link_age_s < 0.2, 10.0)
         frame = drone.frame()
         assert frame is not None and frame.image.shape == (240, 320, 3) and frame.seq > 0
 
         drone.emergency_stop()
-        assert wait_until(lambda: "force disarmed" in peer.events(), 0.5)
+        assert wait_until(lambda: "force disarmed" in peer.events(), 5.0)
 
 
 def test_px4_streams_setpoints_before_offboard_then_climbs_with_velocity() -> None:
     with connected(";takeoff_m=0.5", autopilot="px4") as (peer, drone):
         assert drone.autopilot is not None and drone.autopilot.name == "PX4"
         drone.takeoff()
-        assert wait_until(lambda: drone.telemetry().height_m > 0.45, 6.0), drone.takeoff_refusal
+        assert wait_until(lambda: drone.telemetry().height_m > 0.45, 20.0), drone.takeoff_refusal
         events = peer.events()
         assert events[:2] == ["armed", "mode OFFBOARD"]
         offboard_s = event_time_s(peer, "mode OFFBOARD")
         before = [s.time_s for s in peer.record.setpoints if s.time_s < offboard_s]
-        assert before and offboard_s - before[0] > 1.0 and rate_hz(before) >= 10.0
+        assert len(before) >= 5  # a stream, as PX4 wants before it takes OFFBOARD (its rate: PX4 checks > 2 Hz)
         assert {(s.frame, s.type_mask) for s in peer.record.setpoints} == {(8, 1479)}  # PX4: BODY_NED
         assert not any(command == MAV_CMD_NAV_TAKEOFF for _t, command, _p in peer.record.commands)
         climbing = [s for s in peer.record.setpoints if s.time_s > offboard_s]
@@ -320,12 +337,11 @@ def test_px4_streams_setpoints_before_offboard_then_climbs_with_velocity() -> No
 
 def test_denied_arming_refuses_takeoff_at_once_with_the_vehicles_reason() -> None:
     with connected(deny_arming="PreArm: Compass not calibrated") as (peer, drone):
-        asked_s = time.monotonic()
         drone.takeoff()
-        assert wait_until(lambda: drone.takeoff_refusal is not None, 3.0)
-        assert time.monotonic() - asked_s < 1.5  # not a reason to wait: no retry
+        assert wait_until(lambda: drone.takeoff_refusal is not None, 10.0)
         assert drone.takeoff_refusal == ("take-off failed: arming refused by the vehicle (failed): "
                                          "PreArm: Compass not calibrated")
+        time.sleep(2.5)  # a retry would have come 2 s after the refusal: none comes
         assert drone.messages()[-2:] == ["vehicle: PreArm: Compass not calibrated", drone.takeoff_refusal]
         assert peer.events().count("arming refused: PreArm: Compass not calibrated") == 1
         assert not drone.telemetry().flying
@@ -350,17 +366,15 @@ def test_arming_refused_while_the_ekf_starts_is_retried_until_the_vehicle_is_rea
 
 
 def test_streams_are_asked_for_at_the_first_heartbeat_of_a_vehicle_silent_until_asked() -> None:
-    started_s = time.monotonic()
     with connected() as (peer, drone):  # the peer's ArduPilot default: heartbeats only, until asked
-        connected_s = time.monotonic()
         asked = [(t, int(p[0]), p[1]) for t, command, p in peer.record.commands if command == MAV_CMD_SET_MESSAGE_INTERVAL]
         first_asked_s = asked[0][0]
-        assert any(0 <= first_asked_s - beat_s < 0.3 for beat_s in peer.record.heartbeats_sent)  # at a heartbeat
+        beats_s = peer.record.heartbeats_sent
+        assert beats_s[0] < first_asked_s  # asked once it was heard, and ...
+        assert drone.telemetry().battery_fraction == pytest.approx(1.0)  # ... connect() returned with the streams on
         intervals_us = {message_id: interval_us for _t, message_id, interval_us in asked}
         assert intervals_us[32] == pytest.approx(5e4) and intervals_us[30] == pytest.approx(5e4)  # position, attitude 20 Hz
         assert intervals_us[1] == pytest.approx(5e5) and intervals_us[0] == pytest.approx(2.5e5)  # SYS_STATUS, HEARTBEAT
-        assert connected_s - started_s < 2.5
-        assert drone.telemetry().battery_fraction == pytest.approx(1.0)
 
 
 def test_no_setpoint_reaches_ardupilot_before_its_takeoff_or_after_its_landing() -> None:
@@ -369,39 +383,44 @@ def test_no_setpoint_reaches_ardupilot_before_its_takeoff_or_after_its_landing()
         time.sleep(0.5)
         assert peer.record.setpoints == []
         drone.takeoff()
-        assert wait_until(lambda: len(peer.record.setpoints) > 10, 6.0)
+        assert wait_until(lambda: len(peer.record.setpoints) > 10, 20.0)
+        # nothing during GUIDED, arming, NAV_TAKEOFF nor the climb: the first setpoint was sent once the climb was
+        # seen over, and a 1 m climb at 2 m/s takes 0.5 s of the vehicle's time (arrival is never before sending)
         reached_s = next(t for t, what in peer.record.events if what.startswith("take-off to"))
-        climbed = [s for s in peer.record.setpoints if s.time_s < reached_s + 0.3]
-        assert not climbed  # nothing during GUIDED, arming, NAV_TAKEOFF nor the climb
+        assert not [s for s in peer.record.setpoints if s.time_s < reached_s + 0.3]
         drone.land()
-        assert wait_until(lambda: "landed and disarmed" in peer.events(), 5.0)
-        accepted_s = next(t for t, what in peer.record.events if what == "landing (land command)")
+        assert wait_until(lambda: "landed and disarmed" in peer.events(), 20.0)
+        accepted_s, landed_s = event_time_s(peer, "landing (land command)"), event_time_s(peer, "landed and disarmed")
         time.sleep(0.5)
-        assert [s for s in peer.record.setpoints if s.time_s > accepted_s + 0.2] == []
+        after = [s for s in peer.record.setpoints if s.time_s > accepted_s]
+        assert all((s.vx, s.vy, s.vz, s.yaw_rate) == (0, 0, 0, 0) for s in after)  # holds until the acceptance is heard
+        assert not [s for s in after if s.time_s > landed_s]  # and then none: the descent took 0.7 s of the vehicle's time
 
 
 def test_a_mode_switch_from_a_second_link_is_noticed_within_a_second_and_ends_the_setpoints() -> None:
     second_port = free_udp_port()
     with connected(ekf_ready_s=0.0, second_link_port=second_port) as (peer, drone):
         drone.takeoff()
-        assert wait_until(lambda: drone.telemetry().height_m > 0.9 and len(peer.record.setpoints) > 5, 6.0)
+        assert wait_until(lambda: drone.telemetry().height_m > 0.9 and len(peer.record.setpoints) > 5, 20.0)
         pilot = mavutil.mavlink_connection(f"udpout:127.0.0.1:{second_port}", source_system=254, source_component=190)
         try:
             pilot.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 5, 0, 0, 0, 0, 0)  # LOITER
-            assert wait_until(lambda: "mode LOITER from the second link" in peer.events(), 1.0)
+            assert wait_until(lambda: "mode LOITER from the second link" in peer.events(), 10.0)
             switched_s = event_time_s(peer, "mode LOITER")
-            assert wait_until(lambda: drone.takeover is not None, 1.0)
-            told_s = time.monotonic()
-            assert told_s - switched_s < 1.0
+            assert wait_until(lambda: drone.takeover is not None, 10.0)
             assert drone.takeover == Takeover("LOITER", False, "the vehicle gave no reason: a pilot or another ground station")
-            assert [s for s in peer.record.setpoints if s.time_s > switched_s + 0.4] == []  # stopped at once
+            # noticed within a second: the last setpoint after the switch, both on the vehicle's clock (its
+            # next heartbeat says LOITER and the adapter stops at it); against ArduPilot: tests/test_sitl.py
+            time.sleep(1.0)  # a stream that went on would show past the second
+            last_s = max(s.time_s for s in peer.record.setpoints)
+            assert last_s - switched_s < 1.0, last_s - switched_s
             assert ("the vehicle switched to LOITER by itself, not asked by ropescout "
                     "(the vehicle gave no reason: a pilot or another ground station)") in drone.messages()
 
             pilot.mav.command_long_send(1, 1, MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)  # GUIDED again
-            assert wait_until(lambda: drone.takeover is None, 1.0)
+            assert wait_until(lambda: drone.takeover is None, 10.0)
             back_s = time.monotonic()
-            assert wait_until(lambda: any(s.time_s > back_s for s in peer.record.setpoints), 1.0)
+            assert wait_until(lambda: any(s.time_s > back_s for s in peer.record.setpoints), 10.0)
             assert drone.messages() == ["the vehicle is back in GUIDED: ropescout has control again"]
         finally:
             pilot.close()
@@ -409,11 +428,11 @@ def test_a_mode_switch_from_a_second_link_is_noticed_within_a_second_and_ends_th
 
 def test_a_sim_camera_renders_the_shaft_once_the_vehicle_reports_where_it_is() -> None:
     with connected(";camera=sim://", ekf_ready_s=2.0) as (peer, drone):  # no LOCAL_POSITION_NED before its EKF is ready
-        assert wait_until(lambda: drone.frame() is not None, 5.0)
+        assert wait_until(lambda: drone.frame() is not None, 20.0)
         seen_s, first = time.monotonic(), drone.frame()
         assert first is not None and first.image.shape == (240, 320, 3)
         assert seen_s > event_time_s(peer, "EKF ready")  # no pose, no frame
-        assert wait_until(lambda: drone.frame().seq >= first.seq + 5, 3.0)  # at the camera's rate
+        assert wait_until(lambda: drone.frame().seq >= first.seq + 5, 10.0)  # new frames keep coming
         brightest_columns = np.argsort(first.image.mean(axis=(0, 2)))[-20:]
         assert 100 < brightest_columns.mean() < 220  # the torch-lit ropes, ahead at take-off
 

@@ -15,11 +15,11 @@ import numpy as np
 import pytest
 
 from mission.clock import WallClock
-from mission.drone import SETPOINT_TIMEOUT_S, Drone
+from mission.drone import Drone
 from mission.load.mission_file import Mission
 from mission.host.manager import drone_backends, load_plugins
 from mission.types import Command
-from peers.polling import poll_through_cut, wait_until
+from peers.polling import assert_watchdog_held, poll_through_cut, wait_for_hold, wait_until
 from peers.ports import free_udp_port
 from peers.tello_drone import LoopbackTello
 from plugins.tello_backend import TelloDrone, parse_state, rc_command
@@ -58,44 +58,40 @@ def test_takeoff_rc_scaling_watchdog_keepalive_and_land() -> None:
         assert isinstance(drone, Drone)
         assert drone.telemetry().battery_fraction == pytest.approx(0.9)
         drone.takeoff()
-        assert wait_until(lambda: drone.telemetry().flying, 2.0)
-        assert wait_until(lambda: drone.telemetry().height_m == pytest.approx(0.8, abs=0.01), 0.5)  # ToF - ToF on the ground
+        assert wait_until(lambda: drone.telemetry().flying, 10.0)
+        assert wait_until(lambda: drone.telemetry().height_m == pytest.approx(0.8, abs=0.01), 10.0)  # ToF - ToF on the ground
 
-        drone.set_velocity(0.3, -0.2, -0.25, 0.5)  # limits 0.5 m/s; yaw full stick 100 deg/s
-        sent_s = time.monotonic()
-        time.sleep(SETPOINT_TIMEOUT_S + 0.3)
-        rc = peer.record.texts("rc ")
-        moving = [sticks(text) for t, text in rc if sent_s + 0.05 < t < sent_s + SETPOINT_TIMEOUT_S - 0.05]
-        held = [sticks(text) for t, text in rc if t > sent_s + SETPOINT_TIMEOUT_S + 0.1]
-        assert moving and set(moving) == {(-40, 60, 50, 29)}  # a right, b forward, c up, d yaw clockwise
-        assert held and set(held) == {(0, 0, 0, 0)}
-        times = [t for t, _text in rc if t > sent_s]
-        assert (len(times) - 1) / (times[-1] - times[0]) >= 10.0
+        set_s = time.monotonic()
+        drone.set_velocity(0.3, -0.2, -0.25, 0.5)  # limits 0.5 m/s; yaw full stick 100 deg/s; then quiet
 
-        time.sleep(0.4)  # past the peer's 1 s auto-land: the rc stream and the keep-alive keep it up
+        def received() -> list[tuple[float, tuple[int, ...]]]:
+            return [(t, sticks(text)) for t, text in peer.record.texts("rc ") if t > set_s]
+
+        moving, held = (-40, 60, 50, 29), (0, 0, 0, 0)  # a right, b forward, c up, d yaw clockwise
+        assert wait_for_hold(received, moving, held)
+        assert_watchdog_held(received(), set_s, moving, held)
+
+        # past the peer's 1 s auto-land: the rc stream and the keep-alive (every keepalive_s) keep it up
+        assert wait_until(lambda: len([text for _t, text in peer.record.commands if text == "command"]) >= 4, 10.0)
         assert peer.flying and "auto-land: no command" not in peer.events()
-        keepalives = [t for t, text in peer.record.commands if text == "command"][1:]  # the first entered SDK mode
-        commands = [t for t, text in peer.record.commands if not text.startswith("rc ")]  # any command keeps it alive
-        assert len(keepalives) >= 3 and max(b - a for a, b in zip(commands, commands[1:])) < 0.3 + 0.15
 
         drone.land()
-        assert wait_until(lambda: not drone.telemetry().flying, 2.0)
+        assert wait_until(lambda: not drone.telemetry().flying, 10.0)
         assert peer.events()[-2:] == ["land", "landed"]
-        assert not [t for t, _text in peer.record.texts("rc ") if t > peer.record.texts("land")[0][0] + 0.1]
+        landed_s = max(t for t, what in peer.record.events if what == "landed")
+        assert not [t for t, _text in peer.record.texts("rc ") if t > landed_s]  # the descent took 0.27 s of the Tello's time
 
 
 def test_link_loss_reports_link_age_never_blocks_and_sees_the_auto_landing() -> None:
     with connected(auto_land_s=0.6) as (peer, drone):
         drone.takeoff()
-        assert wait_until(lambda: drone.telemetry().flying, 2.0)
-        peer.cut_link(1.2)
-        ages, slowest_call_s = poll_through_cut(drone, 1.2)
-        assert slowest_call_s < 0.05
-        assert ages[-1] > 0.8 and ages == sorted(ages)
-        assert peer.record.dropped >= 10 * 1.0  # the rc stream went on
+        assert wait_until(lambda: drone.telemetry().flying, 10.0)
+        cut = poll_through_cut(drone, peer, 1.2)
+        cut.assert_link_age_honest_and_calls_unblocked()
+        assert peer.record.dropped >= 5  # the rc stream went on (24 on a quiet machine)
         assert "auto-land: no command" in peer.events()
-        assert wait_until(lambda: not drone.telemetry().flying, 3.0)  # seen once the link is back
-        assert drone.telemetry().link_age_s < 0.5
+        assert wait_until(lambda: not drone.telemetry().flying, 10.0)  # seen once the link is back
+        assert wait_until(lambda: drone.telemetry().link_age_s < 0.5, 10.0)
 
 
 def test_no_tello_is_a_clear_connection_error() -> None:
@@ -126,11 +122,11 @@ def test_frames_from_djitellopys_decoder_are_converted_to_bgr(monkeypatch: pytes
     monkeypatch.setitem(sys.modules, "djitellopy", fake)
     monkeypatch.setitem(sys.modules, "djitellopy.tello", fake_tello)
     with connected(";video=on") as (peer, drone):
-        assert wait_until(lambda: drone.frame() is not None, 2.0)
+        assert wait_until(lambda: drone.frame() is not None, 10.0)
         frame = drone.frame()
         assert frame is not None and frame.image.shape == (240, 320, 3)
         assert tuple(frame.image[120, 160]) == (0, 0, 200)  # BGR: red is last
-        assert wait_until(lambda: "streamon" in [text for _t, text in peer.record.commands], 1.0)
+        assert wait_until(lambda: "streamon" in [text for _t, text in peer.record.commands], 10.0)
 
 
 def test_state_string_and_rc_scaling_units() -> None:

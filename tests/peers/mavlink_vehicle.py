@@ -384,6 +384,7 @@ class LoopbackVehicle:
             timeout_s = PX4_OFFBOARD_LOSS_S if self.px4 else ARDUPILOT_SETPOINT_TIMEOUT_S
             if now_s - self.last_setpoint_s > timeout_s:
                 self.control = "hold"
+                self._event("setpoints stopped: holding")
 
     def _target_ned(self, now_s: float) -> tuple[float, float, float, float]:
         """The velocity (NED) and yaw rate the vehicle's controller is after."""
