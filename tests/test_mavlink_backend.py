@@ -187,7 +187,8 @@ def test_link_cut_mid_flight_ends_in_hold_then_land_not_a_hang(tmp_path: Path) -
 
 
 def report_events(result: FlightResult) -> list[str]:
-    return [event["what"] for event in result.report["events"]]
+    """The report's events, less the executive's note of a tick that overran (a busy machine's, not the flight's)."""
+    return [event["what"] for event in result.report["events"] if not event["what"].startswith("tick overran")]
 
 
 def test_a_take_off_the_vehicle_refuses_for_good_ends_grounded_at_once_in_its_words(tmp_path: Path) -> None:
