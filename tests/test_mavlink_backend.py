@@ -6,8 +6,10 @@ in the vehicle holding, then landing, while the executive keeps ticking), and th
 the setpoint watchdog, honest link age, PX4's OFFBOARD order, arming refusals, connection errors.
 
 These run beside other work on shared machines, so they assert order and content, causal bounds (nothing
-arrives before it was sent) and hang bounds, never a rate: the 20 Hz setpoint stream and the takeover
-noticed within a second are measured against ArduPilot itself in tests/test_sitl.py (slow).
+arrives before it was sent) and hang bounds, never a rate. The figures users rely on are measured against
+ArduPilot itself in tests/test_sitl.py (slow): the 20 Hz setpoint stream in
+test_demo_mission_against_a_just_started_arducopter_completes_finds_its_defects_and_streams_clean_setpoints,
+a takeover noticed within a second in test_a_switch_to_land_from_a_second_ground_station_is_noticed_within_a_second_and_reported.
 """
 
 from __future__ import annotations
@@ -182,7 +184,7 @@ def test_link_cut_mid_flight_ends_in_hold_then_land_not_a_hang(tmp_path: Path) -
     # the executive kept ticking, and saw the link age grow and fall back
     ticks = read_jsonl(result.flight_dir / "telemetry.jsonl")
     link_ages = [tick["link_age_s"] for tick in ticks]
-    assert max(link_ages) >= 1.5 and link_ages[-1] < 0.5
+    assert max(link_ages) >= 1.0 and link_ages[-1] < 0.5  # up to land_after_s (what the landing reason says), and back
     assert sum(1 for age in link_ages if age >= 0.5) >= 3  # ticks while the link was stale, not one frozen tick
 
 

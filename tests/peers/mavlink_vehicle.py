@@ -14,7 +14,9 @@ EXTENDED_SYS_STATE, ATTITUDE, LOCAL_POSITION_NED and a downward DISTANCE_SENSOR.
 fast, report no charge (``battery_pct=None``), refuse to arm with a pre-arm message, refuse every stream
 request (``deny_streams``), and cut its link for a while (silent both ways). Like a real
 autopilot it has a ground-station-loss failsafe: no GCS heartbeat for ``gcs_loss_s`` in the air -> hold
-for ``failsafe_hold_s`` -> LAND. Its thread runs at 100 Hz and stops by itself after ``max_life_s``.
+for ``failsafe_hold_s`` -> LAND; and, as both autopilots do, it holds when the setpoints stop in GUIDED /
+OFFBOARD (logged, so a test can say the stream never lapsed). Its thread runs at 100 Hz and stops by
+itself after ``max_life_s``.
 """
 
 from __future__ import annotations
