@@ -7,6 +7,7 @@ Plugins receive only these, never the simulator's ground truth.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -221,9 +222,12 @@ class Reading:
 
 
 def as_reading(answer: "Reading | float | None") -> "Reading | None":
-    """A distance or diameter hook's answer as a Reading (a plain number has no uncertainty); None stays None."""
+    """A distance or diameter hook's answer as a Reading (a plain number has no uncertainty); None stays None.
+    Anything else is a plugin's mistake: a TypeError that names what it returned."""
     if answer is None or isinstance(answer, Reading):
         return answer
+    if isinstance(answer, bool) or not isinstance(answer, numbers.Real):
+        raise TypeError(f"returned {type(answer).__name__}, not a Reading, a number or None")
     return Reading(float(answer))
 
 

@@ -170,7 +170,10 @@ def fit_left(prefix: str, text: str, width: int) -> str:
 
 
 def short_name(node: py_trees.behaviour.Behaviour) -> str:
-    """A node's name without a trailing remark in brackets: "Track up (search on loss)" is "Track up"."""
+    """What the stage row calls a node: a decorator (a stage's isolation) by what it decorates, without a
+    trailing remark in brackets: "Track up (search on loss)" is "Track up"."""
+    while isinstance(node, py_trees.decorators.Decorator):
+        node = node.decorated
     return re.sub(r"\s*\([^()]*\)$", "", node.name) or node.name
 
 

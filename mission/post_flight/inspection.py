@@ -359,14 +359,10 @@ class _Collector:
         if not self.trust.admits(detection, recorded_cm, self.camera.width_px):
             return
         try:
-            answer = self.diameter(frame, detection, recorded_cm)
-        except Exception as exc:  # a plugin's bug must not end the inspection
+            reading = as_reading(self.diameter(frame, detection, recorded_cm))
+        except Exception as exc:  # a plugin's bug (a wrong answer type too) must not end the inspection
             self._plugin_failed("diameter", frame, exc)
             return
-        if isinstance(answer, bool) or not isinstance(answer, (int, float, Reading, type(None))):
-            self._plugin_failed("diameter", frame, TypeError(f"returned {type(answer).__name__}, not a Reading, a number of mm or None"))
-            return
-        reading = as_reading(answer)
         if reading is None:
             return
         x, _y, w, _h = detection.box_px
