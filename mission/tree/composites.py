@@ -115,7 +115,7 @@ class PausingSelector(py_trees.composites.Selector):
 
 class IsolatedStage(py_trees.decorators.Decorator):
     """A stage as the plugin that offers it built it, kept from taking the flight down with it (like
-    perception, ``mission.flight.perception``). Named as the mission file names the stage (``track_up``).
+    perception, ``mission.flight.perception``). It carries its stage's name, so the status view reads as before.
 
     An exception anywhere in the stage's subtree, or a status that is not a py_trees ``Status`` (py_trees
     sets INVALID for it), ends the stage as a failure: the stages fail, the abort branch lands the drone and
@@ -125,7 +125,8 @@ class IsolatedStage(py_trees.decorators.Decorator):
 
     def __init__(self, stage: str, plugin: str, built: py_trees.behaviour.Behaviour | str, on_event: Callable[[str], None]) -> None:
         broken = isinstance(built, str)
-        super().__init__(stage, py_trees.behaviours.Dummy("Not built") if broken else built)
+        name = f"{stage} (could not be built)" if broken else built.name
+        super().__init__(name, py_trees.behaviours.Dummy("Not built") if broken else built)
         self.stage = stage
         self.plugin = plugin
         self.on_event = on_event
