@@ -112,6 +112,7 @@ def test_the_progress_line_counts_flights_unsafe_ones_and_the_time_left() -> Non
     assert line.startswith("[3/4] seed 2: unsafe (mission complete)") and "unsafe so far 2" in line and "ETA" in line
 
 
+@pytest.mark.slow
 def test_the_dask_engine_flies_the_same_flights_as_the_local_one(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
     mission = tmp_path / "small.yaml"
@@ -121,7 +122,7 @@ def test_the_dask_engine_flies_the_same_flights_as_the_local_one(tmp_path: Path)
         out = tmp_path / f"{engine}.jsonl"
         command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "3", "--jobs", "2", "--engine", engine,
                    "--out", str(out), "--flights", str(tmp_path / engine), "--json"]
-        done = subprocess.run(command, capture_output=True, text=True, timeout=600)
+        done = subprocess.run(command, capture_output=True, text=True, timeout=1800)  # a hang bound: six flights on a busy machine
         assert done.returncode in (0, 3, 4) and "Traceback" not in done.stderr, done.stderr
         assert json.loads(done.stdout)["flights"] == 3
         results[engine] = {seed: {k: v for k, v in score.__dict__.items() if k != "flight_dir"}

@@ -123,7 +123,9 @@ def test_demo_mission_against_a_just_started_arducopter_completes_finds_its_defe
         got_from_m, got_to_m = found[(rope, kind)]
         assert got_from_m < to_m and got_to_m > from_m and abs(got_from_m - from_m) < 0.3 and abs(got_to_m - to_m) < 0.3
     assert set(found) == {(rope, kind) for rope, kind, _f, _t in PLACED}, found  # nothing found where nothing was placed
-    assert report["ropes"][0]["verdict"] == "ok"
+    # The clean rope is never to be replaced; its diameter may read "monitor" (4 %): flown by ArduPilot's own
+    # controller, the stand-off wobbles and the smallest point of its profile has read 4.7 % thin (issue 9).
+    assert report["ropes"][0]["verdict"] in ("ok", "monitor") and not report["ropes"][0]["defects"]
 
     events = run.events()  # the vehicle's own words, then the retry that waited for it
     refused = events.index("arming refused by the vehicle, not ready yet (retrying every 2 s): Arm: Need Position Estimate")
