@@ -22,16 +22,8 @@ from mission.sim.campaign import FlightScore, FlightTask
 from mission.sim.campaign_command import CampaignUsageError, Progress, add_arguments, run_campaign
 from mission.sim.campaign_engines import LocalEngine
 from mission.sim.campaign_results import ResultsWriter, mission_digest, read_scores
+from test_campaign import SMALL
 
-SMALL = """\
-mission: small
-building: {rope_length_m: 3}
-ropes: {count: 3}
-stages: [takeoff, acquire_rope, track_up, land, inspect]
-sim:
-  defects:
-    - {rope: 2, kind: rust, from_m: 1.5, to_m: 1.8, severity: 0.8}
-"""
 PM = load_plugins()
 
 
