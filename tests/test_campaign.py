@@ -28,6 +28,7 @@ building: {rope_length_m: 3}
 ropes: {count: 3}
 stages: [takeoff, acquire_rope, track_up, land, inspect]
 sim:
+  randomise_ranges: {rope_count: [2, 4], rope_length_m: [4, 6]}
   defects:
     - {rope: 2, kind: rust, from_m: 1.5, to_m: 1.8, severity: 0.8}
 """
@@ -79,6 +80,15 @@ def test_extreme_missions_still_draw_valid_missions() -> None:
     for seed in range(30):
         mission = load(extreme, f"sim.seed={seed}").mission
         assert mission.ropes.spacing_mm > mission.ropes.nominal_diameter_mm and mission.ropes.count <= 12
+
+
+def test_a_mission_narrows_the_draw_to_its_own_building_and_the_rest_stays_drawn() -> None:
+    narrowed = [load(SMALL, f"sim.seed={seed}", "sim.randomise=true").mission for seed in range(12)]
+    assert all(4 <= m.building.rope_length_m <= 6 and 2 <= m.ropes.count <= 4 for m in narrowed)
+    assert len({SimSettings.of(m).turbulence.gust_m_s2 for m in narrowed}) == 12  # not named, so drawn from its own range
+    wide = SMALL.replace("  randomise_ranges: {rope_count: [2, 4], rope_length_m: [4, 6]}\n", "")
+    lengths = [load(wide, f"sim.seed={seed}", "sim.randomise=true").mission.building.rope_length_m for seed in range(12)]
+    assert min(lengths) >= 10 and max(lengths) > 50
 
 
 def test_the_flown_text_is_the_mission_as_flown() -> None:

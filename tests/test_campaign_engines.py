@@ -114,7 +114,7 @@ def test_the_dask_engine_flies_the_same_flights_as_the_local_one(tmp_path: Path)
         out = tmp_path / f"{engine}.jsonl"
         command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "3", "--jobs", "2", "--engine", engine,
                    "--out", str(out), "--flights", str(tmp_path / engine), "--json"]
-        done = subprocess.run(command, capture_output=True, text=True, timeout=1800)  # a hang bound: six flights on a busy machine
+        done = subprocess.run(command, capture_output=True, text=True, timeout=900)  # a hang bound: six short flights on a busy machine
         assert done.returncode in (0, 3, 4) and "Traceback" not in done.stderr, done.stderr
         assert json.loads(done.stdout)["flights"] == 3
         results[engine] = {seed: {k: v for k, v in score.__dict__.items() if k != "flight_dir"}
@@ -152,7 +152,8 @@ def test_a_stopped_campaign_lands_its_flights_and_leaves_no_process(tmp_path: Pa
     if engine == "dask":
         pytest.importorskip("distributed")
     mission = tmp_path / "small.yaml"
-    mission.write_text(SMALL.replace("rope_length_m: 3", "rope_length_m: 30"))  # long enough to be stopped in the air
+    # long enough to be stopped in the air, in gusts that no finished flight crashes in
+    mission.write_text(SMALL.replace("rope_length_m: [4, 6]", "rope_length_m: [30, 40], gust_m_s2: [0, 0.3]"))
     out, mark = tmp_path / "results.jsonl", uuid.uuid4().hex
     command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "6", "--jobs", "2", "--engine", engine,
                "--out", str(out), "--flights", str(tmp_path / "flights")]

@@ -360,6 +360,23 @@ def test_a_flight_measures_the_lay_it_was_not_told_and_then_ranges_by_it(plugins
     assert max(abs(e) for e in errors) < 1.0  # the last frame ranged by the measured pitch
 
 
+def test_a_second_flight_in_the_same_process_starts_without_the_first_ones_pitch(plugins) -> None:
+    """A campaign worker flies one flight after another: the frames of the next flight (numbered from 0
+    again) range from the prior, not from the pitch the last flight measured, so a seed replays exactly."""
+    mission = Mission.model_validate(make_mission().model_dump(exclude_unset=True) | {"mission": "two flights"})
+
+    def flown() -> tuple[list[float], int]:
+        pipeline = pipeline_of(plugins, mission)
+        distances = []
+        for frame, telemetry, _labels in climb(mission, 30):  # frames of its own, as a camera gives
+            distances += [pipeline.distance_cm(frame, d, telemetry) for d in pipeline.find_ropes(frame, telemetry)]
+        construction = pipeline.rope_construction()
+        return distances, construction.measurements if construction is not None else 0
+
+    first, second = flown(), flown()
+    assert second == first and first[1] > 0
+
+
 def test_readings_carry_an_uncertainty_that_covers_their_error(plugins) -> None:
     mission = make_mission()
     pipeline = pipeline_of(plugins, mission)

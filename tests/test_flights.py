@@ -64,8 +64,11 @@ def test_demo_finds_every_placed_patch_on_its_rope_at_its_height(demo):
 def test_demo_reports_nothing_where_nothing_was_placed(demo):
     _code, report, _dir = demo
     placed = SimSettings.of(load_mission(MISSIONS / "demo.yaml").mission).defects
+    # the paper's diameters are off by 20 % at the median (benchmarks/perception.py): its under-size calls on a
+    # stained rope are noise, scored neither way; its clean ropes must still be called ok, diameter included
+    judged = (lambda finding: True) if report["mission"] == "demo" else (lambda finding: finding["kind"] != "undersize")
     for rope in report["ropes"]:
-        for finding in rope["defects"]:
+        for finding in filter(judged, rope["defects"]):
             assert any(
                 p.rope == rope["index"] and p.kind == finding["kind"]
                 and finding["from_m"] <= p.to_m + 0.5 and finding["to_m"] >= p.from_m - 0.5

@@ -3,6 +3,7 @@ envelope's cut, frames chosen by quality not closeness."""
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from mission.host.pipeline import as_reading, overlap, rope_geometry
@@ -56,6 +57,12 @@ def test_the_weighted_median_follows_the_sure_readings() -> None:
     assert profile.median_mm == 10.0
     assert dict((round(h, 2), mm) for h, mm in profile.points) == {1.1: 9.0, 1.2: 10.0}
     assert (profile.min_mm, round(profile.min_at_m, 2)) == (9.0, 1.1)
+
+
+def test_readings_alike_split_evenly_have_the_mean_of_the_middle_two_as_median_not_the_thinner() -> None:
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    readings = [DiameterReading(1.0, mm, seq, site) for seq, mm in enumerate([10.8, 9.0, 10.6, 9.2])]
+    assert weighted_median_mm(readings) == pytest.approx(float(np.median([10.8, 9.0, 10.6, 9.2])))
 
 
 def test_frames_are_chosen_by_quality_inside_the_envelope_not_by_closeness() -> None:

@@ -248,15 +248,19 @@ def diameter_profile(readings: Sequence[DiameterReading]) -> DiameterProfile:
 def weighted_median_mm(readings: Sequence[DiameterReading]) -> float:
     """The median of diameter readings weighted by their precision (1 / sigma^2): a reading twice as
     uncertain counts a quarter as much. Readings that do not say their uncertainty are given the median of
-    those that do (all alike if none does)."""
+    those that do (all alike if none does). Where the weight splits exactly in half between two readings their
+    mean is the median, as ``numpy.median``'s of an even count: taking the lower one would read every rope thin."""
     sigmas = [s.sigma_mm for s in readings if s.sigma_mm is not None and s.sigma_mm > 0]
     typical = statistics.median(sigmas) if sigmas else 1.0
     ordered = sorted(readings, key=lambda s: s.diameter_mm)
     weights = [1.0 / ((s.sigma_mm if s.sigma_mm is not None and s.sigma_mm > 0 else typical) ** 2) for s in ordered]
     half, running = sum(weights) / 2, 0.0
-    for sample, weight in zip(ordered, weights):
+    tie = 1e-9 * half
+    for i, (sample, weight) in enumerate(zip(ordered, weights)):
         running += weight
-        if running >= half:
+        if abs(running - half) <= tie and i + 1 < len(ordered):
+            return float(sample.diameter_mm + ordered[i + 1].diameter_mm) / 2
+        if running > half:
             return float(sample.diameter_mm)
     return float(ordered[-1].diameter_mm)
 
@@ -396,9 +400,9 @@ class HeightSampler:
     """Picks, per ``step_m`` of height, the recorded frame that saw the ropes best (every frame for 0).
 
     Consecutive frames overlap almost wholly, so running the detectors on each adds time, not
-    evidence. The best view is not the closest (close to the torch the steel clips and the strands wash
-    out): it is the one with the most ropes inside the plugins' envelope of trust (``frame_quality``), the
-    sharpest of those, then the one nearest the middle of the envelope's distances.
+    evidence. The best view is not simply the closest (close to the torch the steel clips and the strands
+    wash out): it is the one with the most ropes inside the plugins' envelope of trust (``frame_quality``),
+    the sharpest of those, then the closest.
     """
 
     def __init__(self, records: Sequence[dict[str, Any]], step_m: float, trust: TrustEnvelope = TrustEnvelope(),
@@ -420,20 +424,14 @@ class HeightSampler:
 
 def frame_quality(record: dict[str, Any], trust: TrustEnvelope, width_px: int) -> tuple[float, float, float]:
     """How good a recorded frame is for measuring its ropes, larger is better: (ropes inside the envelope,
-    minus their edges' mean blur, minus the distance's offset from the envelope's middle, in its widths)."""
+    minus their edges' mean blur, minus the distance in cm: of two equally sharp views the closer one has
+    more pixels across each millimetre of rope)."""
     distance_cm = record.get("distance_cm")
     detections = [detection_from_dict(entry) for entry in record["detections"]]
     inside = [d for d in detections if trust.admits(d, distance_cm, width_px)]
     blurs = [d.edge_blur_px for d in inside if d.edge_blur_px is not None]
     blur = sum(blurs) / len(blurs) if blurs else 0.0
-    if distance_cm is None:
-        offset = math.inf
-    elif trust.distance_cm is not None:
-        low, high = trust.distance_cm
-        offset = abs(distance_cm - (low + high) / 2) / max(high - low, 1e-6)
-    else:
-        offset = float(distance_cm)  # no envelope: the closest view, as before
-    return float(len(inside)), -blur, -offset
+    return float(len(inside)), -blur, -(math.inf if distance_cm is None else float(distance_cm))
 
 
 def mission_camera(mission: Mission) -> CameraIntrinsics:

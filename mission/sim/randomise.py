@@ -40,7 +40,8 @@ RANGES: dict[str, tuple[float, float]] = {
     "torch_fraction": (0.33, 1.0),
     "start_pct": (30.0, 100.0),
 }
-"""What the randomiser draws from, uniformly: the range of shafts the drone must fly (docs/campaign.md)."""
+"""What the randomiser draws from, uniformly: the range of shafts the drone must fly (docs/campaign.md); a
+mission's ``sim.randomise_ranges`` puts ranges of its own in their place."""
 STANDOFF_STAGES = ("acquire_rope", "track_up")
 """Stages whose stand-off is drawn (besides any stage that names a ``standoff_cm``)."""
 FIX_BEYOND_STANDOFF_M = 0.07
@@ -80,10 +81,11 @@ def randomised(mission: Mission, sim: SimSettings) -> Mission:
     """``mission`` in a shaft drawn from its seed (see the module's docstring for what is drawn)."""
     data, sim_data = mission.model_dump(), sim.model_dump(exclude_none=True)
     draws = {aspect: np.random.default_rng([sim.seed, STREAM, index]) for index, aspect in enumerate(ASPECTS)}
-    data["ropes"] = _ropes(mission, draws["ropes"])
-    length_m = _kept(draws["length"].uniform(*RANGES["rope_length_m"]))
+    ranges = sim.randomise_ranges.drawn(RANGES)
+    data["ropes"] = _ropes(mission, ranges, draws["ropes"])
+    length_m = _kept(draws["length"].uniform(*ranges["rope_length_m"]))
     data["building"]["rope_length_m"] = length_m
-    standoff_cm = _kept(draws["standoff"].uniform(*RANGES["standoff_cm"]), 1)
+    standoff_cm = _kept(draws["standoff"].uniform(*ranges["standoff_cm"]), 1)
     data["stages"] = [_with_standoff(stage, standoff_cm) for stage in data["stages"]]
     cage = data["safety"]["cage"]
     cage["fix_within_m"] = _kept(max(cage["fix_within_m"], standoff_cm / 100 + FIX_BEYOND_STANDOFF_M))
@@ -92,12 +94,13 @@ def randomised(mission: Mission, sim: SimSettings) -> Mission:
     sim_data.pop("start_distance_m", None)
     sim_data.pop("start_offset_m", None)
     data["building"]["shaft"] = _shaft(mission, data["ropes"], takeoff_m, draws["shaft"])
-    sim_data["turbulence"] = {key: _kept(draws["turbulence"].uniform(*RANGES[key])) for key in ("gust_m_s2", "correlation_s")}
-    sim_data["lighting"]["torch_power"] = _kept(sim.lighting.torch_power * draws["lighting"].uniform(*RANGES["torch_fraction"]))
-    data["drone"]["battery"]["start_pct"] = _kept(draws["battery"].uniform(*RANGES["start_pct"]), 1)
+    sim_data["turbulence"] = {key: _kept(draws["turbulence"].uniform(*ranges[key])) for key in ("gust_m_s2", "correlation_s")}
+    sim_data["lighting"]["torch_power"] = _kept(sim.lighting.torch_power * draws["lighting"].uniform(*ranges["torch_fraction"]))
+    data["drone"]["battery"]["start_pct"] = _kept(draws["battery"].uniform(*ranges["start_pct"]), 1)
     sim_data["faults"] = sim_data["faults"] + _faults(_flight_s(mission, length_m), draws["faults"])
     sim_data["defects"] = _defects(sim, data["ropes"]["count"], length_m, draws["defects"])
-    sim_data["randomise"] = False
+    sim_data["randomise"] = False  # what is flown is the drawn shaft, not the ranges it came from
+    sim_data.pop("randomise_ranges", None)
     data["sim"] = sim_data
     return Mission.model_validate(data)
 
@@ -107,18 +110,18 @@ def _kept(value: float, places: int = 3) -> float:
     return round(float(value), places)
 
 
-def _ropes(mission: Mission, rng: np.random.Generator) -> dict[str, Any]:
-    """Count, diameter and spacing from ``RANGES``; the lay keeps the mission's length in diameters."""
+def _ropes(mission: Mission, ranges: dict[str, tuple[float, float]], rng: np.random.Generator) -> dict[str, Any]:
+    """Count, diameter and spacing from ``ranges``; the lay keeps the mission's length in diameters."""
     ropes = mission.ropes
-    low, high = RANGES["rope_count"]
-    diameter_mm = _kept(rng.uniform(*RANGES["diameter_mm"]), 2)
+    low, high = ranges["rope_count"]
+    diameter_mm = _kept(rng.uniform(*ranges["diameter_mm"]), 2)
     lay_diameters = ropes.lay_length_mm / ropes.nominal_diameter_mm
     return {
         **ropes.model_dump(),
         "count": int(rng.integers(int(low), int(high) + 1)),
         "nominal_diameter_mm": diameter_mm,
         "reference_diameter_mm": None,
-        "spacing_mm": _kept(diameter_mm * rng.uniform(*RANGES["spacing_diameters"]), 1),
+        "spacing_mm": _kept(diameter_mm * rng.uniform(*ranges["spacing_diameters"]), 1),
         "lay_length_mm": _kept(diameter_mm * lay_diameters, 1),
     }
 

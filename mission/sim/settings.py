@@ -7,7 +7,7 @@ the simulator's turbulence, lighting, camera, faults and placed defects are the 
 from __future__ import annotations
 
 import math
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import Field, ValidationInfo, field_validator, model_validator
 
@@ -144,6 +144,38 @@ class PlacedDefect(Strict):
         return height_m
 
 
+def _span(kind: type, low: float, high: float) -> Any:
+    """The type of a ``[low, high]`` range whose ends lie within ``low`` and ``high``."""
+    end = Annotated[kind, Field(ge=low, le=high)]
+    return tuple[end, end] | None
+
+
+class RandomiseRanges(Strict):
+    """Ranges for ``sim.randomise`` to draw from instead of its own (``mission.sim.randomise.RANGES``), each
+    ``[low, high]``: a campaign over the shafts of one building (``rope_length_m: [26, 30]``) or one lift's ropes."""
+
+    rope_count: _span(int, 1, 12) = None
+    diameter_mm: _span(float, 4, 40) = None
+    spacing_diameters: _span(float, 1.5, 20) = None
+    rope_length_m: _span(float, 1, 500) = None
+    standoff_cm: _span(float, 10, 60) = None
+    gust_m_s2: _span(float, 0, 5) = None
+    correlation_s: _span(float, 0.1, 60) = None
+    torch_fraction: _span(float, 0.05, 1) = None
+    start_pct: _span(float, 1, 100) = None
+
+    @model_validator(mode="after")
+    def _low_before_high(self) -> "RandomiseRanges":
+        for name, span in self:
+            if span is not None and span[0] > span[1]:
+                raise ValueError(f"{name}: [low, high] with low <= high, got [{span[0]:g}, {span[1]:g}]")
+        return self
+
+    def drawn(self, defaults: dict[str, tuple[float, float]]) -> dict[str, tuple[float, float]]:
+        """``defaults`` with the ranges named here in their place."""
+        return defaults | {name: span for name, span in self if span is not None}
+
+
 class SimSettings(Strict):
     """The mission's ``sim`` section: the simulated shaft. Ignored by real drones.
 
@@ -154,6 +186,9 @@ class SimSettings(Strict):
     seed: int = Field(0, ge=0)
     randomise: bool = Field(
         False, description="Draw the shaft, ropes, turbulence, starting charge and faults from the seed (docs/campaign.md)"
+    )
+    randomise_ranges: RandomiseRanges = Field(
+        RandomiseRanges(), description="What sim.randomise draws from where it is not its own range (docs/campaign.md)"
     )
     turbulence: Turbulence = Turbulence()
     lighting: Lighting = Lighting()

@@ -59,7 +59,7 @@ def frame_analysis(frame: Frame, settings: Settings, telemetry: Telemetry | None
         bands = tuple(find_rope_bands(frame, gray, settings))
         ranges = rope_ranges(bands, None, settings, frame.intrinsics, known_pitch(settings))
     else:
-        memory = flight_memory(settings, frame.intrinsics)
+        memory = flight_memory(settings, frame)
         slope = math.tan(telemetry.roll_rad)
         found, carried = memory.bands(frame, gray, slope, lambda: find_rope_bands(frame, gray, settings, slope))
         bands = tuple(found)

@@ -100,6 +100,10 @@ class FlightMemory:
         self._timed, self._predicted = None, [None] * len(found)
         return found, [None] * len(found)
 
+    def started_before(self, frame: Frame) -> bool:
+        """Whether ``frame`` comes from a later flight: its sequence number does not follow this memory's."""
+        return self._seq is not None and frame.seq <= self._seq
+
     def ranged(self, ranges: list[RopeRange | None]) -> list[RopeRange | None]:
         """The ranges of the frame last given by ``bands``, made final: the rope whose strands were timed has
         its new range fused with what its last one predicted; every fresh range anchors its rope's next ones."""
@@ -127,11 +131,12 @@ class FlightMemory:
 _MEMORIES: "OrderedDict[tuple[Settings, CameraIntrinsics], FlightMemory]" = OrderedDict()
 
 
-def flight_memory(settings: Settings, camera: CameraIntrinsics) -> FlightMemory:
-    """The memory of the flight whose frames come with these settings and camera (the last few are kept)."""
-    key = (settings, camera)
+def flight_memory(settings: Settings, frame: Frame) -> FlightMemory:
+    """The memory of the flight whose frames come with these settings and camera (the last few are kept). A
+    frame numbered at or before the last one starts a new flight, so no flight inherits another's pitch."""
+    key = (settings, frame.intrinsics)
     memory = _MEMORIES.get(key)
-    if memory is None:
+    if memory is None or memory.started_before(frame):
         memory = _MEMORIES[key] = FlightMemory(settings)
         while len(_MEMORIES) > FLIGHTS_KEPT:
             _MEMORIES.popitem(last=False)
