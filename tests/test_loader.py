@@ -251,7 +251,7 @@ def test_several_problems_are_all_reported_sorted_by_line() -> None:
         "m.yaml:3:18: building.rope_length_m: must be a number (got 'lots')",
         "m.yaml:5:16: ropes.count: must be less than or equal to 12 (got 40)",
         "m.yaml:8:22: drone.flight_budget_min: must be greater than 0 (got -5)",
-        "m.yaml:18:3: unknown key 'sed' in sim (did you mean 'seed'?); known: seed, randomise, turbulence, lighting, "
+        "m.yaml:18:3: unknown key 'sed' in sim (did you mean 'seed'?); known: seed, randomise, randomise_ranges, turbulence, lighting, "
         "camera_noise, jpeg_quality, faults, defects, start_distance_m, start_offset_m",
     ]
 
