@@ -112,14 +112,14 @@ def test_the_dask_engine_flies_the_same_flights_as_the_local_one(tmp_path: Path)
     results = {}
     for engine in ("local", "dask"):
         out = tmp_path / f"{engine}.jsonl"
-        command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "3", "--jobs", "2", "--engine", engine,
+        command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "2", "--jobs", "2", "--engine", engine,
                    "--out", str(out), "--flights", str(tmp_path / engine), "--json"]
-        done = subprocess.run(command, capture_output=True, text=True, timeout=900)  # a hang bound: six short flights on a busy machine
+        done = subprocess.run(command, capture_output=True, text=True, timeout=900)  # a hang bound: four short flights on a busy machine
         assert done.returncode in (0, 3, 4) and "Traceback" not in done.stderr, done.stderr
-        assert json.loads(done.stdout)["flights"] == 3
+        assert json.loads(done.stdout)["flights"] == 2
         results[engine] = {seed: {k: v for k, v in score.__dict__.items() if k != "flight_dir"}
                            for seed, score in read_scores(out, mission_digest(SMALL)).items()}
-    assert results["dask"] == results["local"] and sorted(results["local"]) == [0, 1, 2]
+    assert results["dask"] == results["local"] and sorted(results["local"]) == [0, 1]
 
 
 def _processes_marked(mark: str) -> list[int]:

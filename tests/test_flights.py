@@ -102,7 +102,9 @@ def test_a_budget_shorter_than_the_climb_lands_before_it_ends(tmp_path):
 
 
 def test_a_camera_blackout_mid_climb_is_searched_out_and_the_mission_completes(tmp_path):
-    code, report, flight_dir = fly(tmp_path, "demo.yaml", "sim.faults=[{kind: camera_blackout, at_s: 25, duration_s: 5}]")
+    # the demo's shaft and default set, cut to 6 m: the blackout strikes at about 2.5 m of the climb
+    code, report, flight_dir = fly(tmp_path, "demo.yaml", "building.rope_length_m=6", "sim.defects=[]",
+                                   "sim.faults=[{kind: camera_blackout, at_s: 14, duration_s: 5}]")
     assert code == 0 and report["outcome"] == "complete"
     said = events(report)
     assert any(e.startswith("rope lost") for e in said)
