@@ -7,6 +7,17 @@ import os
 import pytest
 
 
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    """Modules of tests on the wall clock (``wall_clock``: a real autopilot) first, then modules with whole flights
+    (``slow``), then the rest, each module kept whole: the long tests start while there are short ones left to
+    fill the other workers, instead of ending the run alone."""
+    rank: dict[object, int] = {}
+    for item in items:
+        own = 0 if item.get_closest_marker("wall_clock") else 1 if item.get_closest_marker("slow") else 2
+        rank[item.module] = min(rank.get(item.module, 2), own)
+    items.sort(key=lambda item: rank[item.module])
+
+
 def pytest_xdist_auto_num_workers(config: pytest.Config) -> int:
     """``pytest -n auto``: one worker more than the cores. The flights against ArduPilot's SITL run on the wall
     clock and the campaign and signal tests wait on child processes, so a worker per core leaves a core idle

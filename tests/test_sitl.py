@@ -31,6 +31,7 @@ ROOT = Path(__file__).resolve().parent.parent
 BINARY = sitl_binary()
 pytestmark = [
     pytest.mark.slow,
+    pytest.mark.wall_clock,
     pytest.mark.skipif(
         BINARY is None or not BINARY.is_file(),
         reason=f"{SITL_ENV} is not set to an arducopter SITL binary (e.g. {SITL_ENV}=../shared/sitl/arducopter)",
