@@ -159,3 +159,21 @@ def test_the_search_starts_where_the_rope_was_last_seen_not_where_it_was_seen_mo
     h.ticks(0.5, flying(4.0), rope=False)
     _name, _forward, right, _down, *_ = h.last("set_velocity")
     assert right > 0.05  # on its way to the stand-off point in front of the last sighting
+
+
+def test_after_a_long_blind_spell_the_search_rings_reach_as_far_as_the_pose_may_have_drifted_inside_the_cage():
+    """Issue 10's partial view: an 8 s blackout with an unseen sideways velocity bias left the drone 0.3 to 0.6 m
+    from where its estimate said, and the search's 5 to 15 cm rings never brought a rope into view (2 of 6 seeds
+    flew into the wall). The rings are spaced by the estimate's uncertainty, each kept inside the cage by it."""
+    h = Harness()
+    h.climb_to_tracking()
+    for _ in range(45):
+        h.tick(flying(4.0), rope=False)
+    search = h.node("Search by rope map (Track up)")
+    assert search.status == Status.RUNNING
+    sure_rings = [np.linalg.norm(search._waypoint_m(w) - search._centre_m) for w in search._waypoints[1:16]]
+    assert max(sure_rings) == pytest.approx(3 * search.SWEEP_STEP_M * np.sqrt(2), abs=1e-6)  # sure: the fine rings
+    h.ctx.pose.covariance[:2, :2] = np.diag([0.25**2, 0.25**2])  # what 15 s blind with the bias unseen leaves
+    wide = [search._waypoint_m(w) for w in search._waypoints[1:16]]
+    assert max(np.linalg.norm(w - search._centre_m) for w in wide) >= 0.45
+    assert all(h.ctx.cage.nearest_bound(w)[1] >= min(0.25, 0.8 * h.ctx.cage.deepest_inset_m()) - 1e-9 for w in wide)

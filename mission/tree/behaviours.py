@@ -318,13 +318,17 @@ class SearchRope(HoldStandoff):
     then try where it was seen most (the paper's rope map).
 
     Both places are on the pose estimate, the one the cage checks, so the drift of a blind spell, which the
-    estimate carries as the learned velocity bias, does not move the search. Each waypoint is held for
-    ``WAYPOINT_HOLD_S`` to look. Succeeds once the rope has been in sight for ``confirm_s``; fails after
-    ``timeout_s``.
+    estimate carries as the learned velocity bias, does not move the search. What the bias does unseen
+    shows as the estimate's uncertainty: the rings are spaced by it (``RING_SIGMAS`` of the position's
+    standard deviation across the rings, ``SWEEP_STEP_M`` at least), so after a long blackout they reach
+    where the drone may have drifted to, each waypoint kept inside the cage by as much. Each waypoint is
+    held for ``WAYPOINT_HOLD_S`` to look. Succeeds once the rope has been in sight for ``confirm_s``; fails
+    after ``timeout_s``.
     """
 
     SWEEP_STEP_M = 0.05
     RINGS = 3
+    RING_SIGMAS = 2.0
     WAYPOINT_HOLD_S = 1.0
     AT_WAYPOINT_M = 0.02
 
@@ -335,7 +339,8 @@ class SearchRope(HoldStandoff):
         self._start_s = 0.0
         self._seen_since_s: float | None = None
         self._arrived_s: float | None = None
-        self._waypoints: list[np.ndarray] = []
+        self._centre_m = np.zeros(2)
+        self._waypoints: list[tuple[float, float] | np.ndarray] = []
 
     def initialise(self) -> None:
         super().initialise()
@@ -345,20 +350,31 @@ class SearchRope(HoldStandoff):
         self._waypoints = self._plan_waypoints_m()
         self.ctx.event(f"searching for the rope ({len(self._waypoints)} waypoints around where it was last seen)")
 
-    def _plan_waypoints_m(self) -> list[np.ndarray]:
+    def _plan_waypoints_m(self) -> list[tuple[float, float] | np.ndarray]:
         """The stand-off point in front of where the rope was last seen, rings around it (sideways and back,
-        never closer to the ropes), then the stand-off point of the rope map's most seen cell."""
-        rope_map, yaw = self.ctx.rope_map, self.ctx.pose.yaw_rad
-        centre = self.standoff_point_m(rope_map.last_seen_xy_m)
-        waypoints = [centre]
+        never closer to the ropes; as (back, right) in ring steps, placed when flown to), then the stand-off
+        point of the rope map's most seen cell."""
+        rope_map = self.ctx.rope_map
+        self._centre_m = self.standoff_point_m(rope_map.last_seen_xy_m)
+        waypoints: list[tuple[float, float] | np.ndarray] = [(0.0, 0.0)]
         for ring in range(1, self.RINGS + 1):
-            step = ring * self.SWEEP_STEP_M
-            for back, right in ((0, -1), (0, 1), (1, 0), (1, -1), (1, 1)):
-                waypoints.append(centre + body_to_frame(yaw, -back * step, right * step))
+            waypoints += [(ring * back, ring * right) for back, right in ((0, -1), (0, 1), (1, 0), (1, -1), (1, 1))]
         most_seen = rope_map.most_likely_rope_m()
         if most_seen is not None:
             waypoints.append(self.standoff_point_m(most_seen))
         return waypoints
+
+    def _waypoint_m(self, waypoint: tuple[float, float] | np.ndarray) -> np.ndarray:
+        """Where a waypoint is now: a ring's (back, right) steps from the centre, spaced by the pose's
+        uncertainty, inside the cage by that uncertainty too (as far as the cage allows)."""
+        if isinstance(waypoint, np.ndarray):
+            return waypoint
+        sigma_m = self.ctx.pose.position_sigma_m()
+        step_m = max(self.SWEEP_STEP_M, self.RING_SIGMAS * sigma_m / self.RINGS)
+        back, right = waypoint
+        target_m = self._centre_m + body_to_frame(self.ctx.pose.yaw_rad, -back * step_m, right * step_m)
+        inset_m = min(sigma_m, 0.8 * self.ctx.cage.deepest_inset_m())
+        return self.cage_now().nearest_point_inside_m(target_m, inset_m) if back or right else target_m
 
     def update(self) -> Status:
         now = self.ctx.clock.now()
@@ -383,12 +399,12 @@ class SearchRope(HoldStandoff):
     def _fly_to_next_waypoint(self, now_s: float) -> None:
         """To the current waypoint; once there, look for ``WAYPOINT_HOLD_S``, then on to the next."""
         here = self.ctx.pose.xy_m
-        if len(self._waypoints) > 1 and np.linalg.norm(self._waypoints[0] - here) < self.AT_WAYPOINT_M:
+        if len(self._waypoints) > 1 and np.linalg.norm(self._waypoint_m(self._waypoints[0]) - here) < self.AT_WAYPOINT_M:
             self._arrived_s = now_s if self._arrived_s is None else self._arrived_s
             if now_s - self._arrived_s >= self.WAYPOINT_HOLD_S:
                 self._waypoints.pop(0)
                 self._arrived_s = None
-        target = self._waypoints[0]
+        target = self._waypoint_m(self._waypoints[0])
         self.fly_towards_m(target, limit_m_s=0.2)
         self.feedback_message = f"to waypoint {np.linalg.norm(target - here) * 100:.0f} cm away, {len(self._waypoints)} left"
 
