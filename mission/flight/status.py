@@ -199,7 +199,8 @@ def compact_rows(root: py_trees.behaviour.Behaviour, line: TelemetryLine | str, 
         action = next((child for child in guard.children[1:] if child.status != Status.INVALID), guard.children[-1])
         rows.append(fit(f"! FAILSAFE {guard.name}: {node_text(action)}", width))
     if all_guards and not fired:
-        rows.append(fit(f"  {QUIET} failsafes quiet: {', '.join(guard.name for guard in all_guards)}", width))
+        # "; " between them: a failsafe's own name may hold a comma ("Taken over, down")
+        rows.append(fit(f"  {QUIET} failsafes quiet: {'; '.join(guard.name for guard in all_guards)}", width))
     rows.append(fitted_line(line, width))
     return rows[:COMPACT_MAX_ROWS]
 
