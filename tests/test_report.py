@@ -117,3 +117,13 @@ def test_no_temporary_files_are_left_behind(tmp_path: Path) -> None:
     write_report(tmp_path, mission(), SUMMARY, inspection(), [])
     leftovers = [p.name for p in tmp_path.rglob("*") if p.name.endswith(".tmp")]
     assert leftovers == [] and (tmp_path / "report.json").is_file() and (tmp_path / "report.html").is_file()
+
+
+def test_a_rope_measured_too_sparsely_for_a_profile_is_reported_not_crashed_on(tmp_path: Path) -> None:
+    """A 40 cm stand-off gave each rope a median diameter but never three readings at one height, so no
+    smallest point: the HTML said 'smallest None' with a TypeError and the report was half-written."""
+    sparse = inspection()
+    sparse.ropes[1] = RopeInspection(1, RopeVerdict(NOT_INSPECTED, [(2.0, 10.0)]), coverage([(0.0, 2.0)]), DiameterProfile(11.8), [])
+    report = write_report(tmp_path, mission(), SUMMARY, sparse, [])
+    assert report["ropes"][1]["diameter_mm"]["median"] == 11.8 and report["ropes"][1]["diameter_mm"]["min"] is None
+    assert "median 11.80 mm; too few readings at any one height" in (tmp_path / "report.html").read_text()

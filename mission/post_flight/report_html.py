@@ -279,6 +279,8 @@ def diameter_text(rope: dict[str, Any]) -> str:
     diameter = rope["diameter_mm"]
     if diameter.get("median") is None:
         return "Diameter: not measured."
+    if diameter.get("min") is None:
+        return f'Diameter: median {diameter["median"]:.2f} mm; too few readings at any one height to judge its smallest.'
     loss = diameter.get("loss_pct")
     loss_text = f" ({loss:.1f} % below the reference)" if isinstance(loss, (int, float)) else ""
     return (f'Diameter: median {diameter["median"]:.2f} mm; smallest {diameter["min"]:.2f} mm{loss_text} '
