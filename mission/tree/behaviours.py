@@ -399,12 +399,13 @@ class SearchRope(HoldStandoff):
     def _fly_to_next_waypoint(self, now_s: float) -> None:
         """To the current waypoint; once there, look for ``WAYPOINT_HOLD_S``, then on to the next."""
         here = self.ctx.pose.xy_m
-        if len(self._waypoints) > 1 and np.linalg.norm(self._waypoint_m(self._waypoints[0]) - here) < self.AT_WAYPOINT_M:
+        target = self._waypoint_m(self._waypoints[0])
+        if len(self._waypoints) > 1 and np.linalg.norm(target - here) < self.AT_WAYPOINT_M:
             self._arrived_s = now_s if self._arrived_s is None else self._arrived_s
             if now_s - self._arrived_s >= self.WAYPOINT_HOLD_S:
                 self._waypoints.pop(0)
                 self._arrived_s = None
-        target = self._waypoint_m(self._waypoints[0])
+                target = self._waypoint_m(self._waypoints[0])
         self.fly_towards_m(target, limit_m_s=0.2)
         self.feedback_message = f"to waypoint {np.linalg.norm(target - here) * 100:.0f} cm away, {len(self._waypoints)} left"
 
