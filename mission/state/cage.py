@@ -62,6 +62,11 @@ class CageBox:
         """How far inside every bound a point can be: half the cage's smaller side."""
         return min(self.x_max_m - self.x_min_m, self.y_max_m - self.y_min_m) / 2
 
+    def inset_within_m(self, wanted_m: float) -> float:
+        """``wanted_m``, or less in a cage too small for a point that far inside every bound: at most four fifths
+        of ``deepest_inset_m``, so some room to move is left."""
+        return min(wanted_m, 0.8 * self.deepest_inset_m())
+
     def nearest_point_inside_m(self, xy_m: np.ndarray, inset_m: float) -> np.ndarray:
         """The point nearest ``xy_m`` that lies at least ``inset_m`` inside every bound."""
         x_low, x_high = self.x_min_m + inset_m, self.x_max_m - inset_m

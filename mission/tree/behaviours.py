@@ -373,7 +373,7 @@ class SearchRope(HoldStandoff):
         step_m = max(self.SWEEP_STEP_M, self.RING_SIGMAS * sigma_m / self.RINGS)
         back, right = waypoint
         target_m = self._centre_m + body_to_frame(self.ctx.pose.yaw_rad, -back * step_m, right * step_m)
-        inset_m = min(sigma_m, 0.8 * self.ctx.cage.deepest_inset_m())
+        inset_m = self.ctx.cage.inset_within_m(sigma_m)
         return self.cage_now().nearest_point_inside_m(target_m, inset_m) if back or right else target_m
 
     def update(self) -> Status:

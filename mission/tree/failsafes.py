@@ -252,7 +252,7 @@ class OutsideCage(Holding):
 def release_inset_m(ctx: FlightContext) -> float:
     """How far back inside the cage the drone must be for the mission to resume: the hysteresis, or less in a
     cage too small to be that far inside every bound."""
-    return min(ctx.mission.safety.cage.hysteresis_m, 0.8 * ctx.cage.deepest_inset_m())
+    return ctx.cage.inset_within_m(ctx.mission.safety.cage.hysteresis_m)
 
 
 class Crashed(FlightBehaviour):
