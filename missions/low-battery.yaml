@@ -6,7 +6,7 @@ building:
 ropes: {count: 4, nominal_diameter_mm: 10, spacing_mm: 45}
 drone:
   backend: sim
-  battery: {start_pct: 20, reserve_pct: 10, critical_pct: 8}
+  battery: {start_pct: 14, reserve_pct: 10, critical_pct: 8}
 stages:
   - takeoff
   - acquire_rope
