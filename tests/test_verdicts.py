@@ -67,7 +67,8 @@ def test_diameter_is_judged_against_the_reference_with_the_rule_named():
     assert diameter_reason(9.9, 6.5, 10, 10, 3, 6).verdict == OK
     reason = diameter_reason(8.77, 3.2, 10, 10, 3, 6)
     assert reason.verdict == REPLACE and "8.77 mm" in reason.text and "12.3 %" in reason.text and "EN 12385-5" in reason.text
-    assert diameter_reason(None, None, 10, 10, 3, 6).verdict == OK
+    unmeasured = diameter_reason(None, None, 10, 10, 3, 6)  # seen, never measured: not signed off as ok
+    assert unmeasured.verdict == MONITOR and "not measured" in unmeasured.text
 
 
 def test_extent_rules_monitor_a_light_patch_and_replace_a_heavy_long_one():

@@ -6,7 +6,7 @@ seen (nobody can call unseen rope ok), else ``monitor`` when any criterion asks 
 - Diameter: the smallest value of the diameter profile (a median over a short stretch, never one frame's
   reading) against the reference diameter (the nominal unless the mission gives one measured at installation):
   discard at ``inspection.undersize_pct`` below it (6 %, EN 12385-5 / ISO 4344 practice for lifts), monitor
-  from ``inspection.monitor_pct``.
+  from ``inspection.monitor_pct``; monitor too when the diameter was not measured at all.
 - Broken wires: the visible broken wires counted over any 6 d and any 30 d of rope (d the nominal diameter)
   against ISO 4309's numbers for the rope's construction (its rope category, from the load-bearing wires in the
   outer strands), or the mission's own numbers; any broken wire asks to monitor.
@@ -206,9 +206,11 @@ class RopeVerdict:
 def diameter_reason(
     min_mm: float | None, at_m: float | None, nominal_mm: float, reference_mm: float, monitor_pct: float, replace_pct: float
 ) -> Reason:
-    """The diameter criterion on a profile's smallest value (None: the diameter was not measured)."""
+    """The diameter criterion on a profile's smallest value. None (no stretch of the rope had readings enough
+    inside the plugins' envelope of trust) asks to monitor: nobody can sign off a diameter nobody measured."""
     if min_mm is None:
-        return Reason(OK, "diameter", "diameter not measured")
+        return Reason(MONITOR, "diameter", f"diameter not measured (no stretch read inside the plugins' envelope of trust); "
+                                           f"measure it by hand against the {reference_mm:g} mm reference")
     loss_pct = 100 * (1 - min_mm / reference_mm)
     basis = f"nominal {nominal_mm:g} mm" if reference_mm == nominal_mm else f"reference {reference_mm:g} mm (nominal {nominal_mm:g} mm)"
     text = (f"smallest diameter {min_mm:.2f} mm at {at_m:.2f} m, {loss_pct:.1f} % below the {basis}; "
