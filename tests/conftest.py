@@ -10,11 +10,14 @@ import pytest
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     """Modules of tests on the wall clock (``wall_clock``: a real autopilot) first, then modules with whole flights
     (``slow``), then the rest, each module kept whole: the long tests start while there are short ones left to
-    fill the other workers, instead of ending the run alone."""
+    fill the other workers, instead of ending the run alone. The wall-clock tests are one group (``--dist
+    loadgroup``), run in turn by one worker: they mostly wait, and two of them at once would leave a core idle."""
     rank: dict[object, int] = {}
     for item in items:
         own = 0 if item.get_closest_marker("wall_clock") else 1 if item.get_closest_marker("slow") else 2
         rank[item.module] = min(rank.get(item.module, 2), own)
+        if own == 0:
+            item.add_marker(pytest.mark.xdist_group("wall_clock"))
     items.sort(key=lambda item: rank[item.module])
 
 
