@@ -44,19 +44,30 @@ def test_two_plugins_envelopes_overlap_to_the_tighter_bounds() -> None:
     assert overlap(None, None) == TrustEnvelope()
 
 
-def test_the_weighted_median_follows_the_sure_readings() -> None:
-    """Three unsure readings at 9 mm and one sure one at 10 mm: the sure one's weight (1/0.1^2) outweighs the
-    three (3/0.5^2); without sigmas every reading counts alike. The profile's points are weighted medians too:
-    around 1.1 m only unsure readings (9 mm), around 1.2 m the sure one joins them (10 mm)."""
+def test_the_weighted_median_follows_the_sure_readings_where_they_agree() -> None:
+    """Three unsure readings (sigma 0.5) and a sure one at 10 mm (0.1), all within their sigmas of each other: the
+    sure one's weight (1/0.1^2) outweighs the three; without sigmas every reading counts alike. The profile's
+    points are weighted medians too: around 1.1 m only unsure readings, around 1.2 m the sure one joins them."""
     site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
     readings = [DiameterReading(h, mm, seq, site, sigma) for seq, (h, mm, sigma) in
-                enumerate([(1.0, 9.0, 0.5), (1.1, 9.0, 0.5), (1.2, 9.0, 0.5), (1.3, 10.0, 0.1)])]
+                enumerate([(1.0, 9.0, 0.5), (1.1, 9.4, 0.5), (1.2, 9.8, 0.5), (1.3, 10.0, 0.1)])]
     assert weighted_median_mm(readings) == 10.0
-    assert weighted_median_mm([DiameterReading(r.height_m, r.diameter_mm, r.seq, site) for r in readings]) == 9.0
+    assert weighted_median_mm([DiameterReading(r.height_m, r.diameter_mm, r.seq, site) for r in readings]) == pytest.approx(9.6)
     profile = diameter_profile(readings)
     assert profile.median_mm == 10.0
-    assert dict((round(h, 2), mm) for h, mm in profile.points) == {1.1: 9.0, 1.2: 10.0}
-    assert (profile.min_mm, round(profile.min_at_m, 2)) == (9.0, 1.1)
+    assert dict((round(h, 2), mm) for h, mm in profile.points) == {1.1: 9.4, 1.2: 10.0}
+    assert (profile.min_mm, round(profile.min_at_m, 2)) == (9.4, 1.1)
+
+
+def test_one_overconfident_reading_does_not_outvote_readings_that_agree() -> None:
+    """A lone thin reading that claims a fifth of the others' sigma (a range locked onto the wrong strand pitch in a
+    gust, seen in the gusts-30m shaft: 6.7 mm among 7.8-8.5 mm) disagrees with them far beyond what any of their
+    sigmas allow: the weights even out and the median stays with the three that agree."""
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    readings = [DiameterReading(1.0 + i / 20, mm, i, site, sigma)
+                for i, (mm, sigma) in enumerate([(10.0, 0.5), (10.1, 0.5), (9.9, 0.5), (8.4, 0.1)])]
+    assert weighted_median_mm(readings) == 9.9
+    assert diameter_profile(readings).min_mm == 9.9
 
 
 def test_readings_alike_split_evenly_have_the_mean_of_the_middle_two_as_median_not_the_thinner() -> None:

@@ -246,14 +246,19 @@ def diameter_profile(readings: Sequence[DiameterReading]) -> DiameterProfile:
 
 
 def weighted_median_mm(readings: Sequence[DiameterReading]) -> float:
-    """The median of diameter readings weighted by their precision (1 / sigma^2): a reading twice as
-    uncertain counts a quarter as much. Readings that do not say their uncertainty are given the median of
-    those that do (all alike if none does). Where the weight splits exactly in half between two readings their
-    mean is the median, as ``numpy.median``'s of an even count: taking the lower one would read every rope thin."""
-    sigmas = [s.sigma_mm for s in readings if s.sigma_mm is not None and s.sigma_mm > 0]
-    typical = statistics.median(sigmas) if sigmas else 1.0
+    """The median of diameter readings weighted by their precision, 1 / (sigma^2 + tau^2): a reading twice as
+    uncertain counts about a quarter as much. Readings that do not say their uncertainty are given the median of
+    those that do (all alike if none does). ``tau^2`` is the spread the readings show beyond what their sigmas
+    allow (``excess_variance``): where they disagree more than they say they could, the weights even out, so one
+    overconfident frame (a range locked onto the wrong strand pitch in a gust) never outvotes the others. Where
+    the weight splits exactly in half between two readings their mean is the median, as ``numpy.median``'s of an
+    even count: taking the lower one would read every rope thin."""
+    stated = [s.sigma_mm for s in readings if s.sigma_mm is not None and s.sigma_mm > 0]
+    typical = statistics.median(stated) if stated else 1.0
     ordered = sorted(readings, key=lambda s: s.diameter_mm)
-    weights = [1.0 / ((s.sigma_mm if s.sigma_mm is not None and s.sigma_mm > 0 else typical) ** 2) for s in ordered]
+    variances = [(s.sigma_mm if s.sigma_mm is not None and s.sigma_mm > 0 else typical) ** 2 for s in ordered]
+    tau2 = excess_variance([s.diameter_mm for s in ordered], variances)
+    weights = [1.0 / (variance + tau2) for variance in variances]
     half, running = sum(weights) / 2, 0.0
     tie = 1e-9 * half
     for i, (sample, weight) in enumerate(zip(ordered, weights)):
@@ -263,6 +268,19 @@ def weighted_median_mm(readings: Sequence[DiameterReading]) -> float:
         if running > half:
             return float(sample.diameter_mm)
     return float(ordered[-1].diameter_mm)
+
+
+def excess_variance(values: Sequence[float], variances: Sequence[float]) -> float:
+    """The variance between readings beyond their own (DerSimonian and Laird's random-effects estimate): 0 when
+    they agree within their sigmas, more the more they disagree."""
+    if len(values) < 2:
+        return 0.0
+    weights = [1.0 / v for v in variances]
+    total = sum(weights)
+    mean = sum(w * x for w, x in zip(weights, values)) / total
+    q = sum(w * (x - mean) ** 2 for w, x in zip(weights, values))
+    scale = total - sum(w * w for w in weights) / total
+    return max(0.0, (q - (len(values) - 1)) / scale) if scale > 0 else 0.0
 
 
 def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: DiameterProfile, limit_mm: float,
