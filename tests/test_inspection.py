@@ -114,9 +114,28 @@ def test_min_frames_drops_a_one_frame_blip(recording: FlightRecording) -> None:
     def rope_2_rust(inspection: Inspection) -> list[Finding]:
         return [f for f in inspection.ropes[2].findings if f.kind == "rust"]
 
-    assert rope_2_rust(inspect_flight(recording, mission(min_frames=2), FakeDetector())) == []
-    (blip,) = rope_2_rust(inspect_flight(recording, mission(min_frames=1), FakeDetector()))
+    assert rope_2_rust(inspect_flight(recording, mission(min_frames=2, min_frame_share=0), FakeDetector())) == []
+    (blip,) = rope_2_rust(inspect_flight(recording, mission(min_frames=1, min_frame_share=0), FakeDetector()))
     assert blip.from_m == pytest.approx(BLIP_M, abs=0.05)
+
+
+class Flicker(FakeDetector):
+    """Pipeline-like: the rust on rope 1 reported only in every third frame (a misreading of the colour, as the
+    default set's rouge beside the rust in the dim gusts-30m shaft: 2 of the 24 frames that looked there)."""
+
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        return super().defects(frame, detection, distance_cm) if frame.seq % 3 == 0 else []
+
+
+def test_a_finding_in_a_few_of_the_frames_that_looked_at_it_is_dropped(recording: FlightRecording) -> None:
+    def rope_1_rust(inspection: Inspection) -> list[Finding]:
+        return [f for f in inspection.ropes[1].findings if f.kind == "rust"]
+
+    assert rope_1_rust(inspect_flight(recording, mission(), Flicker())) == []  # 2 of the 9 frames that looked: under 0.3
+    (kept,) = rope_1_rust(inspect_flight(recording, mission(min_frame_share=0.2), Flicker()))
+    assert kept.frames == 2
+    (steady,) = rope_1_rust(inspect_flight(recording, mission(), FakeDetector()))  # every frame that saw it
+    assert steady.frames == 7
 
 
 class TwoSpots(FakeDetector):
@@ -133,7 +152,7 @@ class TwoSpots(FakeDetector):
 
 @pytest.mark.parametrize(("merge_gap_m", "spans_m"), [(0.3, [(1.0, 1.0), (1.4, 1.4)]), (0.5, [(1.0, 1.4)])])
 def test_merge_gap_joins_findings_closer_than_it(recording: FlightRecording, merge_gap_m: float, spans_m: list) -> None:
-    inspection = inspect_flight(recording, mission(merge_gap_m=merge_gap_m, min_frames=1), TwoSpots())
+    inspection = inspect_flight(recording, mission(merge_gap_m=merge_gap_m, min_frames=1, min_frame_share=0), TwoSpots())
     found = [(f.from_m, f.to_m) for f in inspection.ropes[1].findings]
     assert found == [pytest.approx(span, abs=0.01) for span in spans_m]
 

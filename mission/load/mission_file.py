@@ -213,6 +213,10 @@ class InspectionSettings(Strict):
     rouge: ExtentRuleSettings = ExtentRuleSettings()
     merge_gap_m: float = Field(0.3, ge=0, le=10, description="Findings closer than this along a rope are one finding")
     min_frames: int = Field(2, ge=1, le=100, description="Frames a finding must appear in to be reported")
+    min_frame_share: float = Field(
+        0.3, ge=0, le=1, description="Share of the inspected frames that looked at a finding's stretch of rope it must appear in "
+        "(a defect shows in most of them, a misreading in a few)"
+    )
     height_step_cm: float = Field(2.0, ge=0, le=50, description="Inspect one recorded frame per this much height (0: every frame)")
 
     @model_validator(mode="after")

@@ -186,8 +186,11 @@ def coverage_of(spans: Iterable[Span], rope_length_m: float) -> Coverage:
     return Coverage(rope_length_m, kept, inspected_m, inspected_m / rope_length_m)
 
 
-def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_frames: int) -> list[Finding]:
-    """Merge observations per rope and kind along the height, dropping groups seen in fewer than ``min_frames`` frames."""
+def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_frames: int,
+                   looks: dict[int, list[tuple[int, Span]]] | None = None, min_share: float = 0.0) -> list[Finding]:
+    """Merge observations per rope and kind along the height, dropping groups seen in fewer than ``min_frames``
+    frames or, given ``looks`` (per rope, the inspected frames' (seq, span of rope in view)), in less than
+    ``min_share`` of the frames that looked at the group's stretch of that rope."""
     by_rope_kind: dict[tuple[int, str], list[Observation]] = defaultdict(list)
     for observation in observations:
         by_rope_kind[(observation.rope, observation.kind)].append(observation)
@@ -195,14 +198,16 @@ def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_
     for (rope, kind), members in sorted(by_rope_kind.items()):
         for group in _height_groups(members, merge_gap_m):
             frames = {o.seq for o in group}
-            if len(frames) < min_frames:
+            from_m, to_m = min(o.from_m for o in group), max(o.to_m for o in group)
+            looked = {seq for seq, (lo, hi) in (looks or {}).get(rope, []) if lo <= to_m and hi >= from_m} | frames
+            if len(frames) < min_frames or len(frames) < min_share * len(looked):
                 continue
             best = max(group, key=lambda o: o.severity)
             findings.append(Finding(
                 rope=rope,
                 kind=kind,
-                from_m=min(o.from_m for o in group),
-                to_m=max(o.to_m for o in group),
+                from_m=from_m,
+                to_m=to_m,
                 severity=float(statistics.median(o.severity for o in group)),
                 frames=len(frames),
                 evidence_seq=best.seq,
@@ -321,6 +326,8 @@ class _Collector:
     trust: TrustEnvelope = TrustEnvelope()
     seen_any: list[Span] = field(default_factory=list)
     seen_by_rope: dict[int, list[Span]] = field(default_factory=lambda: defaultdict(list))
+    looks: dict[int, list[tuple[int, Span]]] = field(default_factory=lambda: defaultdict(list))
+    """Per rope, each inspected frame's (seq, stretch of that rope in view): what a finding's share is out of."""
     diameters: dict[int, list[DiameterReading]] = field(default_factory=lambda: defaultdict(list))
     observations: list[Observation] = field(default_factory=list)
     events: list[FlightEvent] = field(default_factory=list)
@@ -350,6 +357,7 @@ class _Collector:
         frame = Frame(image=image, time_s=float(record["t_s"]), seq=int(record["seq"]), intrinsics=self.camera)
         for detection in detections:
             if detection.index is not None:
+                self.looks[detection.index].append((frame.seq, box_span_m(detection.box_px, height_m, distance_m, self.camera)))
                 self._add_defects(frame, detection, detection.index, record["distance_cm"], height_m, distance_m)
 
     def _site(self, box_px: tuple[int, int, int, int], detection: RopeDetection, distance_m: float | None) -> EvidenceSite:
@@ -477,7 +485,7 @@ def inspect_flight(
             progress(done, len(recording.records))
     length_m = mission.building.rope_length_m
     rules = mission.inspection
-    findings = group_findings(collector.observations, rules.merge_gap_m, rules.min_frames)
+    findings = group_findings(collector.observations, rules.merge_gap_m, rules.min_frames, collector.looks, rules.min_frame_share)
     limits = mission_broken_wire_limits(mission)
     judge = _RopeJudge(mission, {kind.name: kind for kind in kinds}, limits)
     ropes = []
@@ -488,7 +496,8 @@ def inspect_flight(
             index, readings, profile, judge.replace_below_mm, mission.ropes.reference_mm, rules.merge_gap_m, rules.min_frames)
         ropes.append(judge.rope(index, coverage_of(collector.seen_by_rope.get(index, []), length_m), profile,
                                 sorted(rope_findings, key=lambda f: (f.from_m, f.kind)),
-                                [o for o in collector.observations if o.rope == index and o.kind == "broken_wire"]))
+                                [o for o in collector.observations if o.rope == index and o.kind == "broken_wire"
+                                 and any(f.kind == "broken_wire" and f.from_m <= o.from_m and o.to_m <= f.to_m for f in rope_findings)]))
     records = recording.records
     return Inspection(
         coverage=coverage_of(collector.seen_any, length_m),
