@@ -72,3 +72,13 @@ def test_all_ropes_in_view_are_numbered_by_their_order_without_any_prior(world):
 def test_a_partial_view_without_any_prior_is_numbered_from_the_edge_in_view(world):
     """Before any sighting the empty wall beside the group is the only evidence, and enough."""
     assert numbers(world, frame_at(world, 0.11), None) == [1, 2, 3]
+
+
+def test_a_sure_prior_that_slipped_whole_spacings_gives_way_to_the_groups_edge_in_view(world):
+    """The pose is corrected by the numbered ropes, so once gusts carried the drone past half a spacing the two
+    confirm each other, the sigma stays at a centimetre and the drone is steered along the group: in a
+    randomised gusts-30m flight (seed 4: eight ropes, 0.65 m/s^2) it drifted 0.5 m right past the last rope and
+    into the wall. The pose here is two spacings off and sure of itself; the empty wall right of rope 3 wins."""
+    frame = frame_at(world, 0.16)
+    slipped = GroupPrior(lateral_m=-(0.16 - 2 * SPACING_M), distance_m=0.25, sigma_m=0.01)
+    assert numbers(world, frame, slipped) == [2, 3]

@@ -44,6 +44,11 @@ class GroupPrior:
 MISSING_ROPE_COST = 3.0
 """Cost of a numbering that puts a rope well inside the view where none was found, in squared sigmas of the
 pose's lateral uncertainty: a recogniser misses a rope now and then, so this is strong evidence, not proof."""
+SLIP_COST = 4.0
+"""Most a numbering can cost for disagreeing with the pose: the pose is corrected by the numbered ropes, so its
+sigma says nothing of a slip by whole spacings (gusts carried the drone past half a spacing, and the numbering
+and the pose then confirm each other). Past a slip, the group's edge in view decides: more than one rope put
+unseen inside the view (``MISSING_ROPE_COST`` each) outweighs the pose."""
 VIEW_MARGIN = 0.08
 """A rope this close to the image's side (as a fraction of the width) may be cut off; its absence says little."""
 
@@ -94,7 +99,7 @@ class RopeIndexer:
         if prior is not None:
             predicted_m = prior.lateral_m + self.rope_offset_m(first)
             sigma_m = max(prior.sigma_m, 0.1 * self.spacing_m)
-            cost += (lateral_m[0] - predicted_m) ** 2 / (2 * sigma_m**2)
+            cost += min(SLIP_COST, (lateral_m[0] - predicted_m) ** 2 / (2 * sigma_m**2))
         seen = {first + step for step in steps}
         intr = frame.intrinsics
         low_px, high_px = VIEW_MARGIN * intr.width_px, (1 - VIEW_MARGIN) * intr.width_px
