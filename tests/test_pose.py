@@ -96,3 +96,18 @@ def test_a_bias_that_changed_while_blind_is_caught_when_the_rope_comes_back():
     assert abs(pose.xy_m[0] - true_xy[0]) > 0.4
     fly(pose, 2.0, true_xy, bias_m_s=(0.0, 0.06), start_s=15.0)
     assert np.linalg.norm(pose.xy_m - true_xy) < 0.03
+
+
+def test_a_frozen_link_is_not_dead_reckoned_on_the_one_reading_after_it_but_widens_the_estimate():
+    """Three seconds without telemetry while the autopilot held, then a reading taken in a gust (0.15 m/s towards
+    the ropes): multiplied over the gap it put the estimate 0.47 m past the rope plane margin in a randomised
+    gusts-30m flight (seed 6), and the cage backed the drone into the back wall. The reading stands for its last
+    0.2 s only; the rest of the gap is motion nobody measured, so the estimate widens and the next sightings are let in."""
+    pose = PoseEstimate((0.0, ROPES_AHEAD_M), fix_within_m=0.32)
+    fly(pose, 2.0, np.zeros(2))
+    before_sigma_m = pose.position_sigma_m()
+    pose.integrate_telemetry(telemetry(2.0 + 3.0, forward_m_s=0.15))
+    assert abs(pose.xy_m[1]) < 0.05  # at most 0.2 s of 0.15 m/s, not 3 s of it
+    assert pose.position_sigma_m() > 0.25 > before_sigma_m  # 0.1 m/s unmeasured over 2.8 s
+    taken = [pose.observe_rope(ROPES_AHEAD_M - 0.2, 0.0, 5.0 + k * TICK_S) for k in range(1, 8)]  # truly 20 cm forward
+    assert any(taken) and pose.xy_m[1] > 0.1  # let in, not gated out as a misread

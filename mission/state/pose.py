@@ -57,6 +57,11 @@ POSITION_NOISE_M_S = 0.01
 """White velocity error the dead reckoning integrates (telemetry noise, motion the velocity misses)."""
 BIAS_DRIFT_M_S_PER_ROOT_S = 0.01
 """How fast the bias may wander."""
+SAMPLE_VALID_S = 0.2
+"""How long one velocity reading stands for the motion: a gap in the telemetry longer than this (a frozen link)
+is dead-reckoned only this far; the rest of the gap is motion nobody measured."""
+GAP_DRIFT_M_S = 0.1
+"""Speed, one sigma, of the motion nobody measured during a telemetry gap (gusts against the autopilot's hold)."""
 RANGE_NOISE_M = 0.01
 RANGE_NOISE_PER_M = 0.04
 UNTRUSTED_RANGE_NOISE_PER_M = 0.5
@@ -137,14 +142,20 @@ class PoseEstimate:
             self._history.popleft()
 
     def _predict(self, dt_s: float, telemetry: Telemetry) -> None:
+        """Dead-reckon ``dt_s`` on the telemetry's velocity. Over a gap longer than ``SAMPLE_VALID_S`` the reading
+        stands for its last ``SAMPLE_VALID_S`` only: multiplied over a 3 s frozen link, one gust's velocity put the
+        estimate 0.47 m past the rope plane margin and the cage backed the drone into the back wall. The unmeasured
+        rest of the gap widens the estimate by ``GAP_DRIFT_M_S``, so the sightings after it are let in."""
         rotation = self._body_to_frame_matrix()
         measured_m_s = np.array([telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s])
-        step_m = dt_s * rotation @ (measured_m_s - self.state[2:])
+        measured_s = min(dt_s, SAMPLE_VALID_S)
+        step_m = measured_s * rotation @ (measured_m_s - self.state[2:])
         self.state[:2] += step_m
         self._travelled_m += step_m
         transition = np.eye(4)
-        transition[:2, 2:] = -dt_s * rotation
-        noise = np.diag([POSITION_NOISE_M_S**2 * dt_s] * 2 + [BIAS_DRIFT_M_S_PER_ROOT_S**2 * dt_s] * 2)
+        transition[:2, 2:] = -measured_s * rotation
+        unmeasured_m = GAP_DRIFT_M_S * (dt_s - measured_s)
+        noise = np.diag([POSITION_NOISE_M_S**2 * dt_s + unmeasured_m**2] * 2 + [BIAS_DRIFT_M_S_PER_ROOT_S**2 * dt_s] * 2)
         self.covariance = transition @ self.covariance @ transition.T + noise
 
     def _body_to_frame_matrix(self) -> np.ndarray:
