@@ -21,11 +21,11 @@ def pose() -> PoseEstimate:
 def test_drone_position_integrates_body_velocity_through_yaw():
     here = pose()
     m = RopeMap(here)
-    here.integrate_telemetry(moving(0.0, right=0.1))
-    here.integrate_telemetry(moving(1.0, right=0.1))
+    for tick in range(31):  # telemetry at 30 Hz: a reading stands for its own moment, not a long gap
+        here.integrate_telemetry(moving(tick / 30, right=0.1))
     assert np.allclose(m.drone_xy_m, [0.1, 0.0])
-    here.integrate_telemetry(moving(1.01, forward=0.2, yaw=math.pi / 2))  # facing right: forward is +x
-    here.integrate_telemetry(moving(2.01, forward=0.2, yaw=math.pi / 2))
+    for tick in range(1, 31):
+        here.integrate_telemetry(moving(1.0 + tick / 30, forward=0.2, yaw=math.pi / 2))  # facing right: forward is +x
     assert np.allclose(m.drone_xy_m, [0.3, 0.0], atol=0.01)
 
 
