@@ -216,6 +216,13 @@ def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_
     return findings
 
 
+def observations_in(findings: Sequence[Finding], observations: Sequence[Observation], rope: int, kind: str) -> list[Observation]:
+    """The observations of ``kind`` on ``rope`` that lie inside one of ``findings`` of that kind: what the kept
+    findings were made of, without the groups ``group_findings`` dropped."""
+    spans = [(f.from_m, f.to_m) for f in findings if f.rope == rope and f.kind == kind]
+    return [o for o in observations if o.rope == rope and o.kind == kind and any(lo <= o.from_m and o.to_m <= hi for lo, hi in spans)]
+
+
 def _height_groups(observations: Sequence[Observation], merge_gap_m: float) -> list[list[Observation]]:
     groups: list[list[Observation]] = []
     top_m = 0.0
@@ -496,8 +503,7 @@ def inspect_flight(
             index, readings, profile, judge.replace_below_mm, mission.ropes.reference_mm, rules.merge_gap_m, rules.min_frames)
         ropes.append(judge.rope(index, coverage_of(collector.seen_by_rope.get(index, []), length_m), profile,
                                 sorted(rope_findings, key=lambda f: (f.from_m, f.kind)),
-                                [o for o in collector.observations if o.rope == index and o.kind == "broken_wire"
-                                 and any(f.kind == "broken_wire" and f.from_m <= o.from_m and o.to_m <= f.to_m for f in rope_findings)]))
+                                observations_in(rope_findings, collector.observations, index, "broken_wire")))
     records = recording.records
     return Inspection(
         coverage=coverage_of(collector.seen_any, length_m),
