@@ -209,7 +209,7 @@ def diameter_reason(
     """The diameter criterion on a profile's smallest value. None (no stretch of the rope had readings enough
     inside the plugins' envelope of trust) asks to monitor: nobody can sign off a diameter nobody measured."""
     if min_mm is None:
-        return Reason(MONITOR, "diameter", f"diameter not measured (no stretch read inside the plugins' envelope of trust); "
+        return Reason(MONITOR, "diameter", f"diameter not measured (no stretch of the rope had readings enough inside the plugins' envelope of trust); "
                                            f"measure it by hand against the {reference_mm:g} mm reference")
     loss_pct = 100 * (1 - min_mm / reference_mm)
     basis = f"nominal {nominal_mm:g} mm" if reference_mm == nominal_mm else f"reference {reference_mm:g} mm (nominal {nominal_mm:g} mm)"
