@@ -15,6 +15,7 @@ import numpy as np
 
 from mission.api import Defect, Frame
 from plugins.default.options import DefaultOptions
+from plugins.default.quantiles import medians_along
 from plugins.default.recognition import RopeBand
 
 INTERIOR_FRACTION = 0.7
@@ -50,7 +51,7 @@ def balanced_hsv(pixels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np
     """Hue (degrees, red at 0, -180..180) and saturation (0..1) of the rope's lit interior pixels after white
     balance on the rope's grey, and where those pixels are (rows, columns of ``pixels``)."""
     where = np.nonzero(inside)
-    b, g, r = (channel[where].astype(np.float32) for channel in cv2.split(pixels))
+    b, g, r = np.ascontiguousarray(pixels[where].T, dtype=np.float32)
     value = np.maximum(np.maximum(b, g), r)
     lit = value >= DARK_FRACTION * max(float(value.max(initial=0.0)), 1.0)
     where = (where[0][lit], where[1][lit])
@@ -72,7 +73,7 @@ def _grey_reference(chroma: np.ndarray) -> np.ndarray:
     spread = np.maximum(np.maximum(chroma[0], chroma[1]), chroma[2]) - np.minimum(np.minimum(chroma[0], chroma[1]), chroma[2])
     third = (spread.size - 1) // 3
     greyest = chroma[:, spread <= np.partition(spread, third)[third]]
-    reference = np.median(greyest, axis=1)
+    reference = medians_along(greyest, axis=1)
     if float(reference.max() - reference.min()) > MAX_TINT / 3:
         return np.full(3, 1 / 3, np.float32)
     return reference.astype(np.float32)

@@ -17,6 +17,7 @@ from mission.api import Defect
 from plugins.default.aligned import align_rope
 from plugins.default.edges import SHARP_RAMP_PX
 from plugins.default.options import DefaultOptions
+from plugins.default.quantiles import medians_along, percentile
 from plugins.default.recognition import TEXTURE_EDGED, RopeBand
 
 EDGE_CLEARANCE_PX = 1.5
@@ -71,11 +72,11 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
         return []
     # the wall of each column is its median down the rope (a wire is a few rows of it): a lit backdrop on one
     # side, a dark one on the other, a lens flare's glow across them, each is its own column's wall
-    wall = np.median(aligned.pixels, axis=0)[None, :]
+    wall = medians_along(aligned.pixels, axis=0)[None, :]
     # the rope's crest: its middle half (at least the column nearest its axis, for a rope a few px wide whose
     # band centre falls between columns)
     core = offset_px <= max(half_width_px / 2, float(offset_px.min()))
-    crest = float(np.percentile(aligned.pixels[:, core], 90))
+    crest = percentile(aligned.pixels[:, core], 90)
     bright = (aligned.pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
     count, labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
     thickest_px = max(STROKE_PX, STROKE_WIDTHS * band.width_px)
