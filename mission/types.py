@@ -298,6 +298,10 @@ class RopeGeometry:
     """Rope length of one turn of a strand."""
     strands: int | None = None
     """Outer strands."""
+    measured: RopeConstruction | None = None
+    """What the flight measured of these ropes' construction (``ropescout_rope_construction``, kept in
+    ``flight.json``), told back to its post-flight inspection, so that the flight's report and a later
+    ``ropescout inspect`` of its folder read alike; None in flight and for frames outside one."""
 
 
 CommandKind = Literal["velocity", "hold", "takeoff", "land", "emergency_stop"]

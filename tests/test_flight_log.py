@@ -3,6 +3,7 @@ and a wrong folder is refused with a clear message."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import signal
 import subprocess
@@ -15,7 +16,7 @@ import pytest
 from mission.record.records import DETECTIONS_FILE, VIDEO_FILE, FlightEvent, FlightFolderError, FlightSummary
 from mission.record.recorder import FlightRecorder
 from mission.record.recording import FlightRecording
-from mission.types import CameraIntrinsics, Command, Frame, PerceptionResult, RopeDetection, Telemetry
+from mission.types import CameraIntrinsics, Command, Frame, PerceptionResult, RopeConstruction, RopeDetection, Telemetry
 
 CAMERA = CameraIntrinsics.ardrone_front()
 MISSION_TEXT = "mission: test\nbuilding: {rope_length_m: 10}\nstages: [{name: takeoff}]\n"
@@ -78,6 +79,23 @@ def test_a_flight_reads_back_as_written(tmp_path: Path) -> None:
     assert json.loads((folder / "camera.json").read_text())["fx"] == pytest.approx(CAMERA.fx_px)
 
 
+def test_flight_json_keeps_what_the_flight_measured_of_the_ropes_and_an_older_one_reads_without_it(tmp_path: Path) -> None:
+    """The measured construction is told back to the flight's inspection from ``flight.json``, so it survives the
+    round trip exactly; a folder written before the field was kept reads with none."""
+    folder = tmp_path / "flight"
+    record_flight(folder, frames=2)
+    measured = RopeConstruction(8.1278123456789, 0.0123, None, None, None, 400)
+    summary = json.loads((folder / "flight.json").read_text())
+    (folder / "flight.json").write_text(json.dumps(summary | {"rope_construction": dataclasses.asdict(measured)}))
+    assert FlightRecording.open(folder).summary.rope_construction == measured
+    del summary["rope_construction"]
+    (folder / "flight.json").write_text(json.dumps(summary))
+    assert FlightRecording.open(folder).summary == FlightSummary("test", "complete", True, 12.5, 71.0, "mission complete", 0.4)
+    (folder / "flight.json").write_text(json.dumps(summary | {"rope_construction": {"pitch": 8}}))
+    with pytest.raises(FlightFolderError, match="flight.json lacks a field or has a malformed one"):
+        FlightRecording.open(folder)
+
+
 def test_a_killed_flight_keeps_its_complete_part(tmp_path: Path) -> None:
     folder = tmp_path / "flight"
     record_flight(folder, frames=5, finish=False)
@@ -121,7 +139,7 @@ def test_a_flight_folder_is_never_overwritten(tmp_path: Path) -> None:
         (lambda f: (f / DETECTIONS_FILE).write_text('{"seq": 0}\n{"seq": 1, "t_s"\n{"seq": 2}\n'), f"{DETECTIONS_FILE}:2: damaged line"),
         (lambda f: (f / DETECTIONS_FILE).write_text('{"seq": 0}\n'), "record 1 lacks t_s"),
         (lambda f: (f / "camera.json").write_text("{"), "camera.json is damaged"),
-        (lambda f: (f / "flight.json").write_text('{"mission": "x"}'), "flight.json lacks a field"),
+        (lambda f: (f / "flight.json").write_text('{"mission": "x"}'), "flight.json lacks a field or has a malformed one"),
     ],
 )
 def test_a_damaged_folder_is_refused_in_one_line(tmp_path: Path, damage, message: str) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -80,8 +82,14 @@ def test_demo_reports_nothing_where_nothing_was_placed(demo):
     assert {verdicts[i] for i in stained} == {"replace"} and {verdicts[i] for i in clean} == {"ok"}
 
 
-def test_a_battery_that_cannot_cover_the_shaft_brings_the_drone_down_early(tmp_path):
-    code, report, _dir = fly(tmp_path, "low-battery.yaml")
+@pytest.fixture(scope="module")
+def low_battery(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Path]:
+    """The low-battery mission flown once: it turns back at 8.8 m."""
+    return fly(tmp_path_factory.mktemp("low-battery"), "low-battery.yaml")
+
+
+def test_a_battery_that_cannot_cover_the_shaft_brings_the_drone_down_early(low_battery):
+    code, report, _dir = low_battery
     mission = load_mission(MISSIONS / "low-battery.yaml").mission
     assert code == 3
     assert report["outcome"] == "incomplete" and report["landed"] is True
@@ -92,6 +100,21 @@ def test_a_battery_that_cannot_cover_the_shaft_brings_the_drone_down_early(tmp_p
     for rope in report["ropes"]:  # rope nobody saw is never ok
         assert rope["verdict"] in ("not inspected", "replace") and rope["unseen_m"][-1][1] == pytest.approx(top_m)
     assert "not inspected above" in report["headline"]
+
+
+def test_the_flights_report_and_a_later_inspection_of_its_folder_in_a_new_process_read_alike(low_battery, tmp_path):
+    """The flight measured the strand pitch (its lay is told only to 3 %, so its ranges lean on what it measured);
+    ``ropescout inspect`` in a new process, which has no memory of the flight, reads the same measured pitch from
+    ``flight.json`` and so the same diameters, findings and verdicts as the report the flight signed."""
+    _code, report, flight_dir = low_battery
+    assert report["rope_construction"]["measurements"] >= 50
+    done = subprocess.run([sys.executable, "-m", "mission", "inspect", str(flight_dir), "--out", str(tmp_path)],
+                          capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr
+    again = json.loads((tmp_path / "report.json").read_text())
+    assert again["rope_construction"] == report["rope_construction"]
+    assert [(r["verdict"], r["diameter_mm"], r["defects"]) for r in again["ropes"]] == [
+        (r["verdict"], r["diameter_mm"], r["defects"]) for r in report["ropes"]]
 
 
 def test_a_budget_shorter_than_the_climb_lands_before_it_ends(tmp_path):

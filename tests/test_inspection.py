@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
 from mission.record.recorder import FlightRecorder
+from mission.record.records import FlightSummary
 from mission.record.recording import FlightRecording
 from mission.post_flight.inspection import (
     Finding,
@@ -19,7 +21,9 @@ from mission.post_flight.inspection import (
 )
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
-from mission.types import CameraIntrinsics, Defect, DefectKindSpec, ExtentRule, Frame, PerceptionResult, RopeDetection, Telemetry
+from mission.tree.post_flight_nodes import measured_construction
+from mission.types import (CameraIntrinsics, Defect, DefectKindSpec, ExtentRule, Frame, PerceptionResult, RopeConstruction, RopeDetection,
+                           Telemetry)
 
 # fy = 2 * cy, so a frame taken from 0.4 m sees the rope over its height +- 0.2 m
 CAMERA = CameraIntrinsics(320, 240, 200.0, 240.0, 160.0, 120.0)
@@ -209,6 +213,46 @@ def test_a_registered_kind_is_judged_by_its_own_rule(recording: FlightRecording)
     inspection = inspect_flight(recording, mission(), kinks)
     assert not any("kink" in event.what for event in inspection.events)
     assert inspection.ropes[1].findings[0].verdict == "replace" and inspection.ropes[1].verdict.verdict == "replace"
+
+
+def test_the_inspection_is_told_what_flight_json_says_the_flight_measured_of_the_ropes(tmp_path: Path) -> None:
+    """The ropes' measured construction reaches the inspection's plugins from the flight's record, not from a
+    memory of the flight, and the report gives that construction."""
+    measured = RopeConstruction(8.12, 0.02, None, None, None, 400)
+    folder = tmp_path / "flight"
+    with FlightRecorder(folder, "mission: shaft A\n") as recorder:
+        for seq, (height_m, ropes) in enumerate(PLAN[:5]):
+            telemetry = Telemetry(float(seq), True, True, 0, 0, 0, 0, 0, 0, height_m, 0.8, 0.0)
+            detections = tuple(rope_detection(i) for i in ropes)
+            recorder.record_frame(Frame(np.full((240, 320, 3), 90, np.uint8), float(seq), seq, CAMERA), telemetry,
+                                  PerceptionResult(seq, float(seq), detections, distance_cm=DISTANCE_M * 100))
+        recorder.finish(FlightSummary("shaft A", "complete", True, 5.0, 80.0, "mission complete", 1.4, measured))
+    told = []
+
+    class Told(FakeDetector):
+        def told_measured(self, construction: RopeConstruction | None) -> "Told":
+            told.append(construction)
+            return self
+
+    inspection = inspect_flight(FlightRecording.open(folder), mission(), Told())
+    assert told == [measured] and inspection.construction == measured
+
+
+@pytest.mark.parametrize("answer", [ZeroDivisionError("no pitch"), {"strand_pitch_mm": 8.1}])
+def test_a_distance_plugin_that_cannot_say_its_rope_construction_is_an_event_not_a_lost_record(answer) -> None:
+    """Closing the flight's record asks the distance plugin what it measured; a plugin that raises, or answers
+    anything but a ``RopeConstruction``, is an event and the record is closed without it."""
+    events: list[str] = []
+
+    class Plugins:
+        def rope_construction(self):
+            if isinstance(answer, Exception):
+                raise answer
+            return answer
+
+    ctx = SimpleNamespace(event=events.append)
+    assert measured_construction(ctx, Plugins()) is None  # type: ignore[arg-type]
+    assert len(events) == 1 and "rope construction failed" in events[0]
 
 
 def test_geometry_rows_above_centre_are_higher() -> None:

@@ -133,6 +133,11 @@ class Pipeline:
         """What the distance plugin measured of the ropes' construction in the flight just flown, or None."""
         return self.construction(ropes=self.ropes, options=self.distance_options)
 
+    def told_measured(self, construction: RopeConstruction | None) -> "Pipeline":
+        """This pipeline with its ropes told what the flight measured of their construction (``RopeGeometry.measured``),
+        for the flight's inspection."""
+        return replace(self, ropes=replace(self.ropes, measured=construction))
+
     def defect_sources(self) -> list[tuple[str, "Pipeline"]]:
         """One pipeline per defect plugin, by its name, so that the inspection can pin a failure on its plugin."""
         return [(entry[0], replace(self, defect_callers=[entry])) for entry in self.defect_callers]

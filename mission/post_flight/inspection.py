@@ -43,8 +43,9 @@ class InspectionPlugins(Protocol):
 
     Optional, used when present: ``diameter_reading`` (the diameter as a ``Reading`` with its uncertainty, used
     instead of ``diameter_mm``), ``trust() -> TrustEnvelope`` (where the distance and diameter readings hold;
-    default everywhere) and ``rope_construction() -> RopeConstruction | None`` (what was measured of the ropes'
-    construction in flight)."""
+    default everywhere), ``rope_construction() -> RopeConstruction | None`` (what was measured of the ropes'
+    construction in flight, asked as the flight's record is closed) and ``told_measured(construction)`` (the
+    same plugins told that, for the flight's inspection)."""
 
     defect_kinds: Sequence[DefectKindSpec]
 
@@ -481,6 +482,9 @@ def inspect_flight(
     ``progress(frames done, frames in all)`` is called after each recorded frame (decoded or not), for a progress bar.
     """
     camera = recording.camera or mission_camera(mission)  # no camera.json only when no frame was recorded
+    measured = recording.summary.rope_construction if recording.summary is not None else None
+    if hasattr(plugins, "told_measured"):  # as the flight's record says: in the flight's process or later alike
+        plugins = plugins.told_measured(measured)
     kinds = builtin_kinds(mission) + tuple(plugins.defect_kinds)
     trust = plugins.trust() if hasattr(plugins, "trust") else TrustEnvelope()
     diameter = getattr(plugins, "diameter_reading", plugins.diameter_mm)
@@ -513,7 +517,7 @@ def inspect_flight(
         last_battery_pct=records[-1].get("battery_pct") if records else None,
         kinds=kinds,
         broken_wire_limits=limits,
-        construction=plugins.rope_construction() if hasattr(plugins, "rope_construction") else None,
+        construction=measured,
     )
 
 

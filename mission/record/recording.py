@@ -11,7 +11,7 @@ from typing import Any, Callable, Iterator
 import cv2
 import numpy as np
 
-from mission.types import CameraIntrinsics
+from mission.types import CameraIntrinsics, RopeConstruction
 from mission.record.jsonio import read_jsonl
 from mission.record.records import CAMERA_FILE, DETECTIONS_FILE, EVENTS_FILE, FlightEvent, FlightFolderError, FlightSummary, MISSION_FILE, SUMMARY_FILE, TELEMETRY_FILE, VIDEO_FILE, _record_problem
 
@@ -69,10 +69,13 @@ def _read_mission_text(folder: Path) -> str:
 
 
 def _summary_from_dict(raw: Any, folder: Path) -> FlightSummary:
+    """``flight.json`` read back; ``rope_construction`` may be absent (a folder written before it was kept)."""
     try:
-        return FlightSummary(**{f.name: raw[f.name] for f in dataclasses.fields(FlightSummary)})
-    except (KeyError, TypeError) as exc:
-        raise FlightFolderError(f"{folder}: {SUMMARY_FILE} lacks a field: {exc}") from exc
+        required = {f.name: raw[f.name] for f in dataclasses.fields(FlightSummary) if f.name != "rope_construction"}
+        construction = raw.get("rope_construction")
+        return FlightSummary(**required, rope_construction=None if construction is None else RopeConstruction(**construction))
+    except (KeyError, TypeError, AttributeError) as exc:
+        raise FlightFolderError(f"{folder}: {SUMMARY_FILE} lacks a field or has a malformed one: {exc}") from exc
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Any
 
 
-from mission.types import CameraIntrinsics, RopeDetection
+from mission.types import CameraIntrinsics, RopeConstruction, RopeDetection
 
 
 MISSION_FILE = "mission.yaml"
@@ -42,6 +42,9 @@ class FlightSummary:
     battery_at_landing_pct: float
     landing_reason: str
     max_height_m: float
+    rope_construction: RopeConstruction | None = None
+    """What the distance plugin measured of the ropes' construction over the flight (None: nothing, or a flight
+    folder older than this field); its post-flight inspection is told it (``RopeGeometry.measured``)."""
 
 
 def camera_dict(intrinsics: CameraIntrinsics) -> dict[str, float]:

@@ -9,6 +9,7 @@ report.
 
 from __future__ import annotations
 
+from dataclasses import replace
 from typing import Any
 
 from py_trees.common import Access, Status
@@ -17,17 +18,34 @@ from mission.post_flight import inspect_and_report
 from mission.record.records import FlightSummary
 from mission.tree.behaviours import FlightBehaviour
 from mission.tree.context import BLACKBOARD_REPORT, BLACKBOARD_SUMMARY, FlightContext, PostFlightServices
-from mission.types import Telemetry
+from mission.types import RopeConstruction, Telemetry
 
 
 def close_flight_record(ctx: FlightContext, services: PostFlightServices, telemetry: Telemetry) -> FlightSummary:
-    """Sum up the tallies into the events, then write ``flight.json`` with how the flight ended."""
+    """Sum up the tallies into the events, then write ``flight.json`` with how the flight ended and what the
+    distance plugin measured of the ropes' construction (the inspection is told it from there)."""
     for tally in services.tallies:
         for line in tally.summary_lines():
             ctx.event(line)
-    summary = ctx.state.summary(ctx.mission.mission, telemetry, ctx.clock.now())
+    summary = replace(ctx.state.summary(ctx.mission.mission, telemetry, ctx.clock.now()),
+                      rope_construction=measured_construction(ctx, services.plugins))
     services.recorder.finish(summary)
     return summary
+
+
+def measured_construction(ctx: FlightContext, plugins: object) -> RopeConstruction | None:
+    """What the distance plugin measured of the ropes' construction over the flight, or None; a plugin that
+    raises or answers anything but a ``RopeConstruction`` is an event."""
+    if not hasattr(plugins, "rope_construction"):
+        return None
+    try:
+        construction = plugins.rope_construction()
+        if construction is not None and not isinstance(construction, RopeConstruction):
+            raise TypeError(f"returned {type(construction).__name__}, not a mission.api.RopeConstruction")
+    except Exception as exc:  # a plugin's bug must not keep the flight's record open
+        ctx.event(f"the distance plugin's rope construction failed: {type(exc).__name__}: {exc}")
+        return None
+    return construction
 
 
 def inspect_recording(ctx: FlightContext, services: PostFlightServices) -> dict[str, Any]:

@@ -23,7 +23,7 @@ from plugins.default.pitch import Pitch, combined
 from plugins.default.profiles import brightest_channel_u8
 from plugins.default.ranges import RopeRange, rope_ranges
 from plugins.default.recognition import RopeBand, find_rope_bands
-from plugins.default.tracking import flight_memory, flown_pitch, settings_prior
+from plugins.default.tracking import flight_memory, settings_prior, told_flown_pitch
 
 _ANALYSES: "weakref.WeakKeyDictionary[Frame, FrameAnalysis]" = weakref.WeakKeyDictionary()
 
@@ -76,6 +76,6 @@ def known_analysis(frame: Frame, options: DefaultOptions) -> FrameAnalysis | Non
 
 
 def known_pitch(settings: Settings) -> Pitch | None:
-    """The pitch a frame outside a flight is ranged by: the prior, and what the last flight with these
-    settings measured (a post-flight inspection runs in the flight's process)."""
-    return combined(settings_prior(settings), flown_pitch(settings))
+    """The pitch a frame outside a flight is ranged by: the prior, and what the flight measured where the host
+    tells it (a flight's post-flight inspection, in its own process or a later one alike)."""
+    return combined(settings_prior(settings), told_flown_pitch(settings))

@@ -73,6 +73,11 @@ class Settings(DefaultOptions):
     lay_told: bool = False
     strands_told: bool = False
     """Whether ``ropes`` gave the lay length, and the strands (else the fallbacks stand in)."""
+    flown_pitch_mm: float | None = None
+    flown_pitch_sigma_mm: float | None = None
+    flown_pitch_samples: int = 0
+    """The strand pitch the flight measured, with its sigma and how many measurements (``ropes.measured``: told
+    to the flight's post-flight inspection); None in flight."""
 
     @property
     def construction_told(self) -> bool:
@@ -124,6 +129,7 @@ class Settings(DefaultOptions):
 def settings_for(options: DefaultOptions, ropes: RopeGeometry | None) -> Settings:
     """``options`` with the geometry of ``ropes`` (None fields: see the module's docstring)."""
     ropes = ropes or RopeGeometry()
+    flown = ropes.measured
     return Settings.model_construct(
         **{name: getattr(options, name) for name in DefaultOptions.model_fields},
         lay_length_mm=float(ropes.lay_length_mm or FALLBACK_LAY_LENGTH_MM),
@@ -133,4 +139,7 @@ def settings_for(options: DefaultOptions, ropes: RopeGeometry | None) -> Setting
         count=ropes.count,
         lay_told=ropes.lay_length_mm is not None,
         strands_told=ropes.strands is not None,
+        flown_pitch_mm=None if flown is None else flown.strand_pitch_mm,
+        flown_pitch_sigma_mm=None if flown is None else flown.strand_pitch_sigma_mm,
+        flown_pitch_samples=0 if flown is None else flown.measurements,
     )

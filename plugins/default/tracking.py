@@ -244,6 +244,14 @@ def settings_prior(settings: Settings) -> Pitch | None:
                        settings.nominal_diameter_mm, settings.strands)
 
 
+def told_flown_pitch(settings: Settings) -> Pitch | None:
+    """The pitch the flight measured, as the host tells its post-flight inspection (``ropes.measured``), or None:
+    the same in the flight's process and in a later ``ropescout inspect``."""
+    if settings.flown_pitch_mm is None or not settings.flown_pitch_sigma_mm:
+        return None
+    return Pitch(settings.flown_pitch_mm / 1000, settings.flown_pitch_sigma_mm / settings.flown_pitch_mm, settings.flown_pitch_samples)
+
+
 def flown_pitch(settings: Settings) -> Pitch | None:
     """What the last flight with these settings measured of the pitch (any camera), or None."""
     memory = next((m for (known, _camera), m in reversed(_MEMORIES.items()) if known == settings), None)
