@@ -297,15 +297,16 @@ def test_broken_wire_found_at_its_height_and_none_on_a_clean_rope(plugins) -> No
         assert not [d for d in pipeline.defects(frame, matched(found, clean), None) if d.kind == "broken_wire"]
 
 
-def climb(mission: Mission, frames: int, distance_m: float = 0.25) -> list[tuple[Frame, Telemetry, list[dict]]]:
-    """Frames of a climb at 0.3 m/s and 18 fps past the mission's ropes, swaying a little, with telemetry."""
+def climb(mission: Mission, frames: int, distance_m: float = 0.25, roll_deg: float | None = None) -> list[tuple[Frame, Telemetry, list[dict]]]:
+    """Frames of a climb at 0.3 m/s and 18 fps past the mission's ropes, swaying a little (rolled ``roll_deg``
+    throughout if given), with telemetry."""
     scene = Scene.from_mission(mission)
     sim = SimSettings.of(mission)
     rng = np.random.default_rng(5)
     out = []
     for seq in range(frames):
         t_s = seq / 18
-        roll = math.radians(2.0) * math.sin(t_s)
+        roll = math.radians(2.0) * math.sin(t_s) if roll_deg is None else math.radians(roll_deg)
         pose = Pose(0.02 * math.sin(0.7 * t_s), scene.rope_y_m - distance_m, CAMERA_Z_M + 0.3 * t_s, 0.0, roll_rad=roll)
         image = render_view(scene, pose, CAMERA, sim.lighting, rng, sim.camera_noise, sim.jpeg_quality)
         telemetry = Telemetry(t_s, True, True, roll, 0, 0, 0, 0, -0.3, pose.z_m, 1.0, 0.0)
@@ -358,6 +359,21 @@ def test_a_flight_measures_the_lay_it_was_not_told_and_then_ranges_by_it(plugins
     assert construction.strand_pitch_mm == pytest.approx(8.125, rel=0.02)
     assert construction.strand_pitch_sigma_mm < 0.1 and construction.lay_length_mm is None  # strands not told
     assert max(abs(e) for e in errors) < 1.0  # the last frame ranged by the measured pitch
+
+
+@pytest.mark.parametrize("roll_deg", [0.0, 8.0])
+def test_a_camera_rolled_into_a_gust_measures_the_same_pitch_as_a_level_one(plugins, roll_deg: float) -> None:
+    """A drone leaning 8 degrees into a gust rolls its camera: the ropes lean across the rows, cross each row
+    1/cos(8 deg) (1 %) farther apart than they hang, and their strands span cos(8 deg) fewer rows per period than
+    along the rope. Ranged by their spacing square to their lean, and their period taken along them, the flight
+    measures the strand pitch (65 mm / 8 strands = 8.125 mm) to 0.4 % rolled as level (it read 2.9 % short)."""
+    mission = Mission.model_validate(make_mission().model_dump(exclude_unset=True) | {"mission": f"rolled {roll_deg}"})
+    pipeline = pipeline_of(plugins, mission)
+    for frame, telemetry, _labels in climb(mission, 60, roll_deg=roll_deg):
+        pipeline.distance_cm(frame, pipeline.find_ropes(frame, telemetry)[0], telemetry)
+    construction = pipeline.rope_construction()
+    assert construction is not None and construction.measurements >= 50
+    assert construction.strand_pitch_mm == pytest.approx(8.125, rel=0.004)
 
 
 def test_a_second_flight_in_the_same_process_starts_without_the_first_ones_pitch(plugins) -> None:

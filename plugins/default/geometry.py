@@ -17,6 +17,15 @@ def bearing_rad(column_px: float, camera: CameraIntrinsics) -> float:
     return math.atan2(column_px - camera.cx_px, camera.fx_px)
 
 
+def level_bearing_rad(column_px: float, row_px: float, slope: float, camera: CameraIntrinsics) -> float:
+    """Horizontal angle right of the optical axis of a vertical rope that crosses image row ``row_px`` at
+    ``column_px`` leaning ``slope`` columns per row. The camera's roll turns the image rows off the horizontal,
+    so ropes cross a row ``1 / cos(roll)`` farther apart than they hang (a rope plane ranged by its spacing
+    would read that much too close); measured square to the rope through the principal point, they do not."""
+    at_centre_px = column_px + slope * (camera.cy_px - row_px)
+    return math.atan2((at_centre_px - camera.cx_px) / math.hypot(1.0, slope), camera.fx_px)
+
+
 def axis_column_px(left_px: float, right_px: float, camera: CameraIntrinsics) -> float:
     """The column of a rope's axis: the tangent rays of its edges are symmetric about the axis's bearing."""
     middle = (bearing_rad(left_px, camera) + bearing_rad(right_px, camera)) / 2

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from mission.api import CameraIntrinsics, Telemetry
-from plugins.default.geometry import bearing_rad
+from plugins.default.geometry import bearing_rad, level_bearing_rad
 from plugins.default.options import Settings
 from plugins.default.pitch import FlightPitch, Pitch, combined, measured_pitch
 from plugins.default.ranging import RopeSighting, spacing_distances_m, strand_distance_m
@@ -63,7 +63,7 @@ def rope_ranges(bands: tuple[RopeBand, ...], telemetry: Telemetry | None, option
     carried = carried or [None] * len(bands)
     if all(c is not None for c in carried):
         return list(carried)
-    axes = np.array([bearing_rad(band.center_px, camera) for band in bands])
+    axes = np.array([level_bearing_rad(band.center_px, band.line.middle_row_px, band.line.slope, camera) for band in bands])
     unit = [None if c is not None else strand_distance_m(sighting_of(band, camera), 1.0, camera)  # distance per metre of pitch
             for band, c in zip(bands, carried)]
     widths = [_width_cue(band, options, camera) for band in bands]

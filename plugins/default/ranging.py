@@ -2,7 +2,8 @@
 neighbouring ropes.
 
 Strands: a column that sees the rope's face at forward depth ``z`` shows the strand pitch ``p`` as a
-period of ``fy * p / z`` rows, whatever the rope's diameter. Each column's depth is the axis's minus the
+period of ``fy * p / z`` pixels along the rope, whatever the rope's diameter (a rope leaning by the camera's
+roll spans ``cos(lean)`` rows per pixel along it). Each column's depth is the axis's minus the
 face's bulge towards the camera there (``r * sqrt(1 - s^2)`` at ``s`` radii off the axis), with the
 radius as a fraction of the distance (``sin`` of the half-angle the edges subtend): the width enters only
 through this few-percent correction, never as the scale.
@@ -48,7 +49,7 @@ def strand_distance_m(rope: RopeSighting, pitch_m: float, camera: CameraIntrinsi
     half_angle = max((rope.right_rad - rope.left_rad) / 2, 1e-6)
     offset = rope.face_columns_rad - rope.axis_rad
     across = np.clip(np.sin(offset) / math.sin(half_angle), -1.0, 1.0)
-    period_along_px = 1.0 / (frequency / rope.rows_per_px_along)
+    period_along_px = 1.0 / (frequency * rope.rows_per_px_along)  # cycles per row x rows per px along the rope
     depth_m = camera.fy_px * pitch_m / period_along_px
     along_ray_m = depth_m / np.cos(rope.face_columns_rad)
     bulge = math.sin(half_angle) * np.sqrt(1 - across**2)  # face in front of the axis, in axis distances
