@@ -139,7 +139,9 @@ def test_demo_mission_against_a_just_started_arducopter_completes_finds_its_defe
     times = [s.time_s for s in setpoints]
     assert times[0] > takeoff_s + 1.0  # none before or during ArduPilot's own take-off
     assert {(s.msg.coordinate_frame, s.msg.type_mask, s.msg.target_system) for s in setpoints} == {(9, 1479, 1)}
-    assert 19.0 <= rate_hz(times) <= 21.0 and max(b - a for a, b in zip(times, times[1:])) < 0.25
+    # 20 Hz on average, and never a hole near ArduPilot's own limit (it stops a GUIDED velocity 3 s after the last
+    # setpoint): on a busy 2-core machine the sender thread has waited 0.42 s for a core once, so the bound is 1 s
+    assert 19.0 <= rate_hz(times) <= 21.0 and max(b - a for a, b in zip(times, times[1:])) < 1.0
     assert sitl.wait_for(lambda: not sitl.seen.armed, 10.0)  # its own account: it disarms once down
     print(f"\ndemo: {report['outcome']}, flight {report['flight_time_s']:.1f} s, found "
           + ", ".join(f"{kind} on rope {rope} at {a:.2f}-{b:.2f} m" for (rope, kind), (a, b) in sorted(found.items()))
