@@ -14,7 +14,7 @@ from functools import lru_cache
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from mission.api import RopeGeometry, Ropes
+from mission.api import RopeConstruction, RopeGeometry, Ropes
 
 FALLBACK_LAY_LENGTH_MM = float(Ropes.model_fields["lay_length_mm"].default)
 FALLBACK_STRANDS = int(Ropes.model_fields["strands"].default)
@@ -73,11 +73,9 @@ class Settings(DefaultOptions):
     lay_told: bool = False
     strands_told: bool = False
     """Whether ``ropes`` gave the lay length, and the strands (else the fallbacks stand in)."""
-    flown_pitch_mm: float | None = None
-    flown_pitch_sigma_mm: float | None = None
-    flown_pitch_samples: int = 0
-    """The strand pitch the flight measured, with its sigma and how many measurements (``ropes.measured``: told
-    to the flight's post-flight inspection); None in flight."""
+    measured: RopeConstruction | None = None
+    """What the flight measured of the ropes' construction (``ropes.measured``: told to the flight's post-flight
+    inspection); None in flight."""
 
     @property
     def construction_told(self) -> bool:
@@ -129,7 +127,6 @@ class Settings(DefaultOptions):
 def settings_for(options: DefaultOptions, ropes: RopeGeometry | None) -> Settings:
     """``options`` with the geometry of ``ropes`` (None fields: see the module's docstring)."""
     ropes = ropes or RopeGeometry()
-    flown = ropes.measured
     return Settings.model_construct(
         **{name: getattr(options, name) for name in DefaultOptions.model_fields},
         lay_length_mm=float(ropes.lay_length_mm or FALLBACK_LAY_LENGTH_MM),
@@ -139,7 +136,5 @@ def settings_for(options: DefaultOptions, ropes: RopeGeometry | None) -> Setting
         count=ropes.count,
         lay_told=ropes.lay_length_mm is not None,
         strands_told=ropes.strands is not None,
-        flown_pitch_mm=None if flown is None else flown.strand_pitch_mm,
-        flown_pitch_sigma_mm=None if flown is None else flown.strand_pitch_sigma_mm,
-        flown_pitch_samples=0 if flown is None else flown.measurements,
+        measured=ropes.measured,
     )

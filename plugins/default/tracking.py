@@ -247,9 +247,10 @@ def settings_prior(settings: Settings) -> Pitch | None:
 def told_flown_pitch(settings: Settings) -> Pitch | None:
     """The pitch the flight measured, as the host tells its post-flight inspection (``ropes.measured``), or None:
     the same in the flight's process and in a later ``ropescout inspect``."""
-    if settings.flown_pitch_mm is None or not settings.flown_pitch_sigma_mm:
+    measured = settings.measured
+    if measured is None or measured.strand_pitch_mm is None or not measured.strand_pitch_sigma_mm:
         return None
-    return Pitch(settings.flown_pitch_mm / 1000, settings.flown_pitch_sigma_mm / settings.flown_pitch_mm, settings.flown_pitch_samples)
+    return Pitch(measured.strand_pitch_mm / 1000, measured.strand_pitch_sigma_mm / measured.strand_pitch_mm, measured.measurements)
 
 
 def flown_pitch(settings: Settings) -> Pitch | None:
