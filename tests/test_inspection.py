@@ -53,18 +53,24 @@ def rope_detection(index: int) -> RopeDetection:
     return RopeDetection(x + 5.0, float(x), x + 10.0, 0.9, (x, 0, 10, 240), index=index)
 
 
-@pytest.fixture(scope="module")
-def recording(tmp_path_factory: pytest.TempPathFactory) -> FlightRecording:
-    folder = tmp_path_factory.mktemp("flights") / "flight"
+def record_plan(folder: Path, plan: list[tuple[float, tuple[int, ...]]], summary: FlightSummary | None = None) -> FlightRecording:
+    """A flight folder of one grey frame per ``(height, ropes in view)`` of ``plan``, closed with ``summary`` if given."""
     with FlightRecorder(folder, "mission: shaft A\n") as recorder:
-        for seq, (height_m, ropes) in enumerate(PLAN):
+        for seq, (height_m, ropes) in enumerate(plan):
             t_s = float(seq)
             image = np.full((240, 320, 3), 90, np.uint8)
             detections = tuple(rope_detection(i) for i in ropes)
             telemetry = Telemetry(t_s, True, True, 0, 0, 0, 0, 0, 0, height_m, 0.8 - 0.01 * seq, 0.0)
             result = PerceptionResult(seq, t_s, detections, distance_cm=DISTANCE_M * 100, tracked=detections[0])
             recorder.record_frame(Frame(image, t_s, seq, CAMERA), telemetry, result)
+        if summary is not None:
+            recorder.finish(summary)
     return FlightRecording.open(folder)
+
+
+@pytest.fixture(scope="module")
+def recording(tmp_path_factory: pytest.TempPathFactory) -> FlightRecording:
+    return record_plan(tmp_path_factory.mktemp("flights") / "flight", PLAN)
 
 
 def rows_of_m(low_m: float, high_m: float, height_m: float) -> tuple[int, int]:
@@ -219,14 +225,8 @@ def test_the_inspection_is_told_what_flight_json_says_the_flight_measured_of_the
     """The ropes' measured construction reaches the inspection's plugins from the flight's record, not from a
     memory of the flight, and the report gives that construction."""
     measured = RopeConstruction(8.12, 0.02, None, None, None, 400)
-    folder = tmp_path / "flight"
-    with FlightRecorder(folder, "mission: shaft A\n") as recorder:
-        for seq, (height_m, ropes) in enumerate(PLAN[:5]):
-            telemetry = Telemetry(float(seq), True, True, 0, 0, 0, 0, 0, 0, height_m, 0.8, 0.0)
-            detections = tuple(rope_detection(i) for i in ropes)
-            recorder.record_frame(Frame(np.full((240, 320, 3), 90, np.uint8), float(seq), seq, CAMERA), telemetry,
-                                  PerceptionResult(seq, float(seq), detections, distance_cm=DISTANCE_M * 100))
-        recorder.finish(FlightSummary("shaft A", "complete", True, 5.0, 80.0, "mission complete", 1.4, measured))
+    summary = FlightSummary("shaft A", "complete", True, 5.0, 80.0, "mission complete", 1.4, measured)
+    recording = record_plan(tmp_path / "flight", PLAN[:5], summary)
     told = []
 
     class Told(FakeDetector):
@@ -234,7 +234,7 @@ def test_the_inspection_is_told_what_flight_json_says_the_flight_measured_of_the
             told.append(construction)
             return self
 
-    inspection = inspect_flight(FlightRecording.open(folder), mission(), Told())
+    inspection = inspect_flight(recording, mission(), Told())
     assert told == [measured] and inspection.construction == measured
 
 
