@@ -80,6 +80,11 @@ def test_extreme_missions_still_draw_valid_missions() -> None:
     for seed in range(30):
         mission = load(extreme, f"sim.seed={seed}").mission
         assert mission.ropes.spacing_mm > mission.ropes.nominal_diameter_mm and mission.ropes.count <= 12
+    short = SMALL.replace("rope_length_m: [4, 6]", "rope_length_m: [1, 2.5]")  # shorter than the defects' end room
+    for seed in range(30):
+        mission = load(short, f"sim.seed={seed}", "sim.randomise=true").mission
+        (defect,) = SimSettings.of(mission).defects
+        assert 0 < defect.from_m < defect.to_m < mission.building.rope_length_m
 
 
 def test_a_mission_narrows_the_draw_to_its_own_building_and_the_rest_stays_drawn() -> None:

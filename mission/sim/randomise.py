@@ -55,7 +55,7 @@ CAGE_SLACK_M = 0.05
 WIDTH_SLACK_M = (0.0, 0.8)
 DEPTH_SLACK_M = (0.0, 0.6)
 DEFECT_END_ROOM_M = 1.5
-"""Placed defects stay this far from either end of the inspected rope."""
+"""Placed defects stay this far from either end of the inspected rope, or a quarter of its length if shorter."""
 BLACKOUTS_MAX = 3
 FREEZES_MAX = 1
 OTHER_FAULTS_MAX = 2
@@ -178,12 +178,13 @@ def _defects(sim: SimSettings, rope_count: int, rope_length_m: float, rng: np.ra
     defects = sim.defects
     if not defects:
         return []
-    slot_m = (rope_length_m - 2 * DEFECT_END_ROOM_M) / len(defects)
+    end_room_m = min(DEFECT_END_ROOM_M, rope_length_m / 4)
+    slot_m = (rope_length_m - 2 * end_room_m) / len(defects)
     placed = []
     for slot, index in enumerate(rng.permutation(len(defects))):
         defect = defects[int(index)]
         span_m = min(defect.to_m - defect.from_m, slot_m / 2)
-        low_m = DEFECT_END_ROOM_M + slot * slot_m
+        low_m = end_room_m + slot * slot_m
         from_m = _kept(rng.uniform(low_m, low_m + slot_m - span_m), 2)
         placed.append({**defect.model_dump(), "rope": int(rng.integers(0, rope_count)), "from_m": from_m,
                        "to_m": _kept(from_m + span_m, 2)})
