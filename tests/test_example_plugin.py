@@ -15,7 +15,8 @@ import yaml
 
 from fresh_venv import REPO, FreshVenv, make_fresh_venv
 
-pytestmark = pytest.mark.slow  # a fresh venv and whole flights (the quick loop leaves them out)
+# a fresh venv and whole flights (the quick loop leaves them out); one xdist group, so that the venv is made once
+pytestmark = [pytest.mark.slow, pytest.mark.xdist_group("example-plugin-venv")]
 
 EXAMPLE = REPO / "examples" / "ropescout-example-plugin"
 

@@ -16,6 +16,10 @@ from mission.sim.settings import SimSettings
 pytestmark = pytest.mark.slow  # whole flights in the simulator (the quick loop leaves them out)
 
 MISSIONS = Path(__file__).resolve().parent.parent / "missions"
+# A module fixture's flight is flown once per xdist worker that runs one of its tests: each fixture's tests are
+# one group, so that each flight is flown once.
+DEMO_GROUP = pytest.mark.xdist_group("demo-flights")
+LOW_BATTERY_GROUP = pytest.mark.xdist_group("low-battery-flight")
 
 
 def fly(tmp_path: Path, mission: str, *overrides: str) -> tuple[int, dict, Path]:
@@ -38,6 +42,7 @@ def demo(request: pytest.FixtureRequest, tmp_path_factory: pytest.TempPathFactor
     return fly(tmp_path_factory.mktemp("demo"), request.param)
 
 
+@DEMO_GROUP
 def test_demo_completes_with_full_coverage(demo):
     code, report, flight_dir = demo
     assert code == 0
@@ -47,6 +52,7 @@ def test_demo_completes_with_full_coverage(demo):
         assert (flight_dir / name).stat().st_size > 0
 
 
+@DEMO_GROUP
 def test_demo_finds_every_placed_patch_on_its_rope_at_its_height(demo):
     _code, report, _dir = demo
     placed = [p for p in SimSettings.of(load_mission(MISSIONS / "demo.yaml").mission).defects if p.kind in ("rust", "rouge")]
@@ -63,6 +69,7 @@ def test_demo_finds_every_placed_patch_on_its_rope_at_its_height(demo):
         assert matches, f"placed {defect.kind} on rope {defect.rope} at {defect.from_m}-{defect.to_m} m not reported: {found}"
 
 
+@DEMO_GROUP
 def test_demo_reports_nothing_where_nothing_was_placed(demo):
     _code, report, _dir = demo
     placed = SimSettings.of(load_mission(MISSIONS / "demo.yaml").mission).defects
@@ -88,6 +95,7 @@ def low_battery(tmp_path_factory: pytest.TempPathFactory) -> tuple[int, dict, Pa
     return fly(tmp_path_factory.mktemp("low-battery"), "low-battery.yaml")
 
 
+@LOW_BATTERY_GROUP
 def test_a_battery_that_cannot_cover_the_shaft_brings_the_drone_down_early(low_battery):
     code, report, _dir = low_battery
     mission = load_mission(MISSIONS / "low-battery.yaml").mission
@@ -102,6 +110,7 @@ def test_a_battery_that_cannot_cover_the_shaft_brings_the_drone_down_early(low_b
     assert "not inspected above" in report["headline"]
 
 
+@LOW_BATTERY_GROUP
 def test_the_flights_report_and_a_later_inspection_of_its_folder_in_a_new_process_read_alike(low_battery, tmp_path):
     """The flight measured the strand pitch (its lay is told only to 3 %, so its ranges lean on what it measured);
     ``ropescout inspect`` in a new process, which has no memory of the flight, reads the same measured pitch from
