@@ -3,8 +3,15 @@
 from __future__ import annotations
 
 import os
+import tempfile
 
 import pytest
+
+# The suite starts many Python processes (the command line, campaign workers, fresh venvs). On a machine
+# that sets PYTHONDONTWRITEBYTECODE each of them compiled this editable checkout's modules from source again, about
+# 0.4 s a start; they share one bytecode cache outside the checkout instead. Nothing they test depends on it.
+if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) is not None:
+    os.environ.setdefault("PYTHONPYCACHEPREFIX", os.path.join(tempfile.gettempdir(), f"ropescout-tests-pycache-{os.getuid()}"))
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
