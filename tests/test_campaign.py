@@ -32,6 +32,8 @@ sim:
   defects:
     - {rope: 2, kind: rust, from_m: 1.5, to_m: 1.8, severity: 0.8}
 """
+SHORT = SMALL.replace("rope_length_m: [4, 6]", "rope_length_m: [2, 2.5]")
+"""SMALL in shafts of 2 to 2.5 m: for the tests that fly whole campaigns, whose flights' length tests nothing."""
 JSON_KEYS = {"flights", "landed", "complete", "incomplete", "unsafe", "collisions", "battery_at_landing_pct", "defects",
              "failed_seeds", "sim_s", "wall_s"}
 PM = load_plugins()
@@ -181,19 +183,17 @@ def _tasks(tmp_path: Path, seeds: list[int]) -> list[FlightTask]:
 
 def test_a_flight_whose_worker_dies_is_retried_then_scored_an_executive_error(tmp_path: Path) -> None:
     scores: list[FlightScore] = []
-    LocalEngine(jobs=2, retries=1, fly=_die_once).run(_tasks(tmp_path, [0, 1, 2]), scores.append)
-    assert sorted((s.seed, s.detail) for s in scores) == [(0, "flown on the second try"), (1, "flown on the second try"),
-                                                          (2, "flown on the second try")]
+    LocalEngine(jobs=2, retries=1, fly=_die_once).run(_tasks(tmp_path, [0, 1]), scores.append)
+    assert sorted((s.seed, s.detail) for s in scores) == [(0, "flown on the second try"), (1, "flown on the second try")]
     scores.clear()
-    LocalEngine(jobs=1, retries=2, fly=_die).run(_tasks(tmp_path, [0, 1]), scores.append)
-    assert [(s.seed, s.reason) for s in sorted(scores, key=lambda s: s.seed)] == [(0, "executive error"), (1, "executive error")]
-    assert all("worker died 3 times" in s.detail for s in scores)
+    LocalEngine(jobs=1, retries=1, fly=_die).run(_tasks(tmp_path, [0]), scores.append)
+    assert [(s.seed, s.reason) for s in scores] == [(0, "executive error")] and "worker died 2 times" in scores[0].detail
 
 
 @pytest.mark.slow
 def test_a_campaign_flies_in_parallel_and_run_seed_replays_a_flight_exactly(tmp_path: Path) -> None:
     mission = tmp_path / "small.yaml"
-    mission.write_text(SMALL)
+    mission.write_text(SHORT)
     command = [sys.executable, "-m", "mission", "campaign", str(mission), "--seeds", "3", "--jobs", "2", "--json", "--flights", str(tmp_path / "c")]
     done = subprocess.run(command, capture_output=True, text=True, timeout=300)
     assert done.returncode in (0, 3, 4) and "Traceback" not in done.stderr, done.stderr

@@ -22,7 +22,7 @@ from mission.sim.campaign import FlightScore, FlightTask
 from mission.sim.campaign_command import CampaignUsageError, Progress, add_arguments, run_campaign
 from mission.sim.campaign_engines import LocalEngine
 from mission.sim.campaign_results import ResultsWriter, mission_digest, read_scores
-from test_campaign import SMALL
+from test_campaign import SHORT, SMALL
 
 PM = load_plugins()
 
@@ -108,7 +108,7 @@ def test_the_progress_line_counts_flights_unsafe_ones_and_the_time_left() -> Non
 def test_the_dask_engine_flies_the_same_flights_as_the_local_one(tmp_path: Path) -> None:
     pytest.importorskip("distributed")
     mission = tmp_path / "small.yaml"
-    mission.write_text(SMALL)
+    mission.write_text(SHORT)
     results = {}
     for engine in ("local", "dask"):
         out = tmp_path / f"{engine}.jsonl"
@@ -118,7 +118,7 @@ def test_the_dask_engine_flies_the_same_flights_as_the_local_one(tmp_path: Path)
         assert done.returncode in (0, 3, 4) and "Traceback" not in done.stderr, done.stderr
         assert json.loads(done.stdout)["flights"] == 2
         results[engine] = {seed: {k: v for k, v in score.__dict__.items() if k != "flight_dir"}
-                           for seed, score in read_scores(out, mission_digest(SMALL)).items()}
+                           for seed, score in read_scores(out, mission_digest(SHORT)).items()}
     assert results["dask"] == results["local"] and sorted(results["local"]) == [0, 1]
 
 

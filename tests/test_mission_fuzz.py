@@ -247,7 +247,7 @@ def test_odd_and_binary_files_fail_with_file_line_col(raw: bytes) -> None:
 
 
 @pytest.mark.slow
-@settings(FUZZ, max_examples=20)
+@settings(FUZZ, max_examples=8)  # each a whole process; the loader's own fuzz above has the breadth
 @given(st.one_of(data_mutations().map(str.encode), text_mutations().map(str.encode), binary_files()))
 def test_the_command_line_says_file_line_col_and_exits_2(raw: bytes) -> None:
     path = WORK / "cli-fuzz.yaml"
