@@ -15,11 +15,12 @@ from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
 from mission.host.manager import load_plugins
 from mission.sim.render import Pose, blackout_view, render_view, rope_truth_in_view
-from mission.sim.scene import Distractor, Scene
+from mission.sim.looks import ROPE_LOOKS
+from mission.sim.scene import Backdrop, Distractor, Scene
 from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry, position_class
 from plugins.default.analysis import frame_analysis
 from plugins.default.options import DefaultOptions, settings_for
-from plugins.default.recognition import GLARING, stands_out
+from plugins.default.recognition import GLARING, TEXTURE_EDGED, stands_out
 
 CAMERA = CameraIntrinsics.ardrone_front()
 CAMERA_Z_M = 2.0
@@ -254,6 +255,24 @@ def test_a_rope_cut_by_the_border_has_no_diameter_and_the_whole_ones_have_theirs
     diameters = [pipeline.diameter_mm(frame, matched(found, label), None) for label in labels]
     assert diameters[0] is None
     assert all(d == pytest.approx(10.0, rel=0.03) for d in diameters[1:])
+
+
+def test_a_rope_found_by_its_texture_alone_is_ranged_but_gives_no_diameter(plugins) -> None:
+    """A greased rope in a dim torch, no brighter than the grey wall behind it, is placed where its texture rises:
+    its diameter read 27 and 41 % wide (10 mm read 12.65 and 14.09), which the inspection would have signed."""
+    mission = make_mission(torch_power=0.4)
+    pipeline = pipeline_of(plugins, mission)
+    plain = Scene.from_mission(mission)
+    scene = replace(plain, look=ROPE_LOOKS["greased"], backdrop=Backdrop(albedo=0.45), shaft_depth_m=plain.rope_y_m + 0.1)
+    frame, labels = render(mission, 0.2, scene=scene)
+    bands = frame_analysis(frame, settings_for(DefaultOptions(), pipeline.ropes)).bands
+    textured = [i for i, band in enumerate(bands) if band.polarity == TEXTURE_EDGED]
+    assert textured
+    found = pipeline.find_ropes(frame, None)
+    for i in textured:
+        detection = matched(found, min(labels, key=lambda label: abs(label["center_x_px"] - bands[i].center_px)))
+        assert pipeline.distance_cm(frame, detection, None) is not None
+        assert pipeline.diameter_mm(frame, detection, None) is None
 
 
 def test_thin_section_reads_below_the_six_percent_limit_and_a_nominal_rope_does_not(plugins) -> None:

@@ -14,7 +14,7 @@ from mission.api import CameraIntrinsics, Reading
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
 from plugins.default.ranges import EDGE_SIGMA_PX, RopeRange
-from plugins.default.recognition import RopeBand, band_edges_in_view
+from plugins.default.recognition import TEXTURE_EDGED, RopeBand, band_edges_in_view
 
 MIN_WINDOW_ROWS = 16
 MAX_SIGMA = 0.08
@@ -52,8 +52,9 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
 def diameter_reading(band: RopeBand, scale: "RopeRange", options: Settings, camera: CameraIntrinsics) -> Reading | None:
     """``diameter_mm`` scaled by the rope's independent distance, with its standard deviation: the distance's,
     both edges' (``EDGE_SIGMA_PX`` each, over the rope's width) and, with the strands not told, the outline
-    factor's spread over 6 to 9 strands."""
-    if scale.scale_m is None:
+    factor's spread over 6 to 9 strands. A rope that stands out of the wall by its texture alone has none: the
+    texture rises 2 to 5 px (per edge) from its silhouette, 12 % of its width (the randomised sweep, seed 1001)."""
+    if scale.scale_m is None or band.polarity == TEXTURE_EDGED:  # where its texture rises, 2 to 5 px off its silhouette
         return None
     value = diameter_mm(band, scale.scale_m, options, camera)
     if value is None:
