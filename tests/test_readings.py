@@ -9,7 +9,8 @@ import pytest
 from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
 from mission.post_flight.evidence import EvidenceSite
-from mission.post_flight.inspection import DiameterReading, HeightSampler, diameter_profile, frame_quality, weighted_median_mm
+from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, diameter_profile, frame_quality,
+                                           held_minimum, undersize_findings, weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
 from mission.types import Reading, RopeDetection, TrustEnvelope
 
@@ -53,7 +54,7 @@ def test_the_weighted_median_follows_the_sure_readings_where_they_agree() -> Non
                 enumerate([(1.0, 9.0, 0.5), (1.1, 9.4, 0.5), (1.2, 9.8, 0.5), (1.3, 10.0, 0.1)])]
     assert weighted_median_mm(readings) == 10.0
     assert weighted_median_mm([DiameterReading(r.height_m, r.diameter_mm, r.seq, site) for r in readings]) == pytest.approx(9.6)
-    profile = diameter_profile(readings)
+    profile = diameter_profile(readings, lay_m=0.0)  # any stretch holds: the points' own minimum
     assert profile.median_mm == 10.0
     assert dict((round(h, 2), mm) for h, mm in profile.points) == {1.1: 9.4, 1.2: 10.0}
     assert (profile.min_mm, round(profile.min_at_m, 2)) == (9.4, 1.1)
@@ -67,7 +68,28 @@ def test_one_overconfident_reading_does_not_outvote_readings_that_agree() -> Non
     readings = [DiameterReading(1.0 + i / 20, mm, i, site, sigma)
                 for i, (mm, sigma) in enumerate([(10.0, 0.5), (10.1, 0.5), (9.9, 0.5), (8.4, 0.1)])]
     assert weighted_median_mm(readings) == 9.9
-    assert diameter_profile(readings).min_mm == 9.9
+    assert diameter_profile(readings, lay_m=0.0).min_mm == 9.9
+
+
+def test_the_smallest_diameter_and_an_undersize_finding_hold_over_a_lay_length() -> None:
+    """One profile point dipping across the discard line (9.0 mm among 10 mm points 5 cm apart) is the readings'
+    noise at the line: in a 9-flight campaign over issue 10's shafts, 10 of the 13 false under-size findings
+    spanned less than a lay (the true ones 0.75 m or more). A stretch thin over a lay length (65 mm: three
+    points) is the rope's minimum and a finding."""
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    heights = [round(1.0 + 0.05 * i, 2) for i in range(16)]
+
+    def profile_and_readings(thin_m: tuple[float, float]) -> tuple[DiameterProfile, list[DiameterReading]]:
+        points = tuple((h, 9.0 if thin_m[0] <= h <= thin_m[1] else 10.0) for h in heights)
+        return DiameterProfile(10.0, points=points), [DiameterReading(h, mm, seq, site) for seq, (h, mm) in enumerate(points)]
+
+    for thin_m, held_mm, spans_m in [((1.2, 1.2), 10.0, []), ((1.2, 1.25), 10.0, []), ((1.4, 1.5), 9.0, [(1.4, 1.5)])]:
+        profile, readings = profile_and_readings(thin_m)
+        assert held_minimum(profile.points, 0.065)[1] == held_mm
+        found = undersize_findings(0, readings, profile, 9.4, 10.0, merge_gap_m=0.3, min_frames=2, lay_m=0.065)
+        assert [(f.from_m, f.to_m) for f in found] == spans_m
+    assert held_minimum(profile_and_readings((1.2, 1.2))[0].points, 0.0) == (1.2, 9.0)  # any point is a stretch
+    assert held_minimum(((1.0, 9.0), (1.3, 9.0)), 0.065) is None  # readings 10 cm either side do not meet: no stretch
 
 
 def test_readings_alike_split_evenly_have_the_mean_of_the_middle_two_as_median_not_the_thinner() -> None:

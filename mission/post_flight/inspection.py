@@ -60,6 +60,8 @@ PROFILE_STEP_M = 0.05
 """Height between two points of the diameter profile."""
 PROFILE_MIN_READINGS = 3
 """Readings a profile point needs: one frame's width is a pixel or two, a thin section reads thin in every frame."""
+PROFILE_NEIGHBOURS_M = 2 * UNDERSIZE_WINDOW_M
+"""Points of the profile this close are neighbours, their stretches of readings touching: the profile holds between them."""
 
 @dataclass(frozen=True, eq=False)
 class Observation:
@@ -106,7 +108,8 @@ class DiameterReading:
 @dataclass(frozen=True)
 class DiameterProfile:
     """The diameter along the rope: (height, median of the readings within ``UNDERSIZE_WINDOW_M``) every
-    ``PROFILE_STEP_M``, its median and its smallest point; all None (and no points) when nothing measured it."""
+    ``PROFILE_STEP_M``, its median and the smallest diameter it holds over a lay length (``held_minimum``);
+    all None (and no points) when nothing measured it."""
 
     median_mm: float | None = None
     min_mm: float | None = None
@@ -237,9 +240,10 @@ def _height_groups(observations: Sequence[Observation], merge_gap_m: float) -> l
     return groups
 
 
-def diameter_profile(readings: Sequence[DiameterReading]) -> DiameterProfile:
-    """The profile of one rope's readings (see ``DiameterProfile``); its smallest point, not a single reading,
-    is the rope's minimum, so one frame's edge noise never makes a rope thin."""
+def diameter_profile(readings: Sequence[DiameterReading], lay_m: float) -> DiameterProfile:
+    """The profile of one rope's readings (see ``DiameterProfile``); the smallest diameter it holds over a lay
+    length ``lay_m``, not a single reading nor a single point, is the rope's minimum, so neither one frame's edge
+    noise nor one point dipping across a line makes a rope thin."""
     if not readings:
         return DiameterProfile()
     heights = np.array([r.height_m for r in readings])
@@ -252,10 +256,33 @@ def diameter_profile(readings: Sequence[DiameterReading]) -> DiameterProfile:
         if hi - lo >= PROFILE_MIN_READINGS:
             points.append((float(centre_m), weighted_median_mm(ordered[lo:hi])))
     median = weighted_median_mm(ordered)
-    if not points:
-        return DiameterProfile(median)
-    at_m, min_mm = min(points, key=lambda point: point[1])
+    held = held_minimum(points, lay_m)
+    if held is None:
+        return DiameterProfile(median, points=tuple(points))
+    at_m, min_mm = held
     return DiameterProfile(median, min_mm, at_m, tuple(points))
+
+
+def held_minimum(points: Sequence[tuple[float, float]], length_m: float) -> tuple[float, float] | None:
+    """(height, diameter) of the thinnest stretch of the profile at least ``length_m`` long: the largest
+    diameter of the points in it, at its thinnest point. A rope's diameter over the crests is that of a whole
+    lay (every strand passes each side of it once), so a stretch shorter than a lay is not a measure of it; a
+    point dipping alone across a line is the readings' noise at it. None when no stretch of neighbouring points
+    (``PROFILE_NEIGHBOURS_M``) is that long."""
+    best: tuple[float, float, float] | None = None  # (held diameter, height, thinnest diameter)
+    for first in range(len(points)):
+        last = first
+        while last + 1 < len(points) and points[last][0] - points[first][0] < length_m - 1e-9 \
+                and points[last + 1][0] - points[last][0] <= PROFILE_NEIGHBOURS_M + 1e-9:
+            last += 1
+        if points[last][0] - points[first][0] < length_m - 1e-9:
+            continue
+        stretch = points[first : last + 1]
+        held_mm = max(mm for _h, mm in stretch)
+        thinnest_m, thinnest_mm = min(stretch, key=lambda point: point[1])
+        if best is None or (held_mm, thinnest_mm) < (best[0], best[2]):
+            best = (held_mm, thinnest_m, thinnest_mm)
+    return None if best is None else (best[1], best[0])
 
 
 def weighted_median_mm(readings: Sequence[DiameterReading]) -> float:
@@ -297,17 +324,24 @@ def excess_variance(values: Sequence[float], variances: Sequence[float]) -> floa
 
 
 def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: DiameterProfile, limit_mm: float,
-                       reference_mm: float, merge_gap_m: float, min_frames: int) -> list[Finding]:
-    """The stretches where the profile is below ``limit_mm``, each a finding whose evidence is the thinnest
+                       reference_mm: float, merge_gap_m: float, min_frames: int, lay_m: float) -> list[Finding]:
+    """The stretches where the profile stays below ``limit_mm`` for a lay length ``lay_m`` or more (see
+    ``held_minimum``), joined across gaps up to ``merge_gap_m``, each a finding whose evidence is the thinnest
     reading in it and whose severity is the profile's loss there (a fraction of the reference)."""
-    runs: list[list[tuple[float, float]]] = []
+    below: list[list[tuple[float, float]]] = []  # runs of neighbouring points below the line
     for height_m, mm in profile.points:
         if mm >= limit_mm:
             continue
-        if runs and height_m - runs[-1][-1][0] <= max(merge_gap_m, PROFILE_STEP_M * 1.5):
-            runs[-1].append((height_m, mm))
+        if below and height_m - below[-1][-1][0] <= PROFILE_NEIGHBOURS_M + 1e-9:
+            below[-1].append((height_m, mm))
         else:
-            runs.append([(height_m, mm)])
+            below.append([(height_m, mm)])
+    runs: list[list[tuple[float, float]]] = []
+    for run in (run for run in below if run[-1][0] - run[0][0] >= lay_m - 1e-9):
+        if runs and run[0][0] - runs[-1][-1][0] <= merge_gap_m:
+            runs[-1].extend(run)
+        else:
+            runs.append(run)
     findings = []
     for run in runs:
         from_m, to_m = run[0][0], run[-1][0]
@@ -499,12 +533,13 @@ def inspect_flight(
     findings = group_findings(collector.observations, rules.merge_gap_m, rules.min_frames, collector.looks, rules.min_frame_share)
     limits = mission_broken_wire_limits(mission)
     judge = _RopeJudge(mission, {kind.name: kind for kind in kinds}, limits)
+    lay_m = mission.ropes.lay_length_mm / 1000  # the stretch a diameter over the crests is measured over
     ropes = []
     for index in sorted(set(range(mission.ropes.count)) | set(collector.seen_by_rope) | {f.rope for f in findings}):
         readings = collector.diameters.get(index, [])
-        profile = diameter_profile(readings)
+        profile = diameter_profile(readings, lay_m)
         rope_findings = [f for f in findings if f.rope == index and f.kind != "undersize"] + undersize_findings(
-            index, readings, profile, judge.replace_below_mm, mission.ropes.reference_mm, rules.merge_gap_m, rules.min_frames)
+            index, readings, profile, judge.replace_below_mm, mission.ropes.reference_mm, rules.merge_gap_m, rules.min_frames, lay_m)
         ropes.append(judge.rope(index, coverage_of(collector.seen_by_rope.get(index, []), length_m), profile,
                                 sorted(rope_findings, key=lambda f: (f.from_m, f.kind)),
                                 observations_in(rope_findings, collector.observations, index, "broken_wire")))
