@@ -5,6 +5,7 @@ when the gusts need more room than sightings can correct."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -105,6 +106,9 @@ def test_in_gusts_it_cannot_hold_against_the_drone_backs_away_from_the_ropes_and
     assert h.node("Back off and land").status == Status.RUNNING
     assert h.ctx.state.landing_reason.startswith("turbulence: gusts of")
     assert "safety.cage.fix_within_m" in h.ctx.state.landing_reason
+    # to the mm, so that a landing at the boundary never reads "a stand-off of 30 cm, beyond the 30 cm"
+    needed_cm, holdable_cm = re.search(r"stand-off of (\d+\.\d) cm, beyond the (\d+\.\d) cm", h.ctx.state.landing_reason).groups()
+    assert float(needed_cm) > float(holdable_cm)
     _name, forward, _right, down, *_ = h.last("set_velocity")
     assert forward < 0 and down > 0  # away from the rope plane, on the way down
 

@@ -109,8 +109,9 @@ class Turbulence(Latched):
         clearance = self.ctx.clearance
         if not clearance.cannot_hold():
             return None
-        return (f"turbulence: gusts of {100 * self.ctx.gusts.rms_m_s():.0f} cm/s RMS need a stand-off of "
-                f"{100 * clearance.gust_standoff_m():.0f} cm, beyond the {100 * clearance.largest_holdable_standoff_m():.0f} cm "
+        # to the mm: whole centimetres printed a landing at the boundary as "a stand-off of 30 cm, beyond the 30 cm"
+        return (f"turbulence: gusts of {100 * self.ctx.gusts.rms_m_s():.1f} cm/s RMS need a stand-off of "
+                f"{100 * clearance.gust_standoff_m():.1f} cm, beyond the {100 * clearance.largest_holdable_standoff_m():.1f} cm "
                 f"sightings correct (safety.cage.fix_within_m)")
 
 
