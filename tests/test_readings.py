@@ -90,6 +90,10 @@ def test_the_smallest_diameter_and_an_undersize_finding_hold_over_a_lay_length()
         assert [(f.from_m, f.to_m) for f in found] == spans_m
     assert held_minimum(profile_and_readings((1.2, 1.2))[0].points, 0.0) == (1.2, 9.0)  # any point is a stretch
     assert held_minimum(((1.0, 9.0), (1.3, 9.0)), 0.065) is None  # readings 10 cm either side do not meet: no stretch
+    dips = tuple((h, 9.0 if h in (1.2, 1.3) else 10.0) for h in heights)  # two lone dips, a point back at 10 mm between
+    found = undersize_findings(0, [DiameterReading(h, mm, seq, site) for seq, (h, mm) in enumerate(dips)], DiameterProfile(10.0, points=dips),
+                               9.4, 10.0, merge_gap_m=0.3, min_frames=2, lay_m=0.065)
+    assert held_minimum(dips, 0.065)[1] == 10.0 and found == []  # the findings and the rope's minimum agree
 
 
 def test_readings_alike_split_evenly_have_the_mean_of_the_middle_two_as_median_not_the_thinner() -> None:

@@ -8,6 +8,7 @@ image row ``r`` lies at height ``h + d * (cy - r) / fy`` (rows above the princip
 from __future__ import annotations
 
 import dataclasses
+import itertools
 import math
 import statistics
 from collections import defaultdict
@@ -268,21 +269,31 @@ def held_minimum(points: Sequence[tuple[float, float]], length_m: float) -> tupl
     diameter of the points in it, at its thinnest point. A rope's diameter over the crests is that of a whole
     lay (every strand passes each side of it once), so a stretch shorter than a lay is not a measure of it; a
     point dipping alone across a line is the readings' noise at it. None when no stretch of neighbouring points
-    (``PROFILE_NEIGHBOURS_M``) is that long."""
+    (``neighbour_runs``) is that long."""
     best: tuple[float, float, float] | None = None  # (held diameter, height, thinnest diameter)
-    for first in range(len(points)):
-        last = first
-        while last + 1 < len(points) and points[last][0] - points[first][0] < length_m - 1e-9 \
-                and points[last + 1][0] - points[last][0] <= PROFILE_NEIGHBOURS_M + 1e-9:
-            last += 1
-        if points[last][0] - points[first][0] < length_m - 1e-9:
-            continue
-        stretch = points[first : last + 1]
-        held_mm = max(mm for _h, mm in stretch)
-        thinnest_m, thinnest_mm = min(stretch, key=lambda point: point[1])
-        if best is None or (held_mm, thinnest_mm) < (best[0], best[2]):
-            best = (held_mm, thinnest_m, thinnest_mm)
+    for run in neighbour_runs(points):
+        for first in range(len(run)):
+            last = next((i for i in range(first, len(run)) if run[i][0] - run[first][0] >= length_m - 1e-9), None)
+            if last is None:  # the rest of the run is shorter than a lay
+                break
+            stretch = run[first : last + 1]
+            held_mm = max(mm for _h, mm in stretch)
+            thinnest_m, thinnest_mm = min(stretch, key=lambda point: point[1])
+            if best is None or (held_mm, thinnest_mm) < (best[0], best[2]):
+                best = (held_mm, thinnest_m, thinnest_mm)
     return None if best is None else (best[1], best[0])
+
+
+def neighbour_runs(points: Sequence[tuple[float, float]]) -> list[list[tuple[float, float]]]:
+    """The profile's points in runs of neighbours (``PROFILE_NEIGHBOURS_M`` apart at most): the stretches over
+    which the profile holds."""
+    runs: list[list[tuple[float, float]]] = []
+    for point in points:
+        if runs and point[0] - runs[-1][-1][0] <= PROFILE_NEIGHBOURS_M + 1e-9:
+            runs[-1].append(point)
+        else:
+            runs.append([point])
+    return runs
 
 
 def weighted_median_mm(readings: Sequence[DiameterReading]) -> float:
@@ -328,14 +339,8 @@ def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: 
     """The stretches where the profile stays below ``limit_mm`` for a lay length ``lay_m`` or more (see
     ``held_minimum``), joined across gaps up to ``merge_gap_m``, each a finding whose evidence is the thinnest
     reading in it and whose severity is the profile's loss there (a fraction of the reference)."""
-    below: list[list[tuple[float, float]]] = []  # runs of neighbouring points below the line
-    for height_m, mm in profile.points:
-        if mm >= limit_mm:
-            continue
-        if below and height_m - below[-1][-1][0] <= PROFILE_NEIGHBOURS_M + 1e-9:
-            below[-1].append((height_m, mm))
-        else:
-            below.append([(height_m, mm)])
+    below = [list(group) for run in neighbour_runs(profile.points)  # neighbouring points, every one below the line
+             for is_below, group in itertools.groupby(run, key=lambda point: point[1] < limit_mm) if is_below]
     runs: list[list[tuple[float, float]]] = []
     for run in (run for run in below if run[-1][0] - run[0][0] >= lay_m - 1e-9):
         if runs and run[0][0] - runs[-1][-1][0] <= merge_gap_m:
