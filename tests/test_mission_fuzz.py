@@ -73,7 +73,8 @@ BASES = [SAMPLE] + [path.read_text(encoding="utf-8") for path in sorted((ROOT / 
 PROBLEM_LINE = re.compile(r"^(?P<file>.+?):\d+:\d+: .+")
 PM = load_plugins()
 STAGES = stage_specs(PM)
-WORK = Path(tempfile.mkdtemp(prefix="ropescout-fuzz-"))
+_WORK_FOLDER = tempfile.TemporaryDirectory(prefix="ropescout-fuzz-")  # removed as the test process exits
+WORK = Path(_WORK_FOLDER.name)
 
 SYNTAX = [":", ": ", "-", "- ", "[", "]", "{", "}", ",", "'", '"', "\t", "  ", "\n", "#", "&a", "*a", "*b", "!!python/object:os.system",
           "!!binary", "!!set", "<<: *a", "? ", "|", ">", "%YAML 1.1\n", "---\n", "...\n", "@", "`", "\x00", "\x85", "\ufeff", "\u2028"]

@@ -56,7 +56,8 @@ class Harness:
         self.clock = SimClock()
         self.drone = ScriptedDrone()
         self.events: list[str] = []
-        self.flight_dir = Path(tempfile.mkdtemp(prefix="tree-harness-")) / "flight"
+        self._folder = tempfile.TemporaryDirectory(prefix="tree-harness-")  # removed with the harness
+        self.flight_dir = Path(self._folder.name) / "flight"
         self.recorder = FlightRecorder(self.flight_dir, "mission: unit\n")
         self.ctx = FlightContext(
             self.mission, self.clock, on_event=lambda t, what: self.events.append(what),
