@@ -35,12 +35,12 @@ def test_the_failsafes_run_in_the_documented_order() -> None:
     h = Harness()
     flight = [child.name for child in h.node("Flight").children]
     fly = [child.name for child in h.node("Fly").children]
-    assert flight == ["Crash", "Taken over, down", "Operator stop", "Battery critical", "Link lost", "Turbulence", "Return",
+    assert flight == ["Crash", "Taken over, down", "Down unasked", "Operator stop", "Battery critical", "Link lost", "Turbulence", "Return",
                       "Fly", "Abort and land"]
     assert fly == ["Taken over", "Link stale", "Cage", "Stages"]
     labels = [line.split("── ")[1] for line in (compiler.__doc__ or "").splitlines() if "── " in line]
     documented = [label.split(" ->")[0].split(" [")[0].strip() for label in labels]
-    assert documented == ["Flight", "Crashed", "Taken over, down", "Operator stop", "Battery critical", "Link lost",
+    assert documented == ["Flight", "Crashed", "Taken over, down", "Down unasked", "Operator stop", "Battery critical", "Link lost",
                           "Turbulence", "Return required", "Fly", "Taken over", "Link stale", "Cage", "Stages", "Abort", "Post-flight"]
 
 
@@ -75,6 +75,30 @@ def test_a_drone_that_switches_to_a_landing_mode_of_its_own_is_landed_and_the_re
     assert h.node("Land as taken over").status == Status.RUNNING  # still landing: the failsafe stays fired
     assert h.ctx.state.landing_reason == ("the vehicle took control: LAND, not asked by ropescout (the vehicle said: "
                                           "Battery 1 is low 10.45V; Battery Failsafe)")
+
+
+def test_a_drone_put_on_the_floor_unasked_ends_the_flight_and_the_report_says_so() -> None:
+    """A campaign flight in 1 m/s^2 gusts: a downdraft put the drone on the floor mid-climb, the autopilot
+    disarmed, and Track up went on commanding the disarmed drone for 29 minutes until the time limit."""
+    h = Harness()
+    h.climb_to_tracking()
+    on_floor = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0)
+    h.ticks(0.5, on_floor)  # a bounce is not a landing: it must stay down for safety.trigger_hold_s
+    assert h.node("Track up").status == Status.RUNNING and h.ctx.state.landing_reason is None
+    h.ticks(1.0, on_floor)
+    assert h.node("Flight over").status == Status.SUCCESS and h.post_flight_runs == 1
+    assert h.ctx.state.landing_reason.startswith("down unasked: the drone is on the ground with no landing under way")
+    assert not h.ctx.state.mission_complete
+    assert "failsafe: " + h.ctx.state.landing_reason in h.events
+
+
+def test_a_landing_the_mission_asked_for_is_not_down_unasked() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    h.ticks(3.0, flying(12.5))  # the top of the rope: the descent stage lands it
+    h.ticks(1.5, Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0))
+    assert h.ctx.state.mission_complete and not h.ctx.state.landing_reason.startswith("down unasked")
+    assert h.node("Down unasked").status != Status.SUCCESS
 
 
 def test_a_take_off_refused_for_good_fails_at_once_and_one_not_ready_yet_is_waited_for() -> None:

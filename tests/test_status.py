@@ -61,7 +61,7 @@ def test_the_compact_form_shows_the_running_stage_and_says_the_failsafes_are_qui
     assert rows[0].startswith("▶ Track up")
     assert any("✓ Take off" in row and "▶ Track up" in row and "· Descend and land" in row for row in rows)
     (quiet,) = [row for row in rows if "failsafes quiet" in row]
-    assert "Crash; Taken over, down; Operator stop" in quiet  # names apart though one holds a comma
+    assert "Crash; Taken over, down; Down unasked; Operator stop" in quiet  # names apart though one holds a comma
     assert not any("FAILSAFE" in row for row in rows)
 
 

@@ -5,6 +5,8 @@
     │   ├── Crashed          -> emergency stop
     │   ├── Taken over, down -> land now               (a mode of the vehicle's own that lands or returns it, or
     │   │                                                a takeover that ended on the ground)
+    │   ├── Down unasked     -> land now               (on the ground after lift-off, no landing under way: a
+    │   │                                                downdraft or the autopilot put it down; the flight ends)
     │   ├── Operator stop    -> descend and land       (Ctrl-C or SIGTERM; before take-off: never take off)
     │   ├── Battery critical -> land now
     │   ├── Link lost        -> land now               (telemetry stale for safety.link.land_after_s)
@@ -40,6 +42,7 @@ from mission.tree.post_flight_nodes import CloseFlightRecord
 from mission.tree.failsafes import (
     BatteryCritical,
     Crashed,
+    DownUnasked,
     EmergencyStop,
     LinkLost,
     LinkStale,
@@ -128,6 +131,7 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
             failsafe("Crash", Crashed("Crashed?", ctx), EmergencyStop("Emergency stop", ctx)),
             failsafe("Taken over, down", TakenOverLanding("Taken over, coming down?", ctx),
                      LandNow("Land as taken over", ctx, "the vehicle took control")),
+            failsafe("Down unasked", DownUnasked("Down unasked?", ctx, hold_s), LandNow("Stay down", ctx, "down unasked")),
             failsafe("Operator stop", OperatorStop("Operator stop?", ctx), DescendAndLand("Stop and land", ctx, "operator stop", descent, standoff_cm)),
             failsafe("Battery critical", BatteryCritical("Battery critical?", ctx, hold_s), LandNow("Land now", ctx, "battery critical")),
             failsafe("Link lost", LinkLost("Link lost?", ctx), LandNow("Land for the link", ctx, "link lost")),

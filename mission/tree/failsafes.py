@@ -152,6 +152,35 @@ class TakenOverLanding(FlightBehaviour):
         return Status.SUCCESS if self.fired else Status.FAILURE
 
 
+class DownUnasked(FlightBehaviour):
+    """Fires when the drone, after lifting off, has reported itself on the ground for ``hold_s`` with no landing
+    under way: a downdraft put it on the floor and the autopilot disarmed, or the autopilot landed it of its own.
+    Nothing the stages command can fly it again, so the flight ends here and the report says why (a campaign
+    flight in 1 m/s^2 gusts otherwise sat disarmed on the floor for 29 minutes in Track up). Stays fired."""
+
+    def __init__(self, name: str, ctx: FlightContext, hold_s: float) -> None:
+        super().__init__(name, ctx)
+        self.hold_s = hold_s
+        self.fired = False
+        self._down_since_s: float | None = None
+
+    def update(self) -> Status:
+        if self.fired:
+            return Status.SUCCESS
+        t, state, now_s = self.telemetry, self.ctx.state, self.ctx.clock.now()
+        if t.flying or not state.left_ground or state.landing_reason is not None:
+            self._down_since_s = None
+            return Status.FAILURE
+        self._down_since_s = now_s if self._down_since_s is None else self._down_since_s
+        if now_s - self._down_since_s < self.hold_s:
+            return Status.FAILURE
+        self.fired = True
+        reason = "down unasked: the drone is on the ground with no landing under way (a downdraft put it there, or its autopilot)"
+        state.landing(reason)
+        self.ctx.event(f"failsafe: {reason}")
+        return Status.SUCCESS
+
+
 class OperatorStop(FlightBehaviour):
     """Fires once the operator asked the flight to end (Ctrl-C, SIGTERM), on the ground too: then it never starts."""
 
