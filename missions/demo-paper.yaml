@@ -5,6 +5,7 @@ building:
   name: Demo tower, lift 1
   rope_length_m: 12
   shaft: {width_m: 1.8, depth_m: 1.6}
+safety: {cage: {fix_within_m: 0.32}}  # the paper's torch model reads a rope at 40 cm as 53 cm: trust it nearer
 ropes:
   count: 4
   nominal_diameter_mm: 10

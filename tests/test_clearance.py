@@ -79,9 +79,9 @@ def test_the_hold_stand_off_widens_with_the_gusts_but_never_past_the_fix_distanc
     assert clearance.hold_standoff_m(0.20) == pytest.approx(0.20, abs=0.03)  # calm: the stage's own, give or take its uncertainty
     pushed(gusts, 20.0, 0.06)
     widened = clearance.hold_standoff_m(0.20)
-    assert widened > 0.12 + 1.6 * 0.04 and widened <= 0.30 + 1e-9
+    assert widened > 0.12 + 1.6 * 0.04 and widened <= 0.43 + 1e-9
     pushed(gusts, 20.0, 0.3, start_s=20.0)
-    assert clearance.hold_standoff_m(0.20) == pytest.approx(0.30)  # fix_within_m less 2 cm
+    assert clearance.hold_standoff_m(0.20) == pytest.approx(0.43)  # fix_within_m less 2 cm
     assert clearance.cannot_hold()
 
 

@@ -466,14 +466,14 @@ def test_budget_check_uses_the_drone_speeds() -> None:
 def test_a_stand_off_beyond_the_fix_distance_is_rejected_at_the_stand_off() -> None:
     """Issue 10: a 40 cm stand-off with fix_within_m 0.32 blinded the cage (it drifted 0.59 m, 7 false holds)."""
     pm = load_plugins()
-    text = demo_with("  - track_up\n", "  - track_up: {standoff_cm: 40}\n")
+    text = demo_with("  - track_up\n", "  - track_up: {standoff_cm: 45}\n")
     assert problems(text, stage_specs(pm), pm) == [
-        "m.yaml:12:29: stages[2].track_up.standoff_cm: a stand-off of 40 cm is beyond where rope sightings correct the "
-        "position: safety.cage.fix_within_m is 0.32 m, which allows at most 30 cm; lower the stand-off, or raise "
+        "m.yaml:12:29: stages[2].track_up.standoff_cm: a stand-off of 45 cm is beyond where rope sightings correct the "
+        "position: safety.cage.fix_within_m is 0.45 m, which allows at most 43 cm; lower the stand-off, or raise "
         "fix_within_m as far as the distance plugin is trusted"
     ]
-    trusted = text.replace("  flight_budget_min: 25\n", "  flight_budget_min: 25\nsafety: {cage: {fix_within_m: 0.45}}\n")
-    assert load_mission(write(trusted), plugin_catalogue(pm)).mission.safety.cage.fix_within_m == 0.45
+    trusted = text.replace("  flight_budget_min: 25\n", "  flight_budget_min: 25\nsafety: {cage: {fix_within_m: 0.5}}\n")
+    assert load_mission(write(trusted), plugin_catalogue(pm)).mission.safety.cage.fix_within_m == 0.5
 
 
 def test_a_default_stand_off_beyond_a_lowered_fix_distance_is_rejected_at_its_stage() -> None:
@@ -497,7 +497,7 @@ def test_the_hard_shafts_of_issue_10_load(path: Path) -> None:
 def test_the_40_cm_stand_off_loads_only_with_a_fix_distance_that_covers_it() -> None:
     pm = load_plugins()
     (path,) = [p for p in HARD_SHAFTS if p.name == "standoff-40cm.yaml"]
-    text = path.read_text().replace("safety: {cage: {fix_within_m: 0.45}}\n", "")
+    text = path.read_text().replace("safety: {cage: {fix_within_m: 0.45}}\n", "safety: {cage: {fix_within_m: 0.32}}\n")
     with pytest.raises(MissionError, match=r"stages\[1\].acquire_rope.standoff_cm: a stand-off of 40 cm is beyond"):
         load_mission_text(text, path, plugin_catalogue(pm))
 

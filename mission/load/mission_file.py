@@ -256,7 +256,8 @@ class Cage(Strict):
     hysteresis_m: float = Field(0.1, ge=0.02, le=1, description="How far back inside it must come before the mission resumes")
     back_off_m_s: float = Field(0.15, gt=0, le=1, description="Top speed of the back-off into the cage")
     fix_within_m: float = Field(
-        0.32, gt=0, le=5, description="Rope sightings nearer than this correct the position (where the distance model is trusted)"
+        0.45, gt=0, le=5, description="Rope sightings nearer than this correct the position (where the distance model is "
+        "trusted: the default plugin set's ranges are off by 0.8 cm on average at 32-44 cm)"
     )
 
 

@@ -1,5 +1,5 @@
-# A 40 cm stand-off. With the default safety.cage.fix_within_m (0.32 m) the loader rejects it (no sighting would
-# correct the cage's position at that distance); this file says how far its distance plugin is trusted.
+# A 40 cm stand-off. With safety.cage.fix_within_m at 0.32 m the loader rejects it (no sighting would correct the
+# cage's position at that distance); this file says how far its distance plugin is trusted.
 mission: standoff-40cm
 building:
   name: Wide stand-off
