@@ -21,7 +21,10 @@ from mission.sim.scene import Scene
 from mission.sim.settings import Turbulence
 
 GRAVITY_M_S2 = 9.81
-MAX_CLIMB_ACCEL_M_S2 = 2.0
+THRUST_TO_WEIGHT = 1.7
+"""The most thrust the motors give, in hovers: (T/W - 1) g is all the drone has against a downdraft (AirSim's
+quadrotor has 1.7; ArduPilot's hover throttle is usually 0.2 to 0.6). At 1.2 a 1 m/s^2 RMS shaft's downdraft put
+the drone on the floor from 1.8 m while it commanded a climb."""
 VELOCITY_TAU_S = 0.2
 """Time constant of the velocity loop's proportional part."""
 VELOCITY_INTEGRAL_PER_S2 = 6.0
@@ -251,7 +254,7 @@ class Quadrotor:
         sideways = math.hypot(ax, ay)
         if sideways > limit:
             ax, ay = ax * limit / sideways, ay * limit / sideways
-        az = max(-MAX_CLIMB_ACCEL_M_S2, min(MAX_CLIMB_ACCEL_M_S2, az))
+        az = max(-GRAVITY_M_S2, min((THRUST_TO_WEIGHT - 1) * GRAVITY_M_S2, az))  # from motors idle to full thrust
         follow = dt_s / ATTITUDE_TAU_S
         s.thrust_x_m_s2 += (ax - s.thrust_x_m_s2) * follow
         s.thrust_y_m_s2 += (ay - s.thrust_y_m_s2) * follow
