@@ -101,6 +101,19 @@ def test_a_landing_the_mission_asked_for_is_not_down_unasked() -> None:
     assert h.node("Down unasked").status != Status.SUCCESS
 
 
+def test_a_failsafe_that_takes_over_the_missions_own_descent_gives_the_landing_reason() -> None:
+    """A report read "incomplete: mission complete" when gusts took over the last descent."""
+    h = Harness()
+    h.climb_to_tracking()
+    h.ticks(1.0, flying(12.5))  # the top of the rope: the mission's own descent begins
+    assert h.node("Descend and land").status == Status.RUNNING and h.ctx.state.landing_reason == "mission complete"
+    h.ticks(2.0, flying(8.0, battery=0.03))
+    assert h.node("Land now").status == Status.RUNNING
+    assert h.ctx.state.landing_reason.startswith("battery critical")
+    h.ticks(1.0, flying(8.0, battery=0.2))  # a reason a failsafe gave stands, as before
+    assert h.ctx.state.landing_reason.startswith("battery critical")
+
+
 def test_a_take_off_refused_for_good_fails_at_once_and_one_not_ready_yet_is_waited_for() -> None:
     h = Harness()
     on_ground = Telemetry(0.0, False, False, 0, 0, 0, 0, 0, 0, 0.0, 0.9, 0.0)

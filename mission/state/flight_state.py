@@ -25,6 +25,8 @@ class FlightState:
     rope_last_seen_s: float | None = None
     landing_reason: str | None = None
     """Why the drone came down: the first reason any failsafe or landing stage gave."""
+    landing_planned: bool = False
+    """The landing reason is the mission's own descent's, which a failsafe that takes the descent over replaces."""
     mission_complete: bool = False
     max_height_m: float = 0.0
     stop_requested: str | None = None
@@ -47,10 +49,12 @@ class FlightState:
         """The drone reported ``height_m``; the report keeps the highest."""
         self.max_height_m = max(self.max_height_m, height_m)
 
-    def landing(self, reason: str) -> None:
-        """The drone is coming down for ``reason``; a reason given before stands (it is the cause)."""
-        if self.landing_reason is None:
-            self.landing_reason = reason
+    def landing(self, reason: str, planned: bool = False) -> None:
+        """The drone is coming down for ``reason``; a reason given before stands (it is the cause), but for the
+        mission's own descent (``planned``): a failsafe that takes it over gives the reason the drone came down
+        as it did (a report read "incomplete: mission complete" when gusts took over the last descent)."""
+        if self.landing_reason is None or (self.landing_planned and not planned):
+            self.landing_reason, self.landing_planned = reason, planned
 
     def stages_completed(self) -> None:
         """Every stage of the mission succeeded."""

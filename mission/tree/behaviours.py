@@ -412,21 +412,23 @@ class SearchRope(HoldStandoff):
 
 class DescendAndLand(HoldStandoff):
     """Come straight down at the filming stand-off, flying the pose (the rope in sight or not) and kept inside
-    the cage, then let the drone land itself."""
+    the cage, then let the drone land itself. ``planned``: the mission's own descent, not a failsafe's."""
 
     def __init__(
-        self, name: str, ctx: FlightContext, reason: str | Callable[[], str], descent_m_s: float, standoff_cm: float
+        self, name: str, ctx: FlightContext, reason: str | Callable[[], str], descent_m_s: float, standoff_cm: float,
+        planned: bool = False,
     ) -> None:
         super().__init__(name, ctx, standoff_cm)
         self.reason = reason
         self.descent_m_s = descent_m_s
+        self.planned = planned
         self._landing = False
 
     def initialise(self) -> None:
         super().initialise()
         self._landing = False
         reason = self.reason() if callable(self.reason) else self.reason
-        self.ctx.state.landing(reason)
+        self.ctx.state.landing(reason, self.planned)
         self.ctx.event(f"descending: {reason}")
 
     def update(self) -> Status:

@@ -70,7 +70,7 @@ def build_track_up(ctx: FlightContext, p: TrackUpParams) -> py_trees.behaviour.B
 def build_land(ctx: FlightContext, p: LandParams) -> py_trees.behaviour.Behaviour:
     descent = p.descent_m_s or ctx.mission.drone.max_descent_m_s
     standoff_cm = p.standoff_cm if p.standoff_cm is not None else filming_standoff_cm(ctx.mission)
-    return DescendAndLand("Descend and land", ctx, "mission complete", descent, standoff_cm)
+    return DescendAndLand("Descend and land", ctx, "mission complete", descent, standoff_cm, planned=True)
 
 
 def build_inspect(ctx: FlightContext, p: InspectParams) -> py_trees.behaviour.Behaviour:
