@@ -13,7 +13,7 @@ from mission.load.mission_file import Mission
 from mission.sim.render import Pose, render_view
 from mission.sim.scene import Scene
 from mission.sim.settings import Lighting
-from mission.types import CameraIntrinsics, Frame
+from mission.types import CameraIntrinsics, Frame, RopeDetection
 
 SPACING_M = 0.07
 
@@ -82,3 +82,43 @@ def test_a_sure_prior_that_slipped_whole_spacings_gives_way_to_the_groups_edge_i
     frame = frame_at(world, 0.16)
     slipped = GroupPrior(lateral_m=-(0.16 - 2 * SPACING_M), distance_m=0.25, sigma_m=0.01)
     assert numbers(world, frame, slipped) == [2, 3]
+
+
+def detections_of_a_row(count: int, spacing_m: float, distance_m: float, drone_right_m: float,
+                        camera: CameraIntrinsics) -> tuple[list[RopeDetection], list[int]]:
+    """The ropes of a row of ``count`` in view from ``drone_right_m`` right of its centre, and their numbers."""
+    found, truth = [], []
+    for index in range(count):
+        x_px = camera.cx_px + camera.fx_px * ((index - (count - 1) / 2) * spacing_m - drone_right_m) / distance_m
+        if 4 <= x_px <= camera.width_px - 5:
+            found.append(RopeDetection(x_px, x_px - 5, x_px + 5, 0.9, (int(x_px) - 5, 0, 10, 240)))
+            truth.append(index)
+    return found, truth
+
+
+@pytest.mark.parametrize("range_error", [0.8, 1.0, 1.2, 1.4])
+def test_ropes_in_view_are_numbered_at_the_distance_their_gaps_give_not_only_the_poses(range_error):
+    """A randomised campaign flight (eight 12.85 mm ropes 62.5 mm apart, 0.65 m/s^2 gusts): the pose's range
+    was 10-20 % off, the row of seven ropes in view was numbered 0, 1, 2, 4, 5, 6, 7 and 1..7 by turns, and the
+    rouge and rust were reported on their neighbours (1 of 3 placed defects found, 6 false findings)."""
+    camera = CameraIntrinsics(320, 240, 214.27, 214.27, 160.0, 120.0)
+    indexer = RopeIndexer(8, 0.0625, 0.01285)
+    for drone_right_m in (-0.03, 0.0, 0.03):
+        found, truth = detections_of_a_row(8, 0.0625, 0.28, drone_right_m, camera)
+        prior = GroupPrior(lateral_m=-drone_right_m, distance_m=0.28 * range_error, sigma_m=0.02)
+        frame = Frame(image=np.zeros((240, 320, 3), np.uint8), time_s=0.0, seq=0, intrinsics=camera)
+        assert [d.index for d in indexer.assign(found, frame, prior)] == truth, drone_right_m
+
+
+@pytest.mark.parametrize("pose_error_m", [-0.025, -0.02, 0.02, 0.025])
+def test_of_numberings_alike_past_the_slip_cost_the_nearest_to_the_pose_wins(pose_error_m):
+    """Seven ropes of eight in view, no edge of the group in sight, the pose sure and 2-2.5 cm off: both
+    numberings cost ``SLIP_COST``; the tie went to the lowest number, rope 1 was called rope 0."""
+    camera = CameraIntrinsics(320, 240, 214.27, 214.27, 160.0, 120.0)
+    indexer = RopeIndexer(8, 0.0625, 0.01285)
+    for drone_right_m in (-0.03, 0.03):
+        found, truth = detections_of_a_row(8, 0.0625, 0.28, drone_right_m, camera)
+        assert len(truth) == 7
+        prior = GroupPrior(lateral_m=-drone_right_m + pose_error_m, distance_m=0.28, sigma_m=0.006)
+        frame = Frame(image=np.zeros((240, 320, 3), np.uint8), time_s=0.0, seq=0, intrinsics=camera)
+        assert [d.index for d in indexer.assign(found, frame, prior)] == truth, drone_right_m

@@ -51,6 +51,8 @@ and the pose then confirm each other). Past a slip, the group's edge in view dec
 unseen inside the view (``MISSING_ROPE_COST`` each) outweighs the pose."""
 VIEW_MARGIN = 0.08
 """A rope this close to the image's side (as a fraction of the width) may be cut off; its absence says little."""
+GAP_TRUST = 1.5
+"""The ropes' own gaps give the distance they are numbered at when it is within this factor of the pose's."""
 
 
 class RopeIndexer:
@@ -77,14 +79,27 @@ class RopeIndexer:
         if not ordered:
             return []
         distance_m = prior.distance_m if prior is not None else self._distance_from_widths_m(ordered, frame)
+        distance_m = self._distance_from_gaps_m(ordered, frame, distance_m)
         lateral_m = [(d.center_x_px - frame.intrinsics.cx_px) / frame.intrinsics.fx_px * distance_m for d in ordered]
         steps = [round((lat - lateral_m[0]) / self.spacing_m) for lat in lateral_m]
         if any(b <= a for a, b in zip(steps, steps[1:])) or steps[-1] >= self.rope_count:
             return self._assign_nearest(ordered, lateral_m, prior)
-        first = min(range(self.rope_count - steps[-1]), key=lambda k: self._cost(k, steps, lateral_m, frame, distance_m, prior))
+        first = min(range(self.rope_count - steps[-1]),
+                    key=lambda k: (self._cost(k, steps, lateral_m, frame, distance_m, prior), self._miss_m(k, lateral_m, prior)))
         if prior is None and self._cost(first, steps, lateral_m, frame, distance_m, None) > 0:
             return [replace(d, index=None) for d in ordered]
         return [replace(d, index=first + step) for d, step in zip(ordered, steps)]
+
+    def _distance_from_gaps_m(self, ordered: list[RopeDetection], frame: Frame, distance_m: float) -> float:
+        """The distance at which the detections' typical gap is one rope spacing, with three ropes or more in
+        view and within ``GAP_TRUST`` of ``distance_m`` (else ``distance_m``). The ropes hang in one plane at
+        the mission's spacing, so their gaps measure it best: numbered at a range 20 % off, seven ropes in view
+        of eight were called 0, 1, 2, 4, 5, 6, 7. The lower median, because a missed rope widens a gap."""
+        if len(ordered) < 3:
+            return distance_m
+        gap_px = statistics.median_low(b.center_x_px - a.center_x_px for a, b in zip(ordered, ordered[1:]))
+        from_gaps_m = frame.intrinsics.fx_px * self.spacing_m / max(gap_px, 1e-6)
+        return from_gaps_m if 1 / GAP_TRUST <= from_gaps_m / distance_m <= GAP_TRUST else distance_m
 
     def _distance_from_widths_m(self, ordered: list[RopeDetection], frame: Frame) -> float:
         """Without a prior: the distance at which a nominal rope is as wide as the detections."""
@@ -108,6 +123,12 @@ class RopeIndexer:
             if low_px <= intr.cx_px + intr.fx_px * rope_lateral_m / distance_m <= high_px:
                 cost += MISSING_ROPE_COST
         return cost
+
+    def _miss_m(self, first: int, lateral_m: list[float], prior: GroupPrior | None) -> float:
+        """How far the leftmost detection is from where the prior puts rope ``first``: of numberings that cost
+        alike (each past ``SLIP_COST``, no edge in view), the one nearest the pose. Ties went to the lowest
+        number, which shifted a row of seven ropes in view of eight by one, its rust reported on a neighbour."""
+        return 0.0 if prior is None else abs(lateral_m[0] - prior.lateral_m - self.rope_offset_m(first))
 
     def _assign_nearest(self, ordered: list[RopeDetection], lateral_m: list[float], prior: GroupPrior | None) -> list[RopeDetection]:
         """Detections that do not fit one rope group (a rail, a cable): each to the predicted rope within half a spacing."""
