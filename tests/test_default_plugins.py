@@ -257,6 +257,37 @@ def test_a_rope_cut_by_the_border_has_no_diameter_and_the_whole_ones_have_theirs
     assert all(d == pytest.approx(10.0, rel=0.03) for d in diameters[1:])
 
 
+@pytest.mark.parametrize("camera_x_m, measured", [(0.12, False), (0.072, True)])
+def test_a_rope_whose_edge_ramp_the_border_cuts_has_no_diameter(plugins, camera_x_m: float, measured: bool) -> None:
+    """Its left edge under a pixel inside the view, the wall level came off the ramp and the 10 mm rope read
+    8.6 mm, under the 9.4 mm line; with the edge 4 px inside, its ramp and the wall beyond it show and it is
+    measured."""
+    mission = make_mission()
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.2, camera_x_m=camera_x_m)
+    assert 0 < labels[0]["left_px"] < 5
+    diameter = pipeline.diameter_mm(frame, matched(pipeline.find_ropes(frame, None), labels[0]), None)
+    if measured:
+        assert diameter == pytest.approx(10.0, rel=0.03)
+    else:
+        assert diameter is None
+
+
+def test_rust_on_the_measured_rows_gives_no_diameter_and_rust_above_them_leaves_it(plugins) -> None:
+    """Rope 1 rusty along its length read 10.6 mm for 10 mm (a patch over one limb moves that edge): no
+    diameter. Rope 2's rust is in view above the two lays around the middle row: still measured, and found."""
+    defects = ({"rope": 1, "kind": "rust", "from_m": 0.0, "to_m": 12.0, "severity": 0.8},
+               {"rope": 2, "kind": "rust", "from_m": CAMERA_Z_M + 0.09, "to_m": CAMERA_Z_M + 0.2, "severity": 0.8})
+    mission = make_mission(defects=defects)
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.2)
+    found = [matched(pipeline.find_ropes(frame, None), label) for label in labels]
+    diameters = [pipeline.diameter_mm(frame, detection, None) for detection in found]
+    assert diameters[1] is None
+    assert [d.kind for d in pipeline.defects(frame, found[2], None)] == ["rust"]
+    assert all(diameters[i] == pytest.approx(10.0, rel=0.03) for i in (0, 2, 3))
+
+
 def test_a_rope_found_by_its_texture_alone_is_ranged_but_gives_no_diameter(plugins) -> None:
     """A greased rope in a dim torch, no brighter than the grey wall behind it, is placed where its texture rises:
     its diameter read 27 and 41 % wide (10 mm read 12.65 and 14.09), which the inspection would have signed."""

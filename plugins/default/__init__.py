@@ -14,8 +14,7 @@ from typing import Any
 from mission import hookimpl
 from mission.api import Defect, Frame, Reading, RopeConstruction, RopeDetection, RopeGeometry, Telemetry, TrustEnvelope
 from plugins.default.analysis import frame_analysis, known_analysis
-from plugins.default.colour import colour_defects
-from plugins.default.diameter import diameter_reading
+from plugins.default.diameter import diameter_reading, patch_on_window
 from plugins.default.options import DefaultOptions, settings_for
 from plugins.default.recognition import detection_of
 from plugins.default.tracking import measured_construction
@@ -56,14 +55,18 @@ def ropescout_measure_diameter(
     frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any
 ) -> Reading | None:
     """Diameter over the crests in mm on the middle rows, scaled by a distance that is not from the width,
-    with its standard deviation."""
+    with its standard deviation; none where rust or rouge reaches those rows (its edges assume bare steel)."""
     settings = settings_for(_options(options), ropes)
     analysis = frame_analysis(frame, settings)
     index = analysis.band_of(detection)
     reading = None if index is None else analysis.ranges[index]
     if reading is None or reading.scale_m is None:  # a distance from the width would read the nominal back
         return None
-    return diameter_reading(analysis.bands[index], reading, settings, frame.intrinsics)
+    band = analysis.bands[index]
+    patches = [d.box_px for d in analysis.colour_defects_of(index, frame, _options(options)) if d.box_px is not None]
+    if patch_on_window(patches, band, reading.scale_m, settings, frame.intrinsics):
+        return None
+    return diameter_reading(band, reading, settings, frame.intrinsics)
 
 
 @hookimpl
@@ -93,5 +96,5 @@ def ropescout_detect_defects(
         return []
     band = analysis.bands[index]
     neighbours = tuple(analysis.bands[i].center_px if 0 <= i < len(analysis.bands) else None for i in (index - 1, index + 1))
-    defects = colour_defects(frame, band, opts) + wire_defects(analysis.gray, frame.seq, band, neighbours, opts)
+    defects = analysis.colour_defects_of(index, frame, opts) + wire_defects(analysis.gray, frame.seq, band, neighbours, opts)
     return [Defect(d.kind, d.severity, detection.index, box_px=d.box_px, evidence_seq=d.evidence_seq) for d in defects]

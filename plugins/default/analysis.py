@@ -13,11 +13,12 @@ from __future__ import annotations
 
 import math
 import weakref
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from mission.api import Frame, RopeDetection, Telemetry
+from mission.api import Defect, Frame, RopeDetection, Telemetry
+from plugins.default.colour import colour_defects
 from plugins.default.options import DefaultOptions, Settings
 from plugins.default.pitch import Pitch, combined
 from plugins.default.profiles import brightest_channel_u8
@@ -36,6 +37,14 @@ class FrameAnalysis:
     bands: tuple[RopeBand, ...]
     ranges: tuple[RopeRange | None, ...]
     gray: np.ndarray
+    colours: dict[int, list[Defect]] = field(default_factory=dict, compare=False, repr=False)
+    """Each band's rust and rouge, found once for the defect and the diameter hooks alike."""
+
+    def colour_defects_of(self, index: int, frame: Frame, options: DefaultOptions) -> list[Defect]:
+        """The rust and rouge on band ``index`` of ``frame`` (``colour.colour_defects``)."""
+        if index not in self.colours:
+            self.colours[index] = colour_defects(frame, self.bands[index], options)
+        return self.colours[index]
 
     def band_of(self, detection: RopeDetection) -> int | None:
         """Index of the recognised rope a detection stands for (nearest axis within half a width), or None."""

@@ -14,6 +14,7 @@ from mission.api import CameraIntrinsics, Reading
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
 from plugins.default.ranges import EDGE_SIGMA_PX, RopeRange
+from plugins.default.edges import Edge
 from plugins.default.recognition import TEXTURE_EDGED, RopeBand, band_edges_in_view
 
 MIN_WINDOW_ROWS = 16
@@ -21,6 +22,8 @@ MAX_SIGMA = 0.08
 """Largest relative uncertainty of a diameter worth giving (the under-size limit is 6 %)."""
 OUTLINE_SIGMA = 0.008
 """Relative spread of the outline factor over 6 to 9 strands, when the strands are not told."""
+WALL_COLUMNS = 2
+"""Columns of wall beyond an edge's ramp that the edge finder takes the wall's level from (``left_edge_of``)."""
 
 
 def window_rows(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> tuple[int, int]:
@@ -33,6 +36,16 @@ def window_rows(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     return first, min(rows, max(first + 2 * half_rows, middle + half_rows))
 
 
+def patch_on_window(boxes_px: list[tuple[int, int, int, int]], band: RopeBand, distance_m: float, options: Settings,
+                    camera: CameraIntrinsics) -> bool:
+    """Whether a rust or rouge patch (its box, x y w h) reaches the rows the diameter is measured on. The edges
+    are placed by brightness, and a patch over one limb but not the other moves its edge: rendered 10 mm
+    ropes read 2 to 9 % thick under one, 15 mm ropes in flight 3 to 14 % thin."""
+    first, last = window_rows(band, distance_m, options, camera)
+    top, bottom = band.aligned.first_row + first, band.aligned.first_row + last
+    return any(y < bottom and y + h > top for _x, y, _w, h in boxes_px)
+
+
 def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> float | None:
     """Diameter over the crests in mm on the middle rows, or None if an edge does not show there: the mean
     outline the edges measure over ``Settings.outline_factor`` (the strands' scallops)."""
@@ -43,10 +56,21 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     left_found, right_found = band_edges_in_view(band.aligned.pixels[first:last], band.polarity, origin_px, camera.width_px)
     if left_found is None or right_found is None:  # cut off by the border
         return None
+    if not walls_in_view(left_found, right_found, origin_px, camera.width_px):
+        return None
     left, right = left_found.px, right_found.px
     chord_rad = bearing_rad(origin_px + right, camera) - bearing_rad(origin_px + left, camera)
     half_angle = chord_rad / 2 / math.hypot(1.0, band.line.slope)
     return 2000 * distance_m * math.sin(half_angle) / options.outline_factor
+
+
+def walls_in_view(left: Edge, right: Edge, origin_px: float, width_px: int) -> bool:
+    """Whether each edge's ramp and ``WALL_COLUMNS`` of wall beyond it lie inside the image (crop columns from
+    image column ``origin_px``). Where the border cuts into them the wall's level is read off the ramp itself,
+    which puts the edge inward: 12.85 mm ropes 1 to 3 px from the border read 0.6 to 2.9 mm thin in flight."""
+    left_foot_px = origin_px + left.px - left.ramp_px / 2
+    right_foot_px = origin_px + right.px + right.ramp_px / 2
+    return left_foot_px >= WALL_COLUMNS - 0.5 and right_foot_px <= width_px - 0.5 - WALL_COLUMNS
 
 
 def diameter_reading(band: RopeBand, scale: "RopeRange", options: Settings, camera: CameraIntrinsics) -> Reading | None:
