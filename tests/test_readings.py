@@ -3,6 +3,8 @@ envelope's cut, frames chosen by quality not closeness."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
@@ -10,7 +12,7 @@ from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
 from mission.post_flight.evidence import EvidenceSite
 from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, diameter_profile, frame_quality,
-                                           held_minimum, undersize_findings, weighted_median_mm)
+                                           held_minimum, median_sigma_mm, undersize_findings, weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
 from mission.types import Reading, RopeDetection, TrustEnvelope
 
@@ -94,6 +96,24 @@ def test_the_smallest_diameter_and_an_undersize_finding_hold_over_a_lay_length()
     found = undersize_findings(0, [DiameterReading(h, mm, seq, site) for seq, (h, mm) in enumerate(dips)], DiameterProfile(10.0, points=dips),
                                9.4, 10.0, merge_gap_m=0.3, min_frames=2, lay_m=0.065)
     assert held_minimum(dips, 0.065)[1] == 10.0 and found == []  # the findings and the rope's minimum agree
+
+
+@pytest.mark.parametrize("thin_mm, sigma_mm, found", [(9.35, 0.5, False), (9.0, 0.5, True), (9.35, 0.1, True)])
+def test_a_stretch_just_under_the_line_is_a_finding_only_beyond_its_readings_uncertainty(thin_mm: float, sigma_mm: float,
+                                                                                        found: bool) -> None:
+    """30 cm of a 10 mm rope read 9.35 mm by 16 frames of sigma 0.5 mm: 0.05 mm under the 9.4 mm line, within the
+    median's standard error (0.16 mm), as the two false findings of a 12-seed campaign were. Read 9.0 mm, or
+    9.35 mm by frames five times as sure, it is a finding."""
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    heights = [round(1.0 + 0.02 * i, 2) for i in range(51)]
+    readings = [DiameterReading(h, thin_mm if 1.3 <= h <= 1.6 else 10.0, seq, site, sigma_mm if 1.3 <= h <= 1.6 else 0.5)
+                for seq, h in enumerate(heights)]
+    profile = diameter_profile(readings, lay_m=0.065)
+    assert profile.min_mm == thin_mm  # the profile itself is under the line in every case
+    within = [r for r in readings if 1.3 <= r.height_m <= 1.6]
+    assert median_sigma_mm(within) == pytest.approx((math.pi / 2 / (len(within) / sigma_mm ** 2)) ** 0.5)
+    findings = undersize_findings(0, readings, profile, 9.4, 10.0, merge_gap_m=0.3, min_frames=2, lay_m=0.065)
+    assert [(f.from_m, f.to_m) for f in findings] == ([(pytest.approx(1.3, abs=0.06), pytest.approx(1.6, abs=0.06))] if found else [])
 
 
 def test_readings_alike_split_evenly_have_the_mean_of_the_middle_two_as_median_not_the_thinner() -> None:

@@ -304,12 +304,7 @@ def weighted_median_mm(readings: Sequence[DiameterReading]) -> float:
     overconfident frame (a range locked onto the wrong strand pitch in a gust) never outvotes the others. Where
     the weight splits exactly in half between two readings their mean is the median, as ``numpy.median``'s of an
     even count: taking the lower one would read every rope thin."""
-    stated = [s.sigma_mm for s in readings if s.sigma_mm is not None and s.sigma_mm > 0]
-    typical = statistics.median(stated) if stated else 1.0
-    ordered = sorted(readings, key=lambda s: s.diameter_mm)
-    variances = [(s.sigma_mm if s.sigma_mm is not None and s.sigma_mm > 0 else typical) ** 2 for s in ordered]
-    tau2 = excess_variance([s.diameter_mm for s in ordered], variances)
-    weights = [1.0 / (variance + tau2) for variance in variances]
+    ordered, weights = _by_diameter_with_weights(readings)
     half, running = sum(weights) / 2, 0.0
     tie = 1e-9 * half
     for i, (sample, weight) in enumerate(zip(ordered, weights)):
@@ -319,6 +314,25 @@ def weighted_median_mm(readings: Sequence[DiameterReading]) -> float:
         if running > half:
             return float(sample.diameter_mm)
     return float(ordered[-1].diameter_mm)
+
+
+def _by_diameter_with_weights(readings: Sequence[DiameterReading]) -> tuple[list[DiameterReading], list[float]]:
+    """The readings from the thinnest up, each with its weight in the median (``weighted_median_mm``)."""
+    stated = [s.sigma_mm for s in readings if s.sigma_mm is not None and s.sigma_mm > 0]
+    typical = statistics.median(stated) if stated else 1.0
+    ordered = sorted(readings, key=lambda s: s.diameter_mm)
+    variances = [(s.sigma_mm if s.sigma_mm is not None and s.sigma_mm > 0 else typical) ** 2 for s in ordered]
+    tau2 = excess_variance([s.diameter_mm for s in ordered], variances)
+    return ordered, [1.0 / (variance + tau2) for variance in variances]
+
+
+def median_sigma_mm(readings: Sequence[DiameterReading]) -> float:
+    """The standard error of ``weighted_median_mm``: sqrt(pi / 2) over the root of the summed weights, the
+    median's of normally spread readings; 0 where no reading states its uncertainty (nothing to judge by)."""
+    if not any(r.sigma_mm is not None and r.sigma_mm > 0 for r in readings):
+        return 0.0
+    _ordered, weights = _by_diameter_with_weights(readings)
+    return math.sqrt(math.pi / 2 / sum(weights))
 
 
 def excess_variance(values: Sequence[float], variances: Sequence[float]) -> float:
@@ -338,7 +352,10 @@ def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: 
                        reference_mm: float, merge_gap_m: float, min_frames: int, lay_m: float) -> list[Finding]:
     """The stretches where the profile stays below ``limit_mm`` for a lay length ``lay_m`` or more (see
     ``held_minimum``), joined across gaps up to ``merge_gap_m``, each a finding whose evidence is the thinnest
-    reading in it and whose severity is the profile's loss there (a fraction of the reference)."""
+    reading in it and whose severity is the profile's loss there (a fraction of the reference). A stretch
+    whose readings' weighted median is within its own standard error of the line is not one: in a 12-seed
+    campaign over issue 10's shafts the two false ones were 0.04 and 0.08 standard errors under it, the ten
+    true ones 1.9 to 6.5."""
     below = [list(group) for run in neighbour_runs(profile.points)  # neighbouring points, every one below the line
              for is_below, group in itertools.groupby(run, key=lambda point: point[1] < limit_mm) if is_below]
     runs: list[list[tuple[float, float]]] = []
@@ -353,6 +370,9 @@ def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: 
         inside = [r for r in readings if from_m - UNDERSIZE_WINDOW_M <= r.height_m <= to_m + UNDERSIZE_WINDOW_M]
         frames = {r.seq for r in inside}
         if len(frames) < min_frames:
+            continue
+        within = [r for r in readings if from_m <= r.height_m <= to_m] or inside
+        if weighted_median_mm(within) + median_sigma_mm(within) >= limit_mm:  # a dip their own uncertainty explains
             continue
         thinnest = min(inside, key=lambda r: r.diameter_mm)
         smallest_mm = min(mm for _h, mm in run)
