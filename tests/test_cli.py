@@ -65,3 +65,41 @@ def test_a_drone_that_does_not_answer_is_one_line_and_leaves_no_flight_folder(tm
     err = capsys.readouterr().err
     assert err.startswith("ropescout: the drone did not connect") and err.count("\n") == 1
     assert not out.exists() or not any(out.iterdir())
+
+
+FAR_MISSION = """\
+mission: far
+building: {rope_length_m: 12}
+ropes: {count: 4, nominal_diameter_mm: 8.86, spacing_mm: 42}
+stages:
+  - takeoff: {}
+  - acquire_rope: {standoff_cm: 34.4}
+  - track_up: {standoff_cm: 34.4}
+  - land: {}
+"""
+
+
+def test_validate_says_when_the_stand_off_films_the_ropes_too_narrow_for_a_diameter(tmp_path, capsys):
+    """A campaign flight of 8.86 mm ropes at 34.4 cm (5.5 px wide at 320x240) had one diameter reading in
+    28,700 and its placed thin section went unseen: validate says so, and how close would do; the demo
+    (10 mm at 25 cm, 8.6 px) gets no note."""
+    far = tmp_path / "far.yaml"
+    far.write_text(FAR_MISSION)
+    assert main(["validate", str(far)]) == 0
+    ok, note = capsys.readouterr().out.splitlines()
+    assert ok.endswith("ok (4 stages, 4 ropes)")
+    assert "8.86 mm ropes are 5.5 px wide" in note and "under the 6.5 px" in note and "film within 29 cm" in note
+    assert main(["validate", str(MISSIONS / "demo.yaml")]) == 0
+    assert "note" not in capsys.readouterr().out
+
+
+def test_a_stand_off_outside_the_trusted_distances_is_noted() -> None:
+    from mission.load.mission_file import Mission
+    from mission.tools.preflight import diameter_notes
+    from mission.types import TrustEnvelope
+
+    mission = Mission.model_validate({"mission": "m", "building": {"rope_length_m": 12}, "ropes": {"nominal_diameter_mm": 16},
+                                      "stages": [{"name": "acquire_rope", "params": {"standoff_cm": 55}}]})
+    [note] = diameter_notes(mission, TrustEnvelope(distance_cm=(8.0, 50.0), min_width_px=5.0))
+    assert "55 cm is outside the 8 to 50 cm" in note
+    assert diameter_notes(mission, TrustEnvelope()) == []

@@ -48,7 +48,7 @@ class DefaultOptions(BaseModel):
     wire_contrast: float = Field(0.35, gt=0, le=1, description="Brightness a wire pixel needs outside the rope, as a fraction of the rope's crest above the wall")
     wire_margin_diameters: float = Field(0.9, gt=0, le=3, description="How far outside the rope's edge wires are looked for, in diameters")
     trusted_distance_cm: tuple[float, float] = Field((8.0, 50.0), description="[near, far] distances at which diameters are to be trusted")
-    trusted_width_px: float = Field(5.0, gt=0, description="Narrowest rope image whose diameter is to be trusted")
+    trusted_width_px: float = Field(6.5, gt=0, description="Narrowest rope image whose diameter is to be trusted")
     trusted_edge_blur_px: float = Field(6.0, gt=0, description="Widest edge ramp (motion blur across) of a rope whose diameter is to be trusted")
 
     @model_validator(mode="after")
