@@ -111,3 +111,20 @@ def test_a_frozen_link_is_not_dead_reckoned_on_the_one_reading_after_it_but_wide
     assert pose.position_sigma_m() > 0.25 > before_sigma_m  # 0.1 m/s unmeasured over 2.8 s
     taken = [pose.observe_rope(ROPES_AHEAD_M - 0.2, 0.0, 5.0 + k * TICK_S) for k in range(1, 8)]  # truly 20 cm forward
     assert any(taken) and pose.xy_m[1] > 0.1  # let in, not gated out as a misread
+
+
+def test_sightings_during_a_frozen_link_do_not_teach_the_bias():
+    """The link freezes for 1.8 s while a gust carries the drone back at 0.1 m/s and the rope stays in view: the
+    sightings disagree more and more with an estimate nothing moves. Taken for the velocity's bias they taught
+    it -4.5 cm/s in a randomised demo flight (seed 15), and the next blackout flew the drone into the back wall.
+    They move the position; the bias stays what the dead-reckoned sightings taught it."""
+    pose = PoseEstimate((0.0, ROPES_AHEAD_M), fix_within_m=0.32)
+    pose.integrate_telemetry(telemetry(0.0))
+    true_xy = fly(pose, 10.0, np.zeros(2), bias_m_s=(0.01, 0.0))
+    learned = pose.bias_m_s.copy()
+    for k in range(1, round(1.8 / TICK_S) + 1):
+        true_xy = true_xy + TICK_S * np.array([0.0, -0.1])
+        if k % 2 == 0:
+            pose.observe_rope(ROPES_AHEAD_M - true_xy[1], -true_xy[0], 10.0 + k * TICK_S)
+    assert pose.bias_m_s == pytest.approx(learned, abs=0.002)
+    assert pose.xy_m[1] < true_xy[1] / 2 < 0  # the sightings still move it, a median of five behind

@@ -96,6 +96,8 @@ class PoseEstimate:
         """Medians the gate turned away."""
         self.last_fix_s: float | None = None
         self._last_time_s: float | None = None
+        self._gap_variance_m2 = 0.0
+        """Variance of unmeasured motion already added for the current telemetry gap (``_widen_to``)."""
         self._travelled_m = np.zeros(2)
         """Dead reckoning summed since the start: the estimate at an earlier time is the estimate now, less what
         was travelled since."""
@@ -155,7 +157,9 @@ class PoseEstimate:
         transition = np.eye(4)
         transition[:2, 2:] = -measured_s * rotation
         unmeasured_m = GAP_DRIFT_M_S * (dt_s - measured_s)
-        noise = np.diag([POSITION_NOISE_M_S**2 * dt_s + unmeasured_m**2] * 2 + [BIAS_DRIFT_M_S_PER_ROOT_S**2 * dt_s] * 2)
+        gap_variance_m2 = max(0.0, unmeasured_m**2 - self._gap_variance_m2)  # less what sightings in the gap added
+        self._gap_variance_m2 = 0.0
+        noise = np.diag([POSITION_NOISE_M_S**2 * dt_s + gap_variance_m2] * 2 + [BIAS_DRIFT_M_S_PER_ROOT_S**2 * dt_s] * 2)
         self.covariance = transition @ self.covariance @ transition.T + noise
 
     def _body_to_frame_matrix(self) -> np.ndarray:
@@ -168,6 +172,9 @@ class PoseEstimate:
 
     def observe_rope(self, distance_m: float, group_lateral_m: float, time_s: float) -> bool:
         """Take a sighting from the frame of ``time_s``; True when it corrected the estimate."""
+        dead_reckoned = self._dead_reckoned_to(time_s)
+        if not dead_reckoned:
+            self._widen_to(time_s)
         disagreement = self.sighted_xy_m(distance_m, group_lateral_m) - self._estimate_at(time_s)
         self._recent = [s for s in self._recent if time_s - s[0] <= MEDIAN_WINDOW_S][-(MEDIAN_OF - 1):]
         self._recent.append((time_s, disagreement, distance_m))
@@ -182,10 +189,28 @@ class PoseEstimate:
             return self._relocalise_if_lost(time_s, median, distance_m)
         self._disagreeing.clear()
         gain = self.covariance[:, :2] @ np.linalg.inv(innovation_cov)
-        if distance_m > self.fix_within_m:
-            gain[2:] = 0.0  # an untrusted range never teaches the bias
+        if distance_m > self.fix_within_m or not dead_reckoned:
+            gain[2:] = 0.0  # an untrusted range, or motion nobody measured, never teaches the bias
         self._correct(gain @ median, gain, measured, time_s)
         return True
+
+    def _dead_reckoned_to(self, time_s: float) -> bool:
+        """Whether the telemetry has carried the estimate to a frame taken at ``time_s`` (within ``SAMPLE_VALID_S``).
+        Past it (a frozen link) the drone moves and the estimate does not, and a filter that took the sightings'
+        growing disagreement for the velocity's bias learnt -4.5 cm/s from a 1.8 s freeze; blind in the next
+        blackout it flew that bias 0.42 m into the back wall (randomised demo shaft, seed 15)."""
+        return self._last_time_s is not None and time_s - self._last_time_s <= SAMPLE_VALID_S
+
+    def _widen_to(self, time_s: float) -> None:
+        """Widen the position for the motion nobody measured since the last telemetry, up to ``time_s`` (as
+        ``_predict`` will for the whole gap), so that sightings in a frozen link are let in to place the drone."""
+        if self._last_time_s is None:
+            return
+        unmeasured_m = GAP_DRIFT_M_S * max(0.0, time_s - self._last_time_s - SAMPLE_VALID_S)
+        extra_m2 = unmeasured_m**2 - self._gap_variance_m2
+        if extra_m2 > 0:
+            self.covariance[:2, :2] += extra_m2 * np.eye(2)
+            self._gap_variance_m2 += extra_m2
 
     def _correct(self, correction: np.ndarray, gain: np.ndarray, measured: np.ndarray, time_s: float) -> None:
         """Apply a correction (Joseph form: right for any gain) and take it out of the recent disagreements."""
