@@ -103,3 +103,15 @@ def test_a_stand_off_outside_the_trusted_distances_is_noted() -> None:
     [note] = diameter_notes(mission, TrustEnvelope(distance_cm=(8.0, 50.0), min_width_px=5.0))
     assert "55 cm is outside the 8 to 50 cm" in note
     assert diameter_notes(mission, TrustEnvelope()) == []
+
+
+def test_validate_says_when_the_stand_off_sees_less_than_the_whole_rope_row(tmp_path, capsys):
+    """Eight 15.8 mm ropes 77.6 mm apart filmed from 20.5 cm: the camera sees 0.31 m of a 0.59 m row, and a
+    campaign flight came back with four of the eight ropes not inspected."""
+    wide = tmp_path / "wide.yaml"
+    wide.write_text(FAR_MISSION.replace("{count: 4, nominal_diameter_mm: 8.86, spacing_mm: 42}",
+                                        "{count: 8, nominal_diameter_mm: 15.79, spacing_mm: 77.6}").replace("34.4", "20.5"))
+    assert main(["validate", str(wide)]) == 0
+    notes = [line for line in capsys.readouterr().out.splitlines() if line.startswith("note:")]
+    assert len(notes) == 1
+    assert "sees 0.31 m" in notes[0] and "8 ropes span 0.59 m" in notes[0] and "film from 40 cm" in notes[0]

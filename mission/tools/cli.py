@@ -37,7 +37,7 @@ from mission.record.records import FlightFolderError
 from mission.stages import StageSpec
 from mission.subcommands import CliCommand, UsageError
 from mission.tools.labelled_frames import FramesFolderError
-from mission.tools.preflight import diameter_notes
+from mission.tools.preflight import preflight_notes
 from mission.tree.compiler import preview_tree
 from mission.tree.context import FlightContext
 
@@ -114,7 +114,7 @@ def cmd_run(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     flight_dir = new_flight_dir(out_dir, mission.mission, "" if args.seed is None else f"seed{args.seed}")
     if args.pdf:
         pdf_available()
-    for note in diameter_notes(mission, Pipeline.from_mission(pm, mission).trust()):
+    for note in preflight_notes(mission, Pipeline.from_mission(pm, mission).trust()):
         print(note, file=sys.stderr)
     status = StatusView(quiet=args.quiet, full_tree=args.full_tree)
     result = Flight(mission, loaded.flown_text, pm, flight_dir, realtime=args.realtime, status=status).run()
@@ -143,7 +143,7 @@ def pdf_available() -> None:
 def cmd_validate(args: argparse.Namespace, pm: pluggy.PluginManager) -> int:
     loaded = load_for(pm, args.mission)
     print(f"{args.mission}: ok ({len(loaded.mission.stages)} stages, {loaded.mission.ropes.count} ropes)")
-    for note in diameter_notes(loaded.mission, Pipeline.from_mission(pm, loaded.mission).trust()):
+    for note in preflight_notes(loaded.mission, Pipeline.from_mission(pm, loaded.mission).trust()):
         print(note)
     return EXIT_COMPLETE
 

@@ -1,8 +1,9 @@
-"""What a valid mission asks that its plugins will not deliver, said before anyone flies it.
+"""What a valid mission asks that its flight will not deliver, said before anyone flies it.
 
-A mission can pass every check and still film its ropes where the diameter plugin gives no reading: too
-far, or too narrow in the image. Its flight would come back with "diameter not measured" on every rope and
-any thin section unseen; the engineer planning it should hear that from ``validate`` and ``run``.
+A mission can pass every check and still film its ropes from too close to see the whole row, or where the
+diameter plugin gives no reading (too far, or too narrow in the image). Its flight would come back with
+ropes "not inspected" or "diameter not measured"; the engineer planning it should hear that from
+``validate`` and ``run``.
 """
 
 from __future__ import annotations
@@ -13,10 +14,43 @@ from mission.load.mission_file import Mission
 from mission.types import TrustEnvelope
 
 
-def farthest_standoff_cm(mission: Mission) -> float | None:
-    """The largest stand-off any stage of the mission names, or None if none does."""
-    standoffs = [float(stage.params["standoff_cm"]) for stage in mission.stages if stage.params.get("standoff_cm") is not None]
-    return max(standoffs) if standoffs else None
+def preflight_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
+    """Every note on the mission: ropes its view leaves out, diameters it will not measure."""
+    return coverage_notes(mission) + diameter_notes(mission, trust)
+
+
+def standoffs_cm(mission: Mission) -> list[float]:
+    """The stand-offs the mission's stages name."""
+    return [float(stage.params["standoff_cm"]) for stage in mission.stages if stage.params.get("standoff_cm") is not None]
+
+
+def view_width_m(mission: Mission, standoff_cm: float) -> float:
+    """How much of the rope plane the camera sees across at ``standoff_cm``."""
+    return 2 * standoff_cm / 100 * math.tan(math.radians(mission.drone.camera.hfov_deg) / 2)
+
+
+def row_width_m(mission: Mission) -> float:
+    """The rope row from the outer edge of its first rope to that of its last, with a diameter of wall beside each
+    (the edges are found against the wall)."""
+    ropes = mission.ropes
+    return (ropes.count - 1) * ropes.spacing_mm / 1000 + 3 * ropes.nominal_diameter_mm / 1000
+
+
+def coverage_notes(mission: Mission) -> list[str]:
+    """A line when the nearest stand-off sees less than the whole rope row: the drone films the row's middle,
+    so its outer ropes go partly or wholly uninspected (an 8-rope row of 0.56 m at 20.5 cm, 0.31 m in view,
+    left 4 of 8 ropes uninspected in a campaign flight)."""
+    standoffs = standoffs_cm(mission)
+    if not standoffs or mission.ropes.count < 2:
+        return []
+    standoff_cm, row_m = min(standoffs), row_width_m(mission)
+    seen_m = view_width_m(mission, standoff_cm)
+    if seen_m >= row_m:
+        return []
+    needed_cm = standoff_cm * row_m / seen_m
+    return [f"note: at a stand-off of {standoff_cm:g} cm the camera sees {seen_m:.2f} m of the rope plane across, and the "
+            f"{mission.ropes.count} ropes span {row_m:.2f} m: the outer ropes will be partly or wholly uninspected; "
+            f"film from {math.ceil(needed_cm):g} cm, or with a wider lens"]
 
 
 def rope_width_px(mission: Mission, standoff_cm: float) -> float:
@@ -30,9 +64,10 @@ def diameter_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
     """One line for each way the mission's farthest stand-off films the ropes outside the envelope in which
     its plugins trust their diameters (``trust``: the pipeline's): beyond its distances, or narrower in the
     image than it allows, with the stand-off that would do."""
-    standoff_cm = farthest_standoff_cm(mission)
-    if standoff_cm is None:
+    standoffs = standoffs_cm(mission)
+    if not standoffs:
         return []
+    standoff_cm = max(standoffs)
     plugin, camera, nominal_mm = mission.pipeline.diameter, mission.drone.camera, mission.ropes.nominal_diameter_mm
     unmeasured = "the flight will not measure the ropes' diameter, and a thin section goes unseen"
     notes = []
