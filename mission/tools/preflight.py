@@ -38,7 +38,7 @@ def row_width_m(mission: Mission) -> float:
 
 def coverage_notes(mission: Mission) -> list[str]:
     """A line when the nearest stand-off sees less than the whole rope row: the drone films the row's middle,
-    so its outer ropes go partly or wholly uninspected (an 8-rope row of 0.56 m at 20.5 cm, 0.31 m in view,
+    so its outer ropes go partly or wholly uninspected (an 8-rope row of 0.59 m at 20.5 cm, 0.31 m in view,
     left 4 of 8 ropes uninspected in a campaign flight)."""
     standoffs = standoffs_cm(mission)
     if not standoffs or mission.ropes.count < 2:
