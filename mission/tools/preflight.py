@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 
 from mission.load.mission_file import Mission
+from mission.post_flight.inspection import mission_camera
+from mission.tree.compiler import stage_standoffs_cm
 from mission.types import TrustEnvelope
 
 
@@ -19,14 +21,10 @@ def preflight_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
     return coverage_notes(mission) + diameter_notes(mission, trust)
 
 
-def standoffs_cm(mission: Mission) -> list[float]:
-    """The stand-offs the mission's stages name."""
-    return [float(stage.params["standoff_cm"]) for stage in mission.stages if stage.params.get("standoff_cm") is not None]
-
-
 def view_width_m(mission: Mission, standoff_cm: float) -> float:
     """How much of the rope plane the camera sees across at ``standoff_cm``."""
-    return 2 * standoff_cm / 100 * math.tan(math.radians(mission.drone.camera.hfov_deg) / 2)
+    camera = mission_camera(mission)
+    return camera.width_px / camera.fx_px * standoff_cm / 100
 
 
 def row_width_m(mission: Mission) -> float:
@@ -40,7 +38,7 @@ def coverage_notes(mission: Mission) -> list[str]:
     """A line when the nearest stand-off sees less than the whole rope row: the drone films the row's middle,
     so its outer ropes go partly or wholly uninspected (an 8-rope row of 0.59 m at 20.5 cm, 0.31 m in view,
     left 4 of 8 ropes uninspected in a campaign flight)."""
-    standoffs = standoffs_cm(mission)
+    standoffs = stage_standoffs_cm(mission)
     if not standoffs or mission.ropes.count < 2:
         return []
     standoff_cm, row_m = min(standoffs), row_width_m(mission)
@@ -55,16 +53,14 @@ def coverage_notes(mission: Mission) -> list[str]:
 
 def rope_width_px(mission: Mission, standoff_cm: float) -> float:
     """How wide the mission's nominal rope is in its camera's image at ``standoff_cm``."""
-    camera = mission.drone.camera
-    fx_px = camera.width_px / 2 / math.tan(math.radians(camera.hfov_deg) / 2)
-    return fx_px * mission.ropes.nominal_diameter_mm / (10 * standoff_cm)
+    return mission_camera(mission).fx_px * mission.ropes.nominal_diameter_mm / (10 * standoff_cm)
 
 
 def diameter_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
     """One line for each way the mission's farthest stand-off films the ropes outside the envelope in which
     its plugins trust their diameters (``trust``: the pipeline's): beyond its distances, or narrower in the
     image than it allows, with the stand-off that would do."""
-    standoffs = standoffs_cm(mission)
+    standoffs = stage_standoffs_cm(mission)
     if not standoffs:
         return []
     standoff_cm = max(standoffs)

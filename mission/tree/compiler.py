@@ -93,11 +93,16 @@ def build_stage(ctx: FlightContext, spec: StageSpec, params: dict[str, object]) 
     return built
 
 
+def stage_standoffs_cm(mission: Mission) -> list[float]:
+    """The stand-offs the mission's stages name, in stage order."""
+    return [float(stage.params["standoff_cm"]) for stage in mission.stages if stage.params.get("standoff_cm") is not None]
+
+
 def filming_standoff_cm(mission: Mission) -> float:
     """The stand-off the mission films at: that of its last stage that names one (the built-in default, 25
     cm, if none does). Every descent flies it, so the way down is filmed like the way up."""
-    standoffs = [stage.params["standoff_cm"] for stage in mission.stages if "standoff_cm" in stage.params]
-    return float(standoffs[-1]) if standoffs else DEFAULT_STANDOFF_CM
+    standoffs = stage_standoffs_cm(mission)
+    return standoffs[-1] if standoffs else DEFAULT_STANDOFF_CM
 
 
 def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainEstimator) -> py_trees.composites.Sequence:

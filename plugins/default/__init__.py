@@ -56,14 +56,15 @@ def ropescout_measure_diameter(
 ) -> Reading | None:
     """Diameter over the crests in mm on the middle rows, scaled by a distance that is not from the width,
     with its standard deviation; none where rust or rouge reaches those rows (its edges assume bare steel)."""
-    settings = settings_for(_options(options), ropes)
+    opts = _options(options)
+    settings = settings_for(opts, ropes)
     analysis = frame_analysis(frame, settings)
     index = analysis.band_of(detection)
     reading = None if index is None else analysis.ranges[index]
     if reading is None or reading.scale_m is None:  # a distance from the width would read the nominal back
         return None
     band = analysis.bands[index]
-    patches = [d.box_px for d in analysis.colour_defects_of(index, frame, _options(options)) if d.box_px is not None]
+    patches = [d.box_px for d in analysis.colour_defects_of(index, frame, opts) if d.box_px is not None]
     if patch_on_window(patches, band, reading.scale_m, settings, frame.intrinsics):
         return None
     return diameter_reading(band, reading, settings, frame.intrinsics)

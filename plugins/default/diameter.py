@@ -11,10 +11,10 @@ from __future__ import annotations
 import math
 
 from mission.api import CameraIntrinsics, Reading
+from plugins.default.edges import Edge
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
 from plugins.default.ranges import EDGE_SIGMA_PX, RopeRange
-from plugins.default.edges import Edge
 from plugins.default.recognition import TEXTURE_EDGED, RopeBand, band_edges_in_view
 
 MIN_WINDOW_ROWS = 16
