@@ -373,6 +373,8 @@ class PerceptionResult:
     """The rope the drone follows, or None."""
     group_lateral_m: float | None = None
     """How far right of the camera axis the centre of the rope group lies, or None."""
+    distance_sigma_cm: float | None = None
+    """The distance's standard deviation as the distance plugin gives it (the median rope's), or None if it does not."""
 
     @property
     def rope_in_sight(self) -> bool:

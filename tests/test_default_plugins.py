@@ -460,6 +460,21 @@ def test_readings_carry_an_uncertainty_that_covers_their_error(plugins) -> None:
     assert sum(covered) >= 0.85 * len(covered)
 
 
+@pytest.mark.parametrize("distance_m", [0.5, 0.6, 0.7])
+def test_a_far_thin_blurred_rope_says_how_little_its_range_is_worth(plugins, distance_m: float) -> None:
+    """A lone 8.4 mm rope 0.5 to 0.7 m away, 3 to 4 px wide, blurred across by motion: its strand period is
+    under 3 px (an alias of a finer one) and blur widens it, so its range is off by a fifth or more. The
+    distance must say so (seed 43 of the randomised demo shaft claimed 3.5 % for 25 % short, and the pose
+    took it for a fix)."""
+    mission = make_mission(count=1, diameter_mm=8.4)
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, distance_m, blur_px=(3, 1))
+    (detection,) = pipeline.find_ropes(frame, None)
+    distance = pipeline.distance_reading(frame, detection, None)
+    error_cm = abs(distance.value - labels[0]["distance_cm"])
+    assert distance.sigma >= 0.1 * distance.value and error_cm <= 3 * distance.sigma
+
+
 def test_one_rope_of_a_construction_nobody_told_gets_no_diameter_two_get_theirs(plugins) -> None:
     """Without the lay, a lone rope's width is all that ranges it (its diameter would read the nominal back);
     two ropes show the pitch against each other."""

@@ -27,7 +27,7 @@ from mission.load.loader import load_mission_text
 from mission.load.mission_file import Mission
 from mission.clock import SimClock
 from mission.flight.perception import WALL_BACKSTOP_S, GuardedPerception, PerceptionStep, SimulatedHang
-from mission.types import CameraIntrinsics, Frame, Refusal, RopeDetection, Takeover, Telemetry
+from mission.types import CameraIntrinsics, Frame, Refusal, RopeDetection, Takeover, Telemetry, as_reading
 from mission.host.catalogue import plugin_catalogue
 from tree_harness import PM, STAGES, Harness, flying
 
@@ -247,8 +247,8 @@ class ScriptedPlugins:
             raise SimulatedHang(self.simulated_hang_s, found)
         return found
 
-    def distance_cm(self, frame, detection, telemetry):
-        return "25 cm" if self.mode == "text distance" else 25.0
+    def distance_reading(self, frame, detection, telemetry):
+        return as_reading("25 cm" if self.mode == "text distance" else 25.0)  # as the host's pipeline answers
 
 
 def guarded(timeout_s: float = 0.1, **simulated: object) -> tuple[GuardedPerception, ScriptedPlugins, list[str]]:
@@ -295,7 +295,7 @@ def test_a_plugin_answer_of_the_wrong_type_costs_its_frame_like_an_exception() -
     assert events[:2] == [
         "perception: recognition plugin 'paper' raised TypeError: returned dict, not a mission.api.RopeDetection on frame 0 "
         "(later ones are counted)",
-        "perception: distance plugin 'default' raised TypeError: returned str, not a number of cm or None on frame 1 "
+        "perception: distance plugin 'default' raised TypeError: returned str, not a Reading, a number or None on frame 1 "
         "(later ones are counted)",
     ]
     assert len(events) == 2

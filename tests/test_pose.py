@@ -128,3 +128,25 @@ def test_sightings_during_a_frozen_link_do_not_teach_the_bias():
             pose.observe_rope(ROPES_AHEAD_M - true_xy[1], -true_xy[0], 10.0 + k * TICK_S)
     assert pose.bias_m_s == pytest.approx(learned, abs=0.002)
     assert pose.xy_m[1] < true_xy[1] / 2 < 0  # the sightings still move it, a median of five behind
+
+
+def test_a_range_its_plugin_knows_poorly_never_teaches_the_bias_and_moves_the_drone_slowly():
+    """A lone thin rope 0.6 m away, ranged from its blurred width, read 25 % short frame after frame (seed 43 of
+    the randomised demo shaft): taken as fixes, those readings taught a bias that flew the drone into the back
+    wall. Stated with their sigma they count as little as a range beyond ``fix_within_m``; stated without, they
+    are fixes."""
+    def hold_with_short_readings(sigma_m, seconds):
+        pose = PoseEstimate((0.0, 0.56), fix_within_m=0.45)
+        pose.integrate_telemetry(telemetry(0.0))
+        for k in range(1, round(seconds / TICK_S) + 1):  # holding still at 56 cm, the rope read at 42 cm
+            t = k * TICK_S
+            pose.integrate_telemetry(telemetry(t))
+            if k % 2 == 0:
+                pose.observe_rope(0.42, 0.0, t, sigma_m)
+        return pose
+
+    told_1s, told_10s = hold_with_short_readings(0.25 * 0.42, 1.0), hold_with_short_readings(0.25 * 0.42, 10.0)
+    assert abs(told_1s.xy_m[1]) < 0.03
+    assert np.linalg.norm(told_1s.bias_m_s) < 1e-3 and np.linalg.norm(told_10s.bias_m_s) < 1e-3
+    untold = hold_with_short_readings(None, 1.0)  # the same readings without a sigma: the case is a real one
+    assert untold.xy_m[1] > 0.1 and abs(untold.bias_m_s[0]) > 0.01

@@ -330,7 +330,8 @@ class Flight:
         if perception.rope_in_sight:
             assert perception.distance_cm is not None and perception.group_lateral_m is not None
             self.ctx.state.rope_sighted(self.clock.now())
-            taken = self.ctx.pose.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, frame.time_s)
+            sigma_m = None if perception.distance_sigma_cm is None else perception.distance_sigma_cm / 100
+            taken = self.ctx.pose.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, frame.time_s, sigma_m)
             self.ctx.rope_map.observe_rope(perception.distance_cm / 100, perception.group_lateral_m, taken)
         self.recorder.record_frame(frame, telemetry, perception)
 

@@ -26,7 +26,7 @@ from typing import Any, Callable, Protocol, TypeVar, cast
 
 from mission.clock import Clock, WallClock
 from mission.load.mission_file import Mission
-from mission.types import Frame, PerceptionResult, RopeDetection, Telemetry
+from mission.types import Frame, PerceptionResult, Reading, RopeDetection, Telemetry
 
 
 @dataclass(frozen=True)
@@ -153,8 +153,8 @@ class RopePlugins(Protocol):
     def find_ropes(self, frame: Frame, telemetry: Telemetry | None) -> list[RopeDetection]:
         """The ropes the recognition plugin finds in ``frame``."""
 
-    def distance_cm(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> float | None:
-        """The distance plugin's range to one detected rope."""
+    def distance_reading(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> Reading | None:
+        """The distance plugin's range to one detected rope in cm, with its uncertainty if the plugin gives one."""
 
 
 class PluginCallError(Exception):
@@ -235,20 +235,19 @@ class PerceptionStep:
         if not indexed:
             return PerceptionResult(frame.seq, frame.time_s, tuple(detections))
         tracked = min(indexed, key=lambda d: abs(d.center_x_px - frame.intrinsics.cx_px))
-        ranged = [(d, self._range_cm(frame, d, telemetry)) for d in indexed]
-        ranged = [(d, cm) for d, cm in ranged if cm is not None and cm > 0]
+        ranged = [(d, self._range(frame, d, telemetry)) for d in indexed]
+        ranged = [(d, r) for d, r in ranged if r is not None and r.value > 0]
         if not ranged:
             return PerceptionResult(frame.seq, frame.time_s, tuple(detections), tracked=tracked)
-        distance_cm = statistics.median(cm for _d, cm in ranged)
-        lateral_m = statistics.median(self._group_lateral_m(d, frame, distance_cm / 100) for d, _cm in ranged)
-        return PerceptionResult(frame.seq, frame.time_s, tuple(detections), distance_cm, tracked, lateral_m)
+        distance_cm = statistics.median(r.value for _d, r in ranged)
+        sigmas = [r.sigma for _d, r in ranged if r.sigma is not None]
+        sigma_cm = statistics.median(sigmas) if len(sigmas) == len(ranged) else None
+        lateral_m = statistics.median(self._group_lateral_m(d, frame, distance_cm / 100) for d, _r in ranged)
+        return PerceptionResult(frame.seq, frame.time_s, tuple(detections), distance_cm, tracked, lateral_m, sigma_cm)
 
-    def _range_cm(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> float | None:
-        """The distance plugin's range to one rope: a number of cm, or None."""
-        cm = self._ask(self.distance_job, self.plugins.distance_cm, frame, detection, telemetry)
-        if cm is not None and (isinstance(cm, bool) or not isinstance(cm, (int, float))):
-            raise _wrong_type(self.distance_job, f"returned {type(cm).__name__}, not a number of cm or None")
-        return cm
+    def _range(self, frame: Frame, detection: RopeDetection, telemetry: Telemetry | None) -> Reading | None:
+        """The distance plugin's range to one rope in cm (with its uncertainty, if it gives one), or None."""
+        return self._ask(self.distance_job, self.plugins.distance_reading, frame, detection, telemetry)
 
     def _group_lateral_m(self, rope: RopeDetection, frame: Frame, distance_m: float) -> float:
         """The group centre's lateral offset, right of the camera axis, from one numbered rope's pixel offset."""

@@ -18,9 +18,10 @@ Sightings are not all alike:
 - a median that disagrees by more than ``GATE_SIGMA`` standard deviations is rejected; when the medians
   keep disagreeing alike for ``RELOCALISE_S`` the estimate was wrong (the bias changed while the drone was
   blind) and jumps to them;
-- beyond ``safety.cage.fix_within_m`` (where the distance model is not trusted) a sighting counts little and
-  never teaches the bias: a far rope misread short, alike frame after frame, must not move the drone, yet a
-  wrong estimate must not keep the drone out of the trusted range for good either.
+- beyond ``safety.cage.fix_within_m`` (where the distance model is not trusted), or with a range the distance
+  plugin itself knows to worse than ``TRUSTED_RANGE_SIGMA``, a sighting counts little and never teaches the
+  bias: a far rope misread short, alike frame after frame, must not move the drone, yet a wrong estimate must
+  not keep the drone out of the trusted range for good either.
 """
 
 from __future__ import annotations
@@ -65,6 +66,10 @@ GAP_DRIFT_M_S = 0.1
 RANGE_NOISE_M = 0.01
 RANGE_NOISE_PER_M = 0.04
 UNTRUSTED_RANGE_NOISE_PER_M = 0.5
+TRUSTED_RANGE_SIGMA = 0.08
+"""Loosest range (relative standard deviation, as the distance plugin states it) that may teach the bias: a lone
+thin rope 0.6 m away, ranged from its blurred width, read 25 % short frame after frame, and a filter that took
+those for fixes learnt a 9 cm/s bias and flew the drone into the back wall (randomised demo shaft, seed 43)."""
 LATERAL_NOISE_M = 0.008
 LATERAL_NOISE_PER_M = 0.02
 MEDIAN_OF = 5
@@ -102,8 +107,8 @@ class PoseEstimate:
         """Dead reckoning summed since the start: the estimate at an earlier time is the estimate now, less what
         was travelled since."""
         self._history: deque[tuple[float, np.ndarray]] = deque()
-        self._recent: list[tuple[float, np.ndarray, float]] = []
-        """The latest sightings: (frame time, disagreement with the estimate then, distance)."""
+        self._recent: list[tuple[float, np.ndarray, float, float]] = []
+        """The latest sightings: (frame time, disagreement with the estimate then, distance, its stated sigma)."""
         self._disagreeing: list[tuple[float, np.ndarray]] = []
         """Rejected medians since the last accepted one: (time, median)."""
 
@@ -170,26 +175,28 @@ class PoseEstimate:
         camera, puts the drone."""
         return self.rope_group_xy_m - body_to_frame(self.yaw_rad, distance_m, group_lateral_m)
 
-    def observe_rope(self, distance_m: float, group_lateral_m: float, time_s: float) -> bool:
-        """Take a sighting from the frame of ``time_s``; True when it corrected the estimate."""
+    def observe_rope(self, distance_m: float, group_lateral_m: float, time_s: float, sigma_m: float | None = None) -> bool:
+        """Take a sighting from the frame of ``time_s`` (``sigma_m``: the range's uncertainty as the distance plugin
+        states it, None if it does not); True when it corrected the estimate."""
         dead_reckoned = self._dead_reckoned_to(time_s)
         if not dead_reckoned:
             self._widen_to(time_s)
         disagreement = self.sighted_xy_m(distance_m, group_lateral_m) - self._estimate_at(time_s)
         self._recent = [s for s in self._recent if time_s - s[0] <= MEDIAN_WINDOW_S][-(MEDIAN_OF - 1):]
-        self._recent.append((time_s, disagreement, distance_m))
+        self._recent.append((time_s, disagreement, distance_m, 0.0 if sigma_m is None else sigma_m))
         if len(self._recent) < (MEDIAN_OF + 1) // 2:
             return False
-        median = np.median(np.array([d for _t, d, _r in self._recent]), axis=0)
-        distance_m = float(np.median([r for _t, _d, r in self._recent]))
-        measured = self._sighting_covariance(distance_m, group_lateral_m)
+        median = np.median(np.array([d for _t, d, _r, _s in self._recent]), axis=0)
+        distance_m = float(np.median([r for _t, _d, r, _s in self._recent]))
+        trusted = self._trusted(distance_m, float(np.median([s for _t, _d, _r, s in self._recent])))
+        measured = self._sighting_covariance(distance_m, group_lateral_m, trusted)
         innovation_cov = self.covariance[:2, :2] + measured
         if float(median @ np.linalg.solve(innovation_cov, median)) > GATE_SIGMA**2:
             self.rejected += 1
-            return self._relocalise_if_lost(time_s, median, distance_m)
+            return trusted and self._relocalise_if_lost(time_s, median)
         self._disagreeing.clear()
         gain = self.covariance[:, :2] @ np.linalg.inv(innovation_cov)
-        if distance_m > self.fix_within_m or not dead_reckoned:
+        if not trusted or not dead_reckoned:
             gain[2:] = 0.0  # an untrusted range, or motion nobody measured, never teaches the bias
         self._correct(gain @ median, gain, measured, time_s)
         return True
@@ -218,25 +225,28 @@ class PoseEstimate:
         keep = np.eye(4) - gain @ np.eye(2, 4)
         self.covariance = keep @ self.covariance @ keep.T + gain @ measured @ gain.T
         self.covariance = (self.covariance + self.covariance.T) / 2
-        self._recent = [(t, d - correction[:2], r) for t, d, r in self._recent]
+        self._recent = [(t, d - correction[:2], r, s) for t, d, r, s in self._recent]
         self.last_fix_s = time_s
         self.fixes += 1
 
-    def _sighting_covariance(self, distance_m: float, group_lateral_m: float) -> np.ndarray:
+    def _trusted(self, distance_m: float, sigma_m: float) -> bool:
+        """Whether a range may teach the bias and relocalise: within ``fix_within_m``, and known to
+        ``TRUSTED_RANGE_SIGMA`` by what its plugin states (0: it states nothing)."""
+        return distance_m <= self.fix_within_m and sigma_m <= TRUSTED_RANGE_SIGMA * distance_m
+
+    def _sighting_covariance(self, distance_m: float, group_lateral_m: float, trusted: bool) -> np.ndarray:
         """Covariance of one sighting's position in the take-off frame: range and lateral noise growing with the
-        distance, the range barely trusted beyond ``fix_within_m``."""
-        per_m = RANGE_NOISE_PER_M if distance_m <= self.fix_within_m else UNTRUSTED_RANGE_NOISE_PER_M
+        distance, an untrusted range (``_trusted``) barely counted."""
+        per_m = RANGE_NOISE_PER_M if trusted else UNTRUSTED_RANGE_NOISE_PER_M
         range_sigma_m = RANGE_NOISE_M + per_m * distance_m
         lateral_sigma_m = (LATERAL_NOISE_M + LATERAL_NOISE_PER_M * distance_m
                            + abs(group_lateral_m) * range_sigma_m / max(distance_m, 0.05))
         rotation = self._body_to_frame_matrix()
         return OVERLAP * rotation @ np.diag([range_sigma_m**2, lateral_sigma_m**2]) @ rotation.T
 
-    def _relocalise_if_lost(self, time_s: float, median: np.ndarray, distance_m: float) -> bool:
+    def _relocalise_if_lost(self, time_s: float, median: np.ndarray) -> bool:
         """Jump to the sightings when trusted medians have disagreed with the estimate, and agreed among
         themselves, for ``RELOCALISE_S``: the estimate is lost, not the sightings wrong."""
-        if distance_m > self.fix_within_m:
-            return False
         self._disagreeing = [(t, m) for t, m in self._disagreeing if time_s - t <= 2 * RELOCALISE_S]
         self._disagreeing.append((time_s, median))
         medians = np.array([m for _t, m in self._disagreeing])
@@ -246,7 +256,7 @@ class PoseEstimate:
         correction[:2] = np.median(medians, axis=0)
         self.state += correction
         self.covariance = np.diag([PLACEMENT_M**2, PLACEMENT_M**2, BIAS_PRIOR_M_S**2, BIAS_PRIOR_M_S**2])
-        self._recent = [(t, d - correction[:2], r) for t, d, r in self._recent]
+        self._recent = [(t, d - correction[:2], r, s) for t, d, r, s in self._recent]
         self._disagreeing.clear()
         self.last_fix_s = time_s
         self.fixes += 1

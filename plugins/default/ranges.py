@@ -33,7 +33,17 @@ EDGE_SIGMA_PX = 0.35
 PERIOD_SIGMA = 0.012
 """Relative standard deviation of a strand period measured over ``PERIOD_CYCLES`` cycles or more."""
 PERIOD_CYCLES = 10
+MIN_PERIOD_PX = 3.0
+"""Shortest strand period a strand cue is taken from: nearer the 2 px a row can sample, a finer period folds
+into a longer one (a lone 8.4 mm rope 0.6 to 0.9 m away, periods 2.1 px and less, read 2.6 to 2.9 px: ranged
+25 % short while claiming 3.5 %; rendered far ropes under 3 px ranged a median 10 % short)."""
+BLUR_WIDENING = 1.0
+"""Relative width error, per pixel of edge ramp beyond the sharp one, per pixel of width: blur widens a narrow
+rope (rendered 8-12 mm ropes 40-110 cm away, ramps of 2-4 px: widths 3 to 8 px read 8 to 41 % short)."""
 OUTLIER_SIGMAS = 3.0
+PITCH_SAMPLE_SIGMA = 0.1
+"""Loosest distance (relative sigma) a flight learns the pitch from: a blurred narrow rope's width, whose error is
+one-sided, taught a lone rope's flight a pitch 9 % short, and every strand range after it read short by as much."""
 FRAME_PITCH_BELOW = 0.05
 """A pitch known less well than this is bettered by the one the frame's own ropes show (``_frame_pitch``)."""
 
@@ -64,8 +74,8 @@ def rope_ranges(bands: tuple[RopeBand, ...], telemetry: Telemetry | None, option
     if all(c is not None for c in carried):
         return list(carried)
     axes = np.array([level_bearing_rad(band.center_px, band.line.middle_row_px, band.line.slope, camera) for band in bands])
-    unit = [None if c is not None else strand_distance_m(sighting_of(band, camera), 1.0, camera)  # distance per metre of pitch
-            for band, c in zip(bands, carried)]
+    unit = [None if c is not None or not _period_resolved(band) else strand_distance_m(sighting_of(band, camera), 1.0, camera)
+            for band, c in zip(bands, carried)]  # distance per metre of pitch
     widths = [_width_cue(band, options, camera) for band in bands]
     if pitch is None or pitch.sigma > FRAME_PITCH_BELOW:
         pitch = combined(pitch, _frame_pitch(unit, widths))
@@ -103,6 +113,11 @@ def sighting_of(band: RopeBand, camera: CameraIntrinsics) -> RopeSighting:
     )
 
 
+def _period_resolved(band: RopeBand) -> bool:
+    """Whether the band's strand period is long enough to be told from an alias (``MIN_PERIOD_PX``)."""
+    return band.texture.period_px is not None and band.texture.period_px >= MIN_PERIOD_PX
+
+
 def _period_sigma(band: RopeBand) -> float:
     """Relative uncertainty of a band's strand period: ``PERIOD_SIGMA``, growing as fewer cycles show."""
     period_px = band.texture.period_px or 1.0
@@ -117,7 +132,8 @@ def _width_cue(band: RopeBand, options: Settings, camera: CameraIntrinsics) -> _
         return None
     half_angle = (bearing_rad(band.right_px, camera) - bearing_rad(band.left_px, camera)) / 2
     distance_m = options.nominal_diameter_mm * options.outline_factor / 2000 / math.sin(max(half_angle, 1e-6))
-    sigma = math.hypot(NOMINAL_SIGMA, math.sqrt(2) * EDGE_SIGMA_PX / band.width_px)
+    blur = BLUR_WIDENING * max(0, band.edge_ramp_px - 1) / band.width_px
+    sigma = math.hypot(NOMINAL_SIGMA, math.sqrt(2) * EDGE_SIGMA_PX / band.width_px, blur)
     return _Cue(distance_m, distance_m * sigma)
 
 
@@ -146,10 +162,11 @@ def _independent_cues(axes: np.ndarray, strands: list[_Cue | None], telemetry: T
 
 
 def _log_pitch(flight: FlightPitch, unit: list[float | None], others: list[_Cue | None], widths: list[_Cue | None]) -> None:
-    """Give the flight the pitch of every rope that shows its strands and was ranged without them."""
+    """Give the flight the pitch of every rope that shows its strands and was ranged without them, to
+    ``PITCH_SAMPLE_SIGMA`` or better."""
     for u, other, width in zip(unit, others, widths):
         cue = other or width
-        if u is not None and u > 0 and cue is not None:
+        if u is not None and u > 0 and cue is not None and cue.sigma_m <= PITCH_SAMPLE_SIGMA * cue.distance_m:
             flight.add(cue.distance_m / u, cue.sigma_m / cue.distance_m)
 
 
