@@ -475,6 +475,20 @@ def test_a_far_thin_blurred_rope_says_how_little_its_range_is_worth(plugins, dis
     assert distance.sigma >= 0.1 * distance.value and error_cm <= 3 * distance.sigma
 
 
+def test_a_long_row_is_ranged_by_its_spacing_when_the_strand_pitch_is_a_tenth_off(plugins) -> None:
+    """Eight ropes 35 cm away, the strands not told (the pitch assumed for eight is known to 10 %): the strands
+    range the row 10 % long, and the spacing must still count one spacing between neighbours, not eight for
+    seven at the far end (which tilted the rope plane: the outer rope read 21 % long)."""
+    mission = make_mission(count=8)
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.35)
+    found = pipeline.find_ropes(frame, None)
+    assert len(found) == len(labels) == 8
+    for label in labels:
+        distance = pipeline.distance_reading(frame, matched(found, label), None)
+        assert distance.value == pytest.approx(label["distance_cm"], rel=0.03)
+
+
 def test_one_rope_of_a_construction_nobody_told_gets_no_diameter_two_get_theirs(plugins) -> None:
     """Without the lay, a lone rope's width is all that ranges it (its diameter would read the nominal back);
     two ropes show the pitch against each other."""

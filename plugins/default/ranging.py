@@ -66,9 +66,10 @@ def spacing_distances_m(axes_rad: np.ndarray, forward_guess_m: float, spacing_m:
     if axes_rad.size < 2:
         return None
     slopes = np.tan(axes_rad)
-    steps = np.rint((slopes - slopes[0]) * forward_guess_m / spacing_m)
-    if np.any(np.diff(steps) < 1):
+    gaps = np.rint(np.diff(slopes) * forward_guess_m / spacing_m)  # spacings between neighbours, each rounded
+    if np.any(gaps < 1):
         return None
+    steps = np.concatenate([[0.0], np.cumsum(gaps)])
     system = np.stack([slopes[0] - slopes[1:], steps[1:], -steps[1:] * slopes[1:]], axis=1)
     if axes_rad.size == 2:
         forward_m, cos_part, sin_part = -system[0, 1] * spacing_m / system[0, 0], spacing_m, 0.0
