@@ -52,7 +52,11 @@ def ropescout_estimate_distance(
     frame: "Frame", detection: "RopeDetection", telemetry: "Telemetry | None", ropes: "RopeGeometry", options: Any
 ) -> "Reading | float | None":
     """Horizontal distance from the camera to the rope's axis, in cm (a ``Reading`` with its standard
-    deviation, or a plain number), or None if it cannot tell."""
+    deviation, or a plain number), or None if it cannot tell.
+
+    The pose estimate steers by these. A range stated to worse than 8 % (``mission.state.pose.TRUSTED_RANGE_SIGMA``)
+    counts little and never teaches the pose the telemetry's velocity bias; a plain number is taken at its word.
+    """
 
 
 @hookspec(firstresult=True)
