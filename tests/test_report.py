@@ -127,3 +127,15 @@ def test_a_rope_measured_too_sparsely_for_a_profile_is_reported_not_crashed_on(t
     report = write_report(tmp_path, mission(), SUMMARY, sparse, [])
     assert report["ropes"][1]["diameter_mm"]["median"] == 11.8 and report["ropes"][1]["diameter_mm"]["min"] is None
     assert "median 11.80 mm; too few readings at any one height" in (tmp_path / "report.html").read_text()
+
+
+def test_the_stretches_whose_diameter_was_not_gauged_are_reported(tmp_path: Path) -> None:
+    """A rope filmed all the way up may still have its diameter read over part of it only (filmed too narrow
+    where gusts widened the stand-off): the engineer must see where a thin section could have gone unseen."""
+    report = write_report(tmp_path, mission(), SUMMARY, inspection(), [])
+    gauged_rope, unmeasured_rope = report["ropes"]
+    assert gauged_rope["diameter_mm"]["ungauged_m"] == [[0.0, 0.9], [1.1, 6.1], [6.3, ROPE_LENGTH_M]]
+    assert unmeasured_rope["diameter_mm"]["ungauged_m"] == [[0.0, ROPE_LENGTH_M]]
+    page = (tmp_path / "report.html").read_text()
+    assert "at 6.20 m. Not gauged below 0.9 m, over 1.1 to 6.1 m and above 6.3 m." in page
+    assert "Diameter: not measured." in page

@@ -264,6 +264,14 @@ def diameter_profile(readings: Sequence[DiameterReading], lay_m: float) -> Diame
     return DiameterProfile(median, min_mm, at_m, tuple(points))
 
 
+def ungauged_spans_m(profile: DiameterProfile, rope_length_m: float) -> list[Span]:
+    """The stretches of the rope its diameter profile does not hold (too few readings within ``UNDERSIZE_WINDOW_M``):
+    a thin section there goes unseen however well the rope was filmed (ropes filmed too narrow, gusts that
+    widened the stand-off, rust over the measured rows)."""
+    gauged = [(run[0][0] - UNDERSIZE_WINDOW_M, run[-1][0] + UNDERSIZE_WINDOW_M) for run in neighbour_runs(profile.points)]
+    return unseen_spans_m(gauged, rope_length_m)
+
+
 def held_minimum(points: Sequence[tuple[float, float]], length_m: float) -> tuple[float, float] | None:
     """(height, diameter) of the thinnest stretch of the profile at least ``length_m`` long: the largest
     diameter of the points in it, at its thinnest point. A rope's diameter over the crests is that of a whole

@@ -21,7 +21,7 @@ from mission.post_flight.history import history_of
 from mission.record.records import FlightEvent, FlightSummary
 from mission.record.recording import FlightRecording
 from mission.record.jsonio import json_safe, json_text, write_atomic
-from mission.post_flight.inspection import Coverage, Finding, Inspection, RopeInspection
+from mission.post_flight.inspection import Coverage, Finding, Inspection, RopeInspection, ungauged_spans_m
 from mission.load.mission_file import Mission
 from mission.post_flight.report_html import render_html
 from mission.types import RopeConstruction
@@ -157,6 +157,7 @@ def rope_dict(mission: Mission, rope: RopeInspection, evidence: EvidenceWriter) 
             "median": diameter.median_mm, "min": diameter.min_mm, "min_at_m": diameter.min_at_m,
             "loss_pct": None if diameter.min_mm is None else round(100 * (1 - diameter.min_mm / reference_mm), 2),
             "profile": [[round(h, 3), round(mm, 3)] for h, mm in diameter.points],
+            "ungauged_m": [list(span) for span in ungauged_spans_m(diameter, mission.building.rope_length_m)],
         },
         "broken_wires": dataclasses.asdict(rope.broken_wires),
         "defects": defects,

@@ -8,6 +8,8 @@ from __future__ import annotations
 import html
 from typing import Any, Sequence
 
+from mission.post_flight.verdicts import spans_text
+
 KIND_COLOURS = {"rust": "#c0571b", "rouge": "#c2185b", "undersize": "#1f6fd1", "broken_wire": "#7b1fa2"}
 OTHER_KIND_COLOUR = "#555555"
 OUTCOME_TEXT = {"complete": "flight complete", "incomplete": "flight incomplete", "unsafe": "flight unsafe",
@@ -274,17 +276,19 @@ def findings_table(report: dict[str, Any], rope: dict[str, Any]) -> str:
     return f'<div class="wide"><table class="findings">{head}{"".join(rows)}</table></div>'
 
 
-def diameter_text(rope: dict[str, Any]) -> str:
-    """The diameter in one line, with its loss, or why there is none."""
+def diameter_text(rope: dict[str, Any], rope_length_m: float | None = None) -> str:
+    """The diameter in one line, with its loss, or why there is none, and where it was not gauged."""
     diameter = rope["diameter_mm"]
     if diameter.get("median") is None:
         return "Diameter: not measured."
+    ungauged = [tuple(span) for span in diameter.get("ungauged_m") or []]
+    ungauged_text = f" Not gauged {spans_text(ungauged, rope_length_m)}." if ungauged else ""
     if diameter.get("min") is None:
-        return f'Diameter: median {diameter["median"]:.2f} mm; too few readings at any one height to judge its smallest.'
+        return f'Diameter: median {diameter["median"]:.2f} mm; too few readings at any one height to judge its smallest.{ungauged_text}'
     loss = diameter.get("loss_pct")
     loss_text = f" ({loss:.1f} % below the reference)" if isinstance(loss, (int, float)) else ""
     return (f'Diameter: median {diameter["median"]:.2f} mm; smallest {diameter["min"]:.2f} mm{loss_text} '
-            f'at {metres(diameter["min_at_m"])}.')
+            f'at {metres(diameter["min_at_m"])}.{ungauged_text}')
 
 
 def broken_wires_text(rope: dict[str, Any]) -> str:
@@ -312,7 +316,7 @@ def rope_section(report: dict[str, Any], rope: dict[str, Any], rope_length_m: fl
         '<section class="rope">'
         f"<h2>{esc(rope_name(rope))} {verdict_badge(rope)}</h2>"
         f'<p>Seen over {esc(metres(coverage["inspected_m"]))} of {esc(metres(rope_length_m))} ({coverage["fraction"]:.0%}). '
-        f"{esc(diameter_text(rope))}{esc(broken_wires_text(rope))}</p>"
+        f"{esc(diameter_text(rope, rope_length_m))}{esc(broken_wires_text(rope))}</p>"
         + (f'<ul class="reasons">{reasons_html}</ul>' if reasons_html else "")
         + f'<div class="plots">{rope_strip_svg(report, rope, rope_length_m)}{diameter_profile_svg(report, rope, rope_length_m)}</div>'
         f"{findings_table(report, rope)}"
