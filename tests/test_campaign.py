@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 from mission.sim import campaign
-from mission.sim.campaign import FlightScore, FlightTask, defect_counts, error_score, reason_category, summary_dict
+from mission.sim.campaign import FlightScore, FlightTask, defect_counts, error_score, missed_ungauged, reason_category, summary_dict
 from mission.sim.campaign_engines import LocalEngine
 from mission.tools.cli import main
 from mission.record.records import TELEMETRY_FILE
@@ -136,6 +136,19 @@ def test_a_finding_of_the_wrong_kind_is_a_miss_and_a_false_finding() -> None:
     assert defect_counts(right, placed) == (1, 1, 0)
 
 
+def test_missed_under_size_where_the_report_says_it_gauged_no_diameter_is_counted_apart() -> None:
+    placed = [PlacedDefect(rope=0, kind="undersize", from_m=2.0, to_m=3.0, severity=0.1),  # missed, not gauged there
+              PlacedDefect(rope=0, kind="undersize", from_m=6.0, to_m=7.0, severity=0.1),  # missed where it was gauged
+              PlacedDefect(rope=1, kind="undersize", from_m=2.0, to_m=3.0, severity=0.1)]  # found
+    covered = {"spans_m": [[0.0, 10.0]]}
+    report = {"ropes": [
+        {"index": 0, "coverage": covered, "defects": [], "diameter_mm": {"ungauged_m": [[1.8, 2.9], [6.8, 7.2]]}},
+        {"index": 1, "coverage": covered, "defects": [{"kind": "undersize", "from_m": 2.1, "to_m": 2.9}],
+         "diameter_mm": {"ungauged_m": [[0.0, 10.0]]}},
+    ]}
+    assert defect_counts(report, placed) == (3, 1, 0) and missed_ungauged(report, placed) == 1
+
+
 def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
     def score(seed: int, outcome: str, reason: str, allowed: bool = True, collided: bool = False, battery: float | None = 50.0) -> FlightScore:
         return FlightScore(seed, outcome, outcome != "unsafe", reason, reason, collided, battery, allowed, 2, 1, 1, 100.0, "")
@@ -149,7 +162,7 @@ def test_the_summary_counts_outcomes_reasons_and_failures() -> None:
     assert summary["unsafe"] == {"crashed: left wall": 1, "executive error": 1}
     assert summary["failed_seeds"] == [2, 3, 4] and summary["collisions"] == 1 and summary["landed"] == 3
     assert summary["battery_at_landing_pct"] == {"min": 12.0, "median": 50.0}
-    assert summary["defects"] == {"placed": 8, "found": 4, "missed": 4, "false": 4, "flights_without_false": 0}
+    assert summary["defects"] == {"placed": 8, "found": 4, "missed": 4, "missed_ungauged": 0, "false": 4, "flights_without_false": 0}
     assert campaign.campaign_exit_code(scores) == 4 and campaign.campaign_exit_code(scores[:3]) == 3
 
 

@@ -78,6 +78,8 @@ class FlightScore:
     false_findings: int
     sim_s: float
     flight_dir: str
+    missed_ungauged: int = 0
+    """Placed under-size sections missed where the report says the diameter was not gauged (it warned of them)."""
 
     @property
     def failed(self) -> bool:
@@ -131,6 +133,19 @@ def defect_counts(report: dict[str, Any], placed: Iterable[PlacedDefect]) -> tup
         not any(matches(f, d) for d in placed if d.rope == rope["index"]) for rope in report["ropes"] for f in rope["defects"]
     )
     return len(seen), found, false
+
+
+def missed_ungauged(report: dict[str, Any], placed: Iterable[PlacedDefect]) -> int:
+    """Placed under-size sections on inspected rope that the report missed, lying mostly on a stretch whose
+    diameter it says it did not gauge (``diameter_mm.ungauged_m``)."""
+    ropes = {rope["index"]: rope for rope in report["ropes"]}
+    missed = [d for d in placed if d.kind == "undersize" and d.rope in ropes and inspected(d, ropes[d.rope]["coverage"]["spans_m"])
+              and not any(matches(f, d) for f in ropes[d.rope]["defects"])]
+    return sum(_overlap_m(d, ropes[d.rope].get("diameter_mm", {}).get("ungauged_m") or []) > (d.to_m - d.from_m) / 2 for d in missed)
+
+
+def _overlap_m(defect: PlacedDefect, spans_m: Iterable[Iterable[float]]) -> float:
+    return sum(max(0.0, min(defect.to_m, high) - max(defect.from_m, low)) for low, high in spans_m)
 
 
 @dataclass(frozen=True)
@@ -217,6 +232,7 @@ def _fly(task: FlightTask) -> FlightScore:
         collided=is_collision(hit), battery_at_landing_pct=summary.battery_at_landing_pct if summary.landed else None,
         completion_allowed=completion_allowed(loaded), placed=placed, found=found, false_findings=false,
         sim_s=round(flight.clock.now(), 2), flight_dir=str(flight_dir),
+        missed_ungauged=missed_ungauged(result.report, SimSettings.of(mission).defects),
     )
 
 
@@ -296,6 +312,7 @@ def summary_dict(scores: list[FlightScore], wall_s: float) -> dict[str, Any]:
             "placed": sum(s.placed for s in scores),
             "found": sum(s.found for s in scores),
             "missed": sum(s.placed - s.found for s in scores),
+            "missed_ungauged": sum(s.missed_ungauged for s in scores),
             "false": sum(s.false_findings for s in scores),
             "flights_without_false": sum(s.false_findings == 0 for s in scores if s.reason != EXECUTIVE_ERROR),
         },
@@ -332,6 +349,7 @@ def table_text(summary: dict[str, Any], scores: list[FlightScore], mission_path:
         ("battery at landing", shown_battery),
         ("placed defects", f"{defects['placed']} on inspected rope: {defects['found']} found, {defects['missed']} missed "
                            f"(recall {_percent(defects['found'], defects['placed'])}, kind and rope matched)"),
+        ("  not gauged", f"{defects['missed_ungauged']} of them under-size where the report says it gauged no diameter"),
         ("false findings", f"{defects['false']}; {defects['flights_without_false']} flights with none "
                            f"({_percent(defects['flights_without_false'], n)})"),
         ("time", f"simulated {summary['sim_s']:.0f} s, wall {summary['wall_s']:.0f} s"),

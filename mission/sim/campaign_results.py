@@ -17,6 +17,8 @@ from typing import IO, Any
 from mission.sim.campaign import FlightScore
 
 SCORE_FIELDS = tuple(field.name for field in dataclasses.fields(FlightScore))
+OPTIONAL_FIELDS = {field.name for field in dataclasses.fields(FlightScore) if field.default is not dataclasses.MISSING}
+"""Fields a results file of an older version may lack (their defaults stand in)."""
 
 
 class ResultsError(Exception):
@@ -45,7 +47,7 @@ def read_scores(path: Path, digest: str) -> dict[int, FlightScore]:
             continue
         try:
             entry = json.loads(line)
-            score = FlightScore(**{name: entry[name] for name in SCORE_FIELDS})
+            score = FlightScore(**{name: entry[name] for name in SCORE_FIELDS if name in entry or name not in OPTIONAL_FIELDS})
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             if number == len(lines):  # no newline after it: cut off by a kill
                 break
