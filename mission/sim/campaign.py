@@ -127,7 +127,7 @@ def defect_counts(report: dict[str, Any], placed: Iterable[PlacedDefect]) -> tup
     """(placed on the inspected stretch, of those found with the right kind, false findings) of one report
     against the truth."""
     ropes = {rope["index"]: rope for rope in report["ropes"]}
-    seen = [d for d in placed if d.rope in ropes and inspected(d, ropes[d.rope]["coverage"]["spans_m"])]
+    seen = _on_inspected_rope(ropes, placed)
     found = sum(any(matches(f, d) for f in ropes[d.rope]["defects"]) for d in seen)
     false = sum(
         not any(matches(f, d) for d in placed if d.rope == rope["index"]) for rope in report["ropes"] for f in rope["defects"]
@@ -139,9 +139,14 @@ def missed_ungauged(report: dict[str, Any], placed: Iterable[PlacedDefect]) -> i
     """Placed under-size sections on inspected rope that the report missed, lying mostly on a stretch whose
     diameter it says it did not gauge (``diameter_mm.ungauged_m``)."""
     ropes = {rope["index"]: rope for rope in report["ropes"]}
-    missed = [d for d in placed if d.kind == "undersize" and d.rope in ropes and inspected(d, ropes[d.rope]["coverage"]["spans_m"])
-              and not any(matches(f, d) for f in ropes[d.rope]["defects"])]
+    missed = [d for d in _on_inspected_rope(ropes, placed)
+              if d.kind == "undersize" and not any(matches(f, d) for f in ropes[d.rope]["defects"])]
     return sum(_overlap_m(d, ropes[d.rope].get("diameter_mm", {}).get("ungauged_m") or []) > (d.to_m - d.from_m) / 2 for d in missed)
+
+
+def _on_inspected_rope(ropes: dict[int, dict[str, Any]], placed: Iterable[PlacedDefect]) -> list[PlacedDefect]:
+    """The placed defects on a stretch of their rope the report (``ropes`` by index) says it inspected."""
+    return [d for d in placed if d.rope in ropes and inspected(d, ropes[d.rope]["coverage"]["spans_m"])]
 
 
 def _overlap_m(defect: PlacedDefect, spans_m: Iterable[Iterable[float]]) -> float:
@@ -225,14 +230,15 @@ def _fly(task: FlightTask) -> FlightScore:
     detail = crashed if summary.outcome == "unsafe" and crashed else summary.landing_reason
     if watch.over_budget:
         detail = f"{SIM_BUDGET}: stopped at {task.sim_budget_s:.0f} simulated s ({detail})"
-    placed, found, false = defect_counts(result.report, SimSettings.of(mission).defects)
+    placed_defects = SimSettings.of(mission).defects
+    placed, found, false = defect_counts(result.report, placed_defects)
     return FlightScore(
         seed=task.seed, outcome="unsafe" if watch.over_budget else summary.outcome, landed=summary.landed,
         reason=reason_category(detail), detail=detail,
         collided=is_collision(hit), battery_at_landing_pct=summary.battery_at_landing_pct if summary.landed else None,
         completion_allowed=completion_allowed(loaded), placed=placed, found=found, false_findings=false,
         sim_s=round(flight.clock.now(), 2), flight_dir=str(flight_dir),
-        missed_ungauged=missed_ungauged(result.report, SimSettings.of(mission).defects),
+        missed_ungauged=missed_ungauged(result.report, placed_defects),
     )
 
 
