@@ -47,6 +47,10 @@ class CameraIntrinsics:
         """The paper's camera: AR.Drone front camera, 320x240, 73.5 x 58.5 degrees."""
         return cls.from_fov(320, 240, 73.5, 58.5)
 
+    def bearing_deg(self, column_px: float) -> float:
+        """How far off the camera's axis, either side, the rays of image column ``column_px`` run."""
+        return math.degrees(math.atan(abs(column_px - self.cx_px) / self.fx_px))
+
 
 @dataclass(frozen=True, eq=False)
 class Frame:
@@ -244,15 +248,20 @@ class TrustEnvelope:
     """Only ropes with both edges inside the image."""
     max_edge_blur_px: float | None = None
     """The most columns a rope's edges may spread over (``RopeDetection.edge_blur_px``); None: any."""
+    max_bearing_deg: float | None = None
+    """The widest angle off the camera's axis at which a rope's axis may lie (the limbs of a rope seen far to
+    the side, and a real lens's distortion there); None: any."""
 
-    def admits(self, detection: "RopeDetection", distance_cm: float | None, width_px: int) -> bool:
-        """Whether a rope's reading, seen as ``detection`` ``distance_cm`` away in an image ``width_px`` wide, is
-        inside the envelope (an unknown distance or blur passes the bound it cannot be checked against)."""
+    def admits(self, detection: "RopeDetection", distance_cm: float | None, camera: "CameraIntrinsics") -> bool:
+        """Whether a rope's reading, seen as ``detection`` ``distance_cm`` away by ``camera``, is inside the
+        envelope (an unknown distance or blur passes the bound it cannot be checked against)."""
         if self.distance_cm is not None and distance_cm is not None and not self.distance_cm[0] <= distance_cm <= self.distance_cm[1]:
             return False
         if self.min_width_px is not None and detection.width_px < self.min_width_px:
             return False
-        if self.whole_rope and (detection.left_px < 0 or detection.right_px > width_px - 1):
+        if self.whole_rope and (detection.left_px < 0 or detection.right_px > camera.width_px - 1):
+            return False
+        if self.max_bearing_deg is not None and camera.bearing_deg(detection.center_x_px) > self.max_bearing_deg:
             return False
         return not (self.max_edge_blur_px is not None and detection.edge_blur_px is not None
                     and detection.edge_blur_px > self.max_edge_blur_px)

@@ -115,3 +115,17 @@ def test_validate_says_when_the_stand_off_sees_less_than_the_whole_rope_row(tmp_
     notes = [line for line in capsys.readouterr().out.splitlines() if line.startswith("note:")]
     assert len(notes) == 1
     assert "sees 0.31 m" in notes[0] and "8 ropes span 0.59 m" in notes[0] and "film from 40 cm" in notes[0]
+
+
+def test_validate_says_which_ropes_lie_too_far_off_the_camera_axis_for_a_diameter(tmp_path, capsys):
+    """Eight 11.67 mm ropes 67.3 mm apart filmed from 34.1 cm: the outer two are in view 35 degrees off the
+    camera's axis, past the 30 within which the default set trusts its diameters (a campaign flight of this
+    row read them 5 % thin and found six false thin sections on them); validate names them, and the stand-off
+    that would bring them within it."""
+    row = tmp_path / "row.yaml"
+    row.write_text(FAR_MISSION.replace("{count: 4, nominal_diameter_mm: 8.86, spacing_mm: 42}",
+                                       "{count: 8, nominal_diameter_mm: 11.67, spacing_mm: 67.3}").replace("34.4", "34.1"))
+    assert main(["validate", str(row)]) == 0
+    [note] = [line for line in capsys.readouterr().out.splitlines() if line.startswith("note:")]
+    assert "ropes 1 and 8 lie up to 35 degrees off the camera's axis, beyond the 30 degrees" in note
+    assert "film from 41 cm" in note

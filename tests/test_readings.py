@@ -14,7 +14,9 @@ from mission.post_flight.evidence import EvidenceSite
 from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, diameter_profile, frame_quality,
                                            held_minimum, median_sigma_mm, undersize_findings, weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
-from mission.types import Reading, RopeDetection, TrustEnvelope
+from mission.types import CameraIntrinsics, Reading, RopeDetection, TrustEnvelope
+
+CAMERA = CameraIntrinsics.ardrone_front()
 
 
 def detection(left_px: float, right_px: float, blur_px: float | None = None) -> RopeDetection:
@@ -31,13 +33,24 @@ def test_a_plain_number_is_a_reading_of_unknown_uncertainty() -> None:
 def test_an_envelope_admits_ropes_inside_each_bound_and_lets_unknowns_pass() -> None:
     envelope = TrustEnvelope(distance_cm=(10.0, 40.0), min_width_px=5.0, whole_rope=True, max_edge_blur_px=4.0)
     sharp = detection(100, 110, 2.0)
-    assert envelope.admits(sharp, 25.0, 320)
-    assert not envelope.admits(sharp, 45.0, 320) and not envelope.admits(sharp, 8.0, 320)
-    assert not envelope.admits(detection(100, 103, 2.0), 25.0, 320)  # 3 px wide
-    assert not envelope.admits(detection(-4, 6, 2.0), 25.0, 320) and not envelope.admits(detection(314, 324, 2.0), 25.0, 320)
-    assert not envelope.admits(detection(100, 110, 7.0), 25.0, 320)  # smeared across
-    assert envelope.admits(detection(100, 110, None), None, 320)  # what the plugin does not say passes
-    assert TrustEnvelope().admits(detection(-50, 400, 30.0), 500.0, 320)
+    assert envelope.admits(sharp, 25.0, CAMERA)
+    assert not envelope.admits(sharp, 45.0, CAMERA) and not envelope.admits(sharp, 8.0, CAMERA)
+    assert not envelope.admits(detection(100, 103, 2.0), 25.0, CAMERA)  # 3 px wide
+    assert not envelope.admits(detection(-4, 6, 2.0), 25.0, CAMERA) and not envelope.admits(detection(314, 324, 2.0), 25.0, CAMERA)
+    assert not envelope.admits(detection(100, 110, 7.0), 25.0, CAMERA)  # smeared across
+    assert envelope.admits(detection(100, 110, None), None, CAMERA)  # what the plugin does not say passes
+    assert TrustEnvelope().admits(detection(-50, 400, 30.0), 500.0, CAMERA)
+
+
+def test_an_envelope_bounds_how_far_off_the_camera_axis_a_rope_may_lie() -> None:
+    """30 degrees off the AR.Drone camera's axis is 124 px from its middle column (fx 214 px): a rope whose axis
+    is at column 30 (31 degrees) or 290 is outside, one at column 40 (29 degrees) inside, whatever its width."""
+    envelope = TrustEnvelope(max_bearing_deg=30.0)
+    assert CAMERA.bearing_deg(160 + CAMERA.fx_px * math.tan(math.radians(30))) == pytest.approx(30.0)
+    assert envelope.admits(detection(35, 45), 25.0, CAMERA) and envelope.admits(detection(275, 285), 25.0, CAMERA)
+    assert not envelope.admits(detection(25, 35), 25.0, CAMERA) and not envelope.admits(detection(285, 295), 25.0, CAMERA)
+    assert overlap(envelope, TrustEnvelope(max_bearing_deg=20.0)).max_bearing_deg == 20.0
+    assert overlap(envelope, None).max_bearing_deg == 30.0
 
 
 def test_two_plugins_envelopes_overlap_to_the_tighter_bounds() -> None:
@@ -132,12 +145,12 @@ def test_frames_are_chosen_by_quality_inside_the_envelope_not_by_closeness() -> 
 
     records = [record(0, 1.00, 10.0, [detection(100, 130, 7.0)]), record(1, 1.004, 24.0, [detection(110, 125, 2.0)]),
                record(2, 1.50, 26.0, [detection(100, 112, 2.0)]), record(3, 1.502, 27.0, [detection(100, 112, 2.0), detection(150, 162, 3.0)])]
-    sampler = HeightSampler(records, 0.02, envelope, 320)
+    sampler = HeightSampler(records, 0.02, CAMERA, envelope)
     assert [sampler(r) for r in records] == [False, True, False, True]
-    assert frame_quality(records[1], envelope, 320) > frame_quality(records[0], envelope, 320)
+    assert frame_quality(records[1], envelope, CAMERA) > frame_quality(records[0], envelope, CAMERA)
     # without an envelope, of two frames as sharp the closer one wins, as before
     alike = [record(0, 1.00, 18.0, [detection(100, 120, 2.0)]), record(1, 1.004, 24.0, [detection(110, 125, 2.0)])]
-    assert [HeightSampler(alike, 0.02)(r) for r in alike] == [True, False]
+    assert [HeightSampler(alike, 0.02, CAMERA)(r) for r in alike] == [True, False]
 
 
 def test_a_detection_keeps_its_edge_blur_through_the_flight_record() -> None:

@@ -71,6 +71,16 @@ def test_diameter_is_judged_against_the_reference_with_the_rule_named():
     assert unmeasured.verdict == MONITOR and "not measured" in unmeasured.text
 
 
+def test_a_minimum_past_the_line_that_its_uncertainty_reaches_back_over_asks_to_monitor_not_replace():
+    """A campaign flight's rope held 10.94 mm over a lay against a 10.97 mm discard line, and no under-size
+    finding (its readings' standard error reached back over the line): the rope is to be measured by hand, not
+    discarded on noise, and the report says why."""
+    noise = diameter_reason(9.39, 6.5, 10, 10, 3, 6, significant=False)
+    assert noise.verdict == MONITOR and "within its readings' uncertainty of the discard line" in noise.text
+    assert diameter_reason(9.39, 6.5, 10, 10, 3, 6, significant=True).verdict == REPLACE
+    assert diameter_reason(9.9, 6.5, 10, 10, 3, 6, significant=False).verdict == OK
+
+
 def test_extent_rules_monitor_a_light_patch_and_replace_a_heavy_long_one():
     rule = ExtentRule(monitor_severity=0.0, replace_severity=0.5, replace_extent_d=6)
     assert extent_reason("rust", 0.8, 4.0, 4.4, rule, 10).verdict == REPLACE

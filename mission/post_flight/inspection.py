@@ -461,7 +461,7 @@ class _Collector:
                       distance_m: float | None) -> None:
         """One diameter reading at the middle row's height, with its uncertainty, if the rope was seen inside
         the plugins' envelope of trust."""
-        if not self.trust.admits(detection, recorded_cm, self.camera.width_px):
+        if not self.trust.admits(detection, recorded_cm, self.camera):
             return
         try:
             reading = as_reading(self.diameter(frame, detection, recorded_cm))
@@ -506,15 +506,15 @@ class HeightSampler:
     the sharpest of those, then the closest.
     """
 
-    def __init__(self, records: Sequence[dict[str, Any]], step_m: float, trust: TrustEnvelope = TrustEnvelope(),
-                 width_px: int = 320) -> None:
+    def __init__(self, records: Sequence[dict[str, Any]], step_m: float, camera: CameraIntrinsics,
+                 trust: TrustEnvelope = TrustEnvelope()) -> None:
         self.step_m = step_m
         best: dict[int, tuple[tuple[float, float, float], int]] = {}
         for record in records:
             if step_m <= 0 or record.get("height_m") is None or not record.get("detections"):
                 continue
             height_bin = round(float(record["height_m"]) / step_m)
-            rank = frame_quality(record, trust, width_px)
+            rank = frame_quality(record, trust, camera)
             if height_bin not in best or rank > best[height_bin][0]:
                 best[height_bin] = (rank, record["video_index"])
         self._chosen = {video_index for _rank, video_index in best.values()}
@@ -523,13 +523,16 @@ class HeightSampler:
         return self.step_m <= 0 or record["video_index"] in self._chosen
 
 
-def frame_quality(record: dict[str, Any], trust: TrustEnvelope, width_px: int) -> tuple[float, float, float]:
+def frame_quality(record: dict[str, Any], trust: TrustEnvelope, camera: CameraIntrinsics) -> tuple[float, float, float]:
     """How good a recorded frame is for measuring its ropes, larger is better: (ropes inside the envelope,
     minus their edges' mean blur, minus the distance in cm: of two equally sharp views the closer one has
-    more pixels across each millimetre of rope)."""
+    more pixels across each millimetre of rope). The envelope's bearing is left out: it bounds where limbs
+    are measured, and a rope whole in view far to the side still shows its rust and its wires (counted
+    out, the outer ropes of a long row were looked at in frames that cut them, and read rouge as rust)."""
     distance_cm = record.get("distance_cm")
     detections = [detection_from_dict(entry) for entry in record["detections"]]
-    inside = [d for d in detections if trust.admits(d, distance_cm, width_px)]
+    anywhere = dataclasses.replace(trust, max_bearing_deg=None)
+    inside = [d for d in detections if anywhere.admits(d, distance_cm, camera)]
     blurs = [d.edge_blur_px for d in inside if d.edge_blur_px is not None]
     blur = sum(blurs) / len(blurs) if blurs else 0.0
     return float(len(inside)), -blur, -(math.inf if distance_cm is None else float(distance_cm))
@@ -556,7 +559,7 @@ def inspect_flight(
     trust = plugins.trust() if hasattr(plugins, "trust") else TrustEnvelope()
     diameter = getattr(plugins, "diameter_reading", plugins.diameter_mm)
     collector = _Collector(camera, mission.ropes.nominal_diameter_mm, plugins.defect_sources(), diameter, {k.name for k in kinds}, trust)
-    sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100, trust, camera.width_px)
+    sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100, camera, trust)
     for done, (record, image) in enumerate(recording.frames(decode=sampler), start=1):
         collector.add_frame(record, image)
         if progress is not None:
@@ -609,7 +612,8 @@ class _RopeJudge:
         wires = count_broken_wires(sightings, d_m, rules.min_frames)
         wire_reason = broken_wire_reason(wires, self.limits)
         reasons = [
-            diameter_reason(profile.min_mm, profile.min_at_m, ropes.nominal_diameter_mm, ropes.reference_mm, rules.monitor_pct, rules.undersize_pct),
+            diameter_reason(profile.min_mm, profile.min_at_m, ropes.nominal_diameter_mm, ropes.reference_mm, rules.monitor_pct, rules.undersize_pct,
+                            significant=any(finding.kind == "undersize" for finding in findings)),
             wire_reason,
         ]
         judged = []

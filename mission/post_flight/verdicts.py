@@ -204,10 +204,13 @@ class RopeVerdict:
 
 
 def diameter_reason(
-    min_mm: float | None, at_m: float | None, nominal_mm: float, reference_mm: float, monitor_pct: float, replace_pct: float
+    min_mm: float | None, at_m: float | None, nominal_mm: float, reference_mm: float, monitor_pct: float, replace_pct: float,
+    significant: bool = True,
 ) -> Reason:
     """The diameter criterion on a profile's smallest value. None (no stretch of the rope had readings enough
-    inside the plugins' envelope of trust) asks to monitor: nobody can sign off a diameter nobody measured."""
+    inside the plugins' envelope of trust) asks to monitor: nobody can sign off a diameter nobody measured.
+    A minimum past the discard line that is not ``significant`` (no under-size finding: its readings' own
+    uncertainty reaches back over the line) asks to monitor too, not to replace a rope on noise."""
     if min_mm is None:
         return Reason(MONITOR, "diameter", f"diameter not measured (no stretch of the rope had readings enough inside the plugins' envelope of trust); "
                                            f"measure it by hand against the {reference_mm:g} mm reference")
@@ -215,6 +218,8 @@ def diameter_reason(
     basis = f"nominal {nominal_mm:g} mm" if reference_mm == nominal_mm else f"reference {reference_mm:g} mm (nominal {nominal_mm:g} mm)"
     text = (f"smallest diameter {min_mm:.2f} mm at {at_m:.2f} m, {loss_pct:.1f} % below the {basis}; "
             f"monitor from {monitor_pct:g} %, discard at {replace_pct:g} % ({DIAMETER_SOURCE})")
+    if loss_pct >= replace_pct and not significant:
+        return Reason(MONITOR, "diameter", f"{text}; within its readings' uncertainty of the discard line: measure it by hand", at_m)
     verdict = REPLACE if loss_pct >= replace_pct else MONITOR if loss_pct >= monitor_pct else OK
     return Reason(verdict, "diameter", text, at_m)
 

@@ -12,13 +12,14 @@ import math
 
 from mission.load.mission_file import Mission
 from mission.post_flight.inspection import mission_camera
+from mission.post_flight.report import rope_number
 from mission.tree.compiler import stage_standoffs_cm
 from mission.types import TrustEnvelope
 
 
 def preflight_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
     """Every note on the mission: ropes its view leaves out, diameters it will not measure."""
-    return coverage_notes(mission) + diameter_notes(mission, trust)
+    return coverage_notes(mission) + diameter_notes(mission, trust) + bearing_notes(mission, trust)
 
 
 def view_width_m(mission: Mission, standoff_cm: float) -> float:
@@ -78,3 +79,33 @@ def diameter_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
                      f"{camera.width_px}x{camera.height_px} camera, under the {trust.min_width_px:g} px the diameter plugin "
                      f"({plugin}) trusts: {unmeasured}; film within {math.floor(within_cm):g} cm, or with more pixels across")
     return notes
+
+
+def rope_offsets_m(mission: Mission) -> list[float]:
+    """Each rope's axis across from the row's middle, which the drone faces while filming."""
+    ropes = mission.ropes
+    return [(index - (ropes.count - 1) / 2) * ropes.spacing_mm / 1000 for index in range(ropes.count)]
+
+
+def bearing_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
+    """A line when, at the nearest stand-off, ropes in view lie farther off the camera's axis than the diameter
+    plugin trusts its readings (``TrustEnvelope.max_bearing_deg``), with the stand-off that would do (ropes
+    out of view altogether are ``coverage_notes``')."""
+    standoffs = stage_standoffs_cm(mission)
+    if not standoffs or trust.max_bearing_deg is None or mission.ropes.count < 2:
+        return []
+    standoff_cm, limit_deg = min(standoffs), trust.max_bearing_deg
+    camera = mission_camera(mission)
+    bearings_deg = [camera.bearing_deg(camera.cx_px + camera.fx_px * offset_m * 100 / standoff_cm) for offset_m in rope_offsets_m(mission)]
+    in_view_deg = camera.bearing_deg(0.0)
+    outside = [i for i, bearing_deg in enumerate(bearings_deg) if limit_deg < bearing_deg <= in_view_deg]
+    if not outside:
+        return []
+    numbers = sorted(rope_number(mission, i) for i in outside)
+    names = ", ".join(str(n) for n in numbers[:-1]) + f" and {numbers[-1]}" if len(numbers) > 1 else str(numbers[0])
+    within_cm = max(abs(o) for o in rope_offsets_m(mission)) * 100 / math.tan(math.radians(limit_deg))
+    many = len(numbers) > 1
+    return [f"note: at a stand-off of {standoff_cm:g} cm rope{'s' if many else ''} {names} {'lie' if many else 'lies'} up to "
+            f"{max(bearings_deg[i] for i in outside):.0f} degrees off the camera's axis, beyond the {limit_deg:g} degrees within "
+            f"which the diameter plugin ({mission.pipeline.diameter}) trusts its readings: the flight will not measure "
+            f"{'their' if many else 'its'} diameter, and a thin section there goes unseen; film from {math.ceil(within_cm):g} cm"]

@@ -72,10 +72,14 @@ def ropescout_measure_diameter(
 
 @hookimpl
 def ropescout_trust_envelope(options: Any) -> TrustEnvelope:
-    """Where the readings hold: ``trusted_distance_cm``, ropes wide enough and whole, edges sharp enough."""
+    """Where the readings hold: ``trusted_distance_cm``, ropes wide enough and whole, edges sharp enough, and
+    within ``trusted_bearing_deg`` of the camera's axis: farther out the limbs' shading spreads over more pixels
+    and the edges read inward (400 rendered frames of 11.67 mm ropes 34 cm away: diameters 0.3 to 2 % thin
+    within 25 degrees, 3.9 % at 30 to 35 and 4.9 % at 35 to 40; a flight's outer ropes at 35 degrees read
+    5.3 % thin where its ropes at 6 degrees read 0.6 % thick, and gave six false under-size findings)."""
     opts = _options(options)
     return TrustEnvelope(distance_cm=opts.trusted_distance_cm, min_width_px=opts.trusted_width_px, whole_rope=True,
-                         max_edge_blur_px=opts.trusted_edge_blur_px)
+                         max_edge_blur_px=opts.trusted_edge_blur_px, max_bearing_deg=opts.trusted_bearing_deg)
 
 
 @hookimpl

@@ -50,6 +50,7 @@ class DefaultOptions(BaseModel):
     trusted_distance_cm: tuple[float, float] = Field((8.0, 50.0), description="[near, far] distances at which diameters are to be trusted")
     trusted_width_px: float = Field(6.5, gt=0, description="Narrowest rope image whose diameter is to be trusted")
     trusted_edge_blur_px: float = Field(6.0, gt=0, description="Widest edge ramp (motion blur across) of a rope whose diameter is to be trusted")
+    trusted_bearing_deg: float = Field(30.0, gt=0, le=90, description="Widest angle off the camera's axis at which a rope's diameter is to be trusted")
 
     @model_validator(mode="after")
     def _ordered(self) -> "DefaultOptions":
