@@ -8,7 +8,7 @@ from mission.types import ExtentRule
 from mission.post_flight.verdicts import (
     MONITOR, NOT_INSPECTED, OK, REPLACE, BrokenWireCount, Reason, WireSighting,
     broken_wire_reason, combine, count_broken_wires, diameter_reason, extent_reason, headline, iso_4309_limits,
-    unseen_spans_m,
+    spans_text, unseen_spans_m,
 )
 
 
@@ -109,3 +109,8 @@ def test_the_headline_states_the_action():
     assert headline([(1, OK, []), (2, OK, [])], 12.0) == "All 2 ropes ok"
     assert headline([(1, OK, []), (2, MONITOR, [])], 12.0) == "Monitor rope 2; rope 1 ok"
     assert headline([(1, NOT_INSPECTED, [(0.0, 12.0)])], 12.0) == "Rope 1 not inspected over its whole length"
+
+
+def test_a_short_span_is_written_with_the_decimals_that_show_it():
+    assert spans_text([(36.10, 36.13), (43.3, 43.4)]) == "over 36.10 to 36.13 m and over 43.3 to 43.4 m"
+    assert spans_text([(0.0, 2.0), (9.0, 12.0)], 12.0) == "below 2.0 m and above 9.0 m"

@@ -258,9 +258,13 @@ def unseen_spans_m(seen_m: Sequence[Span], rope_length_m: float, gap_m: float = 
 
 
 def spans_text(spans_m: Sequence[Span], rope_length_m: float | None = None) -> str:
-    """``over 9.0 to 12.0 m``; with the rope length, a span to the top is ``above 9.0 m`` and the whole is ``over its whole length``."""
+    """``over 9.0 to 12.0 m``; with the rope length, a span to the top is ``above 9.0 m`` and the whole is ``over its whole length``.
+    A span that one decimal would show as a point (``over 36.1 to 36.1 m``) gets two."""
     parts = []
     for lo, hi in spans_m:
+        if f"{lo:.1f}" == f"{hi:.1f}":
+            parts.append(f"over {lo:.2f} to {hi:.2f} m")
+            continue
         if rope_length_m is not None and lo <= 0 and hi >= rope_length_m:
             return "over its whole length"
         if rope_length_m is not None and hi >= rope_length_m:
