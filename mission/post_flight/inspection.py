@@ -509,12 +509,13 @@ class HeightSampler:
     def __init__(self, records: Sequence[dict[str, Any]], step_m: float, camera: CameraIntrinsics,
                  trust: TrustEnvelope = TrustEnvelope()) -> None:
         self.step_m = step_m
+        anywhere = dataclasses.replace(trust, max_bearing_deg=None)  # see frame_quality
         best: dict[int, tuple[tuple[float, float, float], int]] = {}
         for record in records:
             if step_m <= 0 or record.get("height_m") is None or not record.get("detections"):
                 continue
             height_bin = round(float(record["height_m"]) / step_m)
-            rank = frame_quality(record, trust, camera)
+            rank = frame_quality(record, anywhere, camera)
             if height_bin not in best or rank > best[height_bin][0]:
                 best[height_bin] = (rank, record["video_index"])
         self._chosen = {video_index for _rank, video_index in best.values()}
@@ -526,13 +527,12 @@ class HeightSampler:
 def frame_quality(record: dict[str, Any], trust: TrustEnvelope, camera: CameraIntrinsics) -> tuple[float, float, float]:
     """How good a recorded frame is for measuring its ropes, larger is better: (ropes inside the envelope,
     minus their edges' mean blur, minus the distance in cm: of two equally sharp views the closer one has
-    more pixels across each millimetre of rope). The envelope's bearing is left out: it bounds where limbs
-    are measured, and a rope whole in view far to the side still shows its rust and its wires (counted
-    out, the outer ropes of a long row were looked at in frames that cut them, and read rouge as rust)."""
+    more pixels across each millimetre of rope). ``HeightSampler`` passes the envelope without its bearing: that
+    bounds where limbs are measured, and a rope whole in view far to the side still shows its rust and its wires
+    (counted out, the outer ropes of a long row were looked at in frames that cut them, and read rouge as rust)."""
     distance_cm = record.get("distance_cm")
     detections = [detection_from_dict(entry) for entry in record["detections"]]
-    anywhere = dataclasses.replace(trust, max_bearing_deg=None)
-    inside = [d for d in detections if anywhere.admits(d, distance_cm, camera)]
+    inside = [d for d in detections if trust.admits(d, distance_cm, camera)]
     blurs = [d.edge_blur_px for d in inside if d.edge_blur_px is not None]
     blur = sum(blurs) / len(blurs) if blurs else 0.0
     return float(len(inside)), -blur, -(math.inf if distance_cm is None else float(distance_cm))

@@ -13,6 +13,7 @@ import math
 from mission.load.mission_file import Mission
 from mission.post_flight.inspection import mission_camera
 from mission.post_flight.report import rope_number
+from mission.post_flight.verdicts import join_words
 from mission.tree.compiler import stage_standoffs_cm
 from mission.types import TrustEnvelope
 
@@ -95,17 +96,17 @@ def bearing_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
     if not standoffs or trust.max_bearing_deg is None or mission.ropes.count < 2:
         return []
     standoff_cm, limit_deg = min(standoffs), trust.max_bearing_deg
-    camera = mission_camera(mission)
-    bearings_deg = [camera.bearing_deg(camera.cx_px + camera.fx_px * offset_m * 100 / standoff_cm) for offset_m in rope_offsets_m(mission)]
-    in_view_deg = camera.bearing_deg(0.0)
+    offsets_m = rope_offsets_m(mission)
+    bearings_deg = [math.degrees(math.atan(abs(offset_m) * 100 / standoff_cm)) for offset_m in offsets_m]
+    in_view_deg = mission_camera(mission).bearing_deg(0.0)
     outside = [i for i, bearing_deg in enumerate(bearings_deg) if limit_deg < bearing_deg <= in_view_deg]
     if not outside:
         return []
     numbers = sorted(rope_number(mission, i) for i in outside)
-    names = ", ".join(str(n) for n in numbers[:-1]) + f" and {numbers[-1]}" if len(numbers) > 1 else str(numbers[0])
-    within_cm = max(abs(o) for o in rope_offsets_m(mission)) * 100 / math.tan(math.radians(limit_deg))
+    within_cm = max(abs(o) for o in offsets_m) * 100 / math.tan(math.radians(limit_deg))
     many = len(numbers) > 1
-    return [f"note: at a stand-off of {standoff_cm:g} cm rope{'s' if many else ''} {names} {'lie' if many else 'lies'} up to "
-            f"{max(bearings_deg[i] for i in outside):.0f} degrees off the camera's axis, beyond the {limit_deg:g} degrees within "
-            f"which the diameter plugin ({mission.pipeline.diameter}) trusts its readings: the flight will not measure "
-            f"{'their' if many else 'its'} diameter, and a thin section there goes unseen; film from {math.ceil(within_cm):g} cm"]
+    return [f"note: at a stand-off of {standoff_cm:g} cm rope{'s' if many else ''} {join_words([str(n) for n in numbers])} "
+            f"{'lie' if many else 'lies'} up to {max(bearings_deg[i] for i in outside):.0f} degrees off the camera's axis, beyond "
+            f"the {limit_deg:g} degrees within which the diameter plugin ({mission.pipeline.diameter}) trusts its readings: the "
+            f"flight will not measure {'their' if many else 'its'} diameter, and a thin section there goes unseen; film from "
+            f"{math.ceil(within_cm):g} cm"]
