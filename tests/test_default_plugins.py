@@ -475,6 +475,30 @@ def test_a_far_thin_blurred_rope_says_how_little_its_range_is_worth(plugins, dis
     assert distance.sigma >= 0.1 * distance.value and error_cm <= 3 * distance.sigma
 
 
+def test_a_far_lone_rope_whose_strands_alias_claims_no_range_it_cannot_keep(plugins) -> None:
+    """A lone 9.8 mm rope 0.6 to 0.85 m away, 3 to 4 px wide: its true strand period is under 3 px, and a weak
+    peak at 1.5 to 2 times it ranged the rope a third short claiming 3 % (seed 127 of the randomised demo shaft
+    took those ranges for fixes and flew into the wall). No reading the pose would trust may be that far off."""
+    mission = Mission.model_validate({
+        "mission": "far lone rope", "building": {"rope_length_m": 12}, "stages": [{"name": "takeoff"}],
+        "ropes": {"count": 1, "nominal_diameter_mm": 9.79, "spacing_mm": 40.9, "lay_length_mm": 63.6, "strands": 8},
+        "pipeline": {"recognition": "default", "distance": "default", "diameter": "default", "defects": ["default"]},
+        "sim": {"lighting": {"torch_power": 0.72, "ambient": 0.02}, "camera_noise": 0.02, "jpeg_quality": 80},
+    })
+    pipeline = pipeline_of(plugins, mission)
+    trusted_errors = []
+    for distance_m in (0.6, 0.65, 0.7, 0.75, 0.8, 0.85):
+        for camera_x_m in (-0.04, 0.0, 0.04):
+            frame, labels = render(mission, distance_m, camera_x_m)
+            found = pipeline.find_ropes(frame, None)
+            if not found:
+                continue
+            distance = pipeline.distance_reading(frame, matched(found, labels[0]), None)
+            if distance is not None and distance.sigma < 0.08 * distance.value:
+                trusted_errors.append(abs(distance.value / labels[0]["distance_cm"] - 1))
+    assert all(error <= 0.15 for error in trusted_errors), sorted(trusted_errors)[-3:]
+
+
 def test_a_long_row_is_ranged_by_its_spacing_when_the_strand_pitch_is_a_tenth_off(plugins) -> None:
     """Eight ropes 35 cm away, the strands not told (the pitch assumed for eight is known to 10 %): the strands
     range the row 10 % long, and the spacing must still count one spacing between neighbours, not eight for

@@ -37,6 +37,17 @@ MIN_PERIOD_PX = 3.0
 """Shortest strand period a strand cue is taken from: nearer the 2 px a row can sample, a finer period folds
 into a longer one (a lone 8.4 mm rope 0.6 to 0.9 m away, periods 2.1 px and less, read 2.6 to 2.9 px: ranged
 25 % short while claiming 3.5 %; rendered far ropes under 3 px ranged a median 10 % short)."""
+NARROW_PX = 6.0
+MIN_PEAK_SNR, MIN_PEAK_PROMINENCE = 60.0, 8.0
+ALIAS_SIGMA = 0.3
+"""On a rope narrower than ``NARROW_PX`` a strand peak weaker than ``MIN_PEAK_SNR`` over the spectrum's floor
+(``StrandTexture.snr``) or than ``MIN_PEAK_PROMINENCE`` over its shoulders ranges to ``ALIAS_SIGMA`` and never
+measures the pitch: so narrow, a rope may be far enough for its strands to be finer than a row can sample, and a
+weak or broad peak is as likely an alias or JPEG's 8 px blocks. Lone 8-15 mm ropes 0.6 to 0.9 m away (3 to
+5.6 px wide, true periods under 3 px) read periods 1.5 to 2 times as long (or 4 px) at peaks of 6 to 90 and
+prominences of 4 to 16, ranged 26 to 50 % short claiming 3 %, and taught the pose a drift that flew seed 127 of
+the campaign into the wall. Such peaks still count, loosely: on ropes 10-40 cm away most are right (the
+standard sweep's distance error grew by a sixth when they were dropped)."""
 BLUR_WIDENING = 1.0
 """Relative width error, per pixel of edge ramp beyond the sharp one, per pixel of width: blur widens a narrow
 rope (rendered 8-12 mm ropes 40-110 cm away, ramps of 2-4 px: widths 3 to 8 px read 8 to 41 % short)."""
@@ -76,14 +87,15 @@ def rope_ranges(bands: tuple[RopeBand, ...], telemetry: Telemetry | None, option
     axes = np.array([level_bearing_rad(band.center_px, band.line.middle_row_px, band.line.slope, camera) for band in bands])
     unit = [None if c is not None or not _period_resolved(band) else strand_distance_m(sighting_of(band, camera), 1.0, camera)
             for band, c in zip(bands, carried)]  # distance per metre of pitch
+    sure = [None if u is None or _weak_peak(b) else u for u, b in zip(unit, bands)]  # those that may measure the pitch
     widths = [_width_cue(band, options, camera) for band in bands]
     if pitch is None or pitch.sigma > FRAME_PITCH_BELOW:
-        pitch = combined(pitch, _frame_pitch(unit, widths))
+        pitch = combined(pitch, _frame_pitch(sure, widths))
     strands = [None if u is None or pitch is None else _Cue(u * pitch.pitch_m, u * pitch.pitch_m * math.hypot(pitch.sigma, _period_sigma(b)))
                for u, b in zip(unit, bands)]
     others = _independent_cues(axes, strands, telemetry, options)
     if flight is not None:
-        _log_pitch(flight, unit, others, widths)
+        _log_pitch(flight, sure, others, widths)
     scales = [_fused([c for c in (s, o) if c is not None]) for s, o in zip(strands, others)]
     scales = _plane_filled(scales, axes)
     ranges: list[RopeRange | None] = []
@@ -118,8 +130,18 @@ def _period_resolved(band: RopeBand) -> bool:
     return band.texture.period_px is not None and band.texture.period_px >= MIN_PERIOD_PX
 
 
+def _weak_peak(band: RopeBand) -> bool:
+    """Whether a narrow rope's strand peak is too weak or broad to be told from an alias (``NARROW_PX``,
+    ``MIN_PEAK_SNR``, ``MIN_PEAK_PROMINENCE``)."""
+    texture = band.texture
+    return band.width_px < NARROW_PX and (texture.snr < MIN_PEAK_SNR or texture.prominence < MIN_PEAK_PROMINENCE)
+
+
 def _period_sigma(band: RopeBand) -> float:
-    """Relative uncertainty of a band's strand period: ``PERIOD_SIGMA``, growing as fewer cycles show."""
+    """Relative uncertainty of a band's strand period: ``PERIOD_SIGMA``, growing as fewer cycles show, and
+    ``ALIAS_SIGMA`` for a weak peak on a narrow rope."""
+    if _weak_peak(band):
+        return ALIAS_SIGMA
     period_px = band.texture.period_px or 1.0
     cycles = band.aligned.pixels.shape[0] / period_px
     return PERIOD_SIGMA * max(1.0, PERIOD_CYCLES / max(cycles, 1.0))
