@@ -32,8 +32,9 @@ def pushed(gusts: GustEstimate, seconds: float, push_rms_m_s: float, start_s: fl
         t = start_s + k * TICK_S
         push = keep * push + math.sqrt(1 - keep**2) * push_rms_m_s * rng.standard_normal(2)
         command = np.array(commanded(t))
+        gusts.sent(t, tuple(command))
         response += (command - response) * TICK_S / RESPONSE_S
-        gusts.add(t, command, response + push)
+        gusts.add(t, tuple(response + push))
 
 
 def mission(**overrides: object) -> Mission:
@@ -54,6 +55,24 @@ def test_commands_followed_in_calm_air_are_not_gusts() -> None:
     gusts = GustEstimate()
     pushed(gusts, 20.0, 0.0, commanded=lambda t: (0.3 if int(t) % 6 < 3 else -0.3, 0.0))  # steps of 0.6 m/s
     assert gusts.rms_m_s() < 0.015
+
+
+def test_commands_followed_over_a_delayed_link_are_not_gusts() -> None:
+    """Readings 0.27 s late (a telemetry delay; seed 18 of the demo campaign) answer the setpoint sent when they
+    were taken, not the newest one, which read the stand-off loop's corrections as 19 cm/s of gusts."""
+    gusts, delay_s = GustEstimate(), 0.27
+    readings: list[tuple[float, np.ndarray]] = []
+    response = np.zeros(2)
+    for k in range(round(20.0 / TICK_S)):
+        t = k * TICK_S
+        command = np.array((0.2 * math.sin(2 * t), 0.15 if int(t) % 2 else -0.15))
+        gusts.sent(t, tuple(command))
+        response = response + (command - response) * TICK_S / RESPONSE_S
+        readings.append((t, response.copy()))
+        while readings and readings[0][0] <= t - delay_s:
+            taken_s, velocity = readings.pop(0)
+            gusts.add(taken_s, tuple(velocity))
+    assert gusts.settled() and gusts.rms_m_s() < 0.015
 
 
 def test_the_estimate_is_not_settled_before_most_of_its_window() -> None:

@@ -26,7 +26,6 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
-import numpy as np
 import pluggy
 import py_trees
 from py_trees.common import Access, Status
@@ -182,8 +181,6 @@ class Flight:
         self.telemetry: Telemetry | None = None
         self.signals: list[str] = []
         self._last_frame_seq: int | None = None
-        self._setpoint_m_s = (0.0, 0.0)
-        """The horizontal velocity setpoint in force: the last velocity command sent (a hold asks for none)."""
         self._last_statuses: dict[str, str] = {}
 
     def _record_event(self, t_s: float, what: str) -> None:
@@ -303,15 +300,13 @@ class Flight:
         self.tree.tick()
         sent = send_command(self.drone, self.mission.drone, self.blackboard.get(BLACKBOARD_COMMAND))
         if sent is not None:
-            self._setpoint_m_s = (sent.forward_m_s, sent.right_m_s) if sent.kind == "velocity" else (0.0, 0.0)
+            self.ctx.gusts.sent(self.ctx.clock.now(), (sent.forward_m_s, sent.right_m_s) if sent.kind == "velocity" else (0.0, 0.0))
         self._record_tick(telemetry, sent)
 
     def _watch_gusts(self, telemetry: Telemetry) -> None:
-        """Give the gust estimate the measured velocity and the setpoint it answers to: the last velocity
-        command sent (a hold asks for none: the drone's own hold keeps it still)."""
+        """Give the gust estimate the measured velocity (it pairs the reading with the setpoint then in force)."""
         if telemetry.flying:
-            measured_m_s = (telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s)
-            self.ctx.gusts.add(telemetry.time_s, np.array(self._setpoint_m_s), np.array(measured_m_s))
+            self.ctx.gusts.add(telemetry.time_s, (telemetry.velocity_forward_m_s, telemetry.velocity_right_m_s))
 
     def _take_stop_request(self) -> None:
         """Hand the operator's first stop request to the tree (its Operator stop failsafe lands the drone)."""
