@@ -4,7 +4,7 @@ in the schema, and the history of a lift."""
 import json
 import subprocess
 import sys
-from datetime import datetime, timedelta
+from datetime import datetime, timedelta, timezone
 from pathlib import Path
 
 import pytest
@@ -90,6 +90,15 @@ def test_history_gives_the_rate_of_loss_and_the_date_it_reaches_the_limit(tmp_pa
     assert rope_1["limit_reached_on"].startswith("2031")  # 0.4 mm left at 0.1 mm a year, from 2027
     assert rope_2["loss_mm_per_year"] == pytest.approx(0.0) and rope_2["limit_reached_on"] is None
     assert [f["kind"] for f in rope_2["new_findings"]] == ["rouge"]  # the rust was there before
+
+
+def test_history_mixes_reports_with_and_without_a_time_zone(tmp_path):
+    """ropescout writes its start times with their zone; one written without (by hand, or another tool) beside
+    them raised TypeError in `ropescout inspect`, whose history reads every report in the folder around it."""
+    start = datetime(2025, 1, 1, 9, 0)
+    write_reports(tmp_path, [report(start, [10.0], [[]]), report(start.astimezone(timezone.utc) + timedelta(days=365.25), [9.9], [[]])])
+    history = history_of(report(start + timedelta(days=2 * 365.25), [9.8], [[]]), tmp_path)
+    assert len(history["inspections"]) == 2 and history["ropes"][0]["loss_mm_per_year"] == pytest.approx(0.1, rel=0.01)
 
 
 def test_inspections_on_one_day_give_no_rate(tmp_path):

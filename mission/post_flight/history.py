@@ -47,7 +47,7 @@ def read_reports(folder: Path) -> list[PastInspection]:
     for path in sorted(Path(folder).rglob(REPORT_JSON)):
         try:
             report = json.loads(path.read_text(encoding="utf-8"))
-            started = datetime.fromisoformat(report["record"]["started_at"])
+            started = started_at(report)
         except (OSError, ValueError, KeyError, TypeError):
             continue
         if lift_of(report) is not None:
@@ -55,10 +55,17 @@ def read_reports(folder: Path) -> list[PastInspection]:
     return sorted(found, key=lambda past: past.started_at)
 
 
+def started_at(report: dict[str, Any]) -> datetime:
+    """When a report's flight started, with its time zone: a time written without one (a report made by hand, or
+    by another tool) is taken as this machine's local time, so that it still sorts among the others."""
+    started = datetime.fromisoformat(report["record"]["started_at"])
+    return started if started.tzinfo is not None else started.astimezone()
+
+
 def same_lift(inspections: Iterable[PastInspection], report: dict[str, Any], exclude: Path | None = None) -> list[PastInspection]:
     """The inspections of the report's lift flown before it (``exclude``: its own folder)."""
     key = lift_of(report)
-    started = datetime.fromisoformat(report["record"]["started_at"]) if key else None
+    started = started_at(report) if key else None
     return [
         past for past in inspections
         if key is not None and lift_of(past.report) == key and past.started_at < started
@@ -101,7 +108,7 @@ def new_findings(report: dict[str, Any], last: dict[str, Any] | None, number: in
 
 def rope_history(report: dict[str, Any], earlier: list[PastInspection], number: int) -> dict[str, Any]:
     """One rope's row: its smallest diameter then and now, the rate of loss, the projected date, new findings."""
-    now = datetime.fromisoformat(report["record"]["started_at"])
+    now = started_at(report)
     points = [(past.started_at, smallest_mm(past.report, number)) for past in earlier] + [(now, smallest_mm(report, number))]
     points = [(when, mm) for when, mm in points if mm is not None]
     limit_mm = report.get("record", {}).get("thresholds", {}).get("diameter", {}).get("replace_below_mm")
