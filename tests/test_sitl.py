@@ -110,7 +110,7 @@ PLACED = [(1, "rust", 4.0, 4.4), (2, "rouge", 8.0, 8.3), (3, "undersize", 6.0, 7
 def test_demo_mission_against_a_just_started_arducopter_completes_finds_its_defects_and_streams_clean_setpoints(
     sitl: SitlVehicle, tmp_path: Path,
 ) -> None:
-    sitl.hand_over_early(boot_s=30.0)  # switched on just now: its EKF needs about 10 s more
+    sitl.hand_over_early(boot_s=15.0)  # switched on just now: its EKF needs about 25 s more
     raw = sitl_mission(sitl.uri, stages=[{"takeoff": {"height_m": 1.0, "timeout_s": 60}}, {"acquire_rope": {"standoff_cm": 25}},
                                          {"track_up": {"standoff_cm": 25, "climb_m_s": 0.3}}, "land", "inspect"])
     run = Run(raw, tmp_path)
@@ -128,9 +128,11 @@ def test_demo_mission_against_a_just_started_arducopter_completes_finds_its_defe
     # controller, the stand-off wobbles and the smallest point of its profile has read 4.7 % thin (issue 9).
     assert report["ropes"][0]["verdict"] in ("ok", "monitor") and not report["ropes"][0]["defects"]
 
-    events = run.events()  # the vehicle's own words, then the retry that waited for it
-    refused = events.index("arming refused by the vehicle, not ready yet (retrying every 2 s): Arm: Need Position Estimate")
-    assert "vehicle: Arm: Need Position Estimate" in events[:refused + 1]
+    events = run.events()  # the vehicle's own words, then the retry that waited for it (which words depends on how
+    # far its start-up got: "Arm: Gyros inconsistent", "AHRS: waiting for home", "Need Position Estimate")
+    refusal = "arming refused by the vehicle, not ready yet (retrying every 2 s): "
+    refused = next(i for i, event in enumerate(events) if event.startswith(refusal))
+    assert all(f"vehicle: {words}" in events[:refused] for words in events[refused].removeprefix(refusal).split("; "))
     assert any(e.startswith("arming accepted after") for e in events[refused:])
 
     assert sitl.tap is not None
