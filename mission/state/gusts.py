@@ -66,12 +66,10 @@ class GustEstimate:
 
     def _setpoint_at(self, time_s: float) -> np.ndarray:
         """The setpoint in force at ``time_s``: the last one sent at or before it (none before the first)."""
-        in_force = np.zeros(2)
-        for sent_s, setpoint_m_s in self._sent:
-            if sent_s > time_s:
-                break
-            in_force = setpoint_m_s
-        return in_force
+        for sent_s, setpoint_m_s in reversed(self._sent):  # a reading is seldom more than a few ticks old
+            if sent_s <= time_s:
+                return setpoint_m_s
+        return np.zeros(2)
 
     def settled(self) -> bool:
         """True once most of a window has been measured: before that the RMS is over a few seconds only."""
