@@ -486,7 +486,7 @@ def test_a_far_lone_rope_whose_strands_alias_claims_no_range_it_cannot_keep(plug
         "sim": {"lighting": {"torch_power": 0.72, "ambient": 0.02}, "camera_noise": 0.02, "jpeg_quality": 80},
     })
     pipeline = pipeline_of(plugins, mission)
-    trusted_errors = []
+    trusted_errors, readings = [], 0
     for distance_m in (0.6, 0.65, 0.7, 0.75, 0.8, 0.85):
         for camera_x_m in (-0.04, 0.0, 0.04):
             frame, labels = render(mission, distance_m, camera_x_m)
@@ -494,8 +494,10 @@ def test_a_far_lone_rope_whose_strands_alias_claims_no_range_it_cannot_keep(plug
             if not found:
                 continue
             distance = pipeline.distance_reading(frame, matched(found, labels[0]), None)
+            readings += distance is not None
             if distance is not None and distance.sigma < 0.08 * distance.value:
                 trusted_errors.append(abs(distance.value / labels[0]["distance_cm"] - 1))
+    assert readings >= 12  # the rope is found and ranged, only not trusted where the range is an alias's
     assert all(error <= 0.15 for error in trusted_errors), sorted(trusted_errors)[-3:]
 
 
