@@ -12,7 +12,8 @@ from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
 from mission.post_flight.evidence import EvidenceSite
 from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, diameter_profile, frame_quality,
-                                           held_minimum, median_sigma_mm, undersize_findings, weighted_median_mm)
+                                           held_minimum, median_sigma_mm, profile_wander_mm, undersize_findings,
+                                           weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
 from mission.types import CameraIntrinsics, Reading, RopeDetection, TrustEnvelope
 
@@ -125,6 +126,24 @@ def test_a_stretch_just_under_the_line_is_a_finding_only_beyond_its_readings_unc
     assert profile.min_mm == thin_mm  # the profile itself is under the line in every case
     within = [r for r in readings if 1.3 <= r.height_m <= 1.6]
     assert median_sigma_mm(within) == pytest.approx((math.pi / 2 / (len(within) / sigma_mm ** 2)) ** 0.5)
+    findings = undersize_findings(0, readings, profile, 9.4, 10.0, merge_gap_m=0.3, min_frames=2, lay_m=0.065)
+    assert [(f.from_m, f.to_m) for f in findings] == ([(pytest.approx(1.3, abs=0.06), pytest.approx(1.6, abs=0.06))] if found else [])
+
+
+@pytest.mark.parametrize("wander_mm, found", [(0.05, True), (0.4, False)])
+def test_a_dip_is_a_finding_only_beyond_the_profiles_own_wander_along_the_rope(wander_mm: float, found: bool) -> None:
+    """30 cm of a 10 mm rope read 9.25 mm by frames sure to 0.3 mm: 0.15 mm under the 9.4 mm line, beyond the
+    median's standard error (0.1 mm). Along a rope read steadily (+-0.05 mm) that is a thin section; along one
+    whose profile wanders +-0.4 mm elsewhere (errors that repeat from frame to frame, as a narrow rope's edges
+    placed by its shading: seed 84 of the demo campaign) it is within what the readings do anyway."""
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    heights = [round(0.02 * i, 2) for i in range(301)]
+    readings = [DiameterReading(h, 9.25 if 1.3 <= h <= 1.6 else 10.0 + wander_mm * math.sin(2 * math.pi * h), seq, site, 0.3)
+                for seq, h in enumerate(heights)]
+    profile = diameter_profile(readings, lay_m=0.065)
+    assert profile_wander_mm(profile.points) == pytest.approx(1.4826 * wander_mm * math.sin(math.pi / 4), rel=0.15)
+    within = [r for r in readings if 1.3 <= r.height_m <= 1.6]
+    assert 9.25 + median_sigma_mm(within) < 9.4  # its own standard error alone would make it a finding
     findings = undersize_findings(0, readings, profile, 9.4, 10.0, merge_gap_m=0.3, min_frames=2, lay_m=0.065)
     assert [(f.from_m, f.to_m) for f in findings] == ([(pytest.approx(1.3, abs=0.06), pytest.approx(1.6, abs=0.06))] if found else [])
 

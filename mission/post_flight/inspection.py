@@ -63,6 +63,10 @@ PROFILE_MIN_READINGS = 3
 """Readings a profile point needs: one frame's width is a pixel or two, a thin section reads thin in every frame."""
 PROFILE_NEIGHBOURS_M = 2 * UNDERSIZE_WINDOW_M
 """Points of the profile this close are neighbours, their stretches of readings touching: the profile holds between them."""
+MAD_TO_SIGMA = 1.4826
+"""A normal spread's standard deviation over its median absolute deviation."""
+WANDER_MIN_POINTS = 10
+"""Profile points needed before their scatter along the rope says anything (half a metre of rope)."""
 
 @dataclass(frozen=True, eq=False)
 class Observation:
@@ -292,6 +296,20 @@ def held_minimum(points: Sequence[tuple[float, float]], length_m: float) -> tupl
     return None if best is None else (best[1], best[0])
 
 
+def profile_wander_mm(points: Sequence[tuple[float, float]]) -> float:
+    """How far the profile's points scatter along the rope (a robust standard deviation: ``MAD_TO_SIGMA`` times
+    their median absolute deviation, which a thin section over a small part of the rope does not move): the part
+    of the readings' error that repeats from frame to frame, and so does not average down within a stretch, as a
+    narrow rope's edges placed by its shading do (seed 84 of the demo campaign: seven 12.52 mm ropes 7.1 to 7.8 px
+    wide read 1 to 4 % thin, their profiles wandering 1.1 to 3 %, and gave 16 false under-size findings). 0 with
+    fewer than ``WANDER_MIN_POINTS`` points."""
+    if len(points) < WANDER_MIN_POINTS:
+        return 0.0
+    values = [mm for _h, mm in points]
+    middle = statistics.median(values)
+    return MAD_TO_SIGMA * statistics.median(abs(mm - middle) for mm in values)
+
+
 def neighbour_runs(points: Sequence[tuple[float, float]]) -> list[list[tuple[float, float]]]:
     """The profile's points in runs of neighbours (``PROFILE_NEIGHBOURS_M`` apart at most): the stretches over
     which the profile holds."""
@@ -361,9 +379,9 @@ def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: 
     """The stretches where the profile stays below ``limit_mm`` for a lay length ``lay_m`` or more (see
     ``held_minimum``), joined across gaps up to ``merge_gap_m``, each a finding whose evidence is the thinnest
     reading in it and whose severity is the profile's loss there (a fraction of the reference). A stretch
-    whose readings' weighted median is within its own standard error of the line is not one: in a 12-seed
+    whose readings' weighted median is within its own standard error of the line is not one (in a 12-seed
     campaign over issue 10's shafts the two false ones were 0.04 and 0.08 standard errors under it, the ten
-    true ones 1.9 to 6.5."""
+    true ones 1.9 to 6.5), nor one within the profile's own wander along the rope (``profile_wander_mm``)."""
     below = [list(group) for run in neighbour_runs(profile.points)  # neighbouring points, every one below the line
              for is_below, group in itertools.groupby(run, key=lambda point: point[1] < limit_mm) if is_below]
     runs: list[list[tuple[float, float]]] = []
@@ -372,6 +390,7 @@ def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: 
             runs[-1].extend(run)
         else:
             runs.append(run)
+    wander_mm = profile_wander_mm(profile.points)
     findings = []
     for run in runs:
         from_m, to_m = run[0][0], run[-1][0]
@@ -380,7 +399,7 @@ def undersize_findings(rope: int, readings: Sequence[DiameterReading], profile: 
         if len(frames) < min_frames:
             continue
         within = [r for r in readings if from_m <= r.height_m <= to_m] or inside
-        if weighted_median_mm(within) + median_sigma_mm(within) >= limit_mm:  # a dip their own uncertainty explains
+        if weighted_median_mm(within) + math.hypot(median_sigma_mm(within), wander_mm) >= limit_mm:  # a dip their uncertainty explains
             continue
         thinnest = min(inside, key=lambda r: r.diameter_mm)
         smallest_mm = min(mm for _h, mm in run)
