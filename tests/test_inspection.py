@@ -167,6 +167,34 @@ def test_merge_gap_joins_findings_closer_than_it(recording: FlightRecording, mer
     assert found == [pytest.approx(span, abs=0.01) for span in spans_m]
 
 
+class HueSplit(FakeDetector):
+    """Pipeline-like, rope 1: a patch at 2.0-2.6 m read rouge in even frames and rust in the odd ones below 2.45 m,
+    as a patch near the hue boundary between them is; and rust at 3.5-3.7 m beside rouge at 3.9-4.1 m."""
+
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        height_m = PLAN[frame.seq][0]
+        box = (int(detection.left_px), 118, 10, 4)
+        if detection.index != 1:
+            return []
+        if 2.0 <= height_m <= 2.6:
+            return [Defect("rouge" if frame.seq % 2 == 0 or height_m > 2.45 else "rust", 0.6, box_px=box)]
+        if 3.5 <= height_m <= 3.7 or 3.9 <= height_m <= 4.1:
+            return [Defect("rust" if height_m < 3.8 else "rouge", 0.6, box_px=box)]
+        return []
+
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+        return None
+
+
+def test_a_patch_read_rust_in_some_frames_and_rouge_in_others_is_one_finding_of_the_kind_more_frames_saw(
+        recording: FlightRecording) -> None:
+    inspection = inspect_flight(recording, mission(min_frames=1, min_frame_share=0), HueSplit())
+    found = [(f.kind, f.from_m, f.to_m) for f in inspection.ropes[1].findings]
+    assert found == [("rouge", pytest.approx(2.0, abs=0.01), pytest.approx(2.6, abs=0.01)),
+                     ("rust", pytest.approx(3.5, abs=0.01), pytest.approx(3.7, abs=0.01)),
+                     ("rouge", pytest.approx(3.9, abs=0.01), pytest.approx(4.1, abs=0.01))]
+
+
 def test_coverage_is_the_union_of_views_within_the_rope(recording: FlightRecording) -> None:
     inspection = inspect_flight(recording, mission(), FakeDetector())
     # [0.8, 5.2] + [6.8, 7.2] + [7.7, 8.1] clipped to 8.0

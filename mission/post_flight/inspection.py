@@ -61,6 +61,10 @@ PROFILE_STEP_M = 0.05
 """Height between two points of the diameter profile."""
 PROFILE_MIN_READINGS = 3
 """Readings a profile point needs: one frame's width is a pixel or two, a thin section reads thin in every frame."""
+HUE_KINDS = ("rust", "rouge")
+"""Corrosion told apart by hue alone: a patch near their boundary reads one in some frames, the other in the rest."""
+PATCH_OVERLAP = 0.5
+"""Share of the shorter of two findings the longer must cover for them to be one patch."""
 PROFILE_NEIGHBOURS_M = 2 * UNDERSIZE_WINDOW_M
 """Points of the profile this close are neighbours, their stretches of readings touching: the profile holds between them."""
 MAD_TO_SIGMA = 1.4826
@@ -199,7 +203,8 @@ def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_
                    looks: dict[int, list[tuple[int, Span]]] | None = None, min_share: float = 0.0) -> list[Finding]:
     """Merge observations per rope and kind along the height, dropping groups seen in fewer than ``min_frames``
     frames or, given ``looks`` (per rope, the inspected frames' (seq, span of rope in view)), in less than
-    ``min_share`` of the frames that looked at the group's stretch of that rope."""
+    ``min_share`` of the frames that looked at the group's stretch of that rope; a rust and a rouge finding over
+    one stretch are one patch (``one_hue_per_patch``)."""
     by_rope_kind: dict[tuple[int, str], list[Observation]] = defaultdict(list)
     for observation in observations:
         by_rope_kind[(observation.rope, observation.kind)].append(observation)
@@ -222,7 +227,23 @@ def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_
                 evidence_seq=best.seq,
                 site=best.site,
             ))
-    return findings
+    return one_hue_per_patch(findings)
+
+
+def one_hue_per_patch(findings: list[Finding]) -> list[Finding]:
+    """The findings with a rust and a rouge finding over the same stretch of one rope (``PATCH_OVERLAP``) made one:
+    the kind more frames saw. Each frame tells them by hue, and a patch near the boundary between them reads one
+    in some frames and the other in the rest (seed 40 of the demo campaign: rouge placed on the outer rope of an
+    8-rope row, 35 degrees off the camera's axis, read rouge in 17 frames and rust in 12 over the same 0.6 m)."""
+    dropped: set[int] = set()
+    for i, a in enumerate(findings):
+        for j, b in enumerate(findings):
+            if a.rope != b.rope or {a.kind, b.kind} != set(HUE_KINDS) or i in dropped or j in dropped:
+                continue
+            shared_m = min(a.to_m, b.to_m) - max(a.from_m, b.from_m)
+            if shared_m >= PATCH_OVERLAP * min(a.to_m - a.from_m, b.to_m - b.from_m) and (a.frames, a.severity) < (b.frames, b.severity):
+                dropped.add(i)
+    return [finding for i, finding in enumerate(findings) if i not in dropped]
 
 
 def observations_in(findings: Sequence[Finding], observations: Sequence[Observation], rope: int, kind: str) -> list[Observation]:
