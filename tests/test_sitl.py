@@ -128,12 +128,16 @@ def test_demo_mission_against_a_just_started_arducopter_completes_finds_its_defe
     # controller, the stand-off wobbles and the smallest point of its profile has read 4.7 % thin (issue 9).
     assert report["ropes"][0]["verdict"] in ("ok", "monitor") and not report["ropes"][0]["defects"]
 
-    events = run.events()  # the vehicle's own words, then the retry that waited for it (which words depends on how
-    # far its start-up got: "Arm: Gyros inconsistent", "AHRS: waiting for home", "Need Position Estimate")
+    # Where ropescout asked before the EKF was ready: the vehicle's own words, then the retry that waited for it
+    # (which words depends on how far its start-up got: "Arm: Gyros inconsistent", "AHRS: waiting for home",
+    # "Need Position Estimate"). Whether it asked that early is a race against the wall clock that a busy machine
+    # can lose (it did once, a campaign flying beside the tests); the refusal path itself is test_mavlink_backend's.
+    events = run.events()
     refusal = "arming refused by the vehicle, not ready yet (retrying every 2 s): "
-    refused = next(i for i, event in enumerate(events) if event.startswith(refusal))
-    assert all(f"vehicle: {words}" in events[:refused] for words in events[refused].removeprefix(refusal).split("; "))
-    assert any(e.startswith("arming accepted after") for e in events[refused:])
+    refused = next((i for i, event in enumerate(events) if event.startswith(refusal)), None)
+    if refused is not None:
+        assert all(f"vehicle: {words}" in events[:refused] for words in events[refused].removeprefix(refusal).split("; "))
+        assert any(e.startswith("arming accepted after") for e in events[refused:])
 
     assert sitl.tap is not None
     takeoff_s = next(s.time_s for s in sitl.tap.of_type("COMMAND_LONG") if s.msg.command == 22)
