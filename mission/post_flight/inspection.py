@@ -61,16 +61,16 @@ PROFILE_STEP_M = 0.05
 """Height between two points of the diameter profile."""
 PROFILE_MIN_READINGS = 3
 """Readings a profile point needs: one frame's width is a pixel or two, a thin section reads thin in every frame."""
-HUE_KINDS = ("rust", "rouge")
-"""Corrosion told apart by hue alone: a patch near their boundary reads one in some frames, the other in the rest."""
-PATCH_OVERLAP = 0.5
-"""Share of the shorter of two findings the longer must cover for them to be one patch."""
 PROFILE_NEIGHBOURS_M = 2 * UNDERSIZE_WINDOW_M
 """Points of the profile this close are neighbours, their stretches of readings touching: the profile holds between them."""
 MAD_TO_SIGMA = 1.4826
 """A normal spread's standard deviation over its median absolute deviation."""
 WANDER_MIN_POINTS = 10
 """Profile points needed before their scatter along the rope says anything (half a metre of rope)."""
+HUE_KINDS = ("rust", "rouge")
+"""Corrosion told apart by hue alone: a patch near their boundary reads one in some frames, the other in the rest."""
+PATCH_OVERLAP = 0.5
+"""Share of the shorter of two findings the longer must cover for them to be one patch."""
 
 @dataclass(frozen=True, eq=False)
 class Observation:
@@ -231,19 +231,21 @@ def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_
 
 
 def one_hue_per_patch(findings: list[Finding]) -> list[Finding]:
-    """The findings with a rust and a rouge finding over the same stretch of one rope (``PATCH_OVERLAP``) made one:
-    the kind more frames saw. Each frame tells them by hue, and a patch near the boundary between them reads one
+    """The findings without any rust or rouge finding that one of the other kind over the same stretch of its rope
+    (``_one_patch``) outranks: more frames, then a higher severity, whatever order they come in. Each frame tells them by hue, and a patch near the boundary between them reads one
     in some frames and the other in the rest (seed 40 of the demo campaign: rouge placed on the outer rope of an
     8-rope row, 35 degrees off the camera's axis, read rouge in 17 frames and rust in 12 over the same 0.6 m)."""
-    dropped: set[int] = set()
-    for i, a in enumerate(findings):
-        for j, b in enumerate(findings):
-            if a.rope != b.rope or {a.kind, b.kind} != set(HUE_KINDS) or i in dropped or j in dropped:
-                continue
-            shared_m = min(a.to_m, b.to_m) - max(a.from_m, b.from_m)
-            if shared_m >= PATCH_OVERLAP * min(a.to_m - a.from_m, b.to_m - b.from_m) and (a.frames, a.severity) < (b.frames, b.severity):
-                dropped.add(i)
-    return [finding for i, finding in enumerate(findings) if i not in dropped]
+    def outranked(a: Finding) -> bool:
+        return any(b.rope == a.rope and {a.kind, b.kind} == set(HUE_KINDS) and _one_patch(a, b)
+                   and (a.frames, a.severity) < (b.frames, b.severity) for b in findings)
+
+    return [finding for finding in findings if not outranked(finding)]
+
+
+def _one_patch(a: Finding, b: Finding) -> bool:
+    """Whether two findings share ``PATCH_OVERLAP`` or more of the shorter one's stretch."""
+    shared_m = min(a.to_m, b.to_m) - max(a.from_m, b.from_m)
+    return shared_m >= PATCH_OVERLAP * min(a.to_m - a.from_m, b.to_m - b.from_m)
 
 
 def observations_in(findings: Sequence[Finding], observations: Sequence[Observation], rope: int, kind: str) -> list[Observation]:
