@@ -21,6 +21,7 @@ from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, 
 from plugins.default.analysis import frame_analysis
 from plugins.default.options import DefaultOptions, settings_for
 from plugins.default.recognition import GLARING, TEXTURE_EDGED, stands_out
+from plugins.default.reduced import DETECTOR_WIDTH_PX, block_centres_px, reduced
 
 CAMERA = CameraIntrinsics.ardrone_front()
 CAMERA_Z_M = 2.0
@@ -55,14 +56,14 @@ def pipeline_of(plugins, mission: Mission, unknown_spacing: bool = False) -> Pip
 
 
 def render(mission: Mission, distance_m: float, camera_x_m: float = 0.0, roll_rad: float = 0.0, scene: Scene | None = None,
-           blur_px: tuple[int, int] | None = None) -> tuple[Frame, list[dict]]:
+           blur_px: tuple[int, int] | None = None, camera: CameraIntrinsics = CAMERA) -> tuple[Frame, list[dict]]:
     """A frame ``distance_m`` in front of the rope plane with the mission's noise and JPEG (and motion blur
     ``blur_px``), and its labels."""
     scene = scene or Scene.from_mission(mission)
     pose = Pose(camera_x_m, scene.rope_y_m - distance_m, CAMERA_Z_M, 0.0, roll_rad=roll_rad)
     sim = SimSettings.of(mission)
-    image = render_view(scene, pose, CAMERA, sim.lighting, np.random.default_rng(3), sim.camera_noise, sim.jpeg_quality, blur_px)
-    return Frame(image, 0.0, 1, CAMERA), rope_truth_in_view(scene, pose, CAMERA)
+    image = render_view(scene, pose, camera, sim.lighting, np.random.default_rng(3), sim.camera_noise, sim.jpeg_quality, blur_px)
+    return Frame(image, 0.0, 1, camera), rope_truth_in_view(scene, pose, camera)
 
 
 def label_position_class(label: dict) -> int:
@@ -345,6 +346,35 @@ def test_broken_wire_found_at_its_height_and_none_on_a_clean_rope(plugins) -> No
         assert label_box[1] - 2 <= y and y + h <= label_box[1] + label_box[3] + 2
     for clean in (labels[0], labels[2], labels[3]):
         assert not [d for d in pipeline.defects(frame, matched(found, clean), None) if d.kind == "broken_wire"]
+
+
+def test_on_a_1280x720_camera_rust_rouge_and_a_wire_are_found_where_they_were_placed(plugins) -> None:
+    # 10 mm ropes 20 cm away are 43 px wide here: the detectors look at them reduced four times each way
+    camera = CameraIntrinsics.from_fov(1280, 720, 73.5, 58.5)
+    defects = ({"rope": 1, "kind": "rust", "from_m": 1.95, "to_m": 2.05, "severity": 0.7},
+               {"rope": 2, "kind": "rouge", "from_m": 1.95, "to_m": 2.05, "severity": 0.7},
+               {"rope": 0, "kind": "broken_wire", "from_m": 1.99, "to_m": 2.01})
+    mission = make_mission(defects=defects)
+    pipeline = pipeline_of(plugins, mission)
+    frame, labels = render(mission, 0.2, camera=camera)
+    found = pipeline.find_ropes(frame, None)
+    assert min(d.width_px for d in found) >= 4 * DETECTOR_WIDTH_PX
+    seen = [pipeline.defects(frame, matched(found, label), None) for label in labels]
+    assert [{d.kind for d in rope} for rope in seen] == [{"broken_wire"}, {"rust"}, {"rouge"}, set()]
+    for rope, label in zip(seen, labels):  # at its height: the box's rows within 8 px (2 reduced) of the placed one's
+        for defect, placed in zip(rope, label["defects"]):
+            _x, y, _w, h = defect.box_px
+            _px, placed_y, _pw, placed_h = placed["box_px"]
+            assert placed_y - 8 <= y and y + h <= placed_y + placed_h + 8, (defect, placed)
+
+
+def test_a_wire_thinner_than_a_block_keeps_its_brightness_where_colour_is_averaged() -> None:
+    wall = np.full((8, 8), 10.0, np.float32)
+    wall[5, :] = 200.0  # a stroke one row thick
+    assert np.all(reduced(wall, 4, brightest=True)[1] == 200.0)
+    assert np.allclose(reduced(wall, 4)[1], 10.0 + 190.0 / 4)
+    assert reduced(wall, 3).shape == (2, 2) and reduced(wall, 1) is wall
+    assert list(block_centres_px(3, 4)) == [1.5, 5.5, 9.5]
 
 
 def climb(mission: Mission, frames: int, distance_m: float = 0.25, roll_deg: float | None = None) -> list[tuple[Frame, Telemetry, list[dict]]]:

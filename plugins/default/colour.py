@@ -17,6 +17,7 @@ from mission.api import Defect, Frame
 from plugins.default.options import DefaultOptions
 from plugins.default.quantiles import medians_along
 from plugins.default.recognition import RopeBand
+from plugins.default.reduced import block_centres_px, detector_step, reduced
 
 INTERIOR_FRACTION = 0.7
 """Share of the rope's width looked at: the limbs mix in the wall's colour (and JPEG's chroma blur)."""
@@ -34,16 +35,17 @@ rust/rouge boundary: the ends of a patch (JPEG's chroma blocks, the blend into s
 boundary by a few degrees, a real second patch sits near its kind's own hue (rust ~22, rouge ~4)."""
 
 
-def rope_pixels(frame: Frame, band: RopeBand) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
-    """The rope's interior as BGR uint8 of its bounding box, a mask of the interior, and the box's origin."""
+def rope_pixels(frame: Frame, band: RopeBand, step: int = 1) -> tuple[np.ndarray, np.ndarray, tuple[int, int]]:
+    """The rope's interior as BGR uint8 of its bounding box reduced by ``step`` (``reduced``), a mask of the
+    interior, and the box's origin in the image."""
     line, half_px = band.line, INTERIOR_FRACTION * band.width_px / 2
-    rows = np.arange(line.first_row, line.last_row + 1)
-    axis_px = line.column_at_px(rows)
+    axis_px = line.column_at_px(np.array([line.first_row, line.last_row]))
     x0 = int(max(0, math.floor(axis_px.min() - half_px)))
     x1 = int(min(frame.image.shape[1], math.ceil(axis_px.max() + half_px) + 1))
-    pixels = frame.image[line.first_row : line.last_row + 1, x0:x1]
-    columns = np.arange(x0, x1)[None, :]
-    inside = np.abs(columns - axis_px[:, None]) <= half_px
+    pixels = reduced(frame.image[line.first_row : line.last_row + 1, x0:x1], step)
+    rows_px = line.first_row + block_centres_px(pixels.shape[0], step)
+    columns_px = x0 + block_centres_px(pixels.shape[1], step)
+    inside = np.abs(columns_px[None, :] - line.column_at_px(rows_px)[:, None]) <= half_px
     return pixels, inside, (x0, line.first_row)
 
 
@@ -86,15 +88,17 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
     widths: a patch's pixels scatter in hue (noise, JPEG's chroma blur), so a rouge patch has a few pixels
     at rust's hue and the other way round, but scattered; and where a rust and a rouge patch overlap the
     blend takes both kinds' pixels, so classing whole patches by their majority would lose one kind. Where
-    a patch of each kind shows, the smaller must be clearly of its kind (``FRINGE_HUE_DEG``)."""
-    pixels, inside, (x0, y0) = rope_pixels(frame, band)
+    a patch of each kind shows, the smaller must be clearly of its kind (``FRINGE_HUE_DEG``). A wide rope is
+    looked at reduced (``reduced``), its pixel counts in reduced pixels."""
+    step = detector_step(band.width_px)
+    pixels, inside, (x0, y0) = rope_pixels(frame, band, step)
     interior = int(np.count_nonzero(inside))
     if interior == 0:
         return []
     hue, saturation, (rows, columns) = balanced_hsv(pixels, inside)
     coloured = saturation >= options.colour_sat_min
     least = max(MIN_PIXELS, options.colour_fraction_min * interior)
-    patch_px = max(least, options.colour_patch_min * (INTERIOR_FRACTION * band.width_px) ** 2)
+    patch_px = max(least, options.colour_patch_min * (INTERIOR_FRACTION * band.width_px / step) ** 2)
     patches = {}
     for kind, (low, high) in (("rust", options.rust_hue_deg), ("rouge", options.rouge_hue_deg)):
         chosen = coloured & (hue >= low) & (hue < high)
@@ -123,5 +127,5 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
     for kind, (_area, _hue, mask, kept) in patches.items():
         bx, by, bw, bh = cv2.boundingRect(mask)
         severity = min(1.0, float(np.median(saturation[kept])) / FULL_CHROMA[kind])
-        found.append(Defect(kind=kind, severity=severity, box_px=(x0 + bx, y0 + by, bw, bh), evidence_seq=frame.seq))
+        found.append(Defect(kind=kind, severity=severity, box_px=(x0 + step * bx, y0 + step * by, step * bw, step * bh), evidence_seq=frame.seq))
     return found

@@ -19,6 +19,7 @@ from plugins.default.edges import SHARP_RAMP_PX
 from plugins.default.options import DefaultOptions
 from plugins.default.quantiles import medians_along, percentile
 from plugins.default.recognition import TEXTURE_EDGED, RopeBand
+from plugins.default.reduced import block_centres_px, detector_step, reduced
 
 EDGE_CLEARANCE_PX = 1.5
 """Columns next to a sharp edge left out: the rope's own soft edge and JPEG ringing."""
@@ -48,52 +49,58 @@ edge (its own bright steel where a partial colour patch shifts the band, or a ra
 def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tuple[float | None, float | None],
                  options: DefaultOptions) -> list[Defect]:
     """One broken_wire Defect per bright stroke beside the rope in frame ``seq`` (``gray``: its gray levels);
-    ``neighbours_px`` are the next ropes' axes."""
-    half_width_px = band.width_px / 2
-    clearance_px = EDGE_CLEARANCE_PX + BLUR_CLEARANCE * max(0, band.edge_ramp_px - SHARP_RAMP_PX)
+    ``neighbours_px`` are the next ropes' axes. A wide rope is looked at reduced (``reduced``): lengths below are
+    in reduced pixels, the boxes in the image's."""
+    step = detector_step(band.width_px)
+    width_px = band.width_px / step
+    half_width_px = width_px / 2
+    clearance_px = EDGE_CLEARANCE_PX + BLUR_CLEARANCE * max(0.0, band.edge_ramp_px / step - SHARP_RAMP_PX)
     if band.polarity == TEXTURE_EDGED:  # placed where the texture starts, the edge may lie inside the crests' reach
-        clearance_px += TEXTURE_EDGE_CLEARANCE * band.width_px
-    margin_px = options.wire_margin_diameters * band.width_px
+        clearance_px += TEXTURE_EDGE_CLEARANCE * width_px
+    margin_px = options.wire_margin_diameters * width_px
     for neighbour in neighbours_px:
         if neighbour is not None:
-            margin_px = min(margin_px, abs(neighbour - band.center_px) / 2 - half_width_px)
+            margin_px = min(margin_px, abs(neighbour - band.center_px) / 2 / step - half_width_px)
     if margin_px <= clearance_px + 1:
         return []
-    half_px = int(math.ceil(half_width_px + margin_px))
+    half_px = int(math.ceil(step * (half_width_px + margin_px)))
     aligned = align_rope(gray, band.line, half_px, band.line.first_row, band.line.last_row)
-    offset_px = np.abs(np.arange(2 * half_px + 1) - half_px - (band.center_px - band.line.column_at_px(band.line.middle_row_px)))
+    pixels = reduced(aligned.pixels, step, brightest=True)  # a wire thinner than a block keeps its brightness
+    crop_columns_px = block_centres_px(pixels.shape[1], step)
+    axis_offset_px = band.center_px - band.line.column_at_px(band.line.middle_row_px)
+    offset_px = np.abs(crop_columns_px - half_px - axis_offset_px) / step
     beside = (offset_px >= half_width_px + clearance_px) & (offset_px <= half_width_px + margin_px)
     # columns the resampling took from beyond the border repeat the image's last column (the rope's, for a
     # rope cut by the border): not looked at
-    rows = np.arange(aligned.pixels.shape[0])[:, None] + aligned.first_row
-    image_px = aligned.image_column_px(np.arange(2 * half_px + 1)[None, :], rows)
+    rows_px = aligned.first_row + block_centres_px(pixels.shape[0], step)
+    image_px = aligned.image_column_px(crop_columns_px[None, :], rows_px[:, None])
     looked = beside[None, :] & (image_px >= 0) & (image_px <= gray.shape[1] - 1)
     if not looked.any():
         return []
     # the wall of each column is its median down the rope (a wire is a few rows of it): a lit backdrop on one
     # side, a dark one on the other, a lens flare's glow across them, each is its own column's wall
-    wall = medians_along(aligned.pixels, axis=0)[None, :]
+    wall = medians_along(pixels, axis=0)[None, :]
     # the rope's crest: its middle half (at least the column nearest its axis, for a rope a few px wide whose
     # band centre falls between columns)
     core = offset_px <= max(half_width_px / 2, float(offset_px.min()))
-    crest = percentile(aligned.pixels[:, core], 90)
-    bright = (aligned.pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
-    count, labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
-    thickest_px = max(STROKE_PX, STROKE_WIDTHS * band.width_px)
+    crest = percentile(pixels[:, core], 90)
+    bright = (pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
+    count, _labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
+    thickest_px = max(STROKE_PX, STROKE_WIDTHS * width_px)
     found = []
     for label in range(1, count):
         x, y, w, h, area = stats[label]
         reach = offset_px[x : x + w].min()
-        if area < MIN_STROKE_PX or max(w, h) < STROKE_LENGTH_WIDTHS * band.width_px or reach > half_width_px + clearance_px + ROOT_REACH_PX:
+        if area < MIN_STROKE_PX or max(w, h) < STROKE_LENGTH_WIDTHS * width_px or reach > half_width_px + clearance_px + ROOT_REACH_PX:
             continue
         if h > TALL_STROKE_RATIO * w + TALL_STROKE_PX:  # a strip along the edge (the rope's own steel beside a patch)
             continue
         if area > thickest_px * max(w, h):  # a blob, not a stroke (something caught on the rope, a glare)
             continue
-        if max(w, h) > LONGEST_WIDTHS * band.width_px + TALL_STROKE_PX:  # longer than a wire end sticks out: a flare's arc
+        if max(w, h) > LONGEST_WIDTHS * width_px + TALL_STROKE_PX:  # longer than a wire end sticks out: a flare's arc
             continue
-        row = aligned.first_row + y
-        columns = aligned.image_column_px(np.array([x, x + w - 1], float), row + h / 2)
-        box = (int(math.floor(columns.min())), int(row), int(math.ceil(columns.max() - columns.min())) + 1, int(h))
-        found.append(Defect(kind="broken_wire", severity=min(1.0, float(area) / (band.width_px * 2)), box_px=box, evidence_seq=seq))
+        row = aligned.first_row + step * y
+        columns = aligned.image_column_px(np.array([step * x, step * (x + w) - 1], float), row + step * h / 2)
+        box = (int(math.floor(columns.min())), int(row), int(math.ceil(columns.max() - columns.min())) + 1, int(step * h))
+        found.append(Defect(kind="broken_wire", severity=min(1.0, float(area) / (width_px * 2)), box_px=box, evidence_seq=seq))
     return found
