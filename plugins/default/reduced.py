@@ -17,7 +17,7 @@ import numpy as np
 DETECTOR_WIDTH_PX = 10.0
 """The narrowest a rope is reduced to (one wider than twice this is reduced). On 500 standard-sweep frames at
 1280x720 (seed 4242) 10 px kept every colour figure and raised broken wires from P 0.90 / R 0.86 to 0.99 / 0.88
-(16 px: 0.97 / 0.86), and took the defect detectors from 12.9 to 3.3 ms a frame."""
+(16 px: 0.97 / 0.86), and took the defect detectors from 12.1 to 3.2 ms a frame."""
 
 
 def detector_step(width_px: float) -> int:
