@@ -232,16 +232,22 @@ def test_diameter_within_three_percent(plugins, distance_m: float) -> None:
     assert float(np.median(np.abs(errors))) <= 0.03
 
 
-def test_motion_blur_across_the_ropes_neither_widens_them_nor_grows_wires(plugins) -> None:
-    """A 7 px blur across spreads each edge over 7 columns: placed by area over the whole ramp, the edges stay
-    where they were (placed over the first columns only, the ropes read about 20% wide), and the smeared
-    steel beside the ropes is no broken wire."""
-    mission = make_mission()
-    pipeline = pipeline_of(plugins, mission)
-    frame, labels = render(mission, 0.2, blur_px=(7, 1))
+def test_motion_blur_across_a_wide_rope_keeps_its_diameter_and_a_narrow_one_gives_none(plugins) -> None:
+    """A blur across spreads each edge over its length. Beside a rope wide enough for it (16 mm at 20 cm, 18 px,
+    blurred 5 px) the edges placed by area over the whole ramp stay where they were; on a narrow one (10 mm,
+    11 px, blurred 7 px) the limbs' shading no longer shows inside the ramps, the edges read inward (up to 8 %
+    thin here) and the rope gives no diameter. The smeared steel beside the ropes is no broken wire."""
+    wide = make_mission(diameter_mm=16.0)
+    frame, labels = render(wide, 0.2, blur_px=(5, 1))
+    pipeline = pipeline_of(plugins, wide)
     found = pipeline.find_ropes(frame, None)
     errors = [pipeline.diameter_mm(frame, matched(found, l), None) / l["diameter_mm"] - 1 for l in labels]
-    assert float(np.median(np.abs(errors))) <= 0.05
+    assert float(np.median(np.abs(errors))) <= 0.03
+    narrow = make_mission()
+    frame, labels = render(narrow, 0.2, blur_px=(7, 1))
+    pipeline = pipeline_of(plugins, narrow)
+    found = pipeline.find_ropes(frame, None)
+    assert [pipeline.diameter_mm(frame, matched(found, l), None) for l in labels] == [None] * len(labels)
     assert not [d for l in labels for d in pipeline.defects(frame, matched(found, l), None) if d.kind == "broken_wire"]
 
 

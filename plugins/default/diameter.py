@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 
 from mission.api import CameraIntrinsics, Reading
-from plugins.default.edges import Edge
+from plugins.default.edges import SHARP_RAMP_PX, Edge
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
 from plugins.default.ranges import EDGE_SIGMA_PX, RopeRange
@@ -24,6 +24,12 @@ OUTLINE_SIGMA = 0.008
 """Relative spread of the outline factor over 6 to 9 strands, when the strands are not told."""
 WALL_COLUMNS = 2
 """Columns of wall beyond an edge's ramp that the edge finder takes the wall's level from (``left_edge_of``)."""
+BLURRED_RAMP_WIDTHS = 0.35
+"""An edge blurred past a sharp one's ramp (motion blur across the rope) over this share of the rope's width or
+more gives no diameter: the limb's shading no longer shows inside the ramp, and the edge reads inward. Readings
+with such an edge read 5.6 to 9.7 % thin (medians by ramp over width, 0.35 to 0.5 and beyond) on 800 randomised
+frames (seed 7301) and 7.5 % on a flight's 8 px ropes (campaign seed 90: 572 of its 18000 readings, and its one
+false under-size finding), against -0.6 to +2.4 % below 0.35."""
 
 
 def window_rows(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> tuple[int, int]:
@@ -47,8 +53,9 @@ def patch_on_window(boxes_px: list[tuple[int, int, int, int]], band: RopeBand, d
 
 
 def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: CameraIntrinsics) -> float | None:
-    """Diameter over the crests in mm on the middle rows, or None if an edge does not show there: the mean
-    outline the edges measure over ``Settings.outline_factor`` (the strands' scallops)."""
+    """Diameter over the crests in mm on the middle rows, or None if an edge does not show there (or is blurred
+    over much of the rope: ``BLURRED_RAMP_WIDTHS``): the mean outline the edges measure over
+    ``Settings.outline_factor`` (the strands' scallops)."""
     first, last = window_rows(band, distance_m, options, camera)
     if last - first < MIN_WINDOW_ROWS:  # the rope does not reach the middle row
         return None
@@ -59,6 +66,8 @@ def diameter_mm(band: RopeBand, distance_m: float, options: Settings, camera: Ca
     if not walls_in_view(left_found, right_found, origin_px, camera.width_px):
         return None
     left, right = left_found.px, right_found.px
+    if any(edge.ramp_px > SHARP_RAMP_PX and edge.ramp_px >= BLURRED_RAMP_WIDTHS * (right - left) for edge in (left_found, right_found)):
+        return None
     chord_rad = bearing_rad(origin_px + right, camera) - bearing_rad(origin_px + left, camera)
     half_angle = chord_rad / 2 / math.hypot(1.0, band.line.slope)
     return 2000 * distance_m * math.sin(half_angle) / options.outline_factor
