@@ -58,6 +58,14 @@ def rope_lines(gray: np.ndarray, textures: np.ndarray, options: Settings, camera
     return Proposals(*([_leaned(line, slope) for line in lines] for lines in (found.bright, found.dark, found.textured)))
 
 
+def bright_rope_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float) -> list[RopeLine]:
+    """The bright lines of ``rope_lines`` alone (``bright_lines`` in the view sheared upright by ``slope``, leaned
+    back), for a caller that knows the ropes are bright bands and needs neither the dark nor the textured ones."""
+    if abs(slope) < LEVEL_SLOPE:
+        return bright_lines(gray, options, camera)
+    return [_leaned(line, slope) for line in bright_lines(sheared(gray, slope), options, camera)]
+
+
 def _proposals(gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics) -> Proposals:
     lit_wall = float(np.median(gray[::4, ::4])) >= LIT_WALL_LEVEL
     dark = [line for line in bright_lines(255 - gray, options, camera) if line.width_px <= NARROW_PX] if lit_wall else []

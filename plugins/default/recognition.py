@@ -142,6 +142,23 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
             candidates = _candidates(frame.image, gray, textures, options, camera, slope)
     else:
         candidates = _candidates(frame.image, gray, textures, options, camera, slope)
+    return _bands_of(candidates, options, camera)
+
+
+def bands_on_lines(frame: Frame, gray: np.ndarray, lines: list[RopeLine], options: Settings) -> list[RopeBand]:
+    """The bright ropes along ``lines`` (the proposals the caller picked: those on the ropes a flight recorded
+    in the frame), left to right, verified as ``find_rope_bands`` verifies the lines it proposes: the same
+    crops, edges, strand timing and tests (strands, round, clipped, glaring, or a row of plain narrow bands),
+    without verifying every other proposal. A line with no rope along it gives no band."""
+    plain: list[_Candidate] = []
+    banded = [c for line in lines for c in [_candidate(frame.image, gray, line, options, frame.intrinsics, BRIGHT, plain)]
+              if c is not None]
+    return _bands_of(banded + _in_groups(plain, banded), options, frame.intrinsics)
+
+
+def _bands_of(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> list[RopeBand]:
+    """The ropes of a frame's candidates in image columns, each once, left to right: a side cut off by the
+    border completed from the ropes' radius and forward depth (``_rope_band``)."""
     radius_m = _rope_radius_m(candidates, options, camera)
     depth_m = _forward_depth_m(candidates, options, camera)
     bands = [band for c in candidates for band in [_rope_band(c, radius_m, depth_m, options, camera)] if band is not None]
