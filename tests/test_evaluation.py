@@ -75,10 +75,10 @@ class FakeSet:
     def distance(self, frame, detection, telemetry, ropes, options):
         return 22.0
 
-    def diameter(self, frame, detection, distance_cm, ropes, options):
+    def diameter(self, frame, detection, distance_cm, ropes, options, detections):
         return self.diameters_mm[detection.center_x_px]
 
-    def defects(self, frame, detection, distance_cm, ropes, options):
+    def defects(self, frame, detection, distance_cm, ropes, options, detections):
         self.nominals_seen.add(ropes.nominal_diameter_mm)
         return [[Defect(kind, 0.5) for kind in self.kinds[detection.center_x_px]]]
 

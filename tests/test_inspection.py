@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -85,7 +86,8 @@ class FakeDetector:
 
     defect_kinds = ()
 
-    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection] = ()) -> list[Defect]:
         assert distance_cm == pytest.approx(DISTANCE_M * 100) and frame.image.shape == (240, 320, 3)
         height_m = PLAN[frame.seq][0]
         view_low_m, view_high_m = height_m - DISTANCE_M / 2, height_m + DISTANCE_M / 2
@@ -98,7 +100,8 @@ class FakeDetector:
             return [Defect("rust", 0.9, box_px=(int(detection.left_px), 110, 10, 20))]
         return []
 
-    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                    detections: Sequence[RopeDetection] = ()) -> float | None:
         height_m = PLAN[frame.seq][0]
         if detection.index != 0:
             return None
@@ -133,8 +136,9 @@ class Flicker(FakeDetector):
     """Pipeline-like: the rust on rope 1 reported only in every third frame (a misreading of the colour, as the
     default set's rouge beside the rust in the dim gusts-30m shaft: 2 of the 24 frames that looked there)."""
 
-    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
-        return super().defects(frame, detection, distance_cm) if frame.seq % 3 == 0 else []
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection] = ()) -> list[Defect]:
+        return super().defects(frame, detection, distance_cm, detections) if frame.seq % 3 == 0 else []
 
 
 def test_a_finding_in_a_few_of_the_frames_that_looked_at_it_is_dropped(recording: FlightRecording) -> None:
@@ -151,12 +155,14 @@ def test_a_finding_in_a_few_of_the_frames_that_looked_at_it_is_dropped(recording
 class TwoSpots(FakeDetector):
     """Pipeline-like: two small rust spots on rope 1, at 1.0 m and 1.4 m (0.38 m apart)."""
 
-    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection] = ()) -> list[Defect]:
         if detection.index == 1 and PLAN[frame.seq][0] in (1.0, 1.4):
             return [Defect("rust", 0.4, box_px=(int(detection.left_px), 118, 10, 4))]
         return []
 
-    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                    detections: Sequence[RopeDetection] = ()) -> float | None:
         return None
 
 
@@ -171,7 +177,8 @@ class HueSplit(FakeDetector):
     """Pipeline-like, rope 1: a patch at 2.0-2.6 m read rouge in even frames and rust in the odd ones below 2.45 m,
     as a patch near the hue boundary between them is; and rust at 3.5-3.7 m beside rouge at 3.9-4.1 m."""
 
-    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection] = ()) -> list[Defect]:
         height_m = PLAN[frame.seq][0]
         box = (int(detection.left_px), 118, 10, 4)
         if detection.index != 1:
@@ -182,7 +189,8 @@ class HueSplit(FakeDetector):
             return [Defect("rust" if height_m < 3.8 else "rouge", 0.6, box_px=box)]
         return []
 
-    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                    detections: Sequence[RopeDetection] = ()) -> float | None:
         return None
 
 
@@ -228,7 +236,8 @@ def test_rope_nobody_saw_is_not_inspected_over_the_stretches_missed(recording: F
 class Kinks(FakeDetector):
     """Pipeline-like: a plugin's own kind, 'kink', on rope 1 at 2 m."""
 
-    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection] = ()) -> list[Defect]:
         if detection.index == 1 and abs(PLAN[frame.seq][0] - 2.0) < 0.15:
             return [Defect("kink", 0.9, box_px=(int(detection.left_px), 110, 10, 20))]
         return []
@@ -351,15 +360,39 @@ def test_a_detector_that_returns_dicts_is_an_event_and_the_others_findings_stand
 
 def test_a_failing_pipeline_like_object_does_not_stop_the_inspection(recording: FlightRecording) -> None:
     class Exploding(FakeDetector):
-        def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+        def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection] = ()) -> list[Defect]:
             raise RuntimeError("boom")
 
-        def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
+        def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                    detections: Sequence[RopeDetection] = ()) -> float | None:
             return None
 
     inspection = inspect_flight(recording, mission(), Exploding())
     assert [e.what for e in inspection.events] == ["defect plugin Exploding failed on frame 0: RuntimeError: boom"]
     assert inspection.coverage.inspected_m == pytest.approx(5.1)
+
+
+def test_the_detectors_and_the_diameter_are_told_every_rope_the_frame_recorded(recording: FlightRecording) -> None:
+    """A plugin may find the frame's ropes where the flight recorded them (ranging needs the neighbours): each
+    call about one rope is told all of the frame's, that rope among them."""
+    told: list[tuple[str, int, int | None, list[int | None]]] = []
+
+    class Listening(FakeDetector):
+        def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                    detections: Sequence[RopeDetection] = ()) -> list[Defect]:
+            told.append(("defects", frame.seq, detection.index, [d.index for d in detections]))
+            assert detection in detections
+            return []
+
+        def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                        detections: Sequence[RopeDetection] = ()) -> float | None:
+            told.append(("diameter", frame.seq, detection.index, [d.index for d in detections]))
+            return None
+
+    inspect_flight(recording, mission(), Listening())
+    assert {kind for kind, *_ in told} == {"defects", "diameter"}
+    assert all(ropes == list(PLAN[seq][1]) for _kind, seq, _rope, ropes in told)
 
 
 def test_a_flight_without_frames_inspects_nothing(tmp_path: Path) -> None:

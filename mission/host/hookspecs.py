@@ -61,10 +61,15 @@ def ropescout_estimate_distance(
 
 @hookspec(firstresult=True)
 def ropescout_measure_diameter(
-    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any,
+    detections: "list[RopeDetection]",
 ) -> "Reading | float | None":
     """The rope's diameter over the strand crests in mm on this frame (post-flight; a ``Reading`` with its
     standard deviation, or a plain number), or None if it cannot tell.
+
+    ``detections`` are every rope the flight recorded in this frame, ``detection`` among them (empty when the
+    host has no record of the frame): where the ropes are, so that a plugin need not search the view again
+    for them (the default plugin looks for them there, and searches only when one is not where recorded).
 
     The host builds each rope's diameter profile from these, weighing each by its uncertainty, and judges
     under-size against the mission's reference diameter and ``inspection.undersize_pct``, so every plugin
@@ -86,9 +91,11 @@ def ropescout_rope_construction(ropes: "RopeGeometry", options: Any) -> "RopeCon
 
 @hookspec
 def ropescout_detect_defects(
-    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any
+    frame: "Frame", detection: "RopeDetection", distance_cm: "float | None", ropes: "RopeGeometry", options: Any,
+    detections: "list[RopeDetection]",
 ) -> "list[Defect]":
-    """Defects on one detected rope in one recorded frame (post-flight). Every selected plugin answers."""
+    """Defects on one detected rope in one recorded frame (post-flight). Every selected plugin answers.
+    ``detections``: every rope the flight recorded in this frame, as for ``ropescout_measure_diameter``."""
 
 
 @hookspec

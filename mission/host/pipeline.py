@@ -118,14 +118,18 @@ class Pipeline:
         """The distance plugin's range to ``detection`` in cm with its uncertainty, or None."""
         return as_reading(self.distance(frame=frame, detection=detection, telemetry=telemetry, ropes=self.ropes, options=self.distance_options))
 
-    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> float | None:
-        """The diameter plugin's reading of ``detection`` in mm, or None."""
-        reading = self.diameter_reading(frame, detection, distance_cm)
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                    detections: Sequence[RopeDetection] = ()) -> float | None:
+        """The diameter plugin's reading of ``detection`` in mm, or None (``detections``: see ``diameter_reading``)."""
+        reading = self.diameter_reading(frame, detection, distance_cm, detections)
         return None if reading is None else reading.value
 
-    def diameter_reading(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> Reading | None:
-        """The diameter plugin's reading of ``detection`` in mm with its uncertainty, or None."""
-        return as_reading(self.diameter(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=self.diameter_options))
+    def diameter_reading(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                         detections: Sequence[RopeDetection] = ()) -> Reading | None:
+        """The diameter plugin's reading of ``detection`` in mm with its uncertainty, or None. ``detections``: every
+        rope the frame's record holds, ``detection`` among them (empty: the host has no record of the frame)."""
+        return as_reading(self.diameter(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes,
+                                        options=self.diameter_options, detections=list(detections)))
 
     def trust(self) -> TrustEnvelope:
         """Where the distance and the diameter plugins both say their readings hold (their envelopes' overlap)."""
@@ -144,11 +148,14 @@ class Pipeline:
         """One pipeline per defect plugin, by its name, so that the inspection can pin a failure on its plugin."""
         return [(entry[0], replace(self, defect_callers=[entry])) for entry in self.defect_callers]
 
-    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
-        """Every selected defect detector's findings on one rope in one frame."""
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection] = ()) -> list[Defect]:
+        """Every selected defect detector's findings on one rope in one frame (``detections``: every rope the
+        frame's record holds, ``detection`` among them; empty: the host has no record of the frame)."""
         found: list[Defect] = []
         for _name, caller, options in self.defect_callers:
-            for result in caller(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=options):
+            for result in caller(frame=frame, detection=detection, distance_cm=distance_cm, ropes=self.ropes, options=options,
+                                 detections=list(detections)):
                 found.extend(result or [])
         return found
 

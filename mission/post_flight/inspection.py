@@ -33,9 +33,11 @@ Span = tuple[float, float]  # (from_m, to_m), heights above take-off
 
 
 class DefectSource(Protocol):
-    """One defect detector: its findings on one rope in one recorded frame."""
+    """One defect detector: its findings on one rope in one recorded frame (``detections``: every rope the frame's
+    record holds, ``detection`` among them)."""
 
-    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]: ...
+    def defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                detections: Sequence[RopeDetection]) -> list[Defect]: ...
 
 
 class InspectionPlugins(Protocol):
@@ -52,7 +54,8 @@ class InspectionPlugins(Protocol):
 
     def defect_sources(self) -> list[tuple[str, DefectSource]]: ...
 
-    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> Reading | float | None: ...
+    def diameter_mm(self, frame: Frame, detection: RopeDetection, distance_cm: float | None,
+                    detections: Sequence[RopeDetection]) -> Reading | float | None: ...
 
 
 UNDERSIZE_WINDOW_M = 0.1
@@ -438,7 +441,7 @@ class _Collector:
     camera: CameraIntrinsics
     nominal_mm: float
     sources: list[tuple[str, DefectSource]]
-    diameter: Callable[[Frame, RopeDetection, float | None], Reading | float | None]
+    diameter: Callable[[Frame, RopeDetection, float | None, Sequence[RopeDetection]], Reading | float | None]
     known_kinds: set[str]
     trust: TrustEnvelope = TrustEnvelope()
     seen_any: list[Span] = field(default_factory=list)
@@ -475,22 +478,22 @@ class _Collector:
         for detection in detections:
             if detection.index is not None:
                 self.looks[detection.index].append((frame.seq, box_span_m(detection.box_px, height_m, distance_m, self.camera)))
-                self._add_defects(frame, detection, detection.index, record["distance_cm"], height_m, distance_m)
+                self._add_defects(frame, detection, detection.index, detections, record["distance_cm"], height_m, distance_m)
 
     def _site(self, box_px: tuple[int, int, int, int], detection: RopeDetection, distance_m: float | None) -> EvidenceSite:
         scale = px_per_mm(self.camera.fx_px, None if distance_m is None else 100 * distance_m, detection.width_px, self.nominal_mm)
         return EvidenceSite(tuple(int(v) for v in box_px), detection.left_px, detection.right_px, scale)  # type: ignore[arg-type]
 
-    def _add_defects(
-        self, frame: Frame, detection: RopeDetection, rope: int, recorded_cm: float | None, height_m: float, distance_m: float | None
-    ) -> None:
-        for defect in self._defects(frame, detection, recorded_cm):
+    def _add_defects(self, frame: Frame, detection: RopeDetection, rope: int, detections: Sequence[RopeDetection],
+                     recorded_cm: float | None, height_m: float, distance_m: float | None) -> None:
+        """The defects and the diameter of rope ``rope`` (``detection``, one of the frame's recorded ``detections``)."""
+        for defect in self._defects(frame, detection, detections, recorded_cm):
             box = defect.box_px or detection.box_px
             from_m, to_m = box_span_m(box, height_m, distance_m, self.camera)
             self._check_kind(defect.kind, frame)
             self.observations.append(Observation(rope, defect.kind, from_m, to_m, float(defect.severity), frame.seq,
                                                  self._site(box, detection, distance_m)))
-        self._add_diameter(frame, detection, rope, recorded_cm, height_m, distance_m)
+        self._add_diameter(frame, detection, rope, detections, recorded_cm, height_m, distance_m)
 
     def _check_kind(self, kind: str, frame: Frame) -> None:
         """A kind no plugin registered is judged by eye: say so once."""
@@ -499,14 +502,14 @@ class _Collector:
             self.events.append(FlightEvent(frame.time_s, f"a defect plugin reported kind {kind!r}, which no plugin registers "
                                                          "(ropescout_defect_kinds): shown grey, and the rope is to be monitored"))
 
-    def _add_diameter(self, frame: Frame, detection: RopeDetection, rope: int, recorded_cm: float | None, height_m: float,
-                      distance_m: float | None) -> None:
+    def _add_diameter(self, frame: Frame, detection: RopeDetection, rope: int, detections: Sequence[RopeDetection],
+                      recorded_cm: float | None, height_m: float, distance_m: float | None) -> None:
         """One diameter reading at the middle row's height, with its uncertainty, if the rope was seen inside
         the plugins' envelope of trust."""
         if not self.trust.admits(detection, recorded_cm, self.camera):
             return
         try:
-            reading = as_reading(self.diameter(frame, detection, recorded_cm))
+            reading = as_reading(self.diameter(frame, detection, recorded_cm, detections))
         except Exception as exc:  # a plugin's bug (a wrong answer type too) must not end the inspection
             self._plugin_failed("diameter", frame, exc)
             return
@@ -517,13 +520,14 @@ class _Collector:
         self.diameters[rope].append(DiameterReading(height_m, float(reading.value), frame.seq,
                                                     self._site(middle_box, detection, distance_m), reading.sigma))
 
-    def _defects(self, frame: Frame, detection: RopeDetection, distance_cm: float | None) -> list[Defect]:
+    def _defects(self, frame: Frame, detection: RopeDetection, detections: Sequence[RopeDetection], distance_cm: float | None
+                 ) -> list[Defect]:
         """Every defect plugin's findings; one that raises, or returns anything but ``Defect``s, is an event
         and gives none for this frame (the other plugins' findings stand)."""
         found: list[Defect] = []
         for name, source in self.sources:
             try:
-                answer = list(source.defects(frame, detection, distance_cm))
+                answer = list(source.defects(frame, detection, distance_cm, detections))
                 wrong = [item for item in answer if not isinstance(item, Defect)]
                 if wrong:
                     raise TypeError(f"returned {type(wrong[0]).__name__} {wrong[0]!r:.60}, not a mission.api.Defect")
