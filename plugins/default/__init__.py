@@ -52,13 +52,15 @@ def ropescout_estimate_distance(
 
 @hookimpl
 def ropescout_measure_diameter(
-    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any
+    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any,
+    detections: list[RopeDetection],
 ) -> Reading | None:
     """Diameter over the crests in mm on the middle rows, scaled by a distance that is not from the width,
-    with its standard deviation; none where rust or rouge reaches those rows (its edges assume bare steel)."""
+    with its standard deviation; none where rust or rouge reaches those rows (its edges assume bare steel).
+    The frame's ropes are looked for where ``detections`` (the frame's record) has them."""
     opts = _options(options)
     settings = settings_for(opts, ropes)
-    analysis = frame_analysis(frame, settings)
+    analysis = frame_analysis(frame, settings, recorded=detections)
     index = analysis.band_of(detection)
     reading = None if index is None else analysis.ranges[index]
     if reading is None or reading.scale_m is None:  # a distance from the width would read the nominal back
@@ -90,12 +92,14 @@ def ropescout_rope_construction(ropes: RopeGeometry | None, options: Any) -> Rop
 
 @hookimpl
 def ropescout_detect_defects(
-    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any
+    frame: Frame, detection: RopeDetection, distance_cm: float | None, ropes: RopeGeometry | None, options: Any,
+    detections: list[RopeDetection],
 ) -> list[Defect]:
-    """Rust, rouge and broken wires on one rope in one frame (under-size is the host's, from the diameter)."""
+    """Rust, rouge and broken wires on one rope in one frame (under-size is the host's, from the diameter).
+    The frame's ropes are looked for where ``detections`` (the frame's record) has them."""
     opts = _options(options)
     # the analysis recognition made of the frame, else a new one
-    analysis = known_analysis(frame, opts) or frame_analysis(frame, settings_for(opts, ropes))
+    analysis = known_analysis(frame, opts) or frame_analysis(frame, settings_for(opts, ropes), recorded=detections)
     index = analysis.band_of(detection)
     if index is None:
         return []

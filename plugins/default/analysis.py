@@ -3,6 +3,8 @@
 The host asks for the ropes of a frame, then for the distance of each of them, then (post-flight) for
 their diameters and defects: recognition runs once per frame and the other hooks look its results up.
 Ranging needs every rope of the frame anyway (the spacing of neighbours), so it is done here too.
+Post-flight the host tells the hooks every rope the flight recorded in the frame: they are looked for
+there (``recorded``), and the whole view is searched only when one is not where it was recorded.
 
 In flight (frames come with telemetry, in sequence) the analysis also keeps a memory of the flight
 (``tracking.FlightMemory``): where each rope was, so that the next frame looks for it in a band around
@@ -13,6 +15,7 @@ from __future__ import annotations
 
 import math
 import weakref
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -24,6 +27,7 @@ from plugins.default.pitch import Pitch, combined
 from plugins.default.profiles import brightest_channel_u8
 from plugins.default.ranges import RopeRange, rope_ranges
 from plugins.default.recognition import RopeBand, find_rope_bands
+from plugins.default.recorded import recorded_bands
 from plugins.default.tracking import flight_memory, settings_prior, told_flown_pitch
 
 _ANALYSES: "weakref.WeakKeyDictionary[Frame, FrameAnalysis]" = weakref.WeakKeyDictionary()
@@ -55,17 +59,21 @@ class FrameAnalysis:
         return index if abs(band.center_px - detection.center_x_px) <= max(1.0, band.width_px / 2) else None
 
 
-def frame_analysis(frame: Frame, settings: Settings, telemetry: Telemetry | None = None) -> FrameAnalysis:
+def frame_analysis(frame: Frame, settings: Settings, telemetry: Telemetry | None = None,
+                   recorded: Sequence[RopeDetection] = ()) -> FrameAnalysis:
     """The analysis of ``frame`` under ``settings``, made on first request and kept while the frame lives.
 
     With ``telemetry`` the frame is one of a flight's: its ropes are tracked from the last frame's and ranged
-    by the pitch the flight has measured (see ``tracking``)."""
+    by the pitch the flight has measured (see ``tracking``). Without, ``recorded`` are the ropes a flight
+    recorded in it (post-flight): found where they were (``recorded.recorded_bands``), else by a search of
+    the whole view."""
     known = _ANALYSES.get(frame)
     if known is not None and (known.settings is settings or known.settings == settings):
         return known
     gray = brightest_channel_u8(frame.image)
     if telemetry is None:
-        bands = tuple(find_rope_bands(frame, gray, settings))
+        found = recorded_bands(frame, gray, recorded, settings)
+        bands = tuple(find_rope_bands(frame, gray, settings) if found is None else found)
         ranges = rope_ranges(bands, None, settings, frame.intrinsics, known_pitch(settings))
     else:
         memory = flight_memory(settings, frame)
