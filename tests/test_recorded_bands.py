@@ -60,6 +60,17 @@ def test_bands_along_the_recorded_ropes_are_the_searchs(pipeline: Pipeline, dist
             assert mine.texture.period_px == pytest.approx(theirs.texture.period_px, rel=1e-9)
 
 
+def test_a_rope_the_flight_did_not_record_at_a_side_is_found_too(pipeline: Pipeline) -> None:
+    """Tracking, the flight records the ropes it tracks: one that came into view at a side since its last search
+    is a neighbour all the same (ranging, the wire detector's margin), as the search finds it."""
+    frame, _labels = render(make_mission(count=4), 0.3, camera_x_m=0.004, roll_rad=0.05)
+    settings = settings_for(pipeline.diameter_options, pipeline.ropes)
+    gray = brightest_channel_u8(frame.image)
+    searched = find_rope_bands(frame, gray, settings)
+    found = recorded_bands(frame, gray, recorded_of(frame, pipeline)[1:], settings)
+    assert found is not None and [b.left_px for b in found] == [b.left_px for b in searched]
+
+
 def test_the_hooks_told_the_recorded_ropes_read_what_a_search_reads_without_searching(
         pipeline: Pipeline, monkeypatch: pytest.MonkeyPatch) -> None:
     frame, _labels = render(make_mission(count=4), 0.25, camera_x_m=0.004, roll_rad=0.03)
