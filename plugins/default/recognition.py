@@ -201,6 +201,8 @@ def _in_groups(plain: list[_Candidate], ropes: list[_Candidate]) -> list[_Candid
     ``GROUP_GAP_RATIO`` of the row's median, or a whole multiple of it: a rope of the row not seen). A rail,
     a cable or a conduit hangs alone, or wider."""
     kept: list[_Candidate] = []
+    if not plain:  # only plain bands are added: the ropes already found just help to show the row
+        return kept
     for polarity in (BRIGHT, DARK):
         members = sorted([c for c in plain if c.polarity == polarity and not any(_overlapping(r, *_extent_px(c)) for r in ropes)]
                          + [r for r in ropes if r.polarity == polarity and r.whole and _width_px(r) <= GROUP_WIDEST_PX],
