@@ -235,9 +235,10 @@ def group_findings(observations: Sequence[Observation], merge_gap_m: float, min_
 
 def one_hue_per_patch(findings: list[Finding]) -> list[Finding]:
     """The findings without any rust or rouge finding that one of the other kind over the same stretch of its rope
-    (``_one_patch``) outranks: more frames, then a higher severity, whatever order they come in. Each frame tells them by hue, and a patch near the boundary between them reads one
-    in some frames and the other in the rest (seed 40 of the demo campaign: rouge placed on the outer rope of an
-    8-rope row, 35 degrees off the camera's axis, read rouge in 17 frames and rust in 12 over the same 0.6 m)."""
+    (``_one_patch``) outranks: more frames, then a higher severity, whatever order they come in. Each frame tells
+    them by hue, and a patch near the boundary between them reads one in some frames and the other in the rest
+    (seed 40 of the demo campaign: rouge placed on the outer rope of an 8-rope row, 35 degrees off the camera's
+    axis, read rouge in 17 frames and rust in 12 over the same 0.6 m)."""
     def outranked(a: Finding) -> bool:
         return any(b.rope == a.rope and {a.kind, b.kind} == set(HUE_KINDS) and _one_patch(a, b)
                    and (a.frames, a.severity) < (b.frames, b.severity) for b in findings)

@@ -151,8 +151,7 @@ def bands_on_lines(frame: Frame, gray: np.ndarray, lines: list[RopeLine], option
     crops, edges, strand timing and tests (strands, round, clipped, glaring, or a row of plain narrow bands),
     without verifying every other proposal. A line with no rope along it gives no band."""
     plain: list[_Candidate] = []
-    banded = [c for line in lines for c in [_candidate(frame.image, gray, line, options, frame.intrinsics, BRIGHT, plain)]
-              if c is not None]
+    banded = _verified(frame.image, gray, lines, options, frame.intrinsics, BRIGHT, plain)
     return _bands_of(banded + _in_groups(plain, banded), options, frame.intrinsics)
 
 
@@ -185,13 +184,20 @@ def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, optio
     """The bands that look like ropes, one per rope, found in the view sheared upright by ``slope``."""
     lines = rope_lines(gray, textures, options, camera, slope)
     plain: list[_Candidate] = []
-    banded = [c for line in lines.bright for c in [_candidate(image, gray, line, options, camera, BRIGHT, plain)] if c is not None]
-    banded += [c for line in lines.dark for c in [_candidate(image, gray, line, options, camera, DARK, plain)] if c is not None
-               and not any(_overlapping(b, *_extent_px(c)) for b in banded)]
+    banded = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
+    banded += [c for c in _verified(image, gray, lines.dark, options, camera, DARK, plain)
+               if not any(_overlapping(b, *_extent_px(c)) for b in banded)]
     banded += _in_groups(plain, banded)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)
                 for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
     return _one_per_rope(banded, textured, textures, gray.shape[0])
+
+
+def _verified(image: np.ndarray, gray: np.ndarray, lines: list[RopeLine], options: Settings, camera: CameraIntrinsics,
+              polarity: int, plain: list[_Candidate]) -> list[_Candidate]:
+    """The bands along ``lines`` that look like ropes of ``polarity`` (``_candidate``, which adds the plain narrow
+    ones to ``plain``), in the order of ``lines``."""
+    return [c for line in lines for c in [_candidate(image, gray, line, options, camera, polarity, plain)] if c is not None]
 
 
 def _in_groups(plain: list[_Candidate], ropes: list[_Candidate]) -> list[_Candidate]:
