@@ -575,6 +575,29 @@ def test_the_envelope_of_trust_is_the_options_and_the_detections_say_their_sharp
     assert min(d.edge_blur_px for d in pipeline.find_ropes(smeared, None)) >= 5
 
 
+def plain_bands_image(centres_px: list[float], width_px: float = 5.0, wall: float = 60.0, band: float = 130.0) -> np.ndarray:
+    """Flat bright bands on a noisy wall: ropes too narrow or too blurred to show strands or a round limb."""
+    columns = np.arange(CAMERA.width_px)
+    profile = np.full(columns.shape, wall)
+    for centre_px in centres_px:
+        profile = np.maximum(profile, wall + (band - wall) * np.clip(width_px / 2 + 0.5 - np.abs(columns - centre_px), 0, 1))
+    noisy = profile[None, :] + np.random.default_rng(0).normal(0.0, 3.0, (CAMERA.height_px, CAMERA.width_px))
+    return np.repeat(np.clip(noisy, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
+
+
+@pytest.mark.parametrize("stray_px", [178.0, 30.0], ids=["among the ropes", "beyond them"])
+def test_a_row_of_plain_narrow_ropes_with_a_stray_band_is_still_a_row_of_ropes(plugins, stray_px: float) -> None:
+    """Six plain 5 px bands 22 px apart are a row of ropes; a seventh band off their spacing (a cable between
+    two of them, or an edge far to the left) kept the whole row from being one (none found), or was taken
+    into it as a rope three spacings off (randomised sweep, seed 7301: 16 ropes in 4 frames were missed so)."""
+    pipeline = pipeline_of(plugins, make_mission(count=6), unknown_spacing=True)
+    ropes_px = [100.0 + 22.0 * i for i in range(6)]
+    alone = pipeline.find_ropes(Frame(plain_bands_image(ropes_px), 0.0, 1, CAMERA), None)
+    assert [d.center_x_px for d in alone] == pytest.approx(ropes_px, abs=1.0)
+    found = pipeline.find_ropes(Frame(plain_bands_image(ropes_px + [stray_px]), 0.0, 1, CAMERA), None)
+    assert [d.center_x_px for d in found] == pytest.approx(ropes_px, abs=1.0)
+
+
 def test_wires_beside_a_narrow_band_whose_edges_lie_off_its_chained_axis_are_looked_for_not_a_crash() -> None:
     """A rope 8 px wide whose edges were found 13 px from the axis its strips chained to, its neighbour close by
     (seen on a randomised frame, seed 52817 frame 492): its crest is the column nearest its centre, not an
