@@ -3,7 +3,8 @@
 Ropes hang plumb, so a camera's roll leans every rope alike by the same slope (columns per row, ``tan``
 of the roll). Strip profiles average each column over a strip of rows, which smears a leaning narrow rope
 across several columns; so the view is sheared upright by the lean (the drone's roll, or the lean of the
-narrow ropes a first look found: ``view_slope``), and the lines found in it are leaned back.
+narrow ropes a first look found, or of the narrow lines it proposed: ``view_slope``), and the lines found in it
+are leaned back.
 """
 
 from __future__ import annotations
@@ -72,11 +73,11 @@ def _proposals(gray: np.ndarray, textures: np.ndarray, options: Settings, camera
     return Proposals(bright_lines(gray, options, camera), dark, textured_lines(textures, gray.shape[0]))
 
 
-def view_slope(lines: list[RopeLine]) -> float:
+def view_slope(lines: list[RopeLine]) -> float | None:
     """The lean of the view from the lines of narrow ropes found in it (a wide rope's line follows its strands'
-    highlights more than its edges): their median slope, 0 without any."""
+    highlights more than its edges): their median slope, None without any."""
     narrow = [line.slope for line in lines if line.strips >= LEANING_STRIPS and line.width_px <= NARROW_PX]
-    return float(statistics.median(narrow)) if narrow else 0.0
+    return float(statistics.median(narrow)) if narrow else None
 
 
 def sheared(gray: np.ndarray, slope: float) -> np.ndarray:

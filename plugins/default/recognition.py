@@ -21,7 +21,7 @@ from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge_of, right_edge_
 from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px,
                                       distance_from_period_m)
 from plugins.default.options import Settings
-from plugins.default.proposals import LEVEL_SLOPE, rope_lines, view_slope
+from plugins.default.proposals import LEVEL_SLOPE, Proposals, rope_lines, view_slope
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
                                       wall_texture)
@@ -134,16 +134,18 @@ class _Candidate:
 def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: float | None = None) -> list[RopeBand]:
     """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, and textured bands of
     any brightness where no bright one was found. ``slope`` is the view's lean if known (columns per row:
-    ``tan`` of the camera's roll), else it is found."""
+    ``tan`` of the camera's roll), else it is found: from the narrow ropes a level look finds, or from the lines
+    it proposed when it finds none (a rolled view smears narrow ropes past verifying)."""
     camera = frame.intrinsics
     textures = texture_profiles(gray)
     if slope is None:
-        candidates = _candidates(frame.image, gray, textures, options, camera, 0.0)
-        slope = view_slope([c.aligned.line for c in candidates])
-        if abs(slope) >= LEVEL_SLOPE:
-            candidates = _candidates(frame.image, gray, textures, options, camera, slope)
+        level = rope_lines(gray, textures, options, camera, 0.0)
+        candidates = _candidates(frame.image, gray, textures, options, camera, level)
+        slope = view_slope([c.aligned.line for c in candidates] if candidates else level.bright + level.dark + level.textured)
+        if slope is not None and abs(slope) >= LEVEL_SLOPE:
+            candidates = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
     else:
-        candidates = _candidates(frame.image, gray, textures, options, camera, slope)
+        candidates = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
     return _bands_of(candidates, options, camera)
 
 
@@ -182,9 +184,8 @@ def _duplicates(a: RopeBand, b: RopeBand) -> bool:
 
 
 def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
-                slope: float) -> list[_Candidate]:
-    """The bands that look like ropes, one per rope, found in the view sheared upright by ``slope``."""
-    lines = rope_lines(gray, textures, options, camera, slope)
+                lines: Proposals) -> list[_Candidate]:
+    """The bands along the proposed ``lines`` that look like ropes, one per rope."""
     plain: list[_Candidate] = []
     banded = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
     banded += [c for c in _verified(image, gray, lines.dark, options, camera, DARK, plain)

@@ -37,7 +37,7 @@ def recorded_bands(frame: Frame, gray: np.ndarray, recorded: Sequence[RopeDetect
         return None
     lines = bright_rope_lines(gray, settings, frame.intrinsics, 0.0)
     slope = view_slope(lines_on(lines, recorded))
-    if abs(slope) >= LEVEL_SLOPE:  # as the search does: the lines again in the view sheared upright
+    if slope is not None and abs(slope) >= LEVEL_SLOPE:  # as the search does: the lines again in the view sheared upright
         lines = bright_rope_lines(gray, settings, frame.intrinsics, slope)
     bands = bands_on_lines(frame, gray, lines, settings)
     return bands if all(any(found_as_recorded(b, d) for b in bands) for d in recorded) else None
