@@ -598,21 +598,27 @@ def test_a_row_of_plain_narrow_ropes_with_a_stray_band_is_still_a_row_of_ropes(p
     assert [d.center_x_px for d in found] == pytest.approx(ropes_px, abs=1.0)
 
 
-def test_plain_narrow_ropes_in_a_view_rolled_7_degrees_are_found_with_no_roll_told(plugins) -> None:
+@pytest.mark.parametrize("wide_band", [False, True], ids=["alone", "beside a wide band"])
+def test_plain_narrow_ropes_in_a_view_rolled_7_degrees_are_found_with_no_roll_told(plugins, wide_band: bool) -> None:
     """A frame searched alone (no telemetry: ``ropescout eval``, a photograph) of four plain 4 px ropes leaning
     0.12 columns per row: a first look in the level view verifies none of them, so the view's lean is taken from
-    the lines it proposed, and the ropes are found in the view sheared upright. Before, the lean came only from
-    ropes already found (randomised sweep: recall 0.70 to 0.76 at 4 to 6 degrees of roll, 0.82 to 0.91 below)."""
+    the lines it proposed, and the ropes are found in the view sheared upright; so too beside a 34 px clipped
+    band the level look does verify, whose line says nothing of the lean (a wide rope's line follows its strands'
+    highlights). Before, the lean came only from narrow ropes already found (randomised sweep: recall 0.70 to
+    0.76 at 4 to 6 degrees of roll, 0.82 to 0.91 below)."""
     rows = np.arange(CAMERA.height_px)[:, None] - CAMERA.height_px / 2
     columns = np.arange(CAMERA.width_px)[None, :]
-    ropes_px = [110.0 + 25.0 * i for i in range(4)]
+    ropes_px = [60.0 + 25.0 * i for i in range(4)]
     image = np.full((CAMERA.height_px, CAMERA.width_px), 60.0)
     for centre_px in ropes_px:
         image = np.maximum(image, 60.0 + 40.0 * np.clip(2.5 - np.abs(columns - (centre_px + 0.12 * rows)), 0, 1))
+    if wide_band:
+        image = np.maximum(image, 60.0 + 195.0 * np.clip(17.5 - np.abs(columns - 250.0), 0, 1))
     image += np.random.default_rng(0).normal(0.0, 3.0, image.shape)
     frame = Frame(np.repeat(np.clip(image, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2), 0.0, 1, CAMERA)
     found = pipeline_of(plugins, make_mission(count=4), unknown_spacing=True).find_ropes(frame, None)
-    assert [d.center_x_px for d in found] == pytest.approx(ropes_px, abs=1.5)
+    narrow = [d.center_x_px for d in found if d.right_px - d.left_px < 20]
+    assert narrow == pytest.approx(ropes_px, abs=1.5)
 
 
 def test_wires_beside_a_narrow_band_whose_edges_lie_off_its_chained_axis_are_looked_for_not_a_crash() -> None:

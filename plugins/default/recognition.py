@@ -134,19 +134,29 @@ class _Candidate:
 def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: float | None = None) -> list[RopeBand]:
     """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, and textured bands of
     any brightness where no bright one was found. ``slope`` is the view's lean if known (columns per row:
-    ``tan`` of the camera's roll), else it is found: from the narrow ropes a level look finds, or from the lines
-    it proposed when it finds none (a rolled view smears narrow ropes past verifying)."""
+    ``tan`` of the camera's roll), else it is found: from the narrow ropes a level look finds, or, when it finds
+    none (a rolled view smears narrow ropes past verifying), from the lines it proposed, kept if the look in the
+    view sheared so finds no fewer ropes and its narrow ones lean alike (``_leans_as``)."""
     camera = frame.intrinsics
     textures = texture_profiles(gray)
     if slope is None:
         level = rope_lines(gray, textures, options, camera, 0.0)
         candidates = _candidates(frame.image, gray, textures, options, camera, level)
-        slope = view_slope([c.aligned.line for c in candidates] if candidates else level.bright + level.dark + level.textured)
+        found = view_slope([c.aligned.line for c in candidates])
+        slope = found if found is not None else view_slope(level.bright + level.dark + level.textured)
         if slope is not None and abs(slope) >= LEVEL_SLOPE:
-            candidates = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
+            leaned = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
+            if found is not None or not candidates or _leans_as(leaned, slope) and len(leaned) >= len(candidates):
+                candidates = leaned
     else:
         candidates = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
     return _bands_of(candidates, options, camera)
+
+
+def _leans_as(candidates: list[_Candidate], slope: float) -> bool:
+    """Whether the narrow ropes among ``candidates`` lean by ``slope`` (within ``LEVEL_SLOPE``)."""
+    found = view_slope([c.aligned.line for c in candidates])
+    return found is not None and abs(found - slope) < LEVEL_SLOPE
 
 
 def bands_on_lines(frame: Frame, gray: np.ndarray, lines: list[RopeLine], options: Settings) -> list[RopeBand]:
