@@ -22,6 +22,7 @@ from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing
                                       distance_from_period_m)
 from plugins.default.options import Settings
 from plugins.default.proposals import LEVEL_SLOPE, Proposals, rope_lines, view_slope
+from plugins.default.rows import GROUP_MIN, regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
                                       wall_texture)
@@ -71,13 +72,10 @@ SAME_ROPE_FRACTION = 0.8
 """A bright band at least this fraction of the width of a textured band it lies in is that rope (seen brighter);
 a narrower one with the rope's texture either side is its highlight (a greased or shiny rope's dark limbs are
 textured, the wall between two ropes is smooth)."""
-GROUP_MIN, GROUP_WIDEST_PX = 3, 12.0
-"""Plain bands in a row this long, and no wider, are ropes (see ``_in_groups``)."""
-GROUP_WIDTH_RATIO, GROUP_SLOPE, GROUP_GAP_RATIO, GROUP_MAX_STEPS = 1.35, 0.015, 1.3, 2
-"""How alike a row's bands must be: widths within this ratio, leans within this slope, gaps within 30 % of once or
-twice the median gap (twice: a rope of the row not seen)."""
-STRAY_ROW_EXTRA = 1
-"""Bands more than ``GROUP_MIN`` a row needs when bands off its spacing were left out of it (``_regular_row``)."""
+GROUP_WIDEST_PX = 12.0
+"""Plain bands no wider than this, in a row (``rows.regular_row``), are ropes (see ``_in_groups``)."""
+GROUP_WIDTH_RATIO, GROUP_SLOPE = 1.35, 0.015
+"""How alike a row's bands must be: widths within this ratio, leans within this slope."""
 DUPLICATE_OVERLAP, DUPLICATE_WIDTH_RATIO = 0.5, 1.5
 """Two bands that share this fraction of the narrower one's width, their widths within this ratio, are one rope
 found twice (a wide rope's line followed both its highlight and its edges, or a bright and a textured line):
@@ -215,9 +213,9 @@ def _verified(image: np.ndarray, gray: np.ndarray, lines: list[RopeLine], option
 
 def _in_groups(plain: list[_Candidate], ropes: list[_Candidate]) -> list[_Candidate]:
     """The plain narrow bands (whole, standing out of the wall, but too narrow or blurred to show strands)
-    that hang in a row of ``GROUP_MIN`` or more like ropes, with the ropes already found: the same polarity,
-    the same width (within ``GROUP_WIDTH_RATIO``), parallel, and spaced regularly (``_regular_row``: a band off
-    the row's spacing is left out of it). A rail, a cable or a conduit hangs alone, or wider."""
+    that hang in a row like ropes, with the ropes already found: the same polarity, the same width (within
+    ``GROUP_WIDTH_RATIO``), parallel, and spaced regularly (``rows.regular_row``: a band off the row's spacing is
+    left out of it). A rail, a cable or a conduit hangs alone, or wider."""
     kept: list[_Candidate] = []
     if not plain:  # only plain bands are added: the ropes already found just help to show the row
         return kept
@@ -232,50 +230,9 @@ def _in_groups(plain: list[_Candidate], ropes: list[_Candidate]) -> list[_Candid
         slope = float(np.median([c.aligned.line.slope for c in members]))
         alike = [c for c, w in zip(members, widths)
                  if max(w, width) / max(min(w, width), 1e-6) <= GROUP_WIDTH_RATIO and abs(c.aligned.line.slope - slope) <= GROUP_SLOPE]
-        row = _regular_row([sum(_extent_px(c)) / 2 for c in alike])
+        row = regular_row([sum(_extent_px(c)) / 2 for c in alike])
         kept += [alike[i] for i in row if any(alike[i] is p for p in plain)]
     return kept
-
-
-def _regular_row(centres: list[float]) -> list[int]:
-    """The indices (of ``centres``, left to right) of the longest row of bands spaced regularly
-    (``_spaced_regularly``) on the spacing of two neighbours: ``GROUP_MIN`` or more, or ``STRAY_ROW_EXTRA`` more
-    where bands that keep no step were left out (a cable or a lit edge among the ropes or beyond them leaves the
-    ropes a row; a few noise bands of a plain wall fall into a short one by chance). Empty without such a row."""
-    best: list[int] = []
-    for left_px, right_px in zip(centres, centres[1:]):
-        gap_px = right_px - left_px
-        if gap_px <= 0:
-            continue
-        steps = [(c - left_px) / gap_px for c in centres]
-        on = [i for i, step in enumerate(steps) if abs(step - round(step)) <= GROUP_GAP_RATIO - 1]
-        for run in _runs_within(on, [round(steps[i]) for i in on]):
-            if len(run) > len(best) and _spaced_regularly([centres[i] for i in run]):
-                best = run
-    if len(best) == len(centres):
-        return best if len(best) >= GROUP_MIN else []
-    return best if len(best) >= GROUP_MIN + STRAY_ROW_EXTRA else []
-
-
-def _runs_within(indices: list[int], multiples: list[int]) -> list[list[int]]:
-    """``indices`` split where their whole multiples of the spacing repeat or jump by more than ``GROUP_MAX_STEPS``."""
-    runs: list[list[int]] = []
-    for i, (index, multiple) in enumerate(zip(indices, multiples)):
-        if i == 0 or not 1 <= multiple - multiples[i - 1] <= GROUP_MAX_STEPS:
-            runs.append([])
-        runs[-1].append(index)
-    return runs
-
-
-def _spaced_regularly(centres: list[float]) -> bool:
-    """Whether every gap between neighbouring centres is within ``GROUP_GAP_RATIO`` of once or twice
-    (``GROUP_MAX_STEPS``) their median gap."""
-    gaps = np.diff(centres)
-    if gaps.size == 0:
-        return False
-    steps = gaps / max(float(np.median(gaps)), 1e-6)
-    return bool(np.all(np.abs(steps - np.rint(steps)) <= GROUP_GAP_RATIO - 1) and np.all(np.rint(steps) >= 1)
-                and np.all(np.rint(steps) <= GROUP_MAX_STEPS))
 
 
 def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics,
