@@ -452,6 +452,37 @@ def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_
     assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
 
 
+class SpeedWatched(Watched):
+    """A watched flight that also keeps the true horizontal speed of every tick from ``from_s`` to ``to_s``."""
+
+    def __init__(self, tmp_path: Path, raw: dict, from_s: float, to_s: float) -> None:
+        super().__init__(tmp_path, raw)
+        self.window_s = (from_s, to_s)
+        self.speeds_m_s: list[float] = []
+
+    def _watched_tick(self) -> None:
+        super()._watched_tick()
+        truth = self.flight.drone.truth()
+        if truth.flight_time_s is not None and self.window_s[0] <= truth.flight_time_s <= self.window_s[1]:
+            self.speeds_m_s.append(float(np.hypot(*truth.velocity_m_s[:2])))
+
+
+@pytest.mark.slow
+def test_a_hold_over_a_link_late_by_0_18_s_does_not_swing(tmp_path: Path) -> None:
+    """Telemetry 0.18 s late for 8 s from just after take-off: at the hold's full gain the loop kept 4 degrees of
+    phase margin, swung at 0.37 m/s RMS and acquired the ropes only once the link was on time again; blind as
+    well, a drone swinging so drifted 0.5 m into the wall (randomised demo shaft, seed 148). The gain now falls
+    with the link's age."""
+    faults = [{"kind": "telemetry_delay", "at_s": 3, "duration_s": 8, "magnitude": 0.18}]
+    watched = SpeedWatched(tmp_path, short_mission(**{"sim.faults": faults}), 5.0, 11.0)
+    report, events = watched.run()
+    rms_m_s = float(np.sqrt(np.mean(np.square(watched.speeds_m_s))))
+    assert rms_m_s < 0.1, f"the hold swung at {rms_m_s:.2f} m/s RMS over the late link"
+    acquired = next(i for i, event in enumerate(events) if event.startswith("rope acquired"))
+    assert acquired < events.index("fault over: telemetry delay")  # while the link was late
+    assert report["outcome"] == "complete" and landed_safely(watched, report)
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("kind", ["telemetry_freeze", "command_link_loss"])
 def test_a_lost_link_holds_then_lands(tmp_path: Path, kind: str) -> None:
