@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from pydantic import ValidationError
 
-from mission.sim.settings import SimSettings
+from mission.sim.camera_response import CameraResponse
+from mission.sim.settings import Lighting, SimSettings
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
 from mission.host.manager import load_plugins
@@ -619,6 +620,21 @@ def test_plain_narrow_ropes_in_a_view_rolled_7_degrees_are_found_with_no_roll_to
     found = pipeline_of(plugins, make_mission(count=4), unknown_spacing=True).find_ropes(frame, None)
     narrow = [d.center_x_px for d in found if d.right_px - d.left_px < 20]
     assert narrow == pytest.approx(ropes_px, abs=1.5)
+
+
+def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
+    """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
+    (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its
+    face's texture slants coherently, as a laid rope's does, and it is found whole; before, no test passed it."""
+    camera = CameraIntrinsics.from_fov(320, 240, 40.0, 30.0)
+    mission = make_mission(count=1, diameter_mm=7.4)
+    scene = replace(Scene.from_mission(mission), look=ROPE_LOOKS["new"], backdrop=Backdrop(albedo=0.1))
+    pose = Pose(0.0, scene.rope_y_m - 0.03, CAMERA_Z_M, 0.0)
+    image = render_view(scene, pose, camera, Lighting(torch_power=0.01, ambient=0.3), np.random.default_rng(3), 0.0, None, None)
+    image = CameraResponse(gamma=2.3, vignetting=0.4, noise=0.017).apply(image, np.random.default_rng(4))
+    (label,) = rope_truth_in_view(scene, pose, camera)
+    (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(Frame(image, 0.0, 1, camera), None)
+    assert (found.left_px, found.right_px) == pytest.approx((label["left_px"], label["right_px"]), abs=2.0)
 
 
 def test_wires_beside_a_narrow_band_whose_edges_lie_off_its_chained_axis_are_looked_for_not_a_crash() -> None:

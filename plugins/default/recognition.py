@@ -1,7 +1,8 @@
 """Rope recognition: bright bands in strip profiles, joined into straight lines, kept only if they look
 like a rope: they carry the strand texture, or (when motion blur or a clipped camera hides it) they
 are round (limb-darkened), clipped with the wall dark beside them, or glaring (far brighter than any rail
-or cable can be), where rails and cables are flat and dull; sub-pixel edges on the middle row.
+or cable can be), where rails and cables are flat and dull, or (close up, the strand period too long to time)
+their face's texture slants as laid strands do; sub-pixel edges on the middle row.
 
 A frame without such a band has no rope: a black frame and a bare wall give no band, a guide rail or a
 travelling cable gives a band without strands, flat across, and wider than a rope when it is clipped.
@@ -46,6 +47,9 @@ GLARING_LEVEL = 150
 """Gray level a glaring band reaches: a rope's bright steel (albedo 0.8) near the torch does; a rail (0.45) or a
 travelling cable (black) hanging in front of a far wall can stand out as far from it, but stays dull."""
 WALL_MARGIN_PX = 4
+LAID_MIN_PX, LAID_COHERENCE, LAID_ANGLES_DEG = 30.0, 0.6, (20.0, 80.0)
+"""A band this wide whose face's texture is this coherent, slanting this far off the axis, is a rope laid of
+strands (``laid_strands``)."""
 """Columns of wall kept either side of a rope when it is straightened."""
 FACE_FRACTION = 0.85
 """Columns whose strands are timed: those within this fraction of the radius from the axis."""
@@ -266,13 +270,29 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
               and limb_darkening(profile, left, right) >= options.roundness_min and stands_out(profile))
     glaring = (not (textured or clipped or round_) and whole and profile.max() >= GLARING_LEVEL
                and stands_out(profile, GLARING))
-    if not (textured or clipped or round_ or glaring):
+    laid = (not (textured or clipped or round_ or glaring) and whole and right - left >= LAID_MIN_PX
+            and stands_out(profile) and laid_strands(face))
+    if not (textured or clipped or round_ or glaring or laid):
         return None
     if plain and plain[-1].aligned is aligned:  # a rope on its own merits after all
         plain.pop()
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
     return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px, BRIGHT)
+
+
+def laid_strands(face: np.ndarray) -> bool:
+    """Whether a band's face shows strands laid at a slant, coherently (the structure tensor of its texture, each
+    column's mean taken out: coherence at least ``LAID_COHERENCE``, stripes ``LAID_ANGLES_DEG`` off the axis): a
+    close rope whose strand period is longer than the view can time; a rail's or a cable's face has no slanting
+    stripes, and a wall's edges and beams run along or across the view."""
+    texture = cv2.GaussianBlur(face.astype(np.float32) - face.mean(axis=0, keepdims=True), (0, 0), 1.0)
+    gx, gy = cv2.Sobel(texture, cv2.CV_32F, 1, 0, ksize=3), cv2.Sobel(texture, cv2.CV_32F, 0, 1, ksize=3)
+    xx, yy, xy = float((gx * gx).sum()), float((gy * gy).sum()), float((gx * gy).sum())
+    coherence = math.hypot(xx - yy, 2 * xy) / max(xx + yy, 1e-9)
+    stripe_deg = 90.0 - abs(0.5 * math.degrees(math.atan2(2 * xy, xx - yy)))  # the stripes' angle off the axis
+    low, high = LAID_ANGLES_DEG
+    return coherence >= LAID_COHERENCE and low <= stripe_deg <= high
 
 
 def strands_show(texture: StrandTexture, width_px: float, options: Settings) -> bool:
