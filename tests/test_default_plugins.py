@@ -637,6 +637,22 @@ def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(
     assert (found.left_px, found.right_px) == pytest.approx((label["left_px"], label["right_px"]), abs=2.0)
 
 
+def test_a_close_ropes_dark_strand_valleys_are_not_ropes_of_their_own(plugins) -> None:
+    """A 10 mm rope 3 cm from a 60 degree lens in daylight, 94 px wide: two of its dark strand valleys were taken
+    for dark ropes with one edge each (their crops, inside the rope's bright face, found no wall to rise from on
+    one side) and completed from the nominal width into two 100 px ropes either side of it, the rope itself
+    giving way. A dark band's side may lack an edge only where the border cuts it off; the rope is found whole."""
+    camera = CameraIntrinsics.from_fov(320, 240, 60.0, 45.0)
+    mission = make_mission(count=1, diameter_mm=10.0)
+    scene = replace(Scene.from_mission(mission), look=ROPE_LOOKS["new"], backdrop=Backdrop(albedo=0.1))
+    pose = Pose(0.0, scene.rope_y_m - 0.03, CAMERA_Z_M, 0.0)
+    image = render_view(scene, pose, camera, Lighting(torch_power=0.01, ambient=0.3), np.random.default_rng(3), 0.0, None, None)
+    image = CameraResponse(gamma=2.3, vignetting=0.4, noise=0.017).apply(image, np.random.default_rng(4))
+    (label,) = rope_truth_in_view(scene, pose, camera)
+    (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(Frame(image, 0.0, 1, camera), None)
+    assert (found.left_px, found.right_px) == pytest.approx((label["left_px"], label["right_px"]), abs=2.0)
+
+
 def test_wires_beside_a_narrow_band_whose_edges_lie_off_its_chained_axis_are_looked_for_not_a_crash() -> None:
     """A rope 8 px wide whose edges were found 13 px from the axis its strips chained to, its neighbour close by
     (seen on a randomised frame, seed 52817 frame 492): its crest is the column nearest its centre, not an

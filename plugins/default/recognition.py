@@ -47,6 +47,8 @@ GLARING_LEVEL = 150
 """Gray level a glaring band reaches: a rope's bright steel (albedo 0.8) near the torch does; a rail (0.45) or a
 travelling cable (black) hanging in front of a far wall can stand out as far from it, but stays dull."""
 WALL_MARGIN_PX = 4
+WIDE_MARGIN = 0.3
+"""Columns of wall looked at either side of a dark band whose edge the first crop missed, in its line's widths."""
 LAID_MIN_PX, LAID_COHERENCE, LAID_ANGLES_DEG = 30.0, 0.6, (20.0, 80.0)
 """A band this wide whose face's texture is this coherent, slanting this far off the axis, is a rope laid of
 strands (``laid_strands``)."""
@@ -244,11 +246,15 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     """The band along ``line`` (in ``gray``: the brightest channel), brighter than the wall (``BRIGHT``) or
     darker (``DARK``), if it looks like a rope: strands, or (bright only) round, clipped or glaring. A whole
     narrow band that is none of these is added to ``plain`` (a row of them may be ropes: ``_in_groups``)."""
-    half_px = int(math.ceil(line.width_px / 2)) + WALL_MARGIN_PX
-    aligned = align_rope(gray, line, half_px, line.first_row, line.last_row)
-    profile = aligned.pixels.mean(axis=0) if polarity == BRIGHT else 255.0 - aligned.pixels.mean(axis=0)
-    origin_px = aligned.image_column_px(0.0, line.middle_row_px)
-    left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
+    for margin_px in (WALL_MARGIN_PX, max(WALL_MARGIN_PX, WIDE_MARGIN * line.width_px)):
+        aligned = align_rope(gray, line, int(math.ceil(line.width_px / 2 + margin_px)), line.first_row, line.last_row)
+        profile = aligned.pixels.mean(axis=0) if polarity == BRIGHT else 255.0 - aligned.pixels.mean(axis=0)
+        origin_px = aligned.image_column_px(0.0, line.middle_row_px)
+        left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
+        if polarity == BRIGHT or not _edge_missing_in_view(left_found, right_found, origin_px, profile.size, camera):
+            break
+    else:
+        return None  # a dark band with a side that has no edge inside the view: a close rope's strand valley
     if left_found is None and right_found is None:
         return None
     left = None if left_found is None else left_found.px
@@ -337,6 +343,13 @@ def texture_edges_in_view(texture: np.ndarray, origin_px: float, width_px: int) 
     last = min(texture.size - 1, math.floor(width_px - 1.5 - origin_px))
     left, right = texture_edges_px(texture, first, last)
     return tuple(None if px is None else Edge(px, SHARP_RAMP_PX) for px in (left, right))
+
+
+def _edge_missing_in_view(left: Edge | None, right: Edge | None, origin_px: float, size: int, camera: CameraIntrinsics) -> bool:
+    """Whether a side of a band has no edge although its crop ends inside the image: only the border may cut a
+    rope off (a close rope's dark strand valley, its crop within the rope's bright face, has no wall to sink from)."""
+    seen = _in_view(origin_px, size, camera.width_px)
+    return (left is None and seen.start == 0) or (right is None and seen.stop == size)
 
 
 def _in_view(origin_px: float, size: int, width_px: int) -> slice:
