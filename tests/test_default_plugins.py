@@ -622,18 +622,25 @@ def test_plain_narrow_ropes_in_a_view_rolled_7_degrees_are_found_with_no_roll_to
     assert narrow == pytest.approx(ropes_px, abs=1.5)
 
 
-def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
-    """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
-    (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its
-    face's texture slants coherently, as a laid rope's does, and it is found whole; before, no test passed it."""
-    camera = CameraIntrinsics.from_fov(320, 240, 40.0, 30.0)
-    mission = make_mission(count=1, diameter_mm=7.4)
+def close_up_in_daylight(plugins, hfov_deg: float, diameter_mm: float) -> tuple[RopeDetection, dict]:
+    """The one rope found, and its label, in a photograph-like close-up: a new rope 3 cm from a ``hfov_deg`` lens,
+    lit by daylight in front of a dark wall, through a camera of gamma 2.3 (none found or several fail)."""
+    camera = CameraIntrinsics.from_fov(320, 240, hfov_deg, hfov_deg * 0.75)
+    mission = make_mission(count=1, diameter_mm=diameter_mm)
     scene = replace(Scene.from_mission(mission), look=ROPE_LOOKS["new"], backdrop=Backdrop(albedo=0.1))
     pose = Pose(0.0, scene.rope_y_m - 0.03, CAMERA_Z_M, 0.0)
     image = render_view(scene, pose, camera, Lighting(torch_power=0.01, ambient=0.3), np.random.default_rng(3), 0.0, None, None)
     image = CameraResponse(gamma=2.3, vignetting=0.4, noise=0.017).apply(image, np.random.default_rng(4))
     (label,) = rope_truth_in_view(scene, pose, camera)
     (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(Frame(image, 0.0, 1, camera), None)
+    return found, label
+
+
+def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
+    """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
+    (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its
+    face's texture slants coherently, as a laid rope's does, and it is found whole; before, no test passed it."""
+    found, label = close_up_in_daylight(plugins, 40.0, 7.4)
     assert (found.left_px, found.right_px) == pytest.approx((label["left_px"], label["right_px"]), abs=2.0)
 
 
@@ -642,14 +649,7 @@ def test_a_close_ropes_dark_strand_valleys_are_not_ropes_of_their_own(plugins) -
     for dark ropes with one edge each (their crops, inside the rope's bright face, found no wall to rise from on
     one side) and completed from the nominal width into two 100 px ropes either side of it, the rope itself
     giving way. A dark band's side may lack an edge only where the border cuts it off; the rope is found whole."""
-    camera = CameraIntrinsics.from_fov(320, 240, 60.0, 45.0)
-    mission = make_mission(count=1, diameter_mm=10.0)
-    scene = replace(Scene.from_mission(mission), look=ROPE_LOOKS["new"], backdrop=Backdrop(albedo=0.1))
-    pose = Pose(0.0, scene.rope_y_m - 0.03, CAMERA_Z_M, 0.0)
-    image = render_view(scene, pose, camera, Lighting(torch_power=0.01, ambient=0.3), np.random.default_rng(3), 0.0, None, None)
-    image = CameraResponse(gamma=2.3, vignetting=0.4, noise=0.017).apply(image, np.random.default_rng(4))
-    (label,) = rope_truth_in_view(scene, pose, camera)
-    (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(Frame(image, 0.0, 1, camera), None)
+    found, label = close_up_in_daylight(plugins, 60.0, 10.0)
     assert (found.left_px, found.right_px) == pytest.approx((label["left_px"], label["right_px"]), abs=2.0)
 
 

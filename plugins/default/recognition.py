@@ -47,12 +47,12 @@ GLARING_LEVEL = 150
 """Gray level a glaring band reaches: a rope's bright steel (albedo 0.8) near the torch does; a rail (0.45) or a
 travelling cable (black) hanging in front of a far wall can stand out as far from it, but stays dull."""
 WALL_MARGIN_PX = 4
+"""Columns of wall kept either side of a rope when it is straightened."""
 WIDE_MARGIN = 0.3
 """Columns of wall looked at either side of a dark band whose edge the first crop missed, in its line's widths."""
 LAID_MIN_PX, LAID_COHERENCE, LAID_ANGLES_DEG = 30.0, 0.6, (20.0, 80.0)
 """A band this wide whose face's texture is this coherent, slanting this far off the axis, is a rope laid of
 strands (``laid_strands``)."""
-"""Columns of wall kept either side of a rope when it is straightened."""
 FACE_FRACTION = 0.85
 """Columns whose strands are timed: those within this fraction of the radius from the axis."""
 TEXTURELESS_SCORE = 0.5
@@ -150,7 +150,7 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
         slope = found if found is not None else view_slope(level.bright + level.dark + level.textured)
         if slope is not None and abs(slope) >= LEVEL_SLOPE:
             leaned = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
-            if found is not None or not candidates or _leans_as(leaned, slope) and len(leaned) >= len(candidates):
+            if found is not None or not candidates or (_leans_as(leaned, slope) and len(leaned) >= len(candidates)):
                 candidates = leaned
     else:
         candidates = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
