@@ -251,6 +251,14 @@ class TrustEnvelope:
     max_bearing_deg: float | None = None
     """The widest angle off the camera's axis at which a rope's axis may lie (the limbs of a rope seen far to
     the side, and a real lens's distortion there); None: any."""
+    max_relative_sigma: float | None = None
+    """The loosest diameter reading (standard deviation over value) that gauges the rope; None: any. Readings
+    looser than this, and those of ropes narrower than ``min_width_px`` but otherwise inside the envelope, are
+    only compared with the same rope's readings either side of them (a local thinning)."""
+
+    def gauges(self, reading: "Reading") -> bool:
+        """Whether a diameter reading is tight enough to gauge the rope (``max_relative_sigma``; unstated passes)."""
+        return self.max_relative_sigma is None or reading.sigma is None or reading.sigma <= self.max_relative_sigma * abs(reading.value)
 
     def admits(self, detection: "RopeDetection", distance_cm: float | None, camera: "CameraIntrinsics") -> bool:
         """Whether a rope's reading, seen as ``detection`` ``distance_cm`` away by ``camera``, is inside the

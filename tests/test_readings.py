@@ -12,8 +12,8 @@ from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
 from mission.post_flight.evidence import EvidenceSite
 from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, diameter_profile, frame_quality,
-                                           held_minimum, median_sigma_mm, profile_wander_mm, undersize_findings,
-                                           weighted_median_mm)
+                                           held_minimum, local_thinning_findings, median_sigma_mm, profile_wander_mm,
+                                           undersize_findings, weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
 from mission.types import CameraIntrinsics, Reading, RopeDetection, TrustEnvelope
 
@@ -187,3 +187,46 @@ def test_perception_is_told_the_lay_and_strands_only_where_the_mission_states_th
     geometry = rope_geometry(mission.ropes)
     assert (geometry.lay_length_mm, geometry.strands) == told
     assert mission.ropes.lay_length_mm == (told[0] or 65.0)  # the simulator still draws the file's default
+
+
+def narrow_rope_readings(thin_m: tuple[float, float] | None, seed: int = 3) -> list[DiameterReading]:
+    """12 m of a 10 mm rope filmed too narrow to gauge, one reading per 2 cm: every reading 6 % thin (its edges
+    placed inward by the shading), scattered 3 % and stating 9 % (campaign seed 120's 5.6 px ropes: 6 % thin,
+    2 % scatter about their running median, 9 % stated), and ``thin_m`` 10 % thinner than the rest."""
+    rng = np.random.default_rng(seed)
+    site = EvidenceSite((0, 0, 6, 8), 0.0, 6.0, 1.0)
+    readings = []
+    for seq, h in enumerate(np.arange(0.0, 12.0, 0.02)):
+        loss = 0.10 if thin_m is not None and thin_m[0] <= h <= thin_m[1] else 0.0
+        mm = 10.0 * 0.94 * (1 - loss) * (1 + 0.03 * rng.standard_normal())
+        readings.append(DiameterReading(round(float(h), 2), mm, seq, site, 0.09 * mm))
+    return readings
+
+
+@pytest.mark.parametrize("seed", [3, 4, 5])
+def test_a_rope_too_narrow_to_gauge_shows_a_thin_section_against_the_rope_either_side(seed: int) -> None:
+    """Read 6 % thin all along, the rope's profile would be under the 9.4 mm line everywhere: against its own
+    readings 0.6 to 3 m either side, only the 10 % thin metre is, found at its height, to be measured by hand."""
+    ungauged = DiameterProfile()  # nothing gauged it
+    found = local_thinning_findings(0, narrow_rope_readings((6.0, 7.0), seed), ungauged, 9.4, 10.0, merge_gap_m=0.3,
+                                    min_frames=2, lay_m=0.065, rope_length_m=12.0)
+    assert [(f.kind, f.local, f.verdict) for f in found] == [("undersize", True, "monitor")]
+    assert found[0].from_m == pytest.approx(6.0, abs=0.15) and found[0].to_m == pytest.approx(7.0, abs=0.15)
+    assert found[0].severity == pytest.approx(0.10, abs=0.03)
+    assert local_thinning_findings(0, narrow_rope_readings(None, seed), ungauged, 9.4, 10.0, merge_gap_m=0.3, min_frames=2,
+                                   lay_m=0.065, rope_length_m=12.0) == []  # read thin all along: no section is
+
+
+def test_a_local_thinning_is_not_reported_where_the_rope_was_gauged() -> None:
+    """Where the trusted readings gauge the rope, they alone judge its diameter (and report a thin section in mm)."""
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    gauged = diameter_profile([DiameterReading(round(0.02 * i, 2), 10.0, i, site, 0.3) for i in range(600)], lay_m=0.065)
+    assert local_thinning_findings(0, narrow_rope_readings((6.0, 7.0)), gauged, 9.4, 10.0, merge_gap_m=0.3, min_frames=2,
+                                   lay_m=0.065, rope_length_m=12.0) == []
+
+
+def test_a_reading_looser_than_the_envelope_allows_does_not_gauge_the_rope() -> None:
+    envelope = TrustEnvelope(max_relative_sigma=0.08)
+    assert envelope.gauges(Reading(10.0, 0.7)) and not envelope.gauges(Reading(10.0, 0.9))
+    assert envelope.gauges(Reading(10.0, None)) and TrustEnvelope().gauges(Reading(10.0, 5.0))
+    assert overlap(envelope, TrustEnvelope(max_relative_sigma=0.05)).max_relative_sigma == 0.05

@@ -46,12 +46,14 @@ def overlap(first: TrustEnvelope | None, second: TrustEnvelope | None) -> TrustE
     widths = [w for w in (first.min_width_px, second.min_width_px) if w is not None]
     blurs = [b for b in (first.max_edge_blur_px, second.max_edge_blur_px) if b is not None]
     bearings = [b for b in (first.max_bearing_deg, second.max_bearing_deg) if b is not None]
+    sigmas = [s for s in (first.max_relative_sigma, second.max_relative_sigma) if s is not None]
     return TrustEnvelope(
         distance_cm=(max(r[0] for r in ranges), min(r[1] for r in ranges)) if ranges else None,
         min_width_px=max(widths) if widths else None,
         whole_rope=first.whole_rope or second.whole_rope,
         max_edge_blur_px=min(blurs) if blurs else None,
         max_bearing_deg=min(bearings) if bearings else None,
+        max_relative_sigma=min(sigmas) if sigmas else None,
     )
 
 

@@ -23,8 +23,8 @@ from mission.record.recording import FlightRecording
 from mission.load.mission_file import Mission
 from mission.types import CameraIntrinsics, Defect, Frame, Reading, RopeConstruction, RopeDetection, TrustEnvelope, as_reading
 from mission.post_flight.verdicts import (
-    REPLACE, UNREGISTERED_RULE, BrokenWireCount, BrokenWireLimits, DefectKindSpec, Reason, RopeVerdict, WireSighting,
-    broken_wire_reason, builtin_kinds, combine, count_broken_wires, densest, diameter_reason, extent_reason,
+    MONITOR, REPLACE, UNREGISTERED_RULE, BrokenWireCount, BrokenWireLimits, DefectKindSpec, Reason, RopeVerdict, WireSighting,
+    broken_wire_reason, builtin_kinds, combine, count_broken_wires, densest, diameter_reason, extent_reason, local_thinning_reason,
     mission_broken_wire_limits, unseen_spans_m, wire_slices,
 )
 
@@ -74,6 +74,12 @@ HUE_KINDS = ("rust", "rouge")
 """Corrosion told apart by hue alone: a patch near their boundary reads one in some frames, the other in the rest."""
 PATCH_OVERLAP = 0.5
 """Share of the shorter of two findings the longer must cover for them to be one patch."""
+LOCAL_REFERENCE_M = 3.0
+"""A rope filmed too narrow to gauge is judged against its own readings up to this far either side: their
+error repeats from frame to frame (a 5.6 px rope's edges read it 6 % thin) and cancels in the ratio."""
+LOCAL_GAP_M = 0.6
+"""The readings this near the height judged are left out of its reference, so that a thin section up to 1.2 m
+long (and, by the median, one up to twice that) is not measured against itself."""
 
 @dataclass(frozen=True, eq=False)
 class Observation:
@@ -103,6 +109,7 @@ class Finding:
     verdict: str = "monitor"  # what this finding alone asks for
     wires: int = 0  # broken_wire: the broken wires counted in it
     wires_per_lay: int = 0  # broken_wire: the most of them within one lay length
+    local: bool = False  # undersize: thinner than the rope either side of it, its diameter not measured (severity: that share)
     evidence_image: np.ndarray | None = None  # the evidence frame, if the caller has it (else the report reads it back)
 
 
@@ -297,10 +304,69 @@ def diameter_profile(readings: Sequence[DiameterReading], lay_m: float) -> Diame
 
 def ungauged_spans_m(profile: DiameterProfile, rope_length_m: float) -> list[Span]:
     """The stretches of the rope its diameter profile does not hold (too few readings within ``UNDERSIZE_WINDOW_M``):
-    a thin section there goes unseen however well the rope was filmed (ropes filmed too narrow, gusts that
-    widened the stand-off, rust over the measured rows)."""
+    a thin section there is found only as thinner than the rope either side of it, from readings too loose to gauge
+    (``local_thinning_findings``: ropes filmed too narrow), and goes unseen where there are none (edges blurred by
+    gusts that swung the drone, rust over the measured rows)."""
     gauged = [(run[0][0] - UNDERSIZE_WINDOW_M, run[-1][0] + UNDERSIZE_WINDOW_M) for run in neighbour_runs(profile.points)]
     return unseen_spans_m(gauged, rope_length_m)
+
+
+def local_level_mm(points: Sequence[tuple[float, float]]) -> np.ndarray:
+    """For each profile point, the median of the points ``LOCAL_GAP_M`` to ``LOCAL_REFERENCE_M`` away either side
+    (NaN with fewer than ``WANDER_MIN_POINTS`` of them): the rope's own diameter around it, as its readings put it."""
+    heights = np.array([h for h, _mm in points])
+    values = np.array([mm for _h, mm in points])
+    levels = np.full(len(points), np.nan)
+    for i, at_m in enumerate(heights):
+        lo, hi = np.searchsorted(heights, [at_m - LOCAL_REFERENCE_M, at_m + LOCAL_REFERENCE_M + 1e-9])
+        window = slice(lo, hi)
+        around = values[window][np.abs(heights[window] - at_m) > LOCAL_GAP_M]
+        if len(around) >= WANDER_MIN_POINTS:
+            levels[i] = float(np.median(around))
+    return levels
+
+
+def against_either_side(readings: Sequence[DiameterReading], reference_mm: float, lay_m: float) -> list[DiameterReading]:
+    """Each reading scaled by the reference over the rope's own level around its height (``local_level_mm``,
+    of the nearest profile point): a section thinner than the rope either side of it reads as thin against the
+    reference by as much, an error common to the rope's readings reads as none. Readings with no level go."""
+    points = diameter_profile(readings, lay_m).points
+    if not points:
+        return []
+    heights = np.array([h for h, _mm in points])
+    levels = local_level_mm(points)
+    scaled = []
+    for reading in readings:
+        level = levels[min(int(np.searchsorted(heights, reading.height_m)), len(heights) - 1)]
+        if np.isnan(level):
+            continue
+        factor = reference_mm / float(level)
+        sigma_mm = None if reading.sigma_mm is None else reading.sigma_mm * factor
+        scaled.append(dataclasses.replace(reading, diameter_mm=reading.diameter_mm * factor, sigma_mm=sigma_mm))
+    return scaled
+
+
+def local_thinning_findings(rope: int, loose: Sequence[DiameterReading], gauged: DiameterProfile, limit_mm: float,
+                            reference_mm: float, merge_gap_m: float, min_frames: int, lay_m: float,
+                            rope_length_m: float) -> list[Finding]:
+    """Under-size findings on rope its diameter profile does not gauge, from readings the plugins do not trust
+    as diameters (``loose``: ropes narrower in the image than they allow, readings looser): a stretch thinner than the rope
+    either side of it by the discard share (``against_either_side``, then ``undersize_findings``' tests), to be
+    measured by hand (``Finding.local``, verdict monitor), its severity the median loss of its readings (these
+    readings scatter too widely for the profile's thinnest point to say it). A rope worn thin all along shows
+    no such stretch."""
+    scaled = against_either_side(loose, reference_mm, lay_m)
+    found = undersize_findings(rope, scaled, diameter_profile(scaled, lay_m), limit_mm, reference_mm, merge_gap_m,
+                               min_frames, lay_m)
+    ungauged = ungauged_spans_m(gauged, rope_length_m)
+    return [dataclasses.replace(f, verdict=MONITOR, local=True, severity=1.0 - weighted_median_mm(
+                [r for r in scaled if f.from_m <= r.height_m <= f.to_m]) / reference_mm)
+            for f in found if _overlap_m((f.from_m, f.to_m), ungauged) > (f.to_m - f.from_m) / 2]
+
+
+def _overlap_m(span: Span, spans: Iterable[Span]) -> float:
+    """How much of ``span`` the ``spans`` cover (they do not overlap one another)."""
+    return sum(max(0.0, min(span[1], b) - max(span[0], a)) for a, b in spans)
 
 
 def held_minimum(points: Sequence[tuple[float, float]], length_m: float) -> tuple[float, float] | None:
@@ -450,6 +516,9 @@ class _Collector:
     looks: dict[int, list[tuple[int, Span]]] = field(default_factory=lambda: defaultdict(list))
     """Per rope, each inspected frame's (seq, stretch of that rope in view): what a finding's share is out of."""
     diameters: dict[int, list[DiameterReading]] = field(default_factory=lambda: defaultdict(list))
+    loose_diameters: dict[int, list[DiameterReading]] = field(default_factory=lambda: defaultdict(list))
+    """Readings too loose to gauge the rope (a rope narrower than the envelope of trust allows, otherwise inside it;
+    a reading looser than its ``max_relative_sigma``): compared only with the rope either side (``local_thinning_findings``)."""
     observations: list[Observation] = field(default_factory=list)
     events: list[FlightEvent] = field(default_factory=list)
     failed_plugins: set[str] = field(default_factory=set)
@@ -506,8 +575,10 @@ class _Collector:
     def _add_diameter(self, frame: Frame, detection: RopeDetection, rope: int, detections: Sequence[RopeDetection],
                       recorded_cm: float | None, height_m: float, distance_m: float | None) -> None:
         """One diameter reading at the middle row's height, with its uncertainty, if the rope was seen inside
-        the plugins' envelope of trust."""
-        if not self.trust.admits(detection, recorded_cm, self.camera):
+        the plugins' envelope of trust, tight enough to gauge the rope (``TrustEnvelope.gauges``); a reading
+        outside it only by the rope's width or its own looseness is kept apart (``loose_diameters``)."""
+        trusted = self.trust.admits(detection, recorded_cm, self.camera)
+        if not trusted and not dataclasses.replace(self.trust, min_width_px=None).admits(detection, recorded_cm, self.camera):
             return
         try:
             reading = as_reading(self.diameter(frame, detection, recorded_cm, detections))
@@ -518,8 +589,9 @@ class _Collector:
             return
         x, _y, w, _h = detection.box_px
         middle_box = (x, frame.intrinsics.height_px // 2 - 4, w, 8)
-        self.diameters[rope].append(DiameterReading(height_m, float(reading.value), frame.seq,
-                                                    self._site(middle_box, detection, distance_m), reading.sigma))
+        kept = self.diameters if trusted and self.trust.gauges(reading) else self.loose_diameters
+        kept[rope].append(DiameterReading(height_m, float(reading.value), frame.seq, self._site(middle_box, detection, distance_m),
+                                          reading.sigma))
 
     def _defects(self, frame: Frame, detection: RopeDetection, detections: Sequence[RopeDetection], distance_cm: float | None
                  ) -> list[Defect]:
@@ -621,8 +693,11 @@ def inspect_flight(
     for index in sorted(set(range(mission.ropes.count)) | set(collector.seen_by_rope) | {f.rope for f in findings}):
         readings = collector.diameters.get(index, [])
         profile = diameter_profile(readings, lay_m)
+        reference_mm = mission.ropes.reference_mm
         rope_findings = [f for f in findings if f.rope == index and f.kind != "undersize"] + undersize_findings(
-            index, readings, profile, judge.replace_below_mm, mission.ropes.reference_mm, rules.merge_gap_m, rules.min_frames, lay_m)
+            index, readings, profile, judge.replace_below_mm, reference_mm, rules.merge_gap_m, rules.min_frames, lay_m
+        ) + local_thinning_findings(index, collector.loose_diameters.get(index, []), profile, judge.replace_below_mm, reference_mm,
+                                    rules.merge_gap_m, rules.min_frames, lay_m, length_m)
         ropes.append(judge.rope(index, coverage_of(collector.seen_by_rope.get(index, []), length_m), profile,
                                 sorted(rope_findings, key=lambda f: (f.from_m, f.kind)),
                                 observations_in(rope_findings, collector.observations, index, "broken_wire")))
@@ -670,6 +745,8 @@ class _RopeJudge:
                 slices = wire_slices([s for s in sightings if finding.from_m <= s.height_m <= finding.to_m], d_m, rules.min_frames)
                 lay_slices = max(1, round(ropes.lay_length_mm / ropes.nominal_diameter_mm))
                 finding = dataclasses.replace(finding, wires=sum(slices.values()), wires_per_lay=densest(slices, lay_slices)[0])
+            elif finding.local:
+                reasons.append(local_thinning_reason(finding.severity, finding.from_m, finding.to_m, ropes.reference_mm))
             elif finding.kind != "undersize":
                 spec = self.kinds.get(finding.kind)
                 label = spec.label if spec is not None else finding.kind
@@ -681,7 +758,7 @@ class _RopeJudge:
 
     def _finding_verdict(self, finding: Finding, wire_reason: Reason) -> str:
         if finding.kind == "undersize":
-            return REPLACE
+            return MONITOR if finding.local else REPLACE
         if finding.kind == "broken_wire":
             return wire_reason.verdict
         spec = self.kinds.get(finding.kind)

@@ -86,6 +86,8 @@ def rope_number(mission: Mission, index: int) -> int:
 def severity_text(mission: Mission, finding: Finding) -> str:
     """A finding's severity in its unit: mm and % of nominal for under-size, wires per lay for broken wires."""
     nominal_mm = mission.ropes.nominal_diameter_mm
+    if finding.kind == "undersize" and finding.local:
+        return f"{100 * finding.severity:.1f} % thinner than the rope either side of it (its diameter not measured)"
     if finding.kind == "undersize":
         return f"{finding.severity * mission.ropes.reference_mm:.2f} mm thin, {100 * finding.severity * mission.ropes.reference_mm / nominal_mm:.1f} % of nominal"
     if finding.kind == "broken_wire":

@@ -224,6 +224,14 @@ def diameter_reason(
     return Reason(verdict, "diameter", text, at_m)
 
 
+def local_thinning_reason(loss: float, from_m: float, to_m: float, reference_mm: float) -> Reason:
+    """A section ``loss`` (a share) thinner than the rope either side of it, on rope whose diameter was not
+    measured: to be measured by hand there (how thin against the reference, the images do not tell)."""
+    return Reason(MONITOR, "diameter", f"a section {100 * loss:.1f} % thinner than the rope either side of it at "
+                                       f"{from_m:.2f}-{to_m:.2f} m, on rope filmed too narrow to gauge: "
+                                       f"measure it by hand against the {reference_mm:g} mm reference", from_m)
+
+
 def broken_wire_reason(count: BrokenWireCount, limits: BrokenWireLimits) -> Reason:
     """The broken-wire criterion on a rope's count."""
     text = (f"{count.per_6d} broken wires in 6 d, {count.per_30d} in 30 d; discard at {limits.per_6d} in 6 d "

@@ -67,7 +67,8 @@ def diameter_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
         return []
     standoff_cm = max(standoffs)
     plugin, camera, nominal_mm = mission.pipeline.diameter, mission.drone.camera, mission.ropes.nominal_diameter_mm
-    unmeasured = "the flight will not measure the ropes' diameter, and a thin section goes unseen"
+    unmeasured = ("the flight will not measure the ropes' diameter, and finds a thin section only as a stretch thinner than "
+                  "the rope either side of it, to be measured by hand")
     notes = []
     if trust.distance_cm is not None and not trust.distance_cm[0] <= standoff_cm <= trust.distance_cm[1]:
         near, far = trust.distance_cm

@@ -14,7 +14,7 @@ from typing import Any
 from mission import hookimpl
 from mission.api import Defect, Frame, Reading, RopeConstruction, RopeDetection, RopeGeometry, Telemetry, TrustEnvelope
 from plugins.default.analysis import frame_analysis, known_analysis
-from plugins.default.diameter import diameter_reading, patch_on_window
+from plugins.default.diameter import MAX_SIGMA, diameter_reading, patch_on_window
 from plugins.default.options import DefaultOptions, settings_for
 from plugins.default.recognition import detection_of
 from plugins.default.tracking import measured_construction
@@ -81,7 +81,8 @@ def ropescout_trust_envelope(options: Any) -> TrustEnvelope:
     5.3 % thin where its ropes at 6 degrees read 0.6 % thick, and gave six false under-size findings)."""
     opts = _options(options)
     return TrustEnvelope(distance_cm=opts.trusted_distance_cm, min_width_px=opts.trusted_width_px, whole_rope=True,
-                         max_edge_blur_px=opts.trusted_edge_blur_px, max_bearing_deg=opts.trusted_bearing_deg)
+                         max_edge_blur_px=opts.trusted_edge_blur_px, max_bearing_deg=opts.trusted_bearing_deg,
+                         max_relative_sigma=MAX_SIGMA)
 
 
 @hookimpl

@@ -19,7 +19,10 @@ from plugins.default.recognition import TEXTURE_EDGED, RopeBand, band_edges_in_v
 
 MIN_WINDOW_ROWS = 16
 MAX_SIGMA = 0.08
-"""Largest relative uncertainty of a diameter worth giving (the under-size limit is 6 %)."""
+"""Largest relative uncertainty of a diameter that gauges the rope (the under-size limit is 6 %; the envelope of
+trust's ``max_relative_sigma``), and of the distance a diameter is scaled by. Looser readings for their edges'
+noise alone (a 5.6 px rope's is 8.8 %) are still given: the host compares them only with the same rope's
+either side, where hundreds of them average (a local thinning)."""
 OUTLINE_SIGMA = 0.008
 """Relative spread of the outline factor over 6 to 9 strands, when the strands are not told."""
 WALL_COLUMNS = 2
@@ -86,14 +89,14 @@ def diameter_reading(band: RopeBand, scale: "RopeRange", options: Settings, came
     """``diameter_mm`` scaled by the rope's independent distance, with its standard deviation: the distance's,
     both edges' (``EDGE_SIGMA_PX`` each, over the rope's width) and, with the strands not told, the outline
     factor's spread over 6 to 9 strands. A rope that stands out of the wall by its texture alone has none: the
-    texture rises 2 to 5 px (per edge) from its silhouette, 12 % of its width (the randomised sweep, seed 1001)."""
+    texture rises 2 to 5 px (per edge) from its silhouette, 12 % of its width (the randomised sweep, seed 1001).
+    Nor one scaled by a distance known worse than ``MAX_SIGMA``."""
     if scale.scale_m is None or band.polarity == TEXTURE_EDGED:  # where its texture rises, 2 to 5 px off its silhouette
         return None
     value = diameter_mm(band, scale.scale_m, options, camera)
     if value is None:
         return None
-    relative = math.sqrt((scale.scale_sigma_m / scale.scale_m) ** 2 + 2 * (EDGE_SIGMA_PX / max(band.width_px, 1.0)) ** 2
-                         + (0.0 if options.strands_told else OUTLINE_SIGMA) ** 2)
-    if relative > MAX_SIGMA:  # ranged by a pitch nobody told or measured: no measure of the diameter
+    ranged = math.hypot(scale.scale_sigma_m / scale.scale_m, 0.0 if options.strands_told else OUTLINE_SIGMA)
+    if ranged > MAX_SIGMA:  # ranged by a pitch nobody told or measured: no measure of the diameter
         return None
-    return Reading(value, value * relative)
+    return Reading(value, value * math.hypot(ranged, math.sqrt(2) * EDGE_SIGMA_PX / max(band.width_px, 1.0)))
