@@ -3,6 +3,7 @@ envelope's cut, frames chosen by quality not closeness."""
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -11,7 +12,7 @@ import pytest
 from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
 from mission.post_flight.evidence import EvidenceSite
-from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, diameter_profile, frame_quality,
+from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, _Collector, diameter_profile, frame_quality,
                                            held_minimum, local_thinning_findings, median_sigma_mm, profile_wander_mm,
                                            undersize_findings, weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
@@ -230,3 +231,19 @@ def test_a_reading_looser_than_the_envelope_allows_does_not_gauge_the_rope() -> 
     assert envelope.gauges(Reading(10.0, 0.7)) and not envelope.gauges(Reading(10.0, 0.9))
     assert envelope.gauges(Reading(10.0, None)) and TrustEnvelope().gauges(Reading(10.0, 5.0))
     assert overlap(envelope, TrustEnvelope(max_relative_sigma=0.05)).max_relative_sigma == 0.05
+
+
+def test_the_inspection_gauges_with_tight_readings_and_keeps_loose_ones_apart() -> None:
+    """A 5 px rope's reading (under the envelope's 6.5 px) and a 10 px rope's stated 12 % loose do not gauge their
+    ropes; they are kept to compare with the same rope either side. A tight 12 px one gauges; one beyond the
+    envelope's range is dropped."""
+    sigmas_mm = {5: 0.3, 10: 1.2, 12: 0.3}
+    collector = _Collector(CAMERA, 10.0, [], lambda frame, rope, cm, ropes: Reading(10.0, sigmas_mm[round(rope.width_px)]), set(),
+                           TrustEnvelope(distance_cm=(10.0, 40.0), min_width_px=6.5, max_relative_sigma=0.08))
+    ropes = [dataclasses.replace(detection(x, x + w), index=i) for i, (x, w) in enumerate([(50, 5), (100, 10), (200, 12)])]
+    image = np.zeros((240, 320, 3), np.uint8)
+    for seq, distance_cm in enumerate([30.0, 45.0]):
+        collector.add_frame({"height_m": 2.0, "distance_cm": distance_cm, "detections": [detection_dict(d) for d in ropes],
+                             "t_s": float(seq), "seq": seq}, image)
+    assert {rope: len(r) for rope, r in collector.diameters.items() if r} == {2: 1}
+    assert {rope: len(r) for rope, r in collector.loose_diameters.items() if r} == {0: 1, 1: 1}

@@ -329,21 +329,24 @@ def local_level_mm(points: Sequence[tuple[float, float]]) -> np.ndarray:
 def against_either_side(readings: Sequence[DiameterReading], reference_mm: float, lay_m: float) -> list[DiameterReading]:
     """Each reading scaled by the reference over the rope's own level around its height (``local_level_mm``,
     of the nearest profile point): a section thinner than the rope either side of it reads as thin against the
-    reference by as much, an error common to the rope's readings reads as none. Readings with no level go."""
+    reference by as much, an error common to the rope's readings reads as none. Readings with no level go.
+    Each carries the scaled readings' own scatter as its sigma (``MAD_TO_SIGMA`` times their median absolute
+    deviation): what a reading states bounds its edges' error, most of which repeats from frame to frame and
+    cancels here (campaign seed 120's 5.6 px ropes stated 9 % and scattered 2 %); what does not cancel along
+    the rope is the profile's wander, which ``undersize_findings`` weighs."""
     points = diameter_profile(readings, lay_m).points
     if not points:
         return []
     heights = np.array([h for h, _mm in points])
     levels = local_level_mm(points)
-    scaled = []
-    for reading in readings:
-        level = levels[min(int(np.searchsorted(heights, reading.height_m)), len(heights) - 1)]
-        if np.isnan(level):
-            continue
-        factor = reference_mm / float(level)
-        sigma_mm = None if reading.sigma_mm is None else reading.sigma_mm * factor
-        scaled.append(dataclasses.replace(reading, diameter_mm=reading.diameter_mm * factor, sigma_mm=sigma_mm))
-    return scaled
+    nearest = np.minimum(np.searchsorted(heights, [r.height_m for r in readings]), len(heights) - 1)
+    kept = [(reading, reference_mm / float(levels[i])) for reading, i in zip(readings, nearest) if not np.isnan(levels[i])]
+    if not kept:
+        return []
+    ratios = np.array([reading.diameter_mm * factor / reference_mm for reading, factor in kept])
+    scatter = MAD_TO_SIGMA * float(np.median(np.abs(ratios - np.median(ratios))))
+    return [dataclasses.replace(reading, diameter_mm=reading.diameter_mm * factor, sigma_mm=scatter * reading.diameter_mm * factor)
+            for reading, factor in kept]
 
 
 def local_thinning_findings(rope: int, loose: Sequence[DiameterReading], gauged: DiameterProfile, limit_mm: float,
