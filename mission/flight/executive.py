@@ -331,10 +331,11 @@ class Flight:
         self.recorder.record_frame(frame, telemetry, perception)
 
     def _group_prior(self) -> GroupPrior:
-        """Where the pose estimate puts the rope group, for numbering the ropes in the next frame."""
+        """Where the pose estimate puts the rope group, for numbering the ropes in the next frame (as uncertain as
+        the search says while it numbers them from the row's ends: ``FlightContext.numbering_sigma_m``)."""
         pose = self.ctx.pose
         forward_m, right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
-        return GroupPrior(right_m, forward_m, pose.position_sigma_m())
+        return GroupPrior(right_m, forward_m, max(pose.position_sigma_m(), self.ctx.numbering_sigma_m or 0.0))
 
     def _record_tick(self, telemetry: Telemetry, sent: Command | None) -> None:
         statuses = tree_statuses(self.root)

@@ -76,6 +76,15 @@ class Clearance:
         """The farthest stand-off at which sightings still correct the position."""
         return self.mission.safety.cage.fix_within_m - FIX_SLACK_M
 
+    def whole_row_standoff_m(self) -> float | None:
+        """The stand-off from which the camera sees the whole rope row and a spacing of wall beyond each end (its
+        ends number the ropes when the pose cannot), or None when that is beyond where sightings correct the
+        position."""
+        ropes = self.mission.ropes
+        half_view = math.tan(math.radians(self.mission.drone.camera.hfov_deg) / 2)
+        needed_m = (ropes.count + 1) * ropes.spacing_mm / 1000 / 2 / half_view
+        return needed_m if needed_m <= self.largest_holdable_standoff_m() else None
+
     def hold_standoff_m(self, standoff_m: float) -> float:
         """The stand-off to hold instead of ``standoff_m``: wider when the gusts (and the position's uncertainty)
         need the room, but never beyond where sightings still correct the position."""

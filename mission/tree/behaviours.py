@@ -338,6 +338,13 @@ class SearchRope(HoldStandoff):
     where the drone may have drifted to, each waypoint kept inside the cage by as much. Each waypoint is
     held for ``WAYPOINT_HOLD_S`` to look. Succeeds once the rope has been in sight for ``confirm_s``; fails
     after ``timeout_s``.
+
+    Found again after the position grew uncertain past ``AMBIGUOUS_SPACINGS`` of the rope spacing, ropes alike in
+    a row wider than the view cannot be told apart by where the pose puts them: the search first backs off to
+    where the whole row is in view (``Clearance.whole_row_standoff_m``), whose ends number the ropes, and
+    confirms there for ``RENUMBER_S``. Campaign seed 163: drifted 5.5 cm in a 6.3 s blackout (the pose's
+    sigma 12.7 cm), its eight ropes of 5.5 cm spacing were numbered one off for the other 58 m of the climb,
+    its rust and rouge reported on the neighbours.
     """
 
     SWEEP_STEP_M = 0.05
@@ -345,6 +352,10 @@ class SearchRope(HoldStandoff):
     RING_SIGMAS = 2.0
     WAYPOINT_HOLD_S = 1.0
     AT_WAYPOINT_M = 0.02
+    AMBIGUOUS_SPACINGS = 1 / 3
+    RENUMBER_S = 2.0
+    """Longer than the pose takes to give way to sightings that keep disagreeing with it (``RELOCALISE_S``)."""
+    AT_STANDOFF_M = 0.03
 
     def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, confirm_s: float = 0.3) -> None:
         super().__init__(name, ctx, standoff_cm)
@@ -355,12 +366,16 @@ class SearchRope(HoldStandoff):
         self._arrived_s: float | None = None
         self._centre_m = np.zeros(2)
         self._waypoints: list[tuple[float, float] | np.ndarray] = []
+        self._blind_sigma_m = 0.0
+        self._renumber_at_m: float | None = None
 
     def initialise(self) -> None:
         super().initialise()
         self._start_s = self.ctx.clock.now()
         self._seen_since_s = None
         self._arrived_s = None
+        self._blind_sigma_m = 0.0
+        self._renumber_at_m = None
         self._waypoints = self._plan_waypoints_m()
         self.ctx.event(f"searching for the rope ({len(self._waypoints)} waypoints around where it was last seen)")
 
@@ -392,7 +407,16 @@ class SearchRope(HoldStandoff):
 
     def update(self) -> Status:
         now = self.ctx.clock.now()
-        if self.rope_fix() is not None:
+        fix = self.rope_fix()
+        if fix is not None and self._renumber_at_m is None and self._numbering_ambiguous():
+            self._renumber_at_m = self.ctx.clearance.whole_row_standoff_m()
+            self.ctx.numbering_sigma_m = self._blind_sigma_m
+            self.ctx.event(f"numbering the ropes from the row's ends: backing off to {self._renumber_at_m * 100:.0f} cm (the "
+                           f"position's sigma reached {self._blind_sigma_m * 100:.1f} cm blind, the ropes are "
+                           f"{self.ctx.mission.ropes.spacing_mm / 10:g} cm apart)")
+        if fix is not None and self._renumber_at_m is not None:
+            return self._renumber(fix, now)
+        if fix is not None:
             self._seen_since_s = self._seen_since_s if self._seen_since_s is not None else now
             self.hold_command()
             if now - self._seen_since_s >= self.confirm_s:
@@ -402,6 +426,7 @@ class SearchRope(HoldStandoff):
             self.feedback_message = "rope in sight, confirming"
             return Status.RUNNING
         self._seen_since_s = None
+        self._blind_sigma_m = max(self._blind_sigma_m, self.ctx.pose.position_sigma_m())
         if now - self._start_s > self.timeout_s:
             self.hold_command()
             self.ctx.event("search timed out")
@@ -409,6 +434,40 @@ class SearchRope(HoldStandoff):
             return Status.FAILURE
         self._fly_to_next_waypoint(now)
         return Status.RUNNING
+
+    def terminate(self, new_status: Status) -> None:
+        self.ctx.numbering_sigma_m = None  # however the search ends, the pose numbers the ropes again
+        super().terminate(new_status)
+
+    def _numbering_ambiguous(self) -> bool:
+        """Whether the pose grew too uncertain while the rope was out of sight to number ropes alike, and the row's
+        ends can be brought into view to do it instead."""
+        ropes = self.ctx.mission.ropes
+        if ropes.count < 2 or self._blind_sigma_m <= self.AMBIGUOUS_SPACINGS * ropes.spacing_mm / 1000:
+            return False
+        whole_row_m = self.ctx.clearance.whole_row_standoff_m()
+        return whole_row_m is not None and whole_row_m > self.standoff_now_m()
+
+    def _renumber(self, fix: PerceptionResult, now_s: float) -> Status:
+        """Hold where the whole row is in view until the ropes its ends numbered have agreed with the pose for
+        ``RENUMBER_S`` (the pose follows them there: it is told to number them as the view's edges say)."""
+        assert self._renumber_at_m is not None and fix.distance_cm is not None and fix.group_lateral_m is not None
+        pose = self.ctx.pose
+        self.fly_towards_m(pose.rope_group_xy_m - body_to_frame(pose.yaw_rad, self._renumber_at_m, 0.0), limit_m_s=0.2)
+        _forward_m, predicted_right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
+        agrees = abs(fix.group_lateral_m - predicted_right_m) <= self.AMBIGUOUS_SPACINGS * self.ctx.mission.ropes.spacing_mm / 1000
+        if abs(fix.distance_cm / 100 - self._renumber_at_m) > self.AT_STANDOFF_M or not agrees:
+            self._seen_since_s = None
+            self.feedback_message = f"backing off to see the whole row ({fix.distance_cm:.0f} cm)"
+            return Status.RUNNING
+        self._seen_since_s = self._seen_since_s if self._seen_since_s is not None else now_s
+        if now_s - self._seen_since_s < self.RENUMBER_S:
+            self.feedback_message = "numbering the ropes from the row's ends"
+            return Status.RUNNING
+        self.ctx.event("rope found again, the ropes numbered from the row's ends")
+        self.feedback_message = "rope found"
+        self.ctx.numbering_sigma_m = None
+        return Status.SUCCESS
 
     def _fly_to_next_waypoint(self, now_s: float) -> None:
         """To the current waypoint; once there, look for ``WAYPOINT_HOLD_S``, then on to the next."""

@@ -72,6 +72,9 @@ class FlightContext:
     cage: CageBox = field(init=False)
     gusts: GustEstimate = field(init=False)
     clearance: Clearance = field(init=False)
+    numbering_sigma_m: float | None = None
+    """While the search numbers the ropes from the row's ends: the position's uncertainty before the first sighting
+    (its sigma after that sighting is its own numbering's), which the numbering's prior is then given."""
 
     def __post_init__(self) -> None:
         self.state = FlightState()
