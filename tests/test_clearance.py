@@ -172,3 +172,15 @@ def test_a_back_off_from_a_wall_outruns_the_gusts() -> None:
     assert h.node("Back off into the cage").status == Status.RUNNING
     _name, forward, _right, _down, *_ = h.last("set_velocity")
     assert forward > 0.2  # about 3 x 8 cm/s, not the 18 cm/s its distance asks for in calm air
+
+
+def test_the_whole_row_is_seen_from_where_its_ends_and_a_spacing_beyond_fit_the_lens() -> None:
+    """Eight ropes 5 cm apart through the AR.Drone's 73.5 degree lens: 9 spacings (0.45 m) fill the view at
+    0.30 m; twelve ropes 8 cm apart need 0.70 m, past where sightings correct the position (0.45 m)."""
+    def clearance(count: int, spacing_mm: float) -> Clearance:
+        m = mission(ropes={"count": count, "spacing_mm": spacing_mm})
+        return Clearance(m, PoseEstimate.from_mission(m), GustEstimate())
+
+    assert clearance(8, 50).whole_row_standoff_m() == pytest.approx(0.45 / 2 / math.tan(math.radians(73.5 / 2)))
+    assert clearance(8, 50).whole_row_standoff_m() == pytest.approx(0.301, abs=0.001)
+    assert clearance(12, 80).whole_row_standoff_m() is None

@@ -452,6 +452,21 @@ def test_a_velocity_bias_learned_in_sight_keeps_a_drone_searching_blind_off_the_
     assert landed_safely(watched, report) and watched.closest_m > 0.12  # the drone's frame never touched
 
 
+@pytest.mark.slow
+def test_ropes_alike_found_again_after_a_blind_drift_are_numbered_from_the_rows_ends(tmp_path: Path) -> None:
+    # eight ropes 5 cm apart seen five or six at a time; blind, an unlearnable bias carries the drone 8 cm left
+    # of where the pose has it: by the pose alone the ropes come back numbered one or two off, rust and all
+    faults = [{"kind": "camera_blackout", "at_s": 9, "duration_s": 4},
+              {"kind": "velocity_bias", "at_s": 10, "duration_s": 2, "magnitude": 0.04, "direction_deg": 90}]
+    rust = {"rope": 5, "kind": "rust", "from_m": 3.6, "to_m": 3.9, "severity": 0.8}
+    watched = Watched(tmp_path, short_mission(**{"building.rope_length_m": 5, "ropes.count": 8, "ropes.spacing_mm": 50,
+                                                 "sim.faults": faults, "sim.defects": [rust]}))
+    report, events = watched.run()
+    assert any(e.startswith("numbering the ropes from the row's ends") for e in events)
+    found = [(rope["index"], d["kind"]) for rope in report["ropes"] for d in rope["defects"]]
+    assert found == [(5, "rust")] and landed_safely(watched, report)
+
+
 class SpeedWatched(Watched):
     """A watched flight that also keeps the true horizontal speed of every tick from ``from_s`` to ``to_s``."""
 

@@ -341,10 +341,11 @@ class SearchRope(HoldStandoff):
 
     Found again after the position grew uncertain past ``AMBIGUOUS_SPACINGS`` of the rope spacing, ropes alike in
     a row wider than the view cannot be told apart by where the pose puts them: the search first backs off to
-    where the whole row is in view (``Clearance.whole_row_standoff_m``), whose ends number the ropes, and
-    confirms there for ``RENUMBER_S``. Campaign seed 163: drifted 5.5 cm in a 6.3 s blackout (the pose's
-    sigma 12.7 cm), its eight ropes of 5.5 cm spacing were numbered one off for the other 58 m of the climb,
-    its rust and rouge reported on the neighbours.
+    where the whole row is in view (``Clearance.whole_row_standoff_m``), has them numbered there with the prior as
+    uncertain as the blind spell left it (``FlightContext.numbering_sigma_m``: the view's edges decide), and
+    succeeds once the pose has agreed with that numbering for ``RENUMBER_S`` (or, failing that, at ``timeout_s``).
+    Campaign seed 163: drifted 5.5 cm in a 6.3 s blackout (the pose's sigma 12.7 cm), its eight ropes of 5.5 cm
+    spacing were numbered one off for the other 58 m of the climb, its rust and rouge reported on the neighbours.
     """
 
     SWEEP_STEP_M = 0.05
@@ -354,7 +355,7 @@ class SearchRope(HoldStandoff):
     AT_WAYPOINT_M = 0.02
     AMBIGUOUS_SPACINGS = 1 / 3
     RENUMBER_S = 2.0
-    """Longer than the pose takes to give way to sightings that keep disagreeing with it (``RELOCALISE_S``)."""
+    """How long the ropes the row's ends numbered must agree with the pose before the climb resumes."""
     AT_STANDOFF_M = 0.03
 
     def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, confirm_s: float = 0.3) -> None:
@@ -450,8 +451,13 @@ class SearchRope(HoldStandoff):
 
     def _renumber(self, fix: PerceptionResult, now_s: float) -> Status:
         """Hold where the whole row is in view until the ropes its ends numbered have agreed with the pose for
-        ``RENUMBER_S`` (the pose follows them there: it is told to number them as the view's edges say)."""
+        ``RENUMBER_S`` (the pose follows them there: it is told to number them as the view's edges say); past the
+        search's ``timeout_s``, found again as numbered by the pose."""
         assert self._renumber_at_m is not None and fix.distance_cm is not None and fix.group_lateral_m is not None
+        if now_s - self._start_s > self.timeout_s:
+            self.ctx.event("rope found again; the row's ends did not settle its numbering in time, numbered by the pose")
+            self.ctx.numbering_sigma_m = None
+            return Status.SUCCESS
         pose = self.ctx.pose
         self.fly_towards_m(pose.rope_group_xy_m - body_to_frame(pose.yaw_rad, self._renumber_at_m, 0.0), limit_m_s=0.2)
         _forward_m, predicted_right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
