@@ -442,12 +442,19 @@ class SearchRope(HoldStandoff):
 
     def _numbering_ambiguous(self) -> bool:
         """Whether the pose grew too uncertain while the rope was out of sight to number ropes alike, and the row's
-        ends can be brought into view to do it instead."""
+        ends can be brought into view to do it instead (from a point inside the cage)."""
         ropes = self.ctx.mission.ropes
         if ropes.count < 2 or self._blind_sigma_m <= self.AMBIGUOUS_SPACINGS * ropes.spacing_mm / 1000:
             return False
         whole_row_m = self.ctx.clearance.whole_row_standoff_m()
-        return whole_row_m is not None and whole_row_m > self.standoff_now_m()
+        if whole_row_m is None or whole_row_m <= self.standoff_now_m():
+            return False
+        return min(self.cage_now().clearances_m(self._renumber_point_m(whole_row_m)).values()) > 0
+
+    def _renumber_point_m(self, standoff_m: float) -> np.ndarray:
+        """The point ``standoff_m`` in front of the rope group, by the pose."""
+        pose = self.ctx.pose
+        return pose.rope_group_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0)
 
     def _renumber(self, fix: PerceptionResult, now_s: float) -> Status:
         """Hold where the whole row is in view until the ropes its ends numbered have agreed with the pose for
@@ -459,7 +466,7 @@ class SearchRope(HoldStandoff):
             self.ctx.numbering_sigma_m = None
             return Status.SUCCESS
         pose = self.ctx.pose
-        self.fly_towards_m(pose.rope_group_xy_m - body_to_frame(pose.yaw_rad, self._renumber_at_m, 0.0), limit_m_s=0.2)
+        self.fly_towards_m(self._renumber_point_m(self._renumber_at_m), limit_m_s=0.2)
         _forward_m, predicted_right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
         agrees = abs(fix.group_lateral_m - predicted_right_m) <= self.AMBIGUOUS_SPACINGS * self.ctx.mission.ropes.spacing_mm / 1000
         if abs(fix.distance_cm / 100 - self._renumber_at_m) > self.AT_STANDOFF_M or not agrees:
