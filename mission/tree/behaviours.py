@@ -355,7 +355,10 @@ class SearchRope(HoldStandoff):
     AT_WAYPOINT_M = 0.02
     AMBIGUOUS_SPACINGS = 1 / 3
     RENUMBER_S = 2.0
-    """How long the ropes the row's ends numbered must agree with the pose before the climb resumes."""
+    """How long in all the ropes the whole row's view numbered must agree with the pose before the climb resumes
+    (a disagreement starts the count again; gusts that take the drone nearer than ``AT_STANDOFF_M`` short of the
+    whole-row stand-off only pause it: in seed 140 they did every second or two, and a count that started again
+    each time took 25 s)."""
     AT_STANDOFF_M = 0.03
 
     def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, timeout_s: float, confirm_s: float = 0.3) -> None:
@@ -369,6 +372,8 @@ class SearchRope(HoldStandoff):
         self._waypoints: list[tuple[float, float] | np.ndarray] = []
         self._blind_sigma_m = 0.0
         self._renumber_at_m: float | None = None
+        self._agreed_s = 0.0
+        self._renumber_tick_s: float | None = None
 
     def initialise(self) -> None:
         super().initialise()
@@ -377,6 +382,8 @@ class SearchRope(HoldStandoff):
         self._arrived_s = None
         self._blind_sigma_m = 0.0
         self._renumber_at_m = None
+        self._agreed_s = 0.0
+        self._renumber_tick_s = None
         self._waypoints = self._plan_waypoints_m()
         self.ctx.event(f"searching for the rope ({len(self._waypoints)} waypoints around where it was last seen)")
 
@@ -427,6 +434,7 @@ class SearchRope(HoldStandoff):
             self.feedback_message = "rope in sight, confirming"
             return Status.RUNNING
         self._seen_since_s = None
+        self._renumber_tick_s = None  # out of sight is no time agreed
         self._blind_sigma_m = max(self._blind_sigma_m, self.ctx.pose.position_sigma_m())
         if now - self._start_s > self.timeout_s:
             self.hold_command()
@@ -469,13 +477,13 @@ class SearchRope(HoldStandoff):
         self.fly_towards_m(self._renumber_point_m(self._renumber_at_m), limit_m_s=0.2)
         _forward_m, predicted_right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
         agrees = abs(fix.group_lateral_m - predicted_right_m) <= self.AMBIGUOUS_SPACINGS * self.ctx.mission.ropes.spacing_mm / 1000
-        if abs(fix.distance_cm / 100 - self._renumber_at_m) > self.AT_STANDOFF_M or not agrees:
-            self._seen_since_s = None
-            self.feedback_message = f"backing off to see the whole row ({fix.distance_cm:.0f} cm)"
-            return Status.RUNNING
-        self._seen_since_s = self._seen_since_s if self._seen_since_s is not None else now_s
-        if now_s - self._seen_since_s < self.RENUMBER_S:
-            self.feedback_message = "numbering the ropes from the row's ends"
+        whole_row_in_view = fix.distance_cm / 100 >= self._renumber_at_m - self.AT_STANDOFF_M
+        step_s = 0.0 if self._renumber_tick_s is None else now_s - self._renumber_tick_s
+        self._renumber_tick_s = now_s
+        self._agreed_s = 0.0 if not agrees else self._agreed_s + step_s if whole_row_in_view else self._agreed_s
+        if self._agreed_s < self.RENUMBER_S:
+            self.feedback_message = (f"numbering the ropes from the row's ends ({fix.distance_cm:.0f} cm)" if whole_row_in_view
+                                     else f"backing off to see the whole row ({fix.distance_cm:.0f} cm)")
             return Status.RUNNING
         self.ctx.event("rope found again, the ropes numbered from the row's ends")
         self.feedback_message = "rope found"
