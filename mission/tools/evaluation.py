@@ -168,7 +168,9 @@ def read_frame(pipeline: Pipeline, frame: Frame) -> FrameReading:
     detections = pipeline.find_ropes(frame, None)
     distances_cm = [pipeline.distance_cm(frame, detection, None) for detection in detections]
     ranged_s = time.perf_counter()
-    diameters_mm = [pipeline.diameter_mm(frame, d, cm) for d, cm in zip(detections, distances_cm)]
+    trust = pipeline.trust()  # a reading too loose to gauge the rope is no diameter, as in the host's profile
+    readings = [pipeline.diameter_reading(frame, d, cm) for d, cm in zip(detections, distances_cm)]
+    diameters_mm = [None if r is None or not trust.gauges(r) else r.value for r in readings]
     kinds = [frozenset(defect.kind for defect in pipeline.defects(frame, d, cm)) for d, cm in zip(detections, distances_cm)]
     done_s = time.perf_counter()
     ropes = tuple(RopeReading(*reading) for reading in zip(detections, distances_cm, diameters_mm, kinds))
