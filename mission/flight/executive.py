@@ -42,7 +42,6 @@ from mission.post_flight.report import RecordFacts, started_at_of
 from mission.record.recorder import FlightRecorder
 from mission.record.records import FlightSummary
 from mission.state.drain import DrainEstimator
-from mission.state.pose import frame_to_body
 from mission.tree.compiler import compile_tree
 from mission.tree.context import (
     BLACKBOARD_COMMAND,
@@ -334,7 +333,7 @@ class Flight:
         """Where the pose estimate puts the rope group, for numbering the ropes in the next frame (as uncertain as
         the search says while it numbers them from the row's ends: ``FlightContext.numbering_sigma_m``)."""
         pose = self.ctx.pose
-        forward_m, right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
+        forward_m, right_m = pose.rope_group_body_m()
         return GroupPrior(right_m, forward_m, max(pose.position_sigma_m(), self.ctx.numbering_sigma_m or 0.0))
 
     def _record_tick(self, telemetry: Telemetry, sent: Command | None) -> None:

@@ -527,6 +527,11 @@ class _Collector:
     failed_plugins: set[str] = field(default_factory=set)
     unregistered_kinds: set[str] = field(default_factory=set)
     last_distance_m: float | None = None
+    but_width: TrustEnvelope = field(init=False)
+    """``trust`` without its width bound: where a narrow rope's reading is still kept, apart (``loose_diameters``)."""
+
+    def __post_init__(self) -> None:
+        self.but_width = dataclasses.replace(self.trust, min_width_px=None)
 
     def add_frame(self, record: dict[str, Any], image: np.ndarray | None) -> None:
         """Count the frame's view towards coverage and, if its image is given, run the detectors on it."""
@@ -581,7 +586,7 @@ class _Collector:
         the plugins' envelope of trust, tight enough to gauge the rope (``TrustEnvelope.gauges``); a reading
         outside it only by the rope's width or its own looseness is kept apart (``loose_diameters``)."""
         trusted = self.trust.admits(detection, recorded_cm, self.camera)
-        if not trusted and not dataclasses.replace(self.trust, min_width_px=None).admits(detection, recorded_cm, self.camera):
+        if not trusted and not self.but_width.admits(detection, recorded_cm, self.camera):
             return
         try:
             reading = as_reading(self.diameter(frame, detection, recorded_cm, detections))
@@ -692,11 +697,11 @@ def inspect_flight(
     limits = mission_broken_wire_limits(mission)
     judge = _RopeJudge(mission, {kind.name: kind for kind in kinds}, limits)
     lay_m = mission.ropes.lay_length_mm / 1000  # the stretch a diameter over the crests is measured over
+    reference_mm = mission.ropes.reference_mm
     ropes = []
     for index in sorted(set(range(mission.ropes.count)) | set(collector.seen_by_rope) | {f.rope for f in findings}):
         readings = collector.diameters.get(index, [])
         profile = diameter_profile(readings, lay_m)
-        reference_mm = mission.ropes.reference_mm
         rope_findings = [f for f in findings if f.rope == index and f.kind != "undersize"] + undersize_findings(
             index, readings, profile, judge.replace_below_mm, reference_mm, rules.merge_gap_m, rules.min_frames, lay_m
         ) + local_thinning_findings(index, collector.loose_diameters.get(index, []), profile, judge.replace_below_mm, reference_mm,

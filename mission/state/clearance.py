@@ -22,7 +22,7 @@ from typing import TYPE_CHECKING
 
 from mission.load import mission_file
 from mission.state.gusts import GustEstimate
-from mission.state.pose import PoseEstimate, frame_to_body
+from mission.state.pose import PoseEstimate
 
 if TYPE_CHECKING:
     from mission.load.mission_file import Mission
@@ -56,8 +56,7 @@ class Clearance:
 
     def distance_to_ropes_m(self) -> float:
         """The camera's distance to the rope plane, along the drone's heading, by the pose estimate."""
-        forward_m, _right_m = frame_to_body(self.pose.yaw_rad, self.pose.rope_group_xy_m - self.pose.xy_m)
-        return forward_m
+        return self.pose.rope_group_body_m()[0]
 
     def stopping_m(self, speed_m_s: float) -> float:
         """How far the drone travels before it stops from ``speed_m_s``."""

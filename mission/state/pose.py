@@ -270,6 +270,10 @@ class PoseEstimate:
             return self.state[:2].copy()
         return self.state[:2] - (self._travelled_m - then[-1])
 
+    def rope_group_body_m(self) -> tuple[float, float]:
+        """Where the rope group is from the drone by the estimate: (ahead, to the right) as the drone faces now."""
+        return frame_to_body(self.yaw_rad, self.rope_group_xy_m - self.xy_m)
+
     def rope_xy_m(self, distance_m: float, lateral_m: float) -> np.ndarray:
         """Where a rope seen ``distance_m`` ahead and ``lateral_m`` to the right of the camera is, in the take-off frame."""
         return self.xy_m + body_to_frame(self.yaw_rad, distance_m, lateral_m)

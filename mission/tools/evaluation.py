@@ -31,7 +31,7 @@ import pluggy
 from mission.tools.labelled_frames import FrameLabel, RopeTruth, image_intrinsics, read_camera, read_image, read_labels
 from mission.load.mission_file import Mission, PipelineSettings
 from mission.host.pipeline import Pipeline
-from mission.types import DEFECT_KINDS, Frame, RopeDetection, position_class
+from mission.types import DEFECT_KINDS, Frame, RopeDetection, TrustEnvelope, position_class
 
 MATCH_MIN_PX = 3.0
 """A detection matches a labelled rope within half its labelled width, and never less than this."""
@@ -162,13 +162,13 @@ class FrameReading:
     """Measuring every rope's diameter and running every defect detector on it."""
 
 
-def read_frame(pipeline: Pipeline, frame: Frame) -> FrameReading:
-    """Run the whole pipeline on one frame, timing recognition + distance apart from diameter + defects."""
+def read_frame(pipeline: Pipeline, frame: Frame, trust: TrustEnvelope) -> FrameReading:
+    """Run the whole pipeline on one frame, timing recognition + distance apart from diameter + defects; a
+    diameter reading too loose to gauge the rope by ``trust`` (the pipeline's) is no diameter, as in the host's profile."""
     start_s = time.perf_counter()
     detections = pipeline.find_ropes(frame, None)
     distances_cm = [pipeline.distance_cm(frame, detection, None) for detection in detections]
     ranged_s = time.perf_counter()
-    trust = pipeline.trust()  # a reading too loose to gauge the rope is no diameter, as in the host's profile
     readings = [pipeline.diameter_reading(frame, d, cm) for d, cm in zip(detections, distances_cm)]
     diameters_mm = [None if r is None or not trust.gauges(r) else r.value for r in readings]
     kinds = [frozenset(defect.kind for defect in pipeline.defects(frame, d, cm)) for d, cm in zip(detections, distances_cm)]
@@ -277,13 +277,14 @@ def evaluate_by(frames_dir: Path, pipeline: Pipeline, groups: Callable[[int, Fra
     labels = read_labels(frames_dir)
     camera = read_camera(frames_dir)
     pipelines = _FramePipelines(pipeline, FrameRopes.of(labels))
+    trust = pipeline.trust()  # the plugins' options, not the frame's ropes, set it
     tallies: dict[str, _Tally] = {}
     with one_opencv_thread():
         for seq, label in enumerate(labels):
             image = read_image(frames_dir, label)
             frame = Frame(image, 0.0, seq, image_intrinsics(label.camera or camera, image, label.image))
             bound = pipelines.for_frame(label)
-            reading = read_frame(bound, frame)
+            reading = read_frame(bound, frame, trust)
             reference_mm = bound.ropes.reference_diameter_mm or bound.ropes.nominal_diameter_mm
             for group in groups(seq, label):
                 _score_frame(tallies.setdefault(group, _Tally(undersize_pct)), label, frame, reading, reference_mm)

@@ -190,11 +190,13 @@ class HoldStandoff(FlightBehaviour):
         assert fix.distance_cm is not None and fix.group_lateral_m is not None
         return fix.group_lateral_m, fix.distance_cm / 100 - self.standoff_now_m()
 
-    def standoff_point_m(self, rope_xy_m: np.ndarray | None = None) -> np.ndarray:
-        """Where the drone holds: the stand-off now in front of the rope group (or of ``rope_xy_m``)."""
+    def standoff_point_m(self, rope_xy_m: np.ndarray | None = None, standoff_m: float | None = None) -> np.ndarray:
+        """Where the drone holds: ``standoff_m`` (default the stand-off now) in front of the rope group (or of
+        ``rope_xy_m``)."""
         pose = self.ctx.pose
         rope_xy_m = pose.rope_group_xy_m if rope_xy_m is None else rope_xy_m
-        return rope_xy_m - body_to_frame(pose.yaw_rad, self.standoff_now_m(), 0.0)
+        standoff_m = self.standoff_now_m() if standoff_m is None else standoff_m
+        return rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0)
 
     def hold_command(self, down_m_s: float = 0.0) -> None:
         """Steer the pose to the stand-off point in front of the rope group."""
@@ -451,18 +453,16 @@ class SearchRope(HoldStandoff):
     def _numbering_ambiguous(self) -> bool:
         """Whether the pose grew too uncertain while the rope was out of sight to number ropes alike, and the row's
         ends can be brought into view to do it instead (from a point inside the cage)."""
-        ropes = self.ctx.mission.ropes
-        if ropes.count < 2 or self._blind_sigma_m <= self.AMBIGUOUS_SPACINGS * ropes.spacing_mm / 1000:
+        if self.ctx.mission.ropes.count < 2 or self._blind_sigma_m <= self._ambiguous_m():
             return False
         whole_row_m = self.ctx.clearance.whole_row_standoff_m()
         if whole_row_m is None or whole_row_m <= self.standoff_now_m():
             return False
-        return min(self.cage_now().clearances_m(self._renumber_point_m(whole_row_m)).values()) > 0
+        return min(self.cage_now().clearances_m(self.standoff_point_m(standoff_m=whole_row_m)).values()) > 0
 
-    def _renumber_point_m(self, standoff_m: float) -> np.ndarray:
-        """The point ``standoff_m`` in front of the rope group, by the pose."""
-        pose = self.ctx.pose
-        return pose.rope_group_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0)
+    def _ambiguous_m(self) -> float:
+        """The position's error past which ropes alike may be numbered one off: ``AMBIGUOUS_SPACINGS`` of the spacing."""
+        return self.AMBIGUOUS_SPACINGS * self.ctx.mission.ropes.spacing_mm / 1000
 
     def _renumber(self, fix: PerceptionResult, now_s: float) -> Status:
         """Hold where the whole row is in view until the ropes its ends numbered have agreed with the pose for
@@ -473,10 +473,8 @@ class SearchRope(HoldStandoff):
             self.ctx.event("rope found again; the row's ends did not settle its numbering in time, numbered by the pose")
             self.ctx.numbering_sigma_m = None
             return Status.SUCCESS
-        pose = self.ctx.pose
-        self.fly_towards_m(self._renumber_point_m(self._renumber_at_m), limit_m_s=0.2)
-        _forward_m, predicted_right_m = frame_to_body(pose.yaw_rad, pose.rope_group_xy_m - pose.xy_m)
-        agrees = abs(fix.group_lateral_m - predicted_right_m) <= self.AMBIGUOUS_SPACINGS * self.ctx.mission.ropes.spacing_mm / 1000
+        self.fly_towards_m(self.standoff_point_m(standoff_m=self._renumber_at_m), limit_m_s=0.2)
+        agrees = abs(fix.group_lateral_m - self.ctx.pose.rope_group_body_m()[1]) <= self._ambiguous_m()
         whole_row_in_view = fix.distance_cm / 100 >= self._renumber_at_m - self.AT_STANDOFF_M
         step_s = 0.0 if self._renumber_tick_s is None else now_s - self._renumber_tick_s
         self._renumber_tick_s = now_s
