@@ -456,7 +456,7 @@ def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: _Bands, to
     z_from_m, z_to_m = (np.repeat(np.array(ends, np.float64), [b.stop - b.start for b in bands.bands])
                         for ends in zip(*((b.z_from_m, b.z_to_m) for b in bands.bands)))
     if scene.scalloped:
-        coverage = np.concatenate([_scalloped_coverage(scene, view, b, bands.columns[b.start:b.stop], rows) for b in bands.bands], axis=1)
+        coverage = _scalloped_coverage(scene, view, bands, rows)
     else:
         coverage = bands.coverage.astype(np.float32)[None, :]
     weight = coverage * ((z_m >= z_from_m[None, :]) & (z_m < z_to_m[None, :]))
@@ -472,35 +472,45 @@ def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: _Bands, to
         image[:, columns] = (region + 0.5).reshape(rows_px, -1, 3)
 
 
-def _scalloped_coverage(scene: Scene, view: _View, band: _Band, columns: np.ndarray, rows: np.ndarray) -> np.ndarray:
-    """The share of each pixel (rows x the band's image ``columns``) inside a rope's strand outline: on each
-    side, a strand at the limb reaches the envelope, two strands either side of it reach ``R_p cos(pi / n) +
-    r_s`` (strand radius ``r_s``, the strands' centres on a circle ``R_p = R - r_s``; ``n`` strands touching)."""
-    radius_m = band.radius_m
+def _scalloped_coverage(scene: Scene, view: _View, bands: _Bands, rows: np.ndarray) -> np.ndarray:
+    """The share of each pixel (rows x the bands' columns) inside its rope's strand outline: on each side, a
+    strand at the limb reaches the envelope, two strands either side of it reach ``R_p cos(pi / n) + r_s``
+    (strand radius ``r_s``, the strands' centres on a circle ``R_p = R - r_s``; ``n`` strands touching).
+    All bands are solved in one pass: per band outlines (rows x bands), per column rays."""
     sin_half = math.sin(math.pi / scene.strands)
-    strand_m = radius_m * sin_half / (1 + sin_half)
-    centres_m = radius_m - strand_m
-    axis_x, axis_y = scene.rope_x_m[band.rope], scene.rope_y_m
-    right_m, forward_m = view.to_camera(axis_x, axis_y)
-    facing_az = math.atan2(view.x_m - axis_x, -(view.y_m - axis_y))
-    z_rows = (view.z_m + view.row_slope(rows) * forward_m).astype(np.float32)
     twist = scene.strands * 2 * math.pi / scene.lay_length_m
+    per_band = [_band_outline_terms(scene, view, band, sin_half) for band in bands.bands]
+    strand_m, centres_m, forward_m, limb_phases, distance_m, bearing_rad = (np.array(terms) for terms in zip(*per_band))
+    z_rows = (view.z_m + view.row_slope(rows)[:, None] * forward_m[None, :]).astype(np.float32)
+    twisted = np.float32(twist) * z_rows
     outline = {}
-    for side in (-1, 1):
-        phase = scene.strands * (facing_az + side * math.pi / 2) + scene.strand_phase_rad[band.rope] - twist * z_rows
-        off_limb = np.abs(np.mod(phase + math.pi, 2 * math.pi) - math.pi) / scene.strands
-        outline[side] = (centres_m * np.cos(off_limb) + strand_m)[:, None]
+    for index, side in enumerate((-1, 1)):
+        phase = limb_phases[:, index].astype(np.float32)[None, :] - twisted
+        off_limb = np.abs(np.mod(phase + np.float32(math.pi), np.float32(2 * math.pi)) - np.float32(math.pi)) / np.float32(scene.strands)
+        outline[side] = centres_m.astype(np.float32)[None, :] * np.cos(off_limb) + strand_m.astype(np.float32)[None, :]
+    band_of_column = np.repeat(np.arange(len(bands.bands)), [b.stop - b.start for b in bands.bands])
     k = view.intrinsics
-    distance_m = math.hypot(right_m, forward_m)
-    bearing_rad = math.atan2(right_m, forward_m)
+    columns = bands.columns
     ray_rad = np.arctan((np.stack([columns - 0.5, columns + 0.5]) - k.cx_px) / k.fx_px)
-    offset_m = distance_m * np.sin(ray_rad - bearing_rad)  # perpendicular miss of each pixel edge's ray, right positive
+    offset_m = distance_m[band_of_column] * np.sin(ray_rad - bearing_rad[band_of_column])  # perpendicular miss of each pixel edge's ray, right positive
     near_m, far_m = np.minimum(np.abs(offset_m[0]), np.abs(offset_m[1])), np.maximum(np.abs(offset_m[0]), np.abs(offset_m[1]))
     straddles = offset_m[0] * offset_m[1] < 0
     near_m = np.where(straddles, 0.0, near_m)[None, :]
     span_m = np.maximum(far_m[None, :] - near_m, 1e-9)
-    side_outline = np.where((offset_m[0] + offset_m[1] >= 0)[None, :], outline[1], outline[-1])
+    side_outline = np.where((offset_m[0] + offset_m[1] >= 0)[None, :], outline[1][:, band_of_column], outline[-1][:, band_of_column])
     return np.clip((side_outline - near_m) / span_m, 0.0, 1.0).astype(np.float32)
+
+
+def _band_outline_terms(scene: Scene, view: _View, band: _Band, sin_half: float) -> tuple[float, ...]:
+    """One band's strand radius, strand-centre radius, forward distance, the strand phase at each limb (left,
+    right) before the twist, and its axis's distance and bearing from the camera."""
+    radius_m = band.radius_m
+    strand_m = radius_m * sin_half / (1 + sin_half)
+    axis_x, axis_y = scene.rope_x_m[band.rope], scene.rope_y_m
+    right_m, forward_m = view.to_camera(axis_x, axis_y)
+    facing_az = math.atan2(view.x_m - axis_x, -(view.y_m - axis_y))
+    limbs = [scene.strands * (facing_az + side * math.pi / 2) + scene.strand_phase_rad[band.rope] for side in (-1, 1)]
+    return strand_m, radius_m - strand_m, forward_m, limbs, math.hypot(right_m, forward_m), math.atan2(right_m, forward_m)
 
 
 def _bands_colour(scene: Scene, bands: _Bands, z_m: np.ndarray) -> tuple[np.ndarray, ...] | np.ndarray:
