@@ -12,7 +12,7 @@ import pytest
 from py_trees.common import Status
 
 from mission.load.mission_file import Mission
-from mission.state.clearance import Clearance
+from mission.state.clearance import Clearance, row_end_aim_m
 from mission.state.gusts import RESPONSE_S, GustEstimate
 from mission.state.pose import PoseEstimate
 from mission.tree.compiler import filming_standoff_cm
@@ -184,3 +184,45 @@ def test_the_whole_row_is_seen_from_where_its_ends_and_a_spacing_beyond_fit_the_
     assert clearance(8, 50).whole_row_standoff_m() == pytest.approx(0.45 / 2 / math.tan(math.radians(73.5 / 2)))
     assert clearance(8, 50).whole_row_standoff_m() == pytest.approx(0.301, abs=0.001)
     assert clearance(12, 80).whole_row_standoff_m() is None
+
+
+def test_a_row_wider_than_the_view_is_aimed_at_so_that_its_end_rope_is_in_view() -> None:
+    """Eight ropes 6 cm apart span 0.42 m between their axes; at 20 cm the AR.Drone's lens sees 0.30 m. Aimed
+    9.8 cm from the row's middle, the end rope's axis lies at three quarters of the half view, and so does the
+    row's middle; a row twice as wide is aimed no farther (its middle stays in view), one that fits not at all."""
+    def aim_m(count: int, spacing_mm: float, standoff_m: float) -> float:
+        return row_end_aim_m(mission(ropes={"count": count, "spacing_mm": spacing_mm}), standoff_m)
+
+    reach_m = 0.75 * 0.2 * math.tan(math.radians(73.5 / 2))
+    assert aim_m(8, 60, 0.2) == pytest.approx(0.21 - reach_m)
+    assert aim_m(8, 60, 0.2) <= reach_m  # the row's middle in view of both passes
+    assert aim_m(8, 120, 0.2) == pytest.approx(reach_m)
+    assert aim_m(8, 60, 0.4) == 0.0  # from 40 cm the row fits centred
+    assert aim_m(4, 40, 0.2) == 0.0
+
+
+def test_the_climb_films_rope_1s_end_of_a_wide_row_and_the_descent_the_last_ropes() -> None:
+    """Campaign seed 17: eight ropes 7.8 cm apart filmed from 20 cm, the outer ropes off the view's edges; ropes
+    1 and 8 were inspected over 3 % and 2 % of their length. The climb now aims along the row at rope 1's end
+    (climbing slowly until it is there), the planned descent at rope 8's."""
+    h = Harness(ropes={"count": 8, "spacing_mm": 60}, building={  # filmed from 25 cm, seeing 0.37 m of the 0.43
+        "rope_length_m": 12, "takeoff": {"distance_m": 0.25}, "shaft": {"width_m": 1.2, "depth_m": 1.6}})
+    h.climb_to_tracking()
+    aim_m = row_end_aim_m(h.mission, h.node("Track up").standoff_now_m())
+    assert aim_m > 0.06
+    group_x_m = float(h.ctx.pose.rope_group_xy_m[0])
+    assert h.node("Track up").standoff_point_m()[0] == pytest.approx(group_x_m - aim_m)
+    assert h.node("Descend and land").standoff_point_m()[0] == pytest.approx(group_x_m + aim_m)
+    for name in ("Acquire rope", "Return and land", "Back off and land"):
+        assert h.node(name).standoff_point_m()[0] == pytest.approx(group_x_m), name
+    h.ticks(0.2, flying(2.0))  # the group centred in view: the point aimed at lies left of it
+    _name, _forward, right, down, *_ = h.last("set_velocity")
+    assert right < -0.05 and -down < 0.3 / 4  # a quarter of the climb rate or less
+
+
+def test_a_row_that_fits_the_view_is_filmed_from_its_centre_up_and_down() -> None:
+    h = Harness()
+    h.climb_to_tracking()
+    group_x_m = float(h.ctx.pose.rope_group_xy_m[0])
+    assert h.node("Track up").aim_m() == 0.0 and h.node("Descend and land").aim_m() == 0.0
+    assert h.node("Track up").standoff_point_m()[0] == group_x_m

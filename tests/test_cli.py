@@ -118,14 +118,20 @@ def test_validate_says_when_the_stand_off_sees_less_than_the_whole_rope_row(tmp_
 
 
 def test_validate_says_which_ropes_lie_too_far_off_the_camera_axis_for_a_diameter(tmp_path, capsys):
-    """Eight 11.67 mm ropes 67.3 mm apart filmed from 34.1 cm: the outer two are in view 35 degrees off the
-    camera's axis, past the 30 within which the default set trusts its diameters (a campaign flight of this
-    row read them 5 % thin and found six false thin sections on them); validate names them, and the stand-off
-    that would bring them within it."""
-    row = tmp_path / "row.yaml"
-    row.write_text(FAR_MISSION.replace("{count: 4, nominal_diameter_mm: 8.86, spacing_mm: 42}",
-                                       "{count: 8, nominal_diameter_mm: 11.67, spacing_mm: 67.3}").replace("34.4", "34.1"))
-    assert main(["validate", str(row)]) == 0
-    [note] = [line for line in capsys.readouterr().out.splitlines() if line.startswith("note:")]
-    assert "ropes 1 and 8 lie up to 35 degrees off the camera's axis, beyond the 30 degrees" in note
-    assert "film from 41 cm" in note
+    """Eight 11.67 mm ropes filmed from 34.1 cm. 67.3 mm apart, filmed from the row's middle the outer two were
+    in view 35 degrees off the camera's axis, past the 30 within which the default set trusts its diameters (a
+    campaign flight read them 5 % thin and found six false thin sections on them); filmed from each end of the row,
+    they lie within 30 degrees on one pass. 118 mm apart they lie 33 degrees off even so: validate names them, and
+    the stand-off that would bring them within it."""
+    def notes(spacing_mm: float) -> list[str]:
+        row = tmp_path / f"row{spacing_mm:g}.yaml"
+        row.write_text(FAR_MISSION.replace("{count: 4, nominal_diameter_mm: 8.86, spacing_mm: 42}",
+                                           f"{{count: 8, nominal_diameter_mm: 11.67, spacing_mm: {spacing_mm}}}").replace("34.4", "34.1"))
+        assert main(["validate", str(row)]) == 0
+        return [line for line in capsys.readouterr().out.splitlines() if line.startswith("note:")]
+
+    assert notes(67.3) == []
+    [coverage, bearing] = notes(118)
+    assert "filmed on one pass only" in coverage
+    assert "ropes 1 and 8 lie up to 33 degrees off the camera's axis, beyond the 30 degrees" in bearing
+    assert "film from 72 cm" in bearing

@@ -11,6 +11,9 @@ All three are distances in front of the rope plane (camera to rope axis), from t
 - the *approach speed*: the speed towards the ropes from which the drone still stops before the rope
   margin, whatever the gusts push.
 
+And one distance along the row: where a row is wider than the view at the stand-off, how far from its middle
+the camera aims for an end rope to be in view (``row_end_aim_m``): the climb films one end, the descent the other.
+
 When the stand-off the gusts need no longer fits within ``safety.cage.fix_within_m`` (beyond it no sighting
 corrects the position), the drone cannot hold off the ropes in these gusts: the Turbulence failsafe lands it.
 """
@@ -42,6 +45,21 @@ FIX_SLACK_M = mission_file.FIX_SLACK_M
 """The hold stand-off keeps this much inside ``safety.cage.fix_within_m``, where sightings are fixes."""
 MAX_APPROACH_M_S = 0.2
 """The fastest the drone closes on the ropes, however much room it has."""
+END_ROPE_VIEW_SHARE = 0.75
+"""Share of the view's half-width (as a tangent) out to which a pass aimed along a wide row keeps the end rope's
+axis, and within which it keeps the row's middle: 29 degrees through the AR.Drone's 73.5 degree lens, inside the
+30 within which the default set trusts its diameters."""
+
+
+def row_end_aim_m(mission: "Mission", standoff_m: float) -> float:
+    """How far from the rope row's middle, along it, a pass aims the camera at ``standoff_m`` (the climb towards
+    rope 1, the descent towards the last rope): far enough for the end rope's axis to lie within
+    ``END_ROPE_VIEW_SHARE`` of the half view, never so far that the row's middle lies beyond it; 0 for a row
+    that fits centred."""
+    ropes = mission.ropes
+    half_row_m = (ropes.count - 1) * ropes.spacing_mm / 2000
+    reach_m = END_ROPE_VIEW_SHARE * standoff_m * math.tan(math.radians(mission.drone.camera.hfov_deg) / 2)
+    return min(reach_m, max(0.0, half_row_m - reach_m))
 
 
 class Clearance:

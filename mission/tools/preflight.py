@@ -14,6 +14,7 @@ from mission.load.mission_file import Mission
 from mission.post_flight.inspection import mission_camera
 from mission.post_flight.report import rope_number
 from mission.post_flight.verdicts import join_words
+from mission.state.clearance import row_end_aim_m
 from mission.tree.compiler import stage_standoffs_cm
 from mission.types import TrustEnvelope
 
@@ -37,9 +38,11 @@ def row_width_m(mission: Mission) -> float:
 
 
 def coverage_notes(mission: Mission) -> list[str]:
-    """A line when the nearest stand-off sees less than the whole rope row: the drone films the row's middle,
-    so its outer ropes go partly or wholly uninspected (an 8-rope row of 0.59 m at 20.5 cm, 0.31 m in view,
-    left 4 of 8 ropes uninspected in a campaign flight)."""
+    """A line when the nearest stand-off sees less than the whole rope row. The climb then films the row from rope
+    1's end and the mission's descent from the last rope's (``row_end_aim_m``): the ropes towards each end are
+    filmed on one pass only, and ropes beyond the view of both passes go partly or wholly uninspected (filmed
+    from its middle, an 8-rope row of 0.59 m at 20.5 cm, 0.31 m in view, left 4 of 8 ropes uninspected in a
+    campaign flight)."""
     standoffs = stage_standoffs_cm(mission)
     if not standoffs or mission.ropes.count < 2:
         return []
@@ -48,9 +51,18 @@ def coverage_notes(mission: Mission) -> list[str]:
     if seen_m >= row_m:
         return []
     needed_cm = standoff_cm * row_m / seen_m
+    count, edge_m = mission.ropes.count, 1.5 * mission.ropes.nominal_diameter_mm / 1000
+    unseen = [rope_number(mission, i) for i, offset_m in enumerate(pass_offsets_m(mission, standoff_cm)) if offset_m + edge_m > seen_m / 2]
+    if unseen:
+        many = len(unseen) > 1
+        passes = (f"rope{'s' if many else ''} {join_words([str(n) for n in sorted(unseen)])} will be partly or wholly "
+                  f"uninspected, even filmed from rope 1's end on the climb and from rope {count}'s on the descent")
+    else:
+        passes = (f"the climb films it from rope 1's end and the descent from rope {count}'s, so the ropes towards each end "
+                  "are filmed on one pass only (a failsafe's descent films the row's middle)")
     return [f"note: at a stand-off of {standoff_cm:g} cm the camera sees {seen_m:.2f} m of the rope plane across, and the "
-            f"{mission.ropes.count} ropes span {row_m:.2f} m: the outer ropes will be partly or wholly uninspected; "
-            f"film from {math.ceil(needed_cm):g} cm, or with a wider lens"]
+            f"{count} ropes span {row_m:.2f} m: {passes}; film from {math.ceil(needed_cm):g} cm, or with a wider lens, to "
+            "see the whole row at once"]
 
 
 def rope_width_px(mission: Mission, standoff_cm: float) -> float:
@@ -84,9 +96,17 @@ def diameter_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
 
 
 def rope_offsets_m(mission: Mission) -> list[float]:
-    """Each rope's axis across from the row's middle, which the drone faces while filming."""
+    """Each rope's axis across from the row's middle."""
     ropes = mission.ropes
     return [(index - (ropes.count - 1) / 2) * ropes.spacing_mm / 1000 for index in range(ropes.count)]
+
+
+def pass_offsets_m(mission: Mission, standoff_cm: float) -> list[float]:
+    """Each rope's axis across from where the camera aims at ``standoff_cm``, on the pass that films it nearest
+    its axis: the climb aims along a row too wide for the view towards rope 1's end, the descent towards the last
+    rope's (``row_end_aim_m``); a row that fits is filmed from its middle."""
+    aim_m = row_end_aim_m(mission, standoff_cm / 100)
+    return [min(abs(offset_m + aim_m), abs(offset_m - aim_m)) for offset_m in rope_offsets_m(mission)]
 
 
 def bearing_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
@@ -97,14 +117,13 @@ def bearing_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
     if not standoffs or trust.max_bearing_deg is None or mission.ropes.count < 2:
         return []
     standoff_cm, limit_deg = min(standoffs), trust.max_bearing_deg
-    offsets_m = rope_offsets_m(mission)
-    bearings_deg = [math.degrees(math.atan(abs(offset_m) * 100 / standoff_cm)) for offset_m in offsets_m]
+    bearings_deg = [math.degrees(math.atan(offset_m * 100 / standoff_cm)) for offset_m in pass_offsets_m(mission, standoff_cm)]
     in_view_deg = mission_camera(mission).bearing_deg(0.0)
     outside = [i for i, bearing_deg in enumerate(bearings_deg) if limit_deg < bearing_deg <= in_view_deg]
     if not outside:
         return []
     numbers = sorted(rope_number(mission, i) for i in outside)
-    within_cm = max(abs(o) for o in offsets_m) * 100 / math.tan(math.radians(limit_deg))
+    within_cm = max(abs(o) for o in rope_offsets_m(mission)) * 100 / math.tan(math.radians(limit_deg))
     many = len(numbers) > 1
     return [f"note: at a stand-off of {standoff_cm:g} cm rope{'s' if many else ''} {join_words([str(n) for n in numbers])} "
             f"{'lie' if many else 'lies'} up to {max(bearings_deg[i] for i in outside):.0f} degrees off the camera's axis, beyond "

@@ -17,6 +17,7 @@ import py_trees
 from py_trees.common import Access, Status
 
 from mission.state.cage import CageBox
+from mission.state.clearance import row_end_aim_m
 from mission.tree.context import BLACKBOARD_COMMAND, BLACKBOARD_PERCEPTION, BLACKBOARD_TELEMETRY, FlightContext
 from mission.state.pose import body_to_frame, frame_to_body
 from mission.types import Command, PerceptionResult, Telemetry
@@ -159,6 +160,10 @@ class HoldStandoff(FlightBehaviour):
     The stand-off widens with the gusts (``ctx.clearance``), the speed towards the ropes is one the drone can
     stop from before the cage's rope margin, and the setpoint changes by at most ``ACCEL_M_S2`` (the gust
     estimate would read a sudden change the autopilot is slow to follow as a push).
+
+    ``row_end`` films a row wider than the view one end at a time: -1 aims the camera along the row towards rope
+    1's end, +1 towards the last rope's, as far as that end needs (``row_end_aim_m``, kept inside the cage's side
+    walls); 0, or a row that fits, centres the group.
     """
 
     GAIN_PER_S = 4.0
@@ -172,9 +177,10 @@ class HoldStandoff(FlightBehaviour):
     """A link age below this is no delay (a reading within the control period)."""
     ACCEL_M_S2 = 2.0
 
-    def __init__(self, name: str, ctx: FlightContext, standoff_cm: float) -> None:
+    def __init__(self, name: str, ctx: FlightContext, standoff_cm: float, row_end: int = 0) -> None:
         super().__init__(name, ctx)
         self.standoff_m = standoff_cm / 100
+        self.row_end = row_end
         self._setpoint_m_s = np.zeros(2)
 
     def initialise(self) -> None:
@@ -185,18 +191,33 @@ class HoldStandoff(FlightBehaviour):
         """The stand-off to hold now: the stage's, widened by the gusts within what sightings correct."""
         return self.ctx.clearance.hold_standoff_m(self.standoff_m)
 
+    def aim_m(self) -> float:
+        """How far right of the rope group's centre, along the row, the camera aims (see ``row_end``)."""
+        if not self.row_end:
+            return 0.0
+        aim_m = self.row_end * row_end_aim_m(self.ctx.mission, self.standoff_now_m())
+        if not aim_m:
+            return 0.0
+        group_x_m, cage = float(self.ctx.pose.rope_group_xy_m[0]), self.ctx.cage
+        inset_m = self.ctx.mission.safety.cage.hysteresis_m
+        return min(max(aim_m, cage.x_min_m + inset_m - group_x_m), cage.x_max_m - inset_m - group_x_m)
+
     def errors_m(self, fix: PerceptionResult) -> tuple[float, float]:
-        """(lateral error right, range error forward) of the rope group from where it should be, as seen."""
+        """(lateral error right, range error forward) of the point aimed at from where it should be, as seen."""
         assert fix.distance_cm is not None and fix.group_lateral_m is not None
-        return fix.group_lateral_m, fix.distance_cm / 100 - self.standoff_now_m()
+        aim_m = self.aim_m()
+        lateral_m = fix.group_lateral_m + aim_m if aim_m else fix.group_lateral_m
+        return lateral_m, fix.distance_cm / 100 - self.standoff_now_m()
 
     def standoff_point_m(self, rope_xy_m: np.ndarray | None = None, standoff_m: float | None = None) -> np.ndarray:
-        """Where the drone holds: ``standoff_m`` (default the stand-off now) in front of the rope group (or of
-        ``rope_xy_m``)."""
+        """Where the drone holds: ``standoff_m`` (default the stand-off now) in front of the point aimed at along
+        the rope group (or in front of ``rope_xy_m``)."""
         pose = self.ctx.pose
+        aim_m = self.aim_m() if rope_xy_m is None else 0.0
         rope_xy_m = pose.rope_group_xy_m if rope_xy_m is None else rope_xy_m
         standoff_m = self.standoff_now_m() if standoff_m is None else standoff_m
-        return rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0)
+        point_m = rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0)
+        return point_m + body_to_frame(pose.yaw_rad, 0.0, aim_m) if aim_m else point_m
 
     def hold_command(self, down_m_s: float = 0.0) -> None:
         """Steer the pose to the stand-off point in front of the rope group."""
@@ -298,9 +319,10 @@ class TrackUp(HoldStandoff):
     """
 
     def __init__(
-        self, name: str, ctx: FlightContext, standoff_cm: float, climb_m_s: float, top_m: float, lost_after_s: float
+        self, name: str, ctx: FlightContext, standoff_cm: float, climb_m_s: float, top_m: float, lost_after_s: float,
+        row_end: int = 0,
     ) -> None:
-        super().__init__(name, ctx, standoff_cm)
+        super().__init__(name, ctx, standoff_cm, row_end)
         self.climb_m_s = climb_m_s
         self.top_m = top_m
         self.lost_after_s = lost_after_s
@@ -508,9 +530,9 @@ class DescendAndLand(HoldStandoff):
 
     def __init__(
         self, name: str, ctx: FlightContext, reason: str | Callable[[], str], descent_m_s: float, standoff_cm: float,
-        planned: bool = False,
+        planned: bool = False, row_end: int = 0,
     ) -> None:
-        super().__init__(name, ctx, standoff_cm)
+        super().__init__(name, ctx, standoff_cm, row_end)
         self.reason = reason
         self.descent_m_s = descent_m_s
         self.planned = planned

@@ -13,6 +13,10 @@ from mission.tree.composites import Recovery
 from mission.tree.post_flight_nodes import InspectRecording
 from mission.stages import StageParams, StageSpec
 
+CLIMB_ROW_END = -1
+"""A row wider than the view is filmed one end at a time: the climb aims at rope 1's end, the planned descent at
+the last rope's (``HoldStandoff.row_end``), so both ends are seen on one flight at no cost in battery."""
+
 
 class TakeOffParams(StageParams):
     height_m: float = Field(1.0, gt=0.2, le=5, description="Hover height after take-off")
@@ -63,14 +67,15 @@ def build_acquire(ctx: FlightContext, p: AcquireParams) -> py_trees.behaviour.Be
 def build_track_up(ctx: FlightContext, p: TrackUpParams) -> py_trees.behaviour.Behaviour:
     top_m = p.top_m if p.top_m is not None else ctx.mission.building.rope_length_m
     lost_after_s = ctx.mission.safety.rope_lost.lost_after_s
-    track = TrackUp("Track up", ctx, p.standoff_cm, p.climb_m_s, top_m, lost_after_s)
+    track = TrackUp("Track up", ctx, p.standoff_cm, p.climb_m_s, top_m, lost_after_s, row_end=CLIMB_ROW_END)
     return search_recovery(ctx, track, p.standoff_cm)
 
 
 def build_land(ctx: FlightContext, p: LandParams) -> py_trees.behaviour.Behaviour:
     descent = p.descent_m_s or ctx.mission.drone.max_descent_m_s
     standoff_cm = p.standoff_cm if p.standoff_cm is not None else filming_standoff_cm(ctx.mission)
-    return DescendAndLand("Descend and land", ctx, "mission complete", descent, standoff_cm, planned=True)
+    return DescendAndLand("Descend and land", ctx, "mission complete", descent, standoff_cm, planned=True,
+                          row_end=-CLIMB_ROW_END)
 
 
 def build_inspect(ctx: FlightContext, p: InspectParams) -> py_trees.behaviour.Behaviour:
