@@ -429,6 +429,33 @@ def landed_safely(watched: Watched, report: dict) -> bool:
 
 
 @pytest.mark.slow
+def test_a_second_stop_during_the_inspection_ends_it_at_the_next_frame(tmp_path: Path) -> None:
+    """Issue 13: a campaign stopped while a flight of an 85 m shaft was being inspected waited 2 min 12 s for
+    the inspection to finish. A stop at once now ends the inspection at the next recorded frame; the flight's
+    folder is closed and says so, and no report is written."""
+    watched = Watched(tmp_path, short_mission())
+    flight = watched.flight
+    services = flight.ctx.post_flight
+    assert services is not None
+    seen: list[int] = []
+
+    def progress_then_stop_twice(done: int, total: int) -> None:
+        seen.append(done)
+        if done == 40:
+            flight.request_stop("SIGINT")
+            flight.request_stop("SIGINT")
+
+    flight.ctx.post_flight = replace(services, progress=progress_then_stop_twice)
+    result = flight.run()
+    events = [what for _t, what in flight.events]
+    total = len(flight.recorder.flight_dir.joinpath("detections.jsonl").read_text().splitlines())
+    assert seen[-1] == 40 and total > 100
+    assert f"inspection stopped after 41 of {total} recorded frames: the flight was stopped (run `ropescout inspect` on this folder)" in events
+    assert result.summary.landed and result.summary.outcome == "complete"
+    assert (flight.flight_dir / "flight.json").is_file() and not (flight.flight_dir / "report.json").exists()
+
+
+@pytest.mark.slow
 def test_a_battery_sag_turns_the_drone_back_and_it_lands(tmp_path: Path) -> None:
     # 40 % less 30 % leaves 9 % at about 2 m: the Return fires at once and the descent costs 0.4 %
     watched = Watched(tmp_path, short_mission(**{"drone.battery.start_pct": 40,

@@ -52,7 +52,7 @@ from mission.tree.context import (
     FlightContext,
     PostFlightServices,
 )
-from mission.tree.post_flight_nodes import close_flight_record, inspect_recording
+from mission.tree.post_flight_nodes import InspectionStopped, close_flight_record, inspect_recording
 from mission.types import Command, PerceptionResult, Telemetry
 
 EXIT_COMPLETE, EXIT_INCOMPLETE, EXIT_UNSAFE, EXIT_GROUNDED = 0, 3, 4, 5
@@ -166,6 +166,7 @@ class Flight:
                 self.recorder, self.pipeline, (self.perceive, self.overruns),
                 RecordFacts(started_at_of(flight_dir), self.simulated, plugin_versions(pm)),
                 Path(flight_dir).parent if history else None, self._inspection_progress,
+                inspection_wanted=lambda: not self._stop_at_once(),
             ),
         )
         self._inspection_bar: ProgressBar | None = None
@@ -240,8 +241,11 @@ class Flight:
         if summary is None:
             assert self.ctx.post_flight is not None
             summary = close_flight_record(self.ctx, self.ctx.post_flight, self.telemetry or self.drone.telemetry())
-            if not self._stop_at_once() and self.ctx.post_flight.inspection_wanted():
-                return summary, inspect_recording(self.ctx, self.ctx.post_flight)
+            if self.ctx.post_flight.inspection_wanted():
+                try:
+                    return summary, inspect_recording(self.ctx, self.ctx.post_flight)
+                except InspectionStopped as stopped:
+                    self.ctx.event(str(stopped))
         report = self._board(BLACKBOARD_REPORT)
         if report is None:  # no inspection stage ran, or it failed: the report holds the header and the events
             report = {**asdict(summary), "events": [{"t_s": t_s, "what": what} for t_s, what in self.events]}

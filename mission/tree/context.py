@@ -45,8 +45,9 @@ class PostFlightServices:
     """What the post-flight branch works with: the recorder it closes, the plugins that inspect the recording,
     the flight-long tallies it sums up into the events first, what the report's record says beyond the mission,
     where earlier inspections of the lift are (None: compare with none), a progress callback
-    ``(frames done, frames in all)`` for the inspection, and whether the inspection is still wanted when the
-    flight gets there (a campaign that is stopping skips it)."""
+    ``(frames done, frames in all)`` for the inspection, and whether the inspection is still wanted, asked when
+    the flight gets there and after every frame (a stopped flight, or a campaign that is stopping, skips or
+    stops it)."""
 
     recorder: FlightRecorder
     plugins: InspectionPlugins

@@ -48,10 +48,23 @@ def measured_construction(ctx: FlightContext, plugins: object) -> RopeConstructi
     return construction
 
 
+class InspectionStopped(Exception):
+    """The inspection stopped part way: it was no longer wanted (the flight or its campaign was stopped)."""
+
+
 def inspect_recording(ctx: FlightContext, services: PostFlightServices) -> dict[str, Any]:
-    """Inspect the closed flight folder and write its report there; the report.json content."""
+    """Inspect the closed flight folder and write its report there; the report.json content. Raises
+    ``InspectionStopped`` at the first frame after ``services.inspection_wanted()`` turns False: a long
+    flight's inspection takes minutes, and a stop must not wait for it."""
+    def progress(done: int, total: int) -> None:
+        if not services.inspection_wanted():
+            raise InspectionStopped(f"inspection stopped after {done} of {total} recorded frames: the flight was stopped "
+                                    "(run `ropescout inspect` on this folder)")
+        if services.progress is not None:
+            services.progress(done, total)
+
     folder = services.recorder.flight_dir
-    return inspect_and_report(folder, folder, ctx.mission, services.plugins, services.facts, services.progress, services.history_dir)
+    return inspect_and_report(folder, folder, ctx.mission, services.plugins, services.facts, progress, services.history_dir)
 
 
 class PostFlightNode(FlightBehaviour):
@@ -96,6 +109,10 @@ class InspectRecording(PostFlightNode):
             return Status.SUCCESS
         try:
             report = inspect_recording(self.ctx, self.services)
+        except InspectionStopped as stopped:
+            self.ctx.event(str(stopped))
+            self.feedback_message = "inspection stopped"
+            return Status.SUCCESS
         except Exception as exc:  # the report of a flight must never crash the executive
             self.ctx.event(f"inspection failed: {type(exc).__name__}: {exc}")
             self.feedback_message = "inspection failed"
