@@ -186,19 +186,22 @@ def test_the_whole_row_is_seen_from_where_its_ends_and_a_spacing_beyond_fit_the_
     assert clearance(12, 80).whole_row_standoff_m() is None
 
 
-def test_a_row_wider_than_the_view_is_aimed_at_so_that_its_end_rope_is_in_view() -> None:
-    """Eight ropes 6 cm apart span 0.42 m between their axes; at 20 cm the AR.Drone's lens sees 0.30 m. Aimed
-    9.8 cm from the row's middle, the end rope's axis lies at three quarters of the half view, and so does the
-    row's middle; a row twice as wide is aimed no farther (its middle stays in view), one that fits not at all."""
+def test_a_wide_row_is_aimed_at_so_that_its_end_rope_lies_within_25_degrees() -> None:
+    """Eight ropes 6 cm apart, 0.42 m between the end ropes' axes, filmed centred from 30 cm: the end ropes lie 35
+    degrees off the camera's axis. Aimed 7 cm from the row's middle, rope 1 lies 25 degrees off; from 20 cm the aim
+    stops at 9.3 cm, where the row's middle lies 25 degrees off on either pass. A row that fits is not aimed."""
     def aim_m(count: int, spacing_mm: float, standoff_m: float) -> float:
         return row_end_aim_m(mission(ropes={"count": count, "spacing_mm": spacing_mm}), standoff_m)
 
-    reach_m = 0.75 * 0.2 * math.tan(math.radians(73.5 / 2))
-    assert aim_m(8, 60, 0.2) == pytest.approx(0.21 - reach_m)
-    assert aim_m(8, 60, 0.2) <= reach_m  # the row's middle in view of both passes
-    assert aim_m(8, 120, 0.2) == pytest.approx(reach_m)
-    assert aim_m(8, 60, 0.4) == 0.0  # from 40 cm the row fits centred
+    def reach_m(standoff_m: float) -> float:
+        return standoff_m * math.tan(math.radians(25))
+
+    assert aim_m(8, 60, 0.3) == pytest.approx(0.21 - reach_m(0.3))
+    assert aim_m(8, 60, 0.2) == pytest.approx(reach_m(0.2))
+    assert aim_m(8, 60, 0.5) == 0.0  # from 50 cm rope 1 lies 23 degrees off, centred
     assert aim_m(4, 40, 0.2) == 0.0
+    narrow = mission(ropes={"count": 8, "spacing_mm": 60}, drone={"camera": {"hfov_deg": 40, "vfov_deg": 30}})
+    assert row_end_aim_m(narrow, 0.4) == pytest.approx(0.21 - 0.4 * 0.75 * math.tan(math.radians(20)))
 
 
 def test_the_climb_films_rope_1s_end_of_a_wide_row_and_the_descent_the_last_ropes() -> None:

@@ -121,7 +121,7 @@ def test_validate_says_which_ropes_lie_too_far_off_the_camera_axis_for_a_diamete
     """Eight 11.67 mm ropes filmed from 34.1 cm. 67.3 mm apart, filmed from the row's middle the outer two were
     in view 35 degrees off the camera's axis, past the 30 within which the default set trusts its diameters (a
     campaign flight read them 5 % thin and found six false thin sections on them); filmed from each end of the row,
-    they lie within 30 degrees on one pass. 118 mm apart they lie 33 degrees off even so: validate names them, and
+    they lie 25 degrees off on one pass. 105 mm apart they lie 31 degrees off even so: validate names them, and
     the stand-off that would bring them within it."""
     def notes(spacing_mm: float) -> list[str]:
         row = tmp_path / f"row{spacing_mm:g}.yaml"
@@ -131,7 +131,7 @@ def test_validate_says_which_ropes_lie_too_far_off_the_camera_axis_for_a_diamete
         return [line for line in capsys.readouterr().out.splitlines() if line.startswith("note:")]
 
     assert notes(67.3) == []
-    [coverage, bearing] = notes(118)
+    [coverage, bearing] = notes(105)
     assert "filmed on one pass only" in coverage
-    assert "ropes 1 and 8 lie up to 33 degrees off the camera's axis, beyond the 30 degrees" in bearing
-    assert "film from 72 cm" in bearing
+    assert "ropes 1 and 8 lie up to 31 degrees off the camera's axis, beyond the 30 degrees" in bearing
+    assert "film from 64 cm" in bearing

@@ -45,20 +45,25 @@ FIX_SLACK_M = mission_file.FIX_SLACK_M
 """The hold stand-off keeps this much inside ``safety.cage.fix_within_m``, where sightings are fixes."""
 MAX_APPROACH_M_S = 0.2
 """The fastest the drone closes on the ropes, however much room it has."""
+END_ROPE_BEARING_DEG = 25.0
+"""Bearing off the camera's axis out to which a pass aimed along a wide row keeps the end rope's axis, and within
+which it keeps the row's middle: inside the 30 degrees within which the default set trusts its diameters, with
+room for the gusts' sway (5 cm at 30 cm turns a rope's bearing by 9 degrees); at most ``END_ROPE_VIEW_SHARE``
+of the half view through a narrower lens."""
 END_ROPE_VIEW_SHARE = 0.75
-"""Share of the view's half-width (as a tangent) out to which a pass aimed along a wide row keeps the end rope's
-axis, and within which it keeps the row's middle: 29 degrees through the AR.Drone's 73.5 degree lens, inside the
-30 within which the default set trusts its diameters."""
+"""Share of the view's half-width (as a tangent) past which no pass puts a rope's axis it aims to film."""
 
 
 def row_end_aim_m(mission: "Mission", standoff_m: float) -> float:
     """How far from the rope row's middle, along it, a pass aims the camera at ``standoff_m`` (the climb towards
     rope 1, the descent towards the last rope): far enough for the end rope's axis to lie within
-    ``END_ROPE_VIEW_SHARE`` of the half view, never so far that the row's middle lies beyond it; 0 for a row
-    that fits centred."""
+    ``END_ROPE_BEARING_DEG`` of the camera's axis, never so far that the row's middle lies beyond it; 0 for a
+    row that fits centred."""
     ropes = mission.ropes
     half_row_m = (ropes.count - 1) * ropes.spacing_mm / 2000
-    reach_m = END_ROPE_VIEW_SHARE * standoff_m * math.tan(math.radians(mission.drone.camera.hfov_deg) / 2)
+    reach_tan = min(math.tan(math.radians(END_ROPE_BEARING_DEG)),
+                    END_ROPE_VIEW_SHARE * math.tan(math.radians(mission.drone.camera.hfov_deg) / 2))
+    reach_m = standoff_m * reach_tan
     return min(reach_m, max(0.0, half_row_m - reach_m))
 
 
