@@ -193,8 +193,6 @@ class HoldStandoff(FlightBehaviour):
 
     def aim_m(self) -> float:
         """How far right of the rope group's centre, along the row, the camera aims (see ``row_end``)."""
-        if not self.row_end:
-            return 0.0
         aim_m = self.row_end * row_end_aim_m(self.ctx.mission, self.standoff_now_m())
         if not aim_m:
             return 0.0
@@ -205,9 +203,7 @@ class HoldStandoff(FlightBehaviour):
     def errors_m(self, fix: PerceptionResult) -> tuple[float, float]:
         """(lateral error right, range error forward) of the point aimed at from where it should be, as seen."""
         assert fix.distance_cm is not None and fix.group_lateral_m is not None
-        aim_m = self.aim_m()
-        lateral_m = fix.group_lateral_m + aim_m if aim_m else fix.group_lateral_m
-        return lateral_m, fix.distance_cm / 100 - self.standoff_now_m()
+        return fix.group_lateral_m + self.aim_m(), fix.distance_cm / 100 - self.standoff_now_m()
 
     def standoff_point_m(self, rope_xy_m: np.ndarray | None = None, standoff_m: float | None = None) -> np.ndarray:
         """Where the drone holds: ``standoff_m`` (default the stand-off now) in front of the point aimed at along
@@ -216,8 +212,7 @@ class HoldStandoff(FlightBehaviour):
         aim_m = self.aim_m() if rope_xy_m is None else 0.0
         rope_xy_m = pose.rope_group_xy_m if rope_xy_m is None else rope_xy_m
         standoff_m = self.standoff_now_m() if standoff_m is None else standoff_m
-        point_m = rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0)
-        return point_m + body_to_frame(pose.yaw_rad, 0.0, aim_m) if aim_m else point_m
+        return rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, -aim_m)
 
     def hold_command(self, down_m_s: float = 0.0) -> None:
         """Steer the pose to the stand-off point in front of the rope group."""
