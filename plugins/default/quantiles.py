@@ -23,10 +23,10 @@ def percentile(values: np.ndarray, q: float) -> float:
 
 
 def medians_along(values: np.ndarray, axis: int) -> np.ndarray:
-    """``np.median(values, axis=axis)`` of a 2-D array."""
-    size = values.shape[axis]
-    middle = size // 2
-    if size % 2:
-        return np.take(np.partition(values, middle, axis=axis), middle, axis=axis)
-    ranked = np.partition(values, (middle - 1, middle), axis=axis)
-    return (np.take(ranked, middle - 1, axis=axis) + np.take(ranked, middle, axis=axis)) / 2
+    """``np.median(values, axis=axis)`` of a 2-D array, from each lane sorted in contiguous memory: on a few
+    hundred values numpy's vectorised sort beats its selection of the two middle ones, the more so across rows."""
+    lanes = np.sort(np.ascontiguousarray(values.T if axis == 0 else values), axis=1)
+    middle = lanes.shape[1] // 2
+    if lanes.shape[1] % 2:
+        return lanes[:, middle]
+    return (lanes[:, middle - 1] + lanes[:, middle]) / 2
