@@ -51,30 +51,28 @@ def rope_pixels(frame: Frame, band: RopeBand, step: int = 1) -> tuple[np.ndarray
 
 def balanced_hsv(pixels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Hue (degrees, red at 0, -180..180) and saturation (0..1) of the rope's lit interior pixels after white
-    balance on the rope's grey, and where those pixels are (rows, columns of ``pixels``)."""
-    where = np.nonzero(inside)
-    b, g, r = np.ascontiguousarray(pixels[where].T, dtype=np.float32)
-    value = np.maximum(np.maximum(b, g), r)
-    lit = value >= DARK_FRACTION * max(float(value.max(initial=0.0)), 1.0)
-    where = (where[0][lit], where[1][lit])
-    b, g, r = b[lit], g[lit], r[lit]
-    if b.size == 0:
+    balance on the rope's grey, and where those pixels are (a mask over ``pixels``; the values in its row-major
+    order). Each channel is taken as its own plane: numpy indexes a 2-D plane by a mask far faster than 3-D pixels."""
+    planes = cv2.split(pixels)
+    value = cv2.max(cv2.max(planes[0], planes[1]), planes[2])  # uint8: compared with the float threshold exactly
+    lit = inside & (value >= DARK_FRACTION * max(float(value.max(initial=0, where=inside)), 1.0))
+    if not lit.any():
         empty = np.empty(0, np.float32)
-        return empty, empty, where
-    total = np.maximum(b + g + r, 1.0)
-    chroma = np.stack([b / total, g / total, r / total])  # 3 x n
+        return empty, empty, lit
+    bgr = np.array([plane[lit] for plane in planes], np.float32)  # 3 x n
+    chroma = bgr / np.maximum(bgr[0] + bgr[1] + bgr[2], 1.0)
     balanced = chroma / _grey_reference(chroma)[:, None]
     balanced /= np.maximum(np.maximum(np.maximum(balanced[0], balanced[1]), balanced[2]), 1e-6)
     hsv = cv2.cvtColor(np.ascontiguousarray(balanced.T).reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
     hue = hsv[:, 0]
-    return np.where(hue > 180, hue - 360, hue), hsv[:, 1], where
+    return np.where(hue > 180, hue - 360, hue), hsv[:, 1], lit
 
 
 def _grey_reference(chroma: np.ndarray) -> np.ndarray:
     """Chromaticity (3 x n) of the least coloured third of the rope's lit pixels, or neutral if that is too coloured."""
     spread = np.maximum(np.maximum(chroma[0], chroma[1]), chroma[2]) - np.minimum(np.minimum(chroma[0], chroma[1]), chroma[2])
     third = (spread.size - 1) // 3
-    greyest = chroma[:, spread <= np.partition(spread, third)[third]]
+    greyest = np.compress(spread <= np.partition(spread, third)[third], chroma, axis=1)
     reference = medians_along(greyest, axis=1)
     if float(reference.max() - reference.min()) > MAX_TINT / 3:
         return np.full(3, 1 / 3, np.float32)
@@ -95,7 +93,7 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
     interior = int(np.count_nonzero(inside))
     if interior == 0:
         return []
-    hue, saturation, (rows, columns) = balanced_hsv(pixels, inside)
+    hue, saturation, lit = balanced_hsv(pixels, inside)
     coloured = saturation >= options.colour_sat_min
     least = max(MIN_PIXELS, options.colour_fraction_min * interior)
     patch_px = max(least, options.colour_patch_min * (INTERIOR_FRACTION * band.width_px / step) ** 2)
@@ -105,7 +103,7 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
         if np.count_nonzero(chosen) < patch_px:
             continue
         mask = np.zeros(inside.shape, np.uint8)
-        mask[rows[chosen], columns[chosen]] = 1
+        mask[lit] = chosen
         mask = cv2.morphologyEx(mask, cv2.MORPH_OPEN, np.ones((2, 2), np.uint8))
         count, labels, stats, _ = cv2.connectedComponentsWithStats(mask, connectivity=8)
         if count < 2:
@@ -114,8 +112,8 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
         area = int(stats[largest, cv2.CC_STAT_AREA])
         if area < patch_px:
             continue
-        kept = mask[rows, columns] > 0
-        patch_hue = float(np.median(hue[labels[rows, columns] == largest]))
+        kept = mask[lit] > 0
+        patch_hue = float(np.median(hue[labels[lit] == largest]))
         patches[kind] = (area, patch_hue, mask, kept)
     if len(patches) == 2:  # the smaller must be clearly of its kind, not the other's fringe
         boundary = options.rust_hue_deg[0]
