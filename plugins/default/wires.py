@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from mission.api import Defect
-from plugins.default.aligned import align_rope
+from plugins.default.aligned import AlignedRope, align_rope
 from plugins.default.edges import SHARP_RAMP_PX
 from plugins.default.options import DefaultOptions
 from plugins.default.quantiles import medians_along, percentile
@@ -73,8 +73,7 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     # columns the resampling took from beyond the border repeat the image's last column (the rope's, for a
     # rope cut by the border): not looked at
     rows_px = aligned.first_row + block_centres_px(pixels.shape[0], step)
-    image_px = aligned.image_column_px(crop_columns_px[None, :], rows_px[:, None])
-    looked = beside[None, :] & (image_px >= 0) & (image_px <= gray.shape[1] - 1)
+    looked = beside[None, :] & in_image(aligned, crop_columns_px, rows_px, gray.shape[1])
     if not looked.any():
         return []
     # the wall of each column is its median down the rope (a wire is a few rows of it): a lit backdrop on one
@@ -85,6 +84,8 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     core = offset_px <= max(half_width_px / 2, float(offset_px.min()))
     crest = percentile(pixels[:, core], 90)
     bright = (pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
+    if not bright.any():
+        return []
     count, _labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
     thickest_px = max(STROKE_PX, STROKE_WIDTHS * width_px)
     found = []
@@ -104,3 +105,15 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
         box = (int(math.floor(columns.min())), int(row), int(math.ceil(columns.max() - columns.min())) + 1, int(step * h))
         found.append(Defect(kind="broken_wire", severity=min(1.0, float(area) / (width_px * 2)), box_px=box, evidence_seq=seq))
     return found
+
+
+def in_image(aligned: AlignedRope, columns_px: np.ndarray, rows_px: np.ndarray, width_px: int) -> np.ndarray:
+    """Whether each of the crop's ``columns_px`` on each of its ``rows_px`` (both ascending) lies inside the image's
+    ``width_px`` columns (rows x columns). The image column grows along the crop's columns and moves one way down
+    its rows, so a crop whose corners lie inside lies wholly inside (the usual case: no column by column test)."""
+    if rows_px.size and columns_px.size:
+        corners_px = aligned.image_column_px(columns_px[[0, -1, 0, -1]], rows_px[[0, 0, -1, -1]])
+        if corners_px.min() >= 0 and corners_px.max() <= width_px - 1:
+            return np.ones((rows_px.size, columns_px.size), bool)
+    image_px = aligned.image_column_px(columns_px[None, :], rows_px[:, None])
+    return (image_px >= 0) & (image_px <= width_px - 1)
