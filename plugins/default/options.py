@@ -10,7 +10,7 @@ mission file's defaults (``mission_file.Ropes``) are assumed.
 from __future__ import annotations
 
 import math
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -83,9 +83,9 @@ class Settings(DefaultOptions):
         """Whether ``ropes`` gave both the lay length and the strands."""
         return self.lay_told and self.strands_told
 
-    @property
+    @cached_property
     def tuning(self) -> DefaultOptions:
-        """The options alone."""
+        """The options alone (made once: every defect hook asks whether a frame's analysis was made with its options)."""
         return DefaultOptions.model_construct(**{name: getattr(self, name) for name in DefaultOptions.model_fields})
 
     @property
