@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -32,10 +33,19 @@ def align_rope(image: np.ndarray, line: RopeLine, half_px: int, first_row: int, 
     rows = np.arange(first_row, last_row + 1, dtype=np.float32)
     offsets = np.arange(-half_px, half_px + 1, dtype=np.float32)
     axis = line.column_at_px(rows).astype(np.float32)
-    x0 = min(max(int(np.floor(axis.min() + offsets[0])), 0), image.shape[1] - 1)
-    x1 = min(max(int(np.ceil(axis.max() + offsets[-1])) + 2, x0 + 1), image.shape[1])
+    leftmost, rightmost = sorted((axis[0], axis[-1]))  # a straight axis is farthest out at its ends
+    x0 = min(max(int(np.floor(leftmost + offsets[0])), 0), image.shape[1] - 1)
+    x1 = min(max(int(np.ceil(rightmost + offsets[-1])) + 2, x0 + 1), image.shape[1])
     map_x = axis[:, None] + offsets[None, :] - np.float32(x0)
-    map_y = np.repeat((rows - first_row)[:, None], offsets.size, axis=1)
     source = image[first_row:last_row + 1, x0:x1].astype(np.float32)
-    pixels = cv2.remap(source, map_x, map_y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    pixels = cv2.remap(source, map_x, _own_rows(rows.size, offsets.size), cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     return AlignedRope(pixels, first_row, half_px, line)
+
+
+@lru_cache(maxsize=128)
+def _own_rows(rows: int, columns: int) -> np.ndarray:
+    """The source row of every pixel of a straightened crop, rows x columns: its own (the crop keeps the image's
+    rows). Made once per size: recognition and the wire detector straighten every rope of every frame."""
+    own = np.repeat(np.arange(rows, dtype=np.float32)[:, None], columns, axis=1)
+    own.setflags(write=False)
+    return own

@@ -23,7 +23,10 @@ class RopeLine:
     strips: int
 
     def column_at_px(self, row_px: np.ndarray | float) -> np.ndarray | float:
-        """The axis column on image row(s) ``row_px``."""
+        """The axis column on image row(s) ``row_px``, in float64 (one row without numpy's per-call cost, the same
+        arithmetic: recognition and the detectors ask for hundreds a frame)."""
+        if isinstance(row_px, (int, float)):
+            return np.float64(self.centre_px + self.slope * (float(row_px) - self.middle_row_px))
         return self.centre_px + self.slope * (np.asarray(row_px, np.float64) - self.middle_row_px)
 
 
