@@ -55,7 +55,7 @@ def balanced_hsv(pixels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np
     order). Each channel is taken as its own plane: numpy indexes a 2-D plane by a mask far faster than 3-D pixels."""
     planes = cv2.split(pixels)
     value = cv2.max(cv2.max(planes[0], planes[1]), planes[2])  # uint8: compared with the float threshold exactly
-    lit = inside & (value >= DARK_FRACTION * max(float(value.max(initial=0, where=inside)), 1.0))
+    lit = inside & (value >= DARK_FRACTION * max(float(value[inside].max(initial=0)), 1.0))
     if not lit.any():
         empty = np.empty(0, np.float32)
         return empty, empty, lit
