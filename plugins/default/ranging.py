@@ -48,7 +48,7 @@ def strand_distance_m(rope: RopeSighting, pitch_m: float, camera: CameraIntrinsi
         return None
     half_angle = max((rope.right_rad - rope.left_rad) / 2, 1e-6)
     offset = rope.face_columns_rad - rope.axis_rad
-    across = np.clip(np.sin(offset) / math.sin(half_angle), -1.0, 1.0)
+    across = np.minimum(np.maximum(np.sin(offset) / math.sin(half_angle), -1.0), 1.0)  # np.clip, without its overhead
     period_along_px = 1.0 / (frequency * rope.rows_per_px_along)  # cycles per row x rows per px along the rope
     depth_m = camera.fy_px * pitch_m / period_along_px
     along_ray_m = depth_m / np.cos(rope.face_columns_rad)

@@ -69,7 +69,7 @@ def strand_texture(columns: np.ndarray, period_range_px: tuple[float, float]) ->
     magnitude = np.abs(varying).ravel()
     middle = magnitude.size // 2
     modulation = float(np.partition(magnitude, middle)[middle])
-    size = PAD_FACTOR * int(2 ** np.ceil(np.log2(rows)))
+    size = PAD_FACTOR * (1 << (rows - 1).bit_length())  # padded from the power of two at or above the rows
     padded = np.zeros((count, size), np.float32)
     padded[:, :rows] = varying * _window(rows)
     spectrum = cv2.dft(padded, flags=cv2.DFT_ROWS | cv2.DFT_COMPLEX_OUTPUT)[:, : size // 2 + 1]
@@ -84,9 +84,9 @@ def strand_texture(columns: np.ndarray, period_range_px: tuple[float, float]) ->
     peak = low_bin + int(np.argmax(total[low_bin : high_bin + 1]))
     if peak in (low_bin, high_bin):
         return StrandTexture(None, 0.0, modulation, none, none)
-    floor = total[floor_bin:]
+    floor = np.sort(total[floor_bin:])  # a few hundred bins: sorted faster than the two middle ones selected
     half = floor.size // 2
-    floor_median = float(np.partition(floor, half)[half]) if floor.size % 2 else float(np.partition(floor, (half - 1, half))[half - 1 : half + 1].mean())
+    floor_median = float(floor[half] if floor.size % 2 else (floor[half - 1] + floor[half]) / 2)
     peak_power = float(total[peak])
     snr = peak_power / max(floor_median, 1e-9)
     lobe = LOBE_BINS * PAD_FACTOR
@@ -148,7 +148,8 @@ def _parabola_shift(three: np.ndarray) -> np.ndarray:
     """Sub-bin offset of each column's peak from a parabola through the log power at bins -1, 0, +1 (3 x n)."""
     left, centre, right = np.log(np.maximum(three, 1e-12))
     denominator = left - 2 * centre + right
-    shift = np.where(denominator < 0, 0.5 * (left - right) / np.where(denominator < 0, denominator, -1.0), 0.0)
+    curved = denominator < 0
+    shift = np.where(curved, 0.5 * (left - right) / np.where(curved, denominator, -1.0), 0.0)
     return np.minimum(np.maximum(shift, -0.5), 0.5)
 
 
