@@ -11,6 +11,7 @@ the others by more than ``OUTLIER_SIGMAS`` left out, as a thin section's does).
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass
 
 import numpy as np
@@ -176,7 +177,7 @@ def _independent_cues(axes: np.ndarray, strands: list[_Cue | None], telemetry: T
     if options.spacing_mm is None or axes.size < 2:
         return [None] * axes.size
     forwards = [s.distance_m * math.cos(a) for s, a in zip(strands, axes) if s is not None]
-    guess_m = float(np.median(forwards)) if forwards else None
+    guess_m = float(statistics.median(forwards)) if forwards else None
     spacing = None if guess_m is None else spacing_distances_m(axes, guess_m, options.spacing_mm / 1000)
     if spacing is None:
         return [None] * axes.size
@@ -198,7 +199,7 @@ def _plane_filled(scales: list[_Cue | None], axes: np.ndarray) -> list[_Cue | No
     if not known or len(known) == len(scales):
         return scales
     forwards = [s.distance_m * math.cos(a) for s, a in known]
-    forward_m = float(np.median(forwards))
+    forward_m = float(statistics.median(forwards))
     spread_m = max(float(np.std(forwards)) if len(forwards) > 1 else 0.0, max(s.sigma_m for s, _ in known))
     return [s if s is not None else _Cue(forward_m / math.cos(a), spread_m / math.cos(a)) for s, a in zip(scales, axes)]
 

@@ -11,6 +11,7 @@ travelling cable gives a band without strands, flat across, and wider than a rop
 from __future__ import annotations
 
 import math
+import statistics
 from dataclasses import dataclass, replace
 
 import cv2
@@ -571,7 +572,7 @@ def _rope_radius_m(candidates: list[_Candidate], options: Settings, camera: Came
             left_rad, right_rad, axis_rad = _bearings(c, camera)
             half = (right_rad - left_rad) / 2
             radii.append(distance_from_period_m(c.texture.period_px, axis_rad, half, options, camera) * math.sin(half))
-    return float(np.median(radii)) if radii else math.sqrt(options.diameter_range_mm[0] * options.diameter_range_mm[1]) / 2000
+    return float(statistics.median(radii)) if radii else math.sqrt(options.diameter_range_mm[0] * options.diameter_range_mm[1]) / 2000
 
 
 def _bearings(c: _Candidate, camera: CameraIntrinsics) -> tuple[float, float, float]:
@@ -594,7 +595,7 @@ def _forward_depth_m(candidates: list[_Candidate], options: Settings, camera: Ca
             elif options.nominal_diameter_mm is not None:
                 widths.append(options.nominal_diameter_mm / 2000 / math.sin(max(half_rad, 1e-6)) * math.cos(axis_rad))
     chosen = depths or widths
-    return float(np.median(chosen)) if chosen else None
+    return float(statistics.median(chosen)) if chosen else None
 
 
 def _rope_band(c: _Candidate, radius_m: float, depth_m: float | None, options: Settings, camera: CameraIntrinsics) -> RopeBand | None:
