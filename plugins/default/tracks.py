@@ -41,9 +41,12 @@ def chain_runs(runs: StripRuns, join_px: float) -> list[np.ndarray]:
     strips, centres, widths = runs.strip.tolist(), runs.centre_px.tolist(), runs.width_px.tolist()
     chains: list[list[int]] = []
     open_chains: list[list[int]] = []
+    open_strip = None
     for run in order:
         strip, centre = strips[run], centres[run]
-        open_chains = [chain for chain in open_chains if strip - strips[chain[-1]] <= 2]
+        if strip != open_strip:  # a chain opened or extended in this strip stays open through it
+            open_chains = [chain for chain in open_chains if strip - strips[chain[-1]] <= 2]
+            open_strip = strip
         best, best_error = None, max(join_px, 0.5 * widths[run])
         for chain in open_chains:
             last = chain[-1]
@@ -108,5 +111,5 @@ def border_lines_levelled(lines: list[RopeLine], width_px: int, reach_px: float)
 
 
 def _reaches_border(line: RopeLine, width_px: int, reach_px: float) -> bool:
-    ends = line.column_at_px(np.array([line.first_row, line.last_row], float))
-    return bool(ends.min() - line.width_px / 2 <= reach_px or ends.max() + line.width_px / 2 >= width_px - 1 - reach_px)
+    ends = (line.column_at_px(line.first_row), line.column_at_px(line.last_row))
+    return bool(min(ends) - line.width_px / 2 <= reach_px or max(ends) + line.width_px / 2 >= width_px - 1 - reach_px)
