@@ -39,9 +39,9 @@ def rope_pixels(frame: Frame, band: RopeBand, step: int = 1) -> tuple[np.ndarray
     """The rope's interior as BGR uint8 of its bounding box reduced by ``step`` (``reduced``), a mask of the
     interior, and the box's origin in the image."""
     line, half_px = band.line, INTERIOR_FRACTION * band.width_px / 2
-    axis_px = line.column_at_px(np.array([line.first_row, line.last_row]))
-    x0 = int(max(0, math.floor(axis_px.min() - half_px)))
-    x1 = int(min(frame.image.shape[1], math.ceil(axis_px.max() + half_px) + 1))
+    ends_px = (line.column_at_px(line.first_row), line.column_at_px(line.last_row))
+    x0 = int(max(0, math.floor(min(ends_px) - half_px)))
+    x1 = int(min(frame.image.shape[1], math.ceil(max(ends_px) + half_px) + 1))
     pixels = reduced(frame.image[line.first_row : line.last_row + 1, x0:x1], step)
     rows_px = line.first_row + block_centres_px(pixels.shape[0], step)
     columns_px = x0 + block_centres_px(pixels.shape[1], step)

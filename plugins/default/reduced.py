@@ -11,6 +11,8 @@ stroke thinner than a block still stands out as bright as it is.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import cv2
 import numpy as np
 
@@ -43,6 +45,10 @@ def reduced(pixels: np.ndarray, step: int, brightest: bool = False) -> np.ndarra
     return cv2.resize(whole, (columns, rows), interpolation=cv2.INTER_AREA)
 
 
+@lru_cache(maxsize=256)
 def block_centres_px(count: int, step: int) -> np.ndarray:
-    """Where the centres of ``count`` reduced pixels lie in the pixels they were reduced from."""
-    return np.arange(count) * step + (step - 1) / 2
+    """Where the centres of ``count`` reduced pixels lie in the pixels they were reduced from (read-only, made once
+    per size: both detectors ask on every rope of every frame)."""
+    centres = np.arange(count) * step + (step - 1) / 2
+    centres.setflags(write=False)
+    return centres
