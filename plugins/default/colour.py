@@ -53,8 +53,8 @@ def balanced_hsv(pixels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np
     """Hue (degrees, red at 0, -180..180) and saturation (0..1) of the rope's lit interior pixels after white
     balance on the rope's grey, and where those pixels are (a mask over ``pixels``; the values in its row-major
     order). Each channel is taken as its own plane: numpy indexes a 2-D plane by a mask far faster than 3-D pixels."""
-    planes = cv2.split(pixels)
-    value = cv2.max(cv2.max(planes[0], planes[1]), planes[2])  # uint8: compared with the float threshold exactly
+    planes = [pixels[..., channel] for channel in range(3)]  # views of the box, no copy
+    value = np.maximum(np.maximum(planes[0], planes[1]), planes[2])  # uint8: compared with the float threshold exactly
     lit = inside & (value >= DARK_FRACTION * max(float(value[inside].max(initial=0)), 1.0))
     if not lit.any():
         empty = np.empty(0, np.float32)
