@@ -212,7 +212,7 @@ class HoldStandoff(FlightBehaviour):
         aim_m = self.aim_m() if rope_xy_m is None else 0.0
         rope_xy_m = pose.rope_group_xy_m if rope_xy_m is None else rope_xy_m
         standoff_m = self.standoff_now_m() if standoff_m is None else standoff_m
-        return rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, -aim_m)
+        return rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0) + body_to_frame(pose.yaw_rad, 0.0, aim_m)
 
     def hold_command(self, down_m_s: float = 0.0) -> None:
         """Steer the pose to the stand-off point in front of the rope group."""
