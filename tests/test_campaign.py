@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 
+from mission.flight.executive import Flight
 from mission.sim import campaign
 from mission.sim.campaign import FlightScore, FlightTask, defect_counts, error_score, missed_ungauged, reason_category, summary_dict
 from mission.sim.campaign_engines import LocalEngine
@@ -242,3 +243,23 @@ def test_the_table_lists_failed_seeds_with_their_replay_command(tmp_path: Path) 
 def test_bad_campaign_input_is_one_line_and_exit_2(args: list[str], capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["campaign", *args]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 1
+
+
+def test_a_flight_stopped_at_once_for_its_budget_is_not_inspected_and_a_stopped_campaign_stops_inspections(tmp_path: Path) -> None:
+    """The campaign's watch adds its own stop to the flight's: a flight stopped at once (its simulated-time budget
+    spent) skips the inspection as any flight stopped at once does, and a campaign that stops ends inspections."""
+    loaded = load(SMALL)
+    flight = Flight(loaded.mission, loaded.flown_text, PM, tmp_path / "flight", history=False)
+    watch = campaign._FlightWatch(flight, 1000.0)
+    wanted = flight.ctx.post_flight.inspection_wanted
+    assert wanted()
+    watch.over_budget = True
+    flight.request_stop(campaign.SIM_BUDGET)
+    assert wanted() and not watch.stopped  # one request lands the drone; the inspection is still wanted
+    flight.request_stop(campaign.SIM_BUDGET)
+    assert not wanted()  # stopped at once
+    flight.signals.clear()
+    watch.over_budget = False
+    flight.request_stop("campaign stopped")
+    assert watch.stopped and not wanted()
+    flight.drone.close()

@@ -253,8 +253,9 @@ class _FlightWatch:
         self.over_budget = False
         self._done = threading.Event()
         self._thread = threading.Thread(target=self._watch, name="campaign-flight-watch", daemon=True)
-        assert flight.ctx.post_flight is not None
-        flight.ctx.post_flight = replace(flight.ctx.post_flight, inspection_wanted=lambda: not self.stopped)
+        services = flight.ctx.post_flight
+        assert services is not None
+        flight.ctx.post_flight = replace(services, inspection_wanted=lambda: services.inspection_wanted() and not self.stopped)
 
     @property
     def stopped(self) -> bool:
