@@ -42,7 +42,7 @@ from mission.tools.labelled_frames import (
 from mission.tree.behaviours import FlightBehaviour, HoldStandoff, clip
 from mission.tree.builtin_stages import TrackUpParams, search_recovery
 from mission.tree.context import FlightContext
-from mission.tree.failsafes import descent_time_s
+from mission.state.descent_budget import descent_time_s
 from mission.types import (
     DEFECT_KINDS,
     CameraIntrinsics,

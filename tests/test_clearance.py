@@ -223,9 +223,30 @@ def test_the_climb_films_rope_1s_end_of_a_wide_row_and_the_descent_the_last_rope
     assert right < -0.05 and -down < 0.3 / 4  # a quarter of the climb rate or less
 
 
+def test_the_descent_of_a_wide_row_films_at_the_climbs_speed_while_the_battery_covers_it() -> None:
+    """Campaign seed 98: a thin section on rope 7 of 7, filmed only by the descent, was missed; the descent had
+    come down at 0.5 m/s against the climb's 0.3, so with fewer frames a metre. It now films at the climb's
+    speed while the charge covers that descent, and comes down at the drone's from the moment it does not."""
+    h = Harness(ropes={"count": 8, "spacing_mm": 60}, building={
+        "rope_length_m": 12, "takeoff": {"distance_m": 0.25}, "shaft": {"width_m": 1.2, "depth_m": 1.6}})
+    h.climb_to_tracking()
+    h.ticks(1.0, flying(12.5))  # the top of the rope: the mission's own descent begins
+    assert h.node("Descend and land").status == Status.RUNNING
+    assert h.last("set_velocity")[3] == pytest.approx(0.3)
+    budget = h.ctx.descent_budget
+    between = (budget.charge_needed(12.0, 0.3) + budget.charge_needed(12.0, 0.5)) / 2
+    h.ticks(0.5, flying(12.0, battery=between))  # covers the descent at 0.5 m/s, not at 0.3
+    assert h.last("set_velocity")[3] == pytest.approx(0.5)
+    assert any(e.startswith("descending at 0.5 m/s, not the filming 0.3: battery low") for e in h.events)
+    assert h.node("Descend and land").status == Status.RUNNING and h.ctx.state.landing_reason == "mission complete"
+    h.ticks(0.5, flying(11.8, battery=0.9))  # a charge that reads higher again does not slow it down again
+    assert h.last("set_velocity")[3] == pytest.approx(0.5)
+
+
 def test_a_row_that_fits_the_view_is_filmed_from_its_centre_up_and_down() -> None:
     h = Harness()
     h.climb_to_tracking()
     group_x_m = float(h.ctx.pose.rope_group_xy_m[0])
     assert h.node("Track up").aim_m() == 0.0 and h.node("Descend and land").aim_m() == 0.0
+    assert h.node("Descend and land").filming_m_s is None  # it comes down at the drone's speed
     assert h.node("Track up").standoff_point_m()[0] == group_x_m

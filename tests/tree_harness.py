@@ -18,7 +18,6 @@ from mission.tree.context import (
     BLACKBOARD_COMMAND, BLACKBOARD_PERCEPTION, BLACKBOARD_REPORT, BLACKBOARD_SUMMARY, BLACKBOARD_TELEMETRY, FlightContext,
     PostFlightServices,
 )
-from mission.state.drain import DrainEstimator
 from mission.load.mission_file import Mission
 from mission.host.manager import load_plugins, stage_specs
 from mission.host.pipeline import Pipeline
@@ -68,7 +67,7 @@ class Harness:
         for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND, BLACKBOARD_SUMMARY, BLACKBOARD_REPORT):
             self.bb.register_key(key, access=Access.WRITE)
         specs = {**stage_specs(PM), **{spec.name: spec for spec in more_stages}}
-        self.root = compile_tree(self.ctx, specs, DrainEstimator())
+        self.root = compile_tree(self.ctx, specs)
         self.tree = py_trees.trees.BehaviourTree(self.root)
 
     @property

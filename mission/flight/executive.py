@@ -41,7 +41,6 @@ from mission.load.mission_file import Mission
 from mission.post_flight.report import RecordFacts, started_at_of
 from mission.record.recorder import FlightRecorder
 from mission.record.records import FlightSummary
-from mission.state.drain import DrainEstimator
 from mission.tree.compiler import compile_tree
 from mission.tree.context import (
     BLACKBOARD_COMMAND,
@@ -154,7 +153,6 @@ class Flight:
         self.flight_dir = flight_dir
         self.recorder = FlightRecorder(flight_dir, mission_text)
         self.events: list[tuple[float, str]] = []
-        self.drain = DrainEstimator(prior_per_s=1 / (60 * mission.drone.battery.hover_minutes))
         self.perceive = GuardedPerception(  # judged on simulated time unless paced to the wall clock
             PerceptionStep(mission, self.pipeline), mission.safety.perception_timeout_s, self._event_now, self.clock,
             wall_backstop_s=WALL_BACKSTOP_S if self.simulated and not realtime else None,
@@ -175,7 +173,7 @@ class Flight:
         self.blackboard = py_trees.blackboard.Client(name="executive")
         for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND, BLACKBOARD_SUMMARY, BLACKBOARD_REPORT):
             self.blackboard.register_key(key, access=Access.WRITE)
-        self.root = compile_tree(self.ctx, stage_specs(pm), self.drain)
+        self.root = compile_tree(self.ctx, stage_specs(pm))
         self.tree = py_trees.trees.BehaviourTree(self.root)
         self.perception: PerceptionResult | None = None
         self.telemetry: Telemetry | None = None
@@ -290,7 +288,7 @@ class Flight:
         self.telemetry = telemetry
         for what in self.drone.messages():
             self.ctx.event(what)
-        self.drain.add(telemetry.time_s, telemetry.battery_fraction)
+        self.ctx.drain.add(telemetry.time_s, telemetry.battery_fraction)
         self.ctx.pose.integrate_telemetry(telemetry)
         self._watch_gusts(telemetry)
         self.ctx.state.reached(telemetry.height_m)

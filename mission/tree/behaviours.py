@@ -521,21 +521,27 @@ class SearchRope(HoldStandoff):
 
 class DescendAndLand(HoldStandoff):
     """Come straight down at the filming stand-off, flying the pose (the rope in sight or not) and kept inside
-    the cage, then let the drone land itself. ``planned``: the mission's own descent, not a failsafe's."""
+    the cage, then let the drone land itself. ``planned``: the mission's own descent, not a failsafe's.
+
+    ``filming_m_s``: a slower speed to film at while the charge and the flight budget cover the whole descent at
+    it (``DescentBudget``), and ``descent_m_s`` from the moment they no longer do, to the ground."""
 
     def __init__(
         self, name: str, ctx: FlightContext, reason: str | Callable[[], str], descent_m_s: float, standoff_cm: float,
-        planned: bool = False, row_end: int = 0,
+        planned: bool = False, row_end: int = 0, filming_m_s: float | None = None,
     ) -> None:
         super().__init__(name, ctx, standoff_cm, row_end)
         self.reason = reason
         self.descent_m_s = descent_m_s
+        self.filming_m_s = filming_m_s
         self.planned = planned
         self._landing = False
+        self._hurried = False
 
     def initialise(self) -> None:
         super().initialise()
         self._landing = False
+        self._hurried = False
         reason = self.reason() if callable(self.reason) else self.reason
         self.ctx.state.landing(reason, self.planned)
         self.ctx.event(f"descending: {reason}")
@@ -550,9 +556,22 @@ class DescendAndLand(HoldStandoff):
             self._landing = True
             self.feedback_message = "landing"
             return Status.RUNNING
-        self.fly_towards_m(self.cage_now().nearest_point_inside_m(self.standoff_point_m(), 0.0), down_m_s=self.descent_m_s)
-        self.feedback_message = f"descending, {t.height_m:.2f} m"
+        down_m_s = self.down_m_s()
+        self.fly_towards_m(self.cage_now().nearest_point_inside_m(self.standoff_point_m(), 0.0), down_m_s=down_m_s)
+        self.feedback_message = f"descending at {down_m_s:.2f} m/s, {t.height_m:.2f} m"
         return Status.RUNNING
+
+    def down_m_s(self) -> float:
+        """The filming speed while the descent at it is covered, else (and from then on) ``descent_m_s``."""
+        if self.filming_m_s is None or self._hurried:
+            return self.descent_m_s
+        t = self.telemetry
+        shortfall = self.ctx.descent_budget.shortfall(t.height_m, t.battery_fraction, self.ctx.flight_time_s(), self.filming_m_s)
+        if shortfall is None:
+            return self.filming_m_s
+        self._hurried = True
+        self.ctx.event(f"descending at {self.descent_m_s:g} m/s, not the filming {self.filming_m_s:g}: {shortfall}")
+        return self.descent_m_s
 
 
 class BackOffAndLand(DescendAndLand):

@@ -11,11 +11,14 @@ from mission.tree.context import FlightContext
 from mission.tree.compiler import filming_standoff_cm
 from mission.tree.composites import Recovery
 from mission.tree.post_flight_nodes import InspectRecording
+from mission.load.mission_file import Mission
 from mission.stages import StageParams, StageSpec
+from mission.state.clearance import row_end_aim_m
 
 CLIMB_ROW_END = -1
 """A row wider than the view is filmed one end at a time: the climb aims at rope 1's end, the planned descent at
-the last rope's (``HoldStandoff.row_end``), so both ends are seen on one flight at no cost in battery."""
+the last rope's (``HoldStandoff.row_end``), so both ends are seen on one flight. The descent then films at the
+climb's speed while the battery and the flight budget allow, so that its end is filmed as closely as the climb's."""
 
 
 class TakeOffParams(StageParams):
@@ -71,11 +74,19 @@ def build_track_up(ctx: FlightContext, p: TrackUpParams) -> py_trees.behaviour.B
     return search_recovery(ctx, track, p.standoff_cm)
 
 
+def climb_m_s(mission: Mission) -> float:
+    """The speed the mission's track_up stage climbs at (its default if it names none)."""
+    track_up = next((stage for stage in mission.stages if stage.name == "track_up"), None)
+    params = track_up.params if track_up is not None else {}
+    return TrackUpParams.model_validate(params).climb_m_s
+
+
 def build_land(ctx: FlightContext, p: LandParams) -> py_trees.behaviour.Behaviour:
     descent = p.descent_m_s or ctx.mission.drone.max_descent_m_s
     standoff_cm = p.standoff_cm if p.standoff_cm is not None else filming_standoff_cm(ctx.mission)
+    filming_m_s = min(descent, climb_m_s(ctx.mission)) if row_end_aim_m(ctx.mission, standoff_cm / 100) > 0 else None
     return DescendAndLand("Descend and land", ctx, "mission complete", descent, standoff_cm, planned=True,
-                          row_end=-CLIMB_ROW_END)
+                          row_end=-CLIMB_ROW_END, filming_m_s=filming_m_s)
 
 
 def build_inspect(ctx: FlightContext, p: InspectParams) -> py_trees.behaviour.Behaviour:

@@ -53,7 +53,6 @@ from mission.tree.failsafes import (
     TakenOverLanding,
     Turbulence,
 )
-from mission.state.drain import DrainEstimator
 from mission.tree.composites import IsolatedStage, PausingSelector
 from mission.load.mission_file import Mission
 from mission.stages import StageSpec
@@ -105,7 +104,7 @@ def filming_standoff_cm(mission: Mission) -> float:
     return standoffs[-1] if standoffs else DEFAULT_STANDOFF_CM
 
 
-def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainEstimator) -> py_trees.composites.Sequence:
+def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec]) -> py_trees.composites.Sequence:
     """The whole tree of a mission: failsafes over the airborne stages, then the post-flight stages."""
     airborne, post_flight = [], []
     for stage in ctx.mission.stages:
@@ -147,7 +146,7 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
             ),
             failsafe(
                 "Return",
-                ReturnRequired("Return required?", ctx, hold_s, drain),
+                ReturnRequired("Return required?", ctx, hold_s),
                 DescendAndLand("Return and land", ctx, "return required", descent, standoff_cm),
             ),
             fly,
@@ -168,4 +167,4 @@ def compile_tree(ctx: FlightContext, stages: dict[str, StageSpec], drain: DrainE
 
 def preview_tree(mission: Mission, stages: dict[str, StageSpec]) -> py_trees.behaviour.Behaviour:
     """The tree ``mission`` compiles to, built without a drone or a flight record, for ``ropescout tree``."""
-    return compile_tree(FlightContext(mission, SimClock()), stages, DrainEstimator())
+    return compile_tree(FlightContext(mission, SimClock()), stages)

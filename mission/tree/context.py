@@ -5,7 +5,8 @@ before each tick, and a behaviour that wants the drone to do something writes th
 (behaviours never call the drone: the executive clips, sends and records the one command of each tick).
 The post-flight branch writes the flight's ``summary`` and ``report``. This object carries what does not
 change from tick to tick: the mission, the clock, and the state the flight builds up (the pose estimate, the
-rope map, the cage, the gust estimate and the clearances they give, the flight's facts), each with its one owner (see docs/architecture.md).
+rope map, the cage, the gust estimate and the clearances they give, the battery's drain and the descent it
+budgets, the flight's facts), each with its one owner (see docs/architecture.md).
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from mission.post_flight.report import RecordFacts
 from mission.record.recorder import FlightRecorder
 from mission.state.cage import CageBox
 from mission.state.clearance import Clearance
+from mission.state.descent_budget import DescentBudget
+from mission.state.drain import DrainEstimator
 from mission.state.flight_state import FlightState
 from mission.state.gusts import GustEstimate
 from mission.state.pose import PoseEstimate
@@ -73,6 +76,8 @@ class FlightContext:
     cage: CageBox = field(init=False)
     gusts: GustEstimate = field(init=False)
     clearance: Clearance = field(init=False)
+    drain: DrainEstimator = field(init=False)
+    descent_budget: DescentBudget = field(init=False)
     numbering_sigma_m: float | None = None
     """While the search numbers the ropes from the row's ends: the position's uncertainty before the first sighting
     (its sigma after that sighting is its own numbering's), which the numbering's prior is then given."""
@@ -85,6 +90,8 @@ class FlightContext:
         self.cage = CageBox.from_mission(self.mission)
         self.gusts = GustEstimate()
         self.clearance = Clearance(self.mission, self.pose, self.gusts)
+        self.drain = DrainEstimator(prior_per_s=1 / (60 * self.mission.drone.battery.hover_minutes))
+        self.descent_budget = DescentBudget(self.mission, self.drain)
 
     def event(self, what: str) -> None:
         """Log a flight event at the current time."""

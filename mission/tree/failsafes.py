@@ -15,11 +15,8 @@ from py_trees.common import Status
 
 from mission.tree.behaviours import FlightBehaviour
 from mission.tree.context import FlightContext
-from mission.state.drain import DrainEstimator
 from mission.types import Command, Takeover
 
-LANDING_TIME_S = 5.0
-"""Time from the hand-over height to the ground, added to every descent estimate."""
 class Latched(FlightBehaviour):
     """A condition that must hold for ``hold_s`` before it fires, and stays fired once it has."""
 
@@ -60,45 +57,16 @@ class BatteryCritical(Latched):
         return f"battery critical ({pct:.1f}% <= {critical:g}%)" if pct <= critical else None
 
 
-def descent_time_s(height_m: float, descent_m_s: float) -> float:
-    """Time to come down from ``height_m`` and land."""
-    return max(height_m, 0.0) / descent_m_s + LANDING_TIME_S
-
-
 class ReturnRequired(Latched):
-    """Fires when the charge left, or the flight budget, no longer covers the descent plus its margin.
-
-    The charge the descent needs is the measured drain times the descent time times the margin,
-    plus the reserve: a heavier drone or a colder battery returns earlier, not at a fixed level.
-    """
-
-    def __init__(self, name: str, ctx: FlightContext, hold_s: float, drain: DrainEstimator) -> None:
-        super().__init__(name, ctx, hold_s)
-        self.drain = drain
+    """Fires when the charge left, or the flight budget, no longer covers the descent at the drone's fastest
+    plus its margin (``DescentBudget``): the charge it needs is the measured drain times the descent time,
+    plus the reserve, so a heavier drone or a colder battery returns earlier, not at a fixed level."""
 
     def check(self) -> str | None:
-        return self._battery_reason() or self._budget_reason()
-
-    def descent_s(self) -> float:
-        drone = self.ctx.mission.drone
-        return descent_time_s(self.telemetry.height_m, drone.max_descent_m_s) * self.ctx.mission.safety.descent_margin
-
-    def needed_fraction(self) -> float:
-        """Charge needed to come down from here and still hold the reserve."""
-        return self.drain.per_s() * self.descent_s() + self.ctx.mission.drone.battery.reserve_pct / 100
-
-    def _battery_reason(self) -> str | None:
-        left, needed = self.telemetry.battery_fraction, self.needed_fraction()
-        if left > needed:
-            return None
-        return f"battery low: {100 * left:.1f}% left, descent needs {100 * needed:.1f}%"
-
-    def _budget_reason(self) -> str | None:
-        budget_s = 60 * self.ctx.mission.drone.flight_budget_min
-        elapsed_s = self.ctx.flight_time_s()
-        if elapsed_s + self.descent_s() < budget_s:
-            return None
-        return f"flight budget: {elapsed_s:.0f} s flown of {budget_s:.0f} s, descent needs {self.descent_s():.0f} s"
+        t = self.telemetry
+        return self.ctx.descent_budget.shortfall(
+            t.height_m, t.battery_fraction, self.ctx.flight_time_s(), self.ctx.mission.drone.max_descent_m_s
+        )
 
 
 class Turbulence(Latched):
