@@ -235,6 +235,11 @@ def as_reading(answer: "Reading | float | None") -> "Reading | None":
     return Reading(float(answer))
 
 
+def nominal_width_px(nominal_mm: float, distance_cm: float, camera: "CameraIntrinsics") -> float:
+    """The width in the image of a rope of ``nominal_mm`` seen ``distance_cm`` away across the view's middle."""
+    return camera.fx_px * nominal_mm / (10 * distance_cm)
+
+
 @dataclass(frozen=True)
 class TrustEnvelope:
     """Where a plugin's distance and diameter readings hold: the host drops the readings of a rope seen
@@ -260,12 +265,19 @@ class TrustEnvelope:
         """Whether a diameter reading is tight enough to gauge the rope (``max_relative_sigma``; unstated passes)."""
         return self.max_relative_sigma is None or reading.sigma is None or reading.sigma <= self.max_relative_sigma * abs(reading.value)
 
-    def admits(self, detection: "RopeDetection", distance_cm: float | None, camera: "CameraIntrinsics") -> bool:
+    def admits(self, detection: "RopeDetection", distance_cm: float | None, camera: "CameraIntrinsics",
+               nominal_mm: float | None = None) -> bool:
         """Whether a rope's reading, seen as ``detection`` ``distance_cm`` away by ``camera``, is inside the
-        envelope (an unknown distance or blur passes the bound it cannot be checked against)."""
+        envelope (an unknown distance or blur passes the bound it cannot be checked against). With the rope's
+        ``nominal_mm`` and the distance, ``min_width_px`` bounds the width a rope of that diameter shows there
+        (``nominal_width_px``), not the detection's own: a thin section must not take its own readings out of
+        the envelope, leaving the rope either side of it to be gauged and the section not."""
         if self.distance_cm is not None and distance_cm is not None and not self.distance_cm[0] <= distance_cm <= self.distance_cm[1]:
             return False
-        if self.min_width_px is not None and detection.width_px < self.min_width_px:
+        width_px = detection.width_px
+        if nominal_mm is not None and distance_cm is not None and distance_cm > 0:
+            width_px = nominal_width_px(nominal_mm, distance_cm, camera)
+        if self.min_width_px is not None and width_px < self.min_width_px:
             return False
         if self.whole_rope and (detection.left_px < 0 or detection.right_px > camera.width_px - 1):
             return False

@@ -38,6 +38,8 @@ def test_an_envelope_admits_ropes_inside_each_bound_and_lets_unknowns_pass() -> 
     assert envelope.admits(sharp, 25.0, CAMERA)
     assert not envelope.admits(sharp, 45.0, CAMERA) and not envelope.admits(sharp, 8.0, CAMERA)
     assert not envelope.admits(detection(100, 103, 2.0), 25.0, CAMERA)  # 3 px wide
+    assert envelope.admits(detection(100, 103, 2.0), 25.0, CAMERA, nominal_mm=10.0)  # a 10 mm rope shows 8.6 px there
+    assert not envelope.admits(sharp, 25.0, CAMERA, nominal_mm=5.0)  # and a 5 mm one 4.3 px, however wide it looks
     assert not envelope.admits(detection(-4, 6, 2.0), 25.0, CAMERA) and not envelope.admits(detection(314, 324, 2.0), 25.0, CAMERA)
     assert not envelope.admits(detection(100, 110, 7.0), 25.0, CAMERA)  # smeared across
     assert envelope.admits(detection(100, 110, None), None, CAMERA)  # what the plugin does not say passes
@@ -234,16 +236,18 @@ def test_a_reading_looser_than_the_envelope_allows_does_not_gauge_the_rope() -> 
 
 
 def test_the_inspection_gauges_with_tight_readings_and_keeps_loose_ones_apart() -> None:
-    """A 5 px rope's reading (under the envelope's 6.5 px) and a 10 px rope's stated 12 % loose do not gauge their
-    ropes; they are kept to compare with the same rope either side. A tight 12 px one gauges; one beyond the
-    envelope's range is dropped."""
+    """Readings of ropes that a 10 mm rope's width at their distance puts under the envelope's 6.5 px (5.4 px at
+    40 cm), and one stated 12 % loose, do not gauge their ropes; they are kept to compare with the same rope
+    either side. Tight readings at 30 cm (7.1 px) gauge, the one of a rope seen 5 px wide there too: a thin
+    section must not take its own readings out of the envelope (campaign seeds 121, 122 and 152: 10 % sections
+    on ropes gauged either side read under 6.5 px, went ungauged, and were missed). Beyond the range: dropped."""
     sigmas_mm = {5: 0.3, 10: 1.2, 12: 0.3}
     collector = _Collector(CAMERA, 10.0, [], lambda frame, rope, cm, ropes: Reading(10.0, sigmas_mm[round(rope.width_px)]), set(),
                            TrustEnvelope(distance_cm=(10.0, 40.0), min_width_px=6.5, max_relative_sigma=0.08))
     ropes = [dataclasses.replace(detection(x, x + w), index=i) for i, (x, w) in enumerate([(50, 5), (100, 10), (200, 12)])]
     image = np.zeros((240, 320, 3), np.uint8)
-    for seq, distance_cm in enumerate([30.0, 45.0]):
+    for seq, distance_cm in enumerate([30.0, 40.0, 45.0]):
         collector.add_frame({"height_m": 2.0, "distance_cm": distance_cm, "detections": [detection_dict(d) for d in ropes],
                              "t_s": float(seq), "seq": seq}, image)
-    assert {rope: len(r) for rope, r in collector.diameters.items() if r} == {2: 1}
-    assert {rope: len(r) for rope, r in collector.loose_diameters.items() if r} == {0: 1, 1: 1}
+    assert {rope: len(r) for rope, r in collector.diameters.items() if r} == {0: 1, 2: 1}
+    assert {rope: len(r) for rope, r in collector.loose_diameters.items() if r} == {0: 1, 1: 2, 2: 1}

@@ -585,7 +585,7 @@ class _Collector:
         """One diameter reading at the middle row's height, with its uncertainty, if the rope was seen inside
         the plugins' envelope of trust, tight enough to gauge the rope (``TrustEnvelope.gauges``); a reading
         outside it only by the rope's width or its own looseness is kept apart (``loose_diameters``)."""
-        trusted = self.trust.admits(detection, recorded_cm, self.camera)
+        trusted = self.trust.admits(detection, recorded_cm, self.camera, self.nominal_mm)
         if not trusted and not self.but_width.admits(detection, recorded_cm, self.camera):
             return
         try:
@@ -634,7 +634,7 @@ class HeightSampler:
     """
 
     def __init__(self, records: Sequence[dict[str, Any]], step_m: float, camera: CameraIntrinsics,
-                 trust: TrustEnvelope = TrustEnvelope()) -> None:
+                 trust: TrustEnvelope = TrustEnvelope(), nominal_mm: float | None = None) -> None:
         self.step_m = step_m
         anywhere = dataclasses.replace(trust, max_bearing_deg=None)  # see frame_quality
         best: dict[int, tuple[tuple[float, float, float], int]] = {}
@@ -642,7 +642,7 @@ class HeightSampler:
             if step_m <= 0 or record.get("height_m") is None or not record.get("detections"):
                 continue
             height_bin = round(float(record["height_m"]) / step_m)
-            rank = frame_quality(record, anywhere, camera)
+            rank = frame_quality(record, anywhere, camera, nominal_mm)
             if height_bin not in best or rank > best[height_bin][0]:
                 best[height_bin] = (rank, record["video_index"])
         self._chosen = {video_index for _rank, video_index in best.values()}
@@ -651,7 +651,8 @@ class HeightSampler:
         return self.step_m <= 0 or record["video_index"] in self._chosen
 
 
-def frame_quality(record: dict[str, Any], trust: TrustEnvelope, camera: CameraIntrinsics) -> tuple[float, float, float]:
+def frame_quality(record: dict[str, Any], trust: TrustEnvelope, camera: CameraIntrinsics,
+                  nominal_mm: float | None = None) -> tuple[float, float, float]:
     """How good a recorded frame is for measuring its ropes, larger is better: (ropes inside the envelope,
     minus their edges' mean blur, minus the distance in cm: of two equally sharp views the closer one has
     more pixels across each millimetre of rope). ``HeightSampler`` passes the envelope without its bearing: that
@@ -659,7 +660,7 @@ def frame_quality(record: dict[str, Any], trust: TrustEnvelope, camera: CameraIn
     (counted out, the outer ropes of a long row were looked at in frames that cut them, and read rouge as rust)."""
     distance_cm = record.get("distance_cm")
     detections = [detection_from_dict(entry) for entry in record["detections"]]
-    inside = [d for d in detections if trust.admits(d, distance_cm, camera)]
+    inside = [d for d in detections if trust.admits(d, distance_cm, camera, nominal_mm)]
     blurs = [d.edge_blur_px for d in inside if d.edge_blur_px is not None]
     blur = sum(blurs) / len(blurs) if blurs else 0.0
     return float(len(inside)), -blur, -(math.inf if distance_cm is None else float(distance_cm))
@@ -686,7 +687,8 @@ def inspect_flight(
     trust = plugins.trust() if hasattr(plugins, "trust") else TrustEnvelope()
     diameter = getattr(plugins, "diameter_reading", plugins.diameter_mm)
     collector = _Collector(camera, mission.ropes.nominal_diameter_mm, plugins.defect_sources(), diameter, {k.name for k in kinds}, trust)
-    sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100, camera, trust)
+    sampler = HeightSampler(recording.records, mission.inspection.height_step_cm / 100, camera, trust,
+                            mission.ropes.nominal_diameter_mm)
     for done, (record, image) in enumerate(recording.frames(decode=sampler), start=1):
         collector.add_frame(record, image)
         if progress is not None:
