@@ -41,7 +41,9 @@ class TrackUpParams(StageParams):
 
 
 class LandParams(StageParams):
-    descent_m_s: float | None = Field(None, gt=0, le=3, description="Descent speed (default: drone.max_descent_m_s)")
+    descent_m_s: float | None = Field(
+        None, gt=0, le=3, description="Descent speed (default: drone.max_descent_m_s; a row filmed from its ends "
+        "descends at the climb's speed while the battery and the flight budget allow)")
     standoff_cm: float | None = Field(
         None, ge=10, le=60, description="Camera-to-rope distance to hold on the way down (default: the climb's)"
     )
