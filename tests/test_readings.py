@@ -12,8 +12,8 @@ import pytest
 from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
 from mission.post_flight.evidence import EvidenceSite
-from mission.post_flight.inspection import (DiameterProfile, DiameterReading, HeightSampler, _Collector, diameter_profile, frame_quality,
-                                           held_minimum, local_thinning_findings, median_sigma_mm, profile_wander_mm,
+from mission.post_flight.inspection import (DiameterProfile, DiameterReading, Finding, HeightSampler, _Collector, diameter_profile, frame_quality,
+                                           held_minimum, local_thinning_findings, median_sigma_mm, one_finding_per_section, profile_wander_mm,
                                            undersize_findings, weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
 from mission.types import CameraIntrinsics, Reading, RopeDetection, TrustEnvelope
@@ -218,6 +218,23 @@ def test_a_rope_too_narrow_to_gauge_shows_a_thin_section_against_the_rope_either
     assert found[0].severity == pytest.approx(0.10, abs=0.03)
     assert local_thinning_findings(0, narrow_rope_readings(None, seed), ungauged, 9.4, 10.0, merge_gap_m=0.3, min_frames=2,
                                    lay_m=0.065, rope_length_m=12.0) == []  # read thin all along: no section is
+
+
+def test_a_rope_is_judged_thin_only_against_readings_on_both_sides_of_it() -> None:
+    """Campaign seed 136: the last 20 cm of a rope filmed, in the landing with the pit floor behind, read 8 % under
+    the rope above it. With no rope filmed below it to compare with, a stretch there is not a thin section."""
+    assert local_thinning_findings(0, narrow_rope_readings((0.0, 0.25)), DiameterProfile(), 9.4, 10.0, merge_gap_m=0.3,
+                                   min_frames=2, lay_m=0.065, rope_length_m=12.0) == []
+
+
+def test_a_section_gauged_over_part_of_its_length_is_one_finding() -> None:
+    site = EvidenceSite((0, 0, 10, 8), 0.0, 10.0, 1.0)
+    gauged = Finding(3, "undersize", 12.46, 12.61, 0.127, 5, 1, site, verdict="replace")
+    local = Finding(3, "undersize", 11.75, 12.8, 0.11, 48, 2, site, verdict="monitor", local=True)
+    elsewhere = dataclasses.replace(local, from_m=30.0, to_m=31.0)
+    joined = one_finding_per_section([gauged], [local, elsewhere])
+    assert [(f.from_m, f.to_m, f.verdict, f.local) for f in joined] == [(11.75, 12.8, "replace", False), (30.0, 31.0, "monitor", True)]
+    assert joined[0].severity == 0.127  # the measured loss
 
 
 def test_a_local_thinning_is_not_reported_where_the_rope_was_gauged() -> None:

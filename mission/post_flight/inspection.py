@@ -313,16 +313,20 @@ def ungauged_spans_m(profile: DiameterProfile, rope_length_m: float) -> list[Spa
 
 def local_level_mm(points: Sequence[tuple[float, float]]) -> np.ndarray:
     """For each profile point, the median of the points ``LOCAL_GAP_M`` to ``LOCAL_REFERENCE_M`` away either side
-    (NaN with fewer than ``WANDER_MIN_POINTS`` of them): the rope's own diameter around it, as its readings put it."""
+    (NaN with fewer than ``WANDER_MIN_POINTS`` of them, or fewer than half of those on one side): the rope's own
+    diameter around it, as its readings put it. Both sides, as the words "the rope either side" say: at the end
+    of the filmed rope the readings there were taken as no others (campaign seed 136's last 20 cm, filmed in the
+    landing with the pit floor behind, read 8 % under the rope above and gave a false thin section)."""
     heights = np.array([h for h, _mm in points])
     values = np.array([mm for _h, mm in points])
     levels = np.full(len(points), np.nan)
     for i, at_m in enumerate(heights):
         lo, hi = np.searchsorted(heights, [at_m - LOCAL_REFERENCE_M, at_m + LOCAL_REFERENCE_M + 1e-9])
         window = slice(lo, hi)
-        around = values[window][np.abs(heights[window] - at_m) > LOCAL_GAP_M]
-        if len(around) >= WANDER_MIN_POINTS:
-            levels[i] = float(np.median(around))
+        offsets = heights[window] - at_m
+        below, above = int(np.sum(offsets < -LOCAL_GAP_M)), int(np.sum(offsets > LOCAL_GAP_M))
+        if below + above >= WANDER_MIN_POINTS and min(below, above) >= WANDER_MIN_POINTS / 2:
+            levels[i] = float(np.median(values[window][np.abs(offsets) > LOCAL_GAP_M]))
     return levels
 
 
@@ -365,6 +369,20 @@ def local_thinning_findings(rope: int, loose: Sequence[DiameterReading], gauged:
     return [dataclasses.replace(f, verdict=MONITOR, local=True, severity=1.0 - weighted_median_mm(
                 [r for r in scaled if f.from_m <= r.height_m <= f.to_m]) / reference_mm)
             for f in found if _overlap_m((f.from_m, f.to_m), ungauged) > (f.to_m - f.from_m) / 2]
+
+
+def one_finding_per_section(gauged: Sequence[Finding], local: Sequence[Finding]) -> list[Finding]:
+    """The under-size findings of one rope, a section found both ways once: a local thinning that overlaps a
+    gauged finding is that section where only part of it was gauged, so the gauged finding (its diameter
+    measured, its verdict) stands over both spans (campaign seed 136 reported one 10 % section as a thinning
+    over 11.75 to 12.8 m to be measured by hand and as 12.7 % under-size over 12.46 to 12.61 m)."""
+    joined = []
+    for finding in gauged:
+        over = [f for f in local if f.from_m <= finding.to_m and f.to_m >= finding.from_m]
+        joined.append(dataclasses.replace(finding, from_m=min([finding.from_m, *(f.from_m for f in over)]),
+                                          to_m=max([finding.to_m, *(f.to_m for f in over)])))
+    alone = [f for f in local if not any(f.from_m <= g.to_m and f.to_m >= g.from_m for g in gauged)]
+    return joined + alone
 
 
 def _overlap_m(span: Span, spans: Iterable[Span]) -> float:
@@ -704,10 +722,11 @@ def inspect_flight(
     for index in sorted(set(range(mission.ropes.count)) | set(collector.seen_by_rope) | {f.rope for f in findings}):
         readings = collector.diameters.get(index, [])
         profile = diameter_profile(readings, lay_m)
-        rope_findings = [f for f in findings if f.rope == index and f.kind != "undersize"] + undersize_findings(
-            index, readings, profile, judge.replace_below_mm, reference_mm, rules.merge_gap_m, rules.min_frames, lay_m
-        ) + local_thinning_findings(index, collector.loose_diameters.get(index, []), profile, judge.replace_below_mm, reference_mm,
-                                    rules.merge_gap_m, rules.min_frames, lay_m, length_m)
+        gauged = undersize_findings(index, readings, profile, judge.replace_below_mm, reference_mm, rules.merge_gap_m,
+                                    rules.min_frames, lay_m)
+        local = local_thinning_findings(index, collector.loose_diameters.get(index, []), profile, judge.replace_below_mm,
+                                        reference_mm, rules.merge_gap_m, rules.min_frames, lay_m, length_m)
+        rope_findings = [f for f in findings if f.rope == index and f.kind != "undersize"] + one_finding_per_section(gauged, local)
         ropes.append(judge.rope(index, coverage_of(collector.seen_by_rope.get(index, []), length_m), profile,
                                 sorted(rope_findings, key=lambda f: (f.from_m, f.kind)),
                                 observations_in(rope_findings, collector.observations, index, "broken_wire")))
