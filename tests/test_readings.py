@@ -220,6 +220,28 @@ def test_a_rope_too_narrow_to_gauge_shows_a_thin_section_against_the_rope_either
                                    lay_m=0.065, rope_length_m=12.0) == []  # read thin all along: no section is
 
 
+def two_pass_readings(descent_only_m: tuple[float, float], thin_m: tuple[float, float] | None) -> list[DiameterReading]:
+    """``narrow_rope_readings`` as two passes saw them (campaign seed 136's outer rope): 15 % of them, and all
+    of ``descent_only_m``, from the descent, 16 degrees off the camera's axis and reading 10 % under the climb's
+    frames at 28 degrees."""
+    rng = np.random.default_rng(7)
+    readings = []
+    for r in narrow_rope_readings(thin_m):
+        descent = descent_only_m[0] <= r.height_m <= descent_only_m[1] or rng.random() < 0.15
+        readings.append(dataclasses.replace(r, diameter_mm=r.diameter_mm * (0.9 if descent else 1.0),
+                                            bearing_deg=16.0 if descent else 28.0, nominal_px=5.5))
+    return readings
+
+
+def test_a_reading_error_that_follows_the_view_is_not_a_thin_section() -> None:
+    """Where the inspection's frames of a height all came from the pass that reads the rope thinner, the rope is
+    not thin there; a true 10 % section is still found among readings of both passes."""
+    args = dict(merge_gap_m=0.3, min_frames=2, lay_m=0.065, rope_length_m=12.0)
+    assert local_thinning_findings(0, two_pass_readings((5.9, 6.3), None), DiameterProfile(), 9.4, 10.0, **args) == []
+    found = local_thinning_findings(0, two_pass_readings((5.9, 6.3), (8.0, 9.0)), DiameterProfile(), 9.4, 10.0, **args)
+    assert [(round(f.from_m), round(f.to_m)) for f in found] == [(8, 9)]
+
+
 def test_a_rope_is_judged_thin_only_against_readings_on_both_sides_of_it() -> None:
     """Campaign seed 136: the last 20 cm of a rope filmed, in the landing with the pit floor behind, read 8 % under
     the rope above it. With no rope filmed below it to compare with, a stretch there is not a thin section."""

@@ -21,7 +21,9 @@ from mission.post_flight.evidence import EvidenceSite, px_per_mm
 from mission.record.records import FlightEvent, detection_from_dict
 from mission.record.recording import FlightRecording
 from mission.load.mission_file import Mission
-from mission.types import CameraIntrinsics, Defect, Frame, Reading, RopeConstruction, RopeDetection, TrustEnvelope, as_reading
+from mission.types import (
+    CameraIntrinsics, Defect, Frame, Reading, RopeConstruction, RopeDetection, TrustEnvelope, as_reading, nominal_width_px,
+)
 from mission.post_flight.verdicts import (
     MONITOR, REPLACE, UNREGISTERED_RULE, BrokenWireCount, BrokenWireLimits, DefectKindSpec, Reason, RopeVerdict, WireSighting,
     broken_wire_reason, builtin_kinds, combine, count_broken_wires, densest, diameter_reason, extent_reason, local_thinning_reason,
@@ -77,6 +79,10 @@ PATCH_OVERLAP = 0.5
 LOCAL_REFERENCE_M = 3.0
 """A rope filmed too narrow to gauge is judged against its own readings up to this far either side: their
 error repeats from frame to frame (a 5.6 px rope's edges read it 6 % thin) and cancels in the ratio."""
+VIEW_FIT_MIN_READINGS = 50
+"""Readings a rope needs before the part of their error that follows the view is fitted (``view_error_removed``)."""
+HUBER_K = 1.345
+"""Huber's tuning constant, in robust standard deviations: 95 % efficiency on normal residuals."""
 LOCAL_GAP_M = 0.6
 """The readings this near the height judged are left out of its reference, so that a thin section up to 1.2 m
 long (and, by the median, one up to twice that) is not measured against itself."""
@@ -122,6 +128,8 @@ class DiameterReading:
     seq: int
     site: EvidenceSite
     sigma_mm: float | None = None  # the reading's standard deviation, as the plugin said it (None: not said)
+    bearing_deg: float = 0.0  # how far off the camera's axis the rope was seen
+    nominal_px: float | None = None  # the width a rope of the nominal diameter shows at the frame's distance
 
 
 @dataclass(frozen=True)
@@ -330,14 +338,55 @@ def local_level_mm(points: Sequence[tuple[float, float]]) -> np.ndarray:
     return levels
 
 
+def view_error_removed(readings: Sequence[DiameterReading]) -> list[DiameterReading]:
+    """The readings with the part of their error that follows how the rope was seen taken out: log diameter fitted
+    (robustly, Huber) to the rope's bearing in the view, its square and the inverse of the width the nominal rope
+    shows at the frame's distance, over the rope's own readings, and each reading divided by the fit's factor at
+    its view over the factor at the readings' median view. Readings as they were with fewer than
+    ``VIEW_FIT_MIN_READINGS``. (Campaign seed 136: the loose readings of an outer rope filmed on the way up 28
+    degrees off the axis read 9.9 mm, on the way down 16 degrees 8.9; at the height where the sampler took the
+    descent's frames and the climb's either side, the rope read 10 % thin.)"""
+    if len(readings) < VIEW_FIT_MIN_READINGS:
+        return list(readings)
+    widths = [r.nominal_px for r in readings if r.nominal_px is not None]
+    typical_px = statistics.median(widths) if widths else 1.0
+    bearing = np.array([r.bearing_deg for r in readings])
+    inverse_px = np.array([1.0 / (r.nominal_px if r.nominal_px is not None else typical_px) for r in readings])
+    columns = [c - np.median(c) for c in (bearing, bearing**2, inverse_px) if np.ptp(c) > 0]
+    if not columns:
+        return list(readings)
+    view = np.column_stack(columns)
+    log_mm = np.log([r.diameter_mm for r in readings])
+    slopes = _huber_slopes(view, log_mm)
+    factors = np.exp(view @ slopes)
+    return [dataclasses.replace(r, diameter_mm=r.diameter_mm / f, sigma_mm=None if r.sigma_mm is None else r.sigma_mm / f)
+            for r, f in zip(readings, factors.tolist())]
+
+
+def _huber_slopes(view: np.ndarray, values: np.ndarray, iterations: int = 10) -> np.ndarray:
+    """Slopes of ``values`` on the (centred) columns of ``view``, by iteratively reweighted least squares with
+    Huber's weights: a thin section's readings, a few percent of a rope's, pull the fit as outliers, not as data."""
+    design = np.column_stack([np.ones(len(values)), view])
+    weights = np.ones(len(values))
+    for _ in range(iterations):
+        root = np.sqrt(weights)
+        coefficients = np.linalg.lstsq(design * root[:, None], values * root, rcond=None)[0]
+        residuals = values - design @ coefficients
+        scale = MAD_TO_SIGMA * float(np.median(np.abs(residuals - np.median(residuals)))) or 1e-12
+        weights = np.minimum(1.0, HUBER_K * scale / np.maximum(np.abs(residuals), 1e-12))
+    return coefficients[1:]
+
+
 def against_either_side(readings: Sequence[DiameterReading], reference_mm: float, lay_m: float) -> list[DiameterReading]:
     """Each reading scaled by the reference over the rope's own level around its height (``local_level_mm``,
     of the nearest profile point): a section thinner than the rope either side of it reads as thin against the
-    reference by as much, an error common to the rope's readings reads as none. Readings with no level go.
+    reference by as much, an error common to the rope's readings reads as none (and one that follows the view,
+    fitted out first: ``view_error_removed``). Readings with no level go.
     Each carries the scaled readings' own scatter as its sigma (``MAD_TO_SIGMA`` times their median absolute
     deviation): what a reading states bounds its edges' error, most of which repeats from frame to frame and
     cancels here (campaign seed 120's 5.6 px ropes stated 9 % and scattered 2 %); what does not cancel along
     the rope is the profile's wander, which ``undersize_findings`` weighs."""
+    readings = view_error_removed(readings)
     points = diameter_profile(readings, lay_m).points
     if not points:
         return []
@@ -616,8 +665,9 @@ class _Collector:
         x, _y, w, _h = detection.box_px
         middle_box = (x, frame.intrinsics.height_px // 2 - 4, w, 8)
         kept = self.diameters if trusted and self.trust.gauges(reading) else self.loose_diameters
+        nominal_px = None if not recorded_cm else nominal_width_px(self.nominal_mm, recorded_cm, self.camera)
         kept[rope].append(DiameterReading(height_m, float(reading.value), frame.seq, self._site(middle_box, detection, distance_m),
-                                          reading.sigma))
+                                          reading.sigma, self.camera.bearing_deg(detection.center_x_px), nominal_px))
 
     def _defects(self, frame: Frame, detection: RopeDetection, detections: Sequence[RopeDetection], distance_cm: float | None
                  ) -> list[Defect]:
