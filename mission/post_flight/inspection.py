@@ -402,16 +402,18 @@ def against_either_side(readings: Sequence[DiameterReading], reference_mm: float
             for reading, factor in kept]
 
 
-def local_thinning_findings(rope: int, loose: Sequence[DiameterReading], gauged: DiameterProfile, limit_mm: float,
+def local_thinning_findings(rope: int, readings: Sequence[DiameterReading], gauged: DiameterProfile, limit_mm: float,
                             reference_mm: float, merge_gap_m: float, min_frames: int, lay_m: float,
                             rope_length_m: float) -> list[Finding]:
-    """Under-size findings on rope its diameter profile does not gauge, from readings the plugins do not trust
-    as diameters (``loose``: ropes narrower in the image than they allow, readings looser): a stretch thinner than the rope
+    """Under-size findings on rope its diameter profile does not gauge, from all the rope's readings, those the
+    plugins do not trust as diameters among them (ropes narrower in the image than they allow, readings looser;
+    the gauged ones are rope either side too: campaign seed 98's thin section, filmed loose above rope that was
+    gauged, had no loose rope below it to be compared with): a stretch thinner than the rope
     either side of it by the discard share (``against_either_side``, then ``undersize_findings``' tests), to be
     measured by hand (``Finding.local``, verdict monitor), its severity the median loss of its readings (these
     readings scatter too widely for the profile's thinnest point to say it). A rope worn thin all along shows
     no such stretch."""
-    scaled = against_either_side(loose, reference_mm, lay_m)
+    scaled = against_either_side(readings, reference_mm, lay_m)
     found = undersize_findings(rope, scaled, diameter_profile(scaled, lay_m), limit_mm, reference_mm, merge_gap_m,
                                min_frames, lay_m)
     ungauged = ungauged_spans_m(gauged, rope_length_m)
@@ -774,7 +776,7 @@ def inspect_flight(
         profile = diameter_profile(readings, lay_m)
         gauged = undersize_findings(index, readings, profile, judge.replace_below_mm, reference_mm, rules.merge_gap_m,
                                     rules.min_frames, lay_m)
-        local = local_thinning_findings(index, collector.loose_diameters.get(index, []), profile, judge.replace_below_mm,
+        local = local_thinning_findings(index, collector.loose_diameters.get(index, []) + readings, profile, judge.replace_below_mm,
                                         reference_mm, rules.merge_gap_m, rules.min_frames, lay_m, length_m)
         rope_findings = [f for f in findings if f.rope == index and f.kind != "undersize"] + one_finding_per_section(gauged, local)
         ropes.append(judge.rope(index, coverage_of(collector.seen_by_rope.get(index, []), length_m), profile,
