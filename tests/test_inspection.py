@@ -23,8 +23,8 @@ from mission.post_flight.inspection import (
 from mission.load.mission_file import Mission
 from mission.host.pipeline import Pipeline
 from mission.tree.post_flight_nodes import measured_construction
-from mission.types import (CameraIntrinsics, Defect, DefectKindSpec, ExtentRule, Frame, PerceptionResult, RopeConstruction, RopeDetection,
-                           Telemetry)
+from mission.types import (CameraIntrinsics, Defect, DefectKindSpec, ExtentRule, Frame, PerceptionResult, Reading, RopeConstruction, RopeDetection,
+                           Telemetry, TrustEnvelope)
 
 # fy = 2 * cy, so a frame taken from 0.4 m sees the rope over its height +- 0.2 m
 CAMERA = CameraIntrinsics(320, 240, 200.0, 240.0, 160.0, 120.0)
@@ -400,3 +400,49 @@ def test_a_flight_without_frames_inspects_nothing(tmp_path: Path) -> None:
     inspection = inspect_flight(FlightRecording.open(tmp_path / "empty"), mission(), FakeDetector())
     assert inspection.coverage.inspected_m == 0 and inspection.recorded_s == 0 and inspection.last_battery_pct is None
     assert {r.verdict.verdict for r in inspection.ropes} == {"not inspected"}
+
+
+class NarrowAbove:
+    """Pipeline-like, rope 0 only: 10 mm where it is filmed wide enough to gauge, 6 % thin and loose where it is not
+    (the trusted width is 6.5 px; 10 mm shows 6.7 px at 30 cm, 5 px at 40), and 10 % thinner still over ``THIN_M``."""
+
+    THIN_M = (3.4, 4.2)
+    defect_kinds = ()
+
+    def __init__(self, heights_m: list[float]) -> None:
+        self.heights_m = heights_m
+        self.rng = np.random.default_rng(1)
+
+    def defects(self, frame, detection, distance_cm, detections=()) -> list[Defect]:
+        return []
+
+    def defect_sources(self) -> list[tuple[str, "NarrowAbove"]]:
+        return [(type(self).__name__, self)]
+
+    def trust(self) -> TrustEnvelope:
+        return TrustEnvelope(min_width_px=6.5, max_relative_sigma=0.08)
+
+    def diameter_reading(self, frame, detection, distance_cm, detections=()) -> Reading:
+        height_m = self.heights_m[frame.seq]
+        thin = 0.9 if self.THIN_M[0] <= height_m <= self.THIN_M[1] else 1.0
+        loose = distance_cm > 35
+        mm = 10.0 * (0.94 if loose else 1.0) * thin * (1 + 0.02 * self.rng.standard_normal())
+        return Reading(mm, (0.09 if loose else 0.02) * mm)
+
+    diameter_mm = diameter_reading
+
+
+def test_a_thin_section_filmed_too_narrow_above_gauged_rope_is_compared_with_the_gauged_rope_below(tmp_path: Path) -> None:
+    """Campaign seed 98: a 10 % section on a rope filmed too narrow to gauge from 3 m up, and gauged below, had no
+    loose rope below it to be judged against, and was missed. The gauged readings are rope either side too."""
+    heights_m = [round(0.5 + 0.02 * i, 2) for i in range(376)]  # 0.5 to 8 m, one frame per 2 cm
+    with FlightRecorder(tmp_path / "flight", "mission: shaft A\n") as recorder:
+        for seq, height_m in enumerate(heights_m):
+            distance_cm = 30.0 if height_m < 3.0 else 40.0
+            telemetry = Telemetry(float(seq), True, True, 0, 0, 0, 0, 0, 0, height_m, 0.8, 0.0)
+            detection = RopeDetection(160.0, 155.0, 165.0, 0.9, (155, 0, 10, 240), index=0)
+            result = PerceptionResult(seq, float(seq), (detection,), distance_cm=distance_cm, tracked=detection)
+            recorder.record_frame(Frame(np.full((240, 320, 3), 90, np.uint8), float(seq), seq, CAMERA), telemetry, result)
+    inspection = inspect_flight(FlightRecording.open(tmp_path / "flight"), mission(), NarrowAbove(heights_m))
+    (thin,) = [f for f in inspection.ropes[0].findings if f.kind == "undersize"]
+    assert thin.local and thin.from_m == pytest.approx(3.4, abs=0.15) and thin.to_m == pytest.approx(4.2, abs=0.15)
