@@ -242,6 +242,14 @@ def test_a_reading_error_that_follows_the_view_is_not_a_thin_section() -> None:
     assert [(round(f.from_m), round(f.to_m)) for f in found] == [(8, 9)]
 
 
+def test_a_local_thinning_must_hold_over_three_lays() -> None:
+    """Loose readings' errors repeat over the frames a disturbance lasts: 12 cm read thin (two lays of 6.5 cm)
+    is not a thin section found against the rope either side; 20 cm is."""
+    args = dict(merge_gap_m=0.3, min_frames=2, lay_m=0.065, rope_length_m=12.0)
+    assert local_thinning_findings(0, narrow_rope_readings((6.0, 6.12)), DiameterProfile(), 9.4, 10.0, **args) == []
+    assert len(local_thinning_findings(0, narrow_rope_readings((6.0, 6.22)), DiameterProfile(), 9.4, 10.0, **args)) == 1
+
+
 def test_a_rope_is_judged_thin_only_against_readings_on_both_sides_of_it() -> None:
     """Campaign seed 136: the last 20 cm of a rope filmed, in the landing with the pit floor behind, read 8 % under
     the rope above it. With no rope filmed below it to compare with, a stretch there is not a thin section."""

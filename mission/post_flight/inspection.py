@@ -79,6 +79,11 @@ PATCH_OVERLAP = 0.5
 LOCAL_REFERENCE_M = 3.0
 """A rope filmed too narrow to gauge is judged against its own readings up to this far either side: their
 error repeats from frame to frame (a 5.6 px rope's edges read it 6 % thin) and cancels in the ratio."""
+LOCAL_MIN_LAYS = 3
+"""Lay lengths a local thinning must hold over (a gauged diameter: one). These readings' errors repeat over the
+frames one disturbance lasts, not only along the rope: re-inspected, 19 campaign flights with misses gave four
+false thinnings 10 to 15 cm long over 4 or 5 frames (two of them on two ropes at one height), where their 13
+true ones held over 35 cm to 1 m."""
 VIEW_FIT_MIN_READINGS = 50
 """Readings a rope needs before the part of their error that follows the view is fitted (``view_error_removed``)."""
 HUBER_K = 1.345
@@ -415,7 +420,7 @@ def local_thinning_findings(rope: int, readings: Sequence[DiameterReading], gaug
     no such stretch."""
     scaled = against_either_side(readings, reference_mm, lay_m)
     found = undersize_findings(rope, scaled, diameter_profile(scaled, lay_m), limit_mm, reference_mm, merge_gap_m,
-                               min_frames, lay_m)
+                               min_frames, LOCAL_MIN_LAYS * lay_m)
     ungauged = ungauged_spans_m(gauged, rope_length_m)
     return [dataclasses.replace(f, verdict=MONITOR, local=True, severity=1.0 - weighted_median_mm(
                 [r for r in scaled if f.from_m <= r.height_m <= f.to_m]) / reference_mm)
