@@ -176,7 +176,8 @@ class Flight:
         for key in (BLACKBOARD_TELEMETRY, BLACKBOARD_PERCEPTION, BLACKBOARD_COMMAND, BLACKBOARD_SUMMARY, BLACKBOARD_REPORT):
             self.blackboard.register_key(key, access=Access.WRITE)
         self.root = compile_tree(self.ctx, stage_specs(pm), self.drain)
-        self.tree = py_trees.trees.BehaviourTree(self.root)
+        self.nodes = tuple(self.root.iterate())
+        """The tree's nodes, root first (the compiled tree does not change shape in flight)."""
         self.perception: PerceptionResult | None = None
         self.telemetry: Telemetry | None = None
         self.signals: list[str] = []
@@ -300,11 +301,17 @@ class Flight:
         self.blackboard.set(BLACKBOARD_TELEMETRY, telemetry)
         self.blackboard.set(BLACKBOARD_PERCEPTION, self.perception)
         self.blackboard.set(BLACKBOARD_COMMAND, None)
-        self.tree.tick()
+        self._tick_tree()
         sent = send_command(self.drone, self.mission.drone, self.blackboard.get(BLACKBOARD_COMMAND))
         if sent is not None:
             self.ctx.gusts.sent(self.ctx.clock.now(), (sent.forward_m_s, sent.right_m_s) if sent.kind == "velocity" else (0.0, 0.0))
         self._record_tick(telemetry, sent)
+
+    def _tick_tree(self) -> None:
+        """Tick the tree once. ``py_trees.trees.BehaviourTree.tick`` would also walk the whole tree twice for
+        visitors and handlers, which this flight has none of."""
+        for _node in self.root.tick():
+            pass
 
     def _watch_gusts(self, telemetry: Telemetry) -> None:
         """Give the gust estimate the measured velocity (it pairs the reading with the setpoint then in force)."""
@@ -341,7 +348,7 @@ class Flight:
         return GroupPrior(right_m, forward_m, max(pose.position_sigma_m(), self.ctx.numbering_sigma_m or 0.0))
 
     def _record_tick(self, telemetry: Telemetry, sent: Command | None) -> None:
-        statuses = tree_statuses(self.root)
+        statuses = tree_statuses(self.nodes)
         if statuses != self._last_statuses:
             self._last_statuses = statuses
             self.recorder.record_tree(self.clock.now(), statuses, py_trees.display.unicode_tree(self.root, show_status=True))

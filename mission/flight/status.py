@@ -18,7 +18,7 @@ import sys
 import textwrap
 import time
 from dataclasses import dataclass
-from typing import Callable, TextIO
+from typing import Callable, Iterable, TextIO
 
 import py_trees
 from py_trees.common import Status
@@ -35,9 +35,10 @@ ELLIPSIS = "…"
 RUNNING, SUCCEEDED, FAILED, NOT_RUN, QUIET = "▶", "✓", "✕", "·", "–"
 
 
-def tree_statuses(root: py_trees.behaviour.Behaviour) -> dict[str, str]:
-    """Every node's name and status, the change detector of the view and of ``tree.jsonl``."""
-    return {node.name: node.status.value for node in root.iterate()}
+def tree_statuses(nodes: Iterable[py_trees.behaviour.Behaviour]) -> dict[str, str]:
+    """Every node's name and status (``nodes``: a tree's, as ``root.iterate()`` gives them), the change detector of
+    the view and of ``tree.jsonl``."""
+    return {node.name: node.status.value for node in nodes}
 
 
 # -- the telemetry line -------------------------------------------------------------------------------
@@ -245,7 +246,7 @@ class StatusView:
         """Show the tree if it is time to (terminal) or if it changed (pipe)."""
         if self.quiet:
             return
-        statuses = tree_statuses(root)
+        statuses = tree_statuses(root.iterate())
         changed = statuses != self._last_statuses
         self._last_statuses = statuses
         now = time.monotonic()
