@@ -220,6 +220,8 @@ class _Bands:
 
     bands: list[_Band]
     columns: np.ndarray
+    band_of_column: np.ndarray
+    """Each column's index in ``bands``."""
     coverage: np.ndarray
     hits: _ColumnHits
     strand_phase_rad: np.ndarray
@@ -400,12 +402,13 @@ def _rope_bands(scene: Scene, view: _View) -> _Bands | None:
         return None
     counts = [band.stop - band.start for band in bands]
     columns = np.concatenate([np.arange(first, first + count) for first, count in zip(firsts, counts)])
-    left_px, right_px, qx, qy, offset_sq, radius_m = (np.repeat(np.array(values), counts) for values in zip(*pieces))
+    band_of_column = np.repeat(np.arange(len(bands)), counts)
+    left_px, right_px, qx, qy, offset_sq, radius_m = (np.array(values)[band_of_column] for values in zip(*pieces))
     low = np.maximum(left_px, columns - 0.5)
     high = np.minimum(right_px, columns + 0.5)
     hits = _hit_circles(view, qx, qy, offset_sq, radius_m, (low + high) / 2)
-    strand_phase_rad = np.repeat(np.array([scene.strand_phase_rad[band.rope] for band in bands]), counts)
-    return _Bands(bands, columns, np.minimum(high - low, 1.0), hits, strand_phase_rad)
+    strand_phase_rad = np.array([scene.strand_phase_rad[band.rope] for band in bands])[band_of_column]
+    return _Bands(bands, columns, band_of_column, np.minimum(high - low, 1.0), hits, strand_phase_rad)
 
 
 def _column_span(left_px: float, right_px: float, width_px: int) -> tuple[int, int]:
@@ -453,7 +456,7 @@ def _paint_bands(image: np.ndarray, scene: Scene, view: _View, bands: _Bands, to
     z_m = (view.z_m + view.row_slope(rows)[:, None] * bands.hits.depth_m[None, :]).astype(np.float32)
     gray = _rope_gray(scene, view, bands, z_m, torch[:, bands.columns], ambient)
     np.minimum(gray, 255.0, out=gray)
-    z_from_m, z_to_m = (np.repeat(np.array(ends, np.float64), [b.stop - b.start for b in bands.bands])
+    z_from_m, z_to_m = (np.array(ends, np.float64)[bands.band_of_column]
                         for ends in zip(*((b.z_from_m, b.z_to_m) for b in bands.bands)))
     if scene.scalloped:
         coverage = _scalloped_coverage(scene, view, bands, rows)
@@ -483,12 +486,12 @@ def _scalloped_coverage(scene: Scene, view: _View, bands: _Bands, rows: np.ndarr
     strand_m, centres_m, forward_m, limb_phases, distance_m, bearing_rad = (np.array(terms) for terms in zip(*per_band))
     z_rows = (view.z_m + view.row_slope(rows)[:, None] * forward_m[None, :]).astype(np.float32)
     twisted = np.float32(twist) * z_rows
-    outline = {}
-    for index, side in enumerate((-1, 1)):
+    outlines = []  # the left limbs' (rows x bands), then the right limbs'
+    for index in (0, 1):
         phase = limb_phases[:, index].astype(np.float32)[None, :] - twisted
         off_limb = np.abs(np.mod(phase + np.float32(math.pi), np.float32(2 * math.pi)) - np.float32(math.pi)) / np.float32(scene.strands)
-        outline[side] = centres_m.astype(np.float32)[None, :] * np.cos(off_limb) + strand_m.astype(np.float32)[None, :]
-    band_of_column = np.repeat(np.arange(len(bands.bands)), [b.stop - b.start for b in bands.bands])
+        outlines.append(centres_m.astype(np.float32)[None, :] * np.cos(off_limb) + strand_m.astype(np.float32)[None, :])
+    band_of_column = bands.band_of_column
     k = view.intrinsics
     columns = bands.columns
     ray_rad = np.arctan((np.stack([columns - 0.5, columns + 0.5]) - k.cx_px) / k.fx_px)
@@ -497,8 +500,11 @@ def _scalloped_coverage(scene: Scene, view: _View, bands: _Bands, rows: np.ndarr
     straddles = offset_m[0] * offset_m[1] < 0
     near_m = np.where(straddles, 0.0, near_m)[None, :]
     span_m = np.maximum(far_m[None, :] - near_m, 1e-9)
-    side_outline = np.where((offset_m[0] + offset_m[1] >= 0)[None, :], outline[1][:, band_of_column], outline[-1][:, band_of_column])
-    return np.clip((side_outline - near_m) / span_m, 0.0, 1.0).astype(np.float32)
+    right_side = offset_m[0] + offset_m[1] >= 0
+    side_outline = np.concatenate(outlines, axis=1)[:, band_of_column + len(bands.bands) * right_side]
+    share = side_outline - near_m
+    share /= span_m
+    return np.clip(share, 0.0, 1.0, out=share).astype(np.float32)
 
 
 def _band_outline_terms(scene: Scene, view: _View, band: _Band, sin_half: float) -> tuple[float, ...]:
