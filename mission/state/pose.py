@@ -27,6 +27,7 @@ Sightings are not all alike:
 from __future__ import annotations
 
 import math
+import statistics
 from collections import deque
 from typing import TYPE_CHECKING
 
@@ -186,9 +187,10 @@ class PoseEstimate:
         self._recent.append((time_s, disagreement, distance_m, 0.0 if sigma_m is None else sigma_m))
         if len(self._recent) < (MEDIAN_OF + 1) // 2:
             return False
-        median = np.median(np.array([d for _t, d, _r, _s in self._recent]), axis=0)
-        distance_m = float(np.median([r for _t, _d, r, _s in self._recent]))
-        trusted = self._trusted(distance_m, float(np.median([s for _t, _d, _r, s in self._recent])))
+        # medians of a handful: statistics' costs a fiftieth of numpy's, and gives the same values
+        median = np.array([statistics.median(axis) for axis in zip(*(d for _t, d, _r, _s in self._recent))])
+        distance_m = float(statistics.median(r for _t, _d, r, _s in self._recent))
+        trusted = self._trusted(distance_m, float(statistics.median(s for _t, _d, _r, s in self._recent)))
         measured = self._sighting_covariance(distance_m, group_lateral_m, trusted)
         innovation_cov = self.covariance[:2, :2] + measured
         if float(median @ np.linalg.solve(innovation_cov, median)) > GATE_SIGMA**2:
