@@ -191,9 +191,11 @@ class HoldStandoff(FlightBehaviour):
         """The stand-off to hold now: the stage's, widened by the gusts within what sightings correct."""
         return self.ctx.clearance.hold_standoff_m(self.standoff_m)
 
-    def aim_m(self) -> float:
-        """How far right of the rope group's centre, along the row, the camera aims (see ``row_end``)."""
-        aim_m = self.row_end * row_end_aim_m(self.ctx.mission, self.standoff_now_m())
+    def aim_m(self, standoff_now_m: float | None = None) -> float:
+        """How far right of the rope group's centre, along the row, the camera aims (see ``row_end``), at the
+        stand-off now (``standoff_now_m``, when the caller has it already)."""
+        standoff_m = self.standoff_now_m() if standoff_now_m is None else standoff_now_m
+        aim_m = self.row_end * row_end_aim_m(self.ctx.mission, standoff_m)
         if not aim_m:
             return 0.0
         group_x_m, cage = float(self.ctx.pose.rope_group_xy_m[0]), self.ctx.cage
@@ -203,15 +205,20 @@ class HoldStandoff(FlightBehaviour):
     def errors_m(self, fix: PerceptionResult) -> tuple[float, float]:
         """(lateral error right, range error forward) of the point aimed at from where it should be, as seen."""
         assert fix.distance_cm is not None and fix.group_lateral_m is not None
-        return fix.group_lateral_m + self.aim_m(), fix.distance_cm / 100 - self.standoff_now_m()
+        standoff_m = self.standoff_now_m()
+        return fix.group_lateral_m + self.aim_m(standoff_m), fix.distance_cm / 100 - standoff_m
 
     def standoff_point_m(self, rope_xy_m: np.ndarray | None = None, standoff_m: float | None = None) -> np.ndarray:
         """Where the drone holds: ``standoff_m`` (default the stand-off now) in front of the point aimed at along
         the rope group (or in front of ``rope_xy_m``)."""
         pose = self.ctx.pose
-        aim_m = self.aim_m() if rope_xy_m is None else 0.0
-        rope_xy_m = pose.rope_group_xy_m if rope_xy_m is None else rope_xy_m
-        standoff_m = self.standoff_now_m() if standoff_m is None else standoff_m
+        if rope_xy_m is None:
+            standoff_now_m = self.standoff_now_m()
+            rope_xy_m, aim_m = pose.rope_group_xy_m, self.aim_m(standoff_now_m)
+            standoff_m = standoff_now_m if standoff_m is None else standoff_m
+        else:
+            aim_m = 0.0
+            standoff_m = self.standoff_now_m() if standoff_m is None else standoff_m
         return rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0) + body_to_frame(pose.yaw_rad, 0.0, aim_m)
 
     def hold_command(self, down_m_s: float = 0.0) -> None:
