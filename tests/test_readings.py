@@ -13,7 +13,8 @@ from mission.host.pipeline import as_reading, overlap, rope_geometry
 from mission.load.mission_file import Mission
 from mission.post_flight.evidence import EvidenceSite
 from mission.post_flight.inspection import (DiameterProfile, DiameterReading, Finding, HeightSampler, _Collector, diameter_profile, frame_quality,
-                                           held_minimum, local_thinning_findings, median_sigma_mm, one_finding_per_section, profile_wander_mm,
+                                           held_minimum, local_thinning_findings, median_sigma_mm, one_finding_per_section,
+                                           view_error_removed, profile_wander_mm,
                                            undersize_findings, weighted_median_mm)
 from mission.record.records import detection_dict, detection_from_dict
 from mission.types import CameraIntrinsics, Reading, RopeDetection, TrustEnvelope
@@ -240,6 +241,18 @@ def test_a_reading_error_that_follows_the_view_is_not_a_thin_section() -> None:
     assert local_thinning_findings(0, two_pass_readings((5.9, 6.3), None), DiameterProfile(), 9.4, 10.0, **args) == []
     found = local_thinning_findings(0, two_pass_readings((5.9, 6.3), (8.0, 9.0)), DiameterProfile(), 9.4, 10.0, **args)
     assert [(round(f.from_m), round(f.to_m)) for f in found] == [(8, 9)]
+
+
+def test_a_plugins_zero_or_nan_diameter_is_left_out_of_the_view_fit() -> None:
+    readings = two_pass_readings((5.9, 6.3), None)
+    readings[10] = dataclasses.replace(readings[10], diameter_mm=0.0)
+    readings[20] = dataclasses.replace(readings[20], diameter_mm=float("nan"))
+    corrected = view_error_removed(readings)
+    assert corrected[10].diameter_mm == 0.0 and math.isnan(corrected[20].diameter_mm)
+    others = [r for i, r in enumerate(corrected) if i not in (10, 20)]
+    assert all(math.isfinite(r.diameter_mm) for r in others)
+    descent, climb = ([r.diameter_mm for r in others if r.bearing_deg == b] for b in (16.0, 28.0))
+    assert np.median(descent) == pytest.approx(np.median(climb), rel=0.02)  # the passes' 10 % fitted out
 
 
 def test_a_local_thinning_must_hold_over_three_lays() -> None:

@@ -348,11 +348,19 @@ def view_error_removed(readings: Sequence[DiameterReading]) -> list[DiameterRead
     (robustly, Huber) to the rope's bearing in the view, its square and the inverse of the width the nominal rope
     shows at the frame's distance, over the rope's own readings, and each reading divided by the fit's factor at
     its view over the factor at the readings' median view. Readings as they were with fewer than
-    ``VIEW_FIT_MIN_READINGS``. (Campaign seed 136: the loose readings of an outer rope filmed on the way up 28
-    degrees off the axis read 9.9 mm, on the way down 16 degrees 8.9; at the height where the sampler took the
-    descent's frames and the climb's either side, the rope read 10 % thin.)"""
-    if len(readings) < VIEW_FIT_MIN_READINGS:
+    ``VIEW_FIT_MIN_READINGS`` positive ones (a plugin's zero or NaN is left as it said it, and not fitted).
+    (Campaign seed 136: the loose readings of an outer rope filmed on the way up 28 degrees off the axis read
+    9.9 mm, on the way down 16 degrees 8.9; at the height where the sampler took the descent's frames and the
+    climb's either side, the rope read 10 % thin.)"""
+    fitted = [r for r in readings if math.isfinite(r.diameter_mm) and r.diameter_mm > 0]
+    if len(fitted) < VIEW_FIT_MIN_READINGS:
         return list(readings)
+    corrected = dict(zip(map(id, fitted), _view_corrected(fitted)))
+    return [corrected.get(id(r), r) for r in readings]
+
+
+def _view_corrected(readings: Sequence[DiameterReading]) -> list[DiameterReading]:
+    """``view_error_removed`` on readings that are all positive and enough to fit."""
     widths = [r.nominal_px for r in readings if r.nominal_px is not None]
     typical_px = statistics.median(widths) if widths else 1.0
     bearing = np.array([r.bearing_deg for r in readings])
