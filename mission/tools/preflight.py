@@ -16,7 +16,7 @@ from mission.post_flight.report import rope_number
 from mission.post_flight.verdicts import join_words
 from mission.state.clearance import row_end_aim_m
 from mission.tree.compiler import stage_standoffs_cm
-from mission.types import TrustEnvelope
+from mission.types import TrustEnvelope, nominal_width_px
 
 
 def preflight_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
@@ -65,11 +65,6 @@ def coverage_notes(mission: Mission) -> list[str]:
             "see the whole row at once"]
 
 
-def rope_width_px(mission: Mission, standoff_cm: float) -> float:
-    """How wide the mission's nominal rope is in its camera's image at ``standoff_cm``."""
-    return mission_camera(mission).fx_px * mission.ropes.nominal_diameter_mm / (10 * standoff_cm)
-
-
 def diameter_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
     """One line for each way the mission's farthest stand-off films the ropes outside the envelope in which
     its plugins trust their diameters (``trust``: the pipeline's): beyond its distances, or narrower in the
@@ -86,7 +81,7 @@ def diameter_notes(mission: Mission, trust: TrustEnvelope) -> list[str]:
         near, far = trust.distance_cm
         notes.append(f"note: a stand-off of {standoff_cm:g} cm is outside the {near:g} to {far:g} cm in which the diameter "
                      f"plugin ({plugin}) trusts its readings: {unmeasured}")
-    width_px = rope_width_px(mission, standoff_cm)
+    width_px = nominal_width_px(nominal_mm, standoff_cm, mission_camera(mission))
     if trust.min_width_px is not None and width_px < trust.min_width_px:
         within_cm = standoff_cm * width_px / trust.min_width_px
         notes.append(f"note: at a stand-off of {standoff_cm:g} cm the {nominal_mm:g} mm ropes are {width_px:.1f} px wide in the "

@@ -17,6 +17,7 @@ from mission.tree.behaviours import FlightBehaviour
 from mission.tree.context import FlightContext
 from mission.types import Command, Takeover
 
+
 class Latched(FlightBehaviour):
     """A condition that must hold for ``hold_s`` before it fires, and stays fired once it has."""
 
