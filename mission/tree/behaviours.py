@@ -212,13 +212,10 @@ class HoldStandoff(FlightBehaviour):
         """Where the drone holds: ``standoff_m`` (default the stand-off now) in front of the point aimed at along
         the rope group (or in front of ``rope_xy_m``)."""
         pose = self.ctx.pose
-        if rope_xy_m is None:
-            standoff_now_m = self.standoff_now_m()
-            rope_xy_m, aim_m = pose.rope_group_xy_m, self.aim_m(standoff_now_m)
-            standoff_m = standoff_now_m if standoff_m is None else standoff_m
-        else:
-            aim_m = 0.0
-            standoff_m = self.standoff_now_m() if standoff_m is None else standoff_m
+        standoff_now_m = self.standoff_now_m()  # every caller needs it: for the stand-off, or for the aim
+        aim_m = self.aim_m(standoff_now_m) if rope_xy_m is None else 0.0
+        rope_xy_m = pose.rope_group_xy_m if rope_xy_m is None else rope_xy_m
+        standoff_m = standoff_now_m if standoff_m is None else standoff_m
         return rope_xy_m - body_to_frame(pose.yaw_rad, standoff_m, 0.0) + body_to_frame(pose.yaw_rad, 0.0, aim_m)
 
     def hold_command(self, down_m_s: float = 0.0) -> None:
