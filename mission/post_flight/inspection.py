@@ -352,11 +352,12 @@ def view_error_removed(readings: Sequence[DiameterReading]) -> list[DiameterRead
     (Campaign seed 136: the loose readings of an outer rope filmed on the way up 28 degrees off the axis read
     9.9 mm, on the way down 16 degrees 8.9; at the height where the sampler took the descent's frames and the
     climb's either side, the rope read 10 % thin.)"""
-    fitted = [r for r in readings if math.isfinite(r.diameter_mm) and r.diameter_mm > 0]
-    if len(fitted) < VIEW_FIT_MIN_READINGS:
-        return list(readings)
-    corrected = dict(zip(map(id, fitted), _view_corrected(fitted)))
-    return [corrected.get(id(r), r) for r in readings]
+    positive = [i for i, r in enumerate(readings) if math.isfinite(r.diameter_mm) and r.diameter_mm > 0]
+    corrected = list(readings)
+    if len(positive) >= VIEW_FIT_MIN_READINGS:
+        for i, reading in zip(positive, _view_corrected([readings[i] for i in positive])):
+            corrected[i] = reading
+    return corrected
 
 
 def _view_corrected(readings: Sequence[DiameterReading]) -> list[DiameterReading]:
@@ -442,11 +443,16 @@ def one_finding_per_section(gauged: Sequence[Finding], local: Sequence[Finding])
     over 11.75 to 12.8 m to be measured by hand and as 12.7 % under-size over 12.46 to 12.61 m)."""
     joined = []
     for finding in gauged:
-        over = [f for f in local if f.from_m <= finding.to_m and f.to_m >= finding.from_m]
+        over = [f for f in local if _spans_meet(f, finding)]
         joined.append(dataclasses.replace(finding, from_m=min([finding.from_m, *(f.from_m for f in over)]),
                                           to_m=max([finding.to_m, *(f.to_m for f in over)])))
-    alone = [f for f in local if not any(f.from_m <= g.to_m and f.to_m >= g.from_m for g in gauged)]
+    alone = [f for f in local if not any(_spans_meet(f, g) for g in gauged)]
     return joined + alone
+
+
+def _spans_meet(a: Finding, b: Finding) -> bool:
+    """Whether two findings' height ranges overlap or touch."""
+    return a.from_m <= b.to_m and a.to_m >= b.from_m
 
 
 def _overlap_m(span: Span, spans: Iterable[Span]) -> float:
