@@ -577,11 +577,13 @@ def test_the_envelope_of_trust_is_the_options_and_the_detections_say_their_sharp
 
 
 def plain_bands_image(centres_px: list[float], width_px: float = 5.0, wall: float = 60.0, band: float = 130.0) -> np.ndarray:
-    """Flat bright bands on a noisy wall: ropes too narrow or too blurred to show strands or a round limb."""
+    """Flat bands (brighter or darker than the wall) on a noisy wall: ropes too narrow or too blurred to show
+    strands or a round limb."""
     columns = np.arange(CAMERA.width_px)
     profile = np.full(columns.shape, wall)
+    stronger = np.maximum if band >= wall else np.minimum
     for centre_px in centres_px:
-        profile = np.maximum(profile, wall + (band - wall) * np.clip(width_px / 2 + 0.5 - np.abs(columns - centre_px), 0, 1))
+        profile = stronger(profile, wall + (band - wall) * np.clip(width_px / 2 + 0.5 - np.abs(columns - centre_px), 0, 1))
     noisy = profile[None, :] + np.random.default_rng(0).normal(0.0, 3.0, (CAMERA.height_px, CAMERA.width_px))
     return np.repeat(np.clip(noisy, 0, 255).astype(np.uint8)[:, :, None], 3, axis=2)
 
@@ -596,6 +598,18 @@ def test_a_row_of_plain_narrow_ropes_with_a_stray_band_is_still_a_row_of_ropes(p
     alone = pipeline.find_ropes(Frame(plain_bands_image(ropes_px), 0.0, 1, CAMERA), None)
     assert [d.center_x_px for d in alone] == pytest.approx(ropes_px, abs=1.0)
     found = pipeline.find_ropes(Frame(plain_bands_image(ropes_px + [stray_px]), 0.0, 1, CAMERA), None)
+    assert [d.center_x_px for d in found] == pytest.approx(ropes_px, abs=1.0)
+
+
+def test_a_row_of_dark_ropes_on_a_lit_wall_is_found_without_the_wall_between_them(plugins) -> None:
+    """Six plain 8 px ropes darker than a lit wall, 15 px apart: the 7 px of wall between two of them is a
+    bright band edge to edge with both, in a row of its own interleaved with the ropes'. It is as bright as the
+    open wall beyond the row's ends, so it is the wall (randomised sweeps: 21 such false ropes in 4 frames of
+    seeds 7301 and 99101); the ropes are found, and only they."""
+    ropes_px = [120.0 + 15.0 * i for i in range(6)]
+    image = plain_bands_image(ropes_px, width_px=8.0, wall=160.0, band=70.0)
+    pipeline = pipeline_of(plugins, make_mission(count=6), unknown_spacing=True)
+    found = pipeline.find_ropes(Frame(image, 0.0, 1, CAMERA), None)
     assert [d.center_x_px for d in found] == pytest.approx(ropes_px, abs=1.0)
 
 

@@ -83,6 +83,11 @@ GROUP_WIDEST_PX = 12.0
 """Plain bands no wider than this, in a row (``rows.regular_row``), are ropes (see ``_in_groups``)."""
 GROUP_WIDTH_RATIO, GROUP_SLOPE = 1.35, 0.015
 """How alike a row's bands must be: widths within this ratio, leans within this slope."""
+GAP_EDGE_PX = 1.5
+"""How near a band's edges must come to the neighbours either side for it to fill the gap between them."""
+OPEN_WALL_MARGIN_PX, OPEN_WALL_MIN_PX = 2.0, 3
+"""The open wall beyond a row's ends is looked at from this far past its outermost edges, and counts where it shows
+at least this many columns."""
 DUPLICATE_OVERLAP, DUPLICATE_WIDTH_RATIO = 0.5, 1.5
 """Two bands that share this fraction of the narrower one's width, their widths within this ratio, are one rope
 found twice (a wide rope's line followed both its highlight and its edges, or a bright and a textured line):
@@ -171,7 +176,7 @@ def bands_on_lines(frame: Frame, gray: np.ndarray, lines: list[RopeLine], option
     without verifying every other proposal. A line with no rope along it gives no band."""
     plain: list[_Candidate] = []
     banded = _verified(frame.image, gray, lines, options, frame.intrinsics, BRIGHT, plain)
-    return _bands_of(banded + _in_groups(plain, banded), options, frame.intrinsics)
+    return _bands_of(banded + _in_groups(plain, banded, gray), options, frame.intrinsics)
 
 
 def _bands_of(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> list[RopeBand]:
@@ -205,7 +210,7 @@ def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, optio
     banded = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
     banded += [c for c in _verified(image, gray, lines.dark, options, camera, DARK, plain)
                if not any(_overlapping(b, *_extent_px(c)) for b in banded)]
-    banded += _in_groups(plain, banded)
+    banded += _in_groups(plain, banded, gray)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)
                 for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
     return _one_per_rope(banded, textured, textures, gray.shape[0])
@@ -218,28 +223,87 @@ def _verified(image: np.ndarray, gray: np.ndarray, lines: list[RopeLine], option
     return [c for line in lines for c in [_candidate(image, gray, line, options, camera, polarity, plain)] if c is not None]
 
 
-def _in_groups(plain: list[_Candidate], ropes: list[_Candidate]) -> list[_Candidate]:
+def _in_groups(plain: list[_Candidate], ropes: list[_Candidate], gray: np.ndarray) -> list[_Candidate]:
     """The plain narrow bands (whole, standing out of the wall, but too narrow or blurred to show strands)
     that hang in a row like ropes, with the ropes already found: the same polarity, the same width (within
     ``GROUP_WIDTH_RATIO``), parallel, and spaced regularly (``rows.regular_row``: a band off the row's spacing is
-    left out of it). A rail, a cable or a conduit hangs alone, or wider."""
-    kept: list[_Candidate] = []
+    left out of it). A rail, a cable or a conduit hangs alone, or wider. Where a bright row and a dark one
+    interleave, one of them is the wall showing between the other's ropes (``_wall_row``) and is left out."""
     if not plain:  # only plain bands are added: the ropes already found just help to show the row
-        return kept
-    for polarity in (BRIGHT, DARK):
-        members = sorted([c for c in plain if c.polarity == polarity and not any(_overlapping(r, *_extent_px(c)) for r in ropes)]
-                         + [r for r in ropes if r.polarity == polarity and r.whole and _width_px(r) <= GROUP_WIDEST_PX],
-                         key=lambda c: _extent_px(c)[0])
-        if len(members) < GROUP_MIN:
-            continue
-        widths = [_width_px(c) for c in members]
-        width = float(np.median(widths))
-        slope = float(np.median([c.aligned.line.slope for c in members]))
-        alike = [c for c, w in zip(members, widths)
-                 if max(w, width) / max(min(w, width), 1e-6) <= GROUP_WIDTH_RATIO and abs(c.aligned.line.slope - slope) <= GROUP_SLOPE]
-        row = regular_row([sum(_extent_px(c)) / 2 for c in alike])
-        kept += [alike[i] for i in row if any(alike[i] is p for p in plain)]
-    return kept
+        return []
+    rows = {polarity: _row_of(plain, ropes, polarity) for polarity in (BRIGHT, DARK)}
+    wall = _wall_row(rows[BRIGHT], rows[DARK], ropes, gray)
+    if wall is not None:
+        rows[wall] = []
+    return [c for polarity in (BRIGHT, DARK) for c in rows[polarity] if any(c is p for p in plain)]
+
+
+def _row_of(plain: list[_Candidate], ropes: list[_Candidate], polarity: int) -> list[_Candidate]:
+    """The row of ``polarity`` (``_in_groups``) among the plain bands and the narrow ropes already found, left to right."""
+    members = sorted([c for c in plain if c.polarity == polarity and not any(_overlapping(r, *_extent_px(c)) for r in ropes)]
+                     + [r for r in ropes if r.polarity == polarity and r.whole and _width_px(r) <= GROUP_WIDEST_PX],
+                     key=lambda c: _extent_px(c)[0])
+    if len(members) < GROUP_MIN:
+        return []
+    widths = [_width_px(c) for c in members]
+    width = float(np.median(widths))
+    slope = float(np.median([c.aligned.line.slope for c in members]))
+    alike = [c for c, w in zip(members, widths)
+             if max(w, width) / max(min(w, width), 1e-6) <= GROUP_WIDTH_RATIO and abs(c.aligned.line.slope - slope) <= GROUP_SLOPE]
+    return [alike[i] for i in regular_row([sum(_extent_px(c)) / 2 for c in alike])]
+
+
+def _wall_row(bright: list[_Candidate], dark: list[_Candidate], ropes: list[_Candidate], gray: np.ndarray) -> int | None:
+    """Which of a bright and a dark row that interleave (a band of each between two of the other's) is the wall
+    between the other's ropes, or None: the one without a rope found on its own merits (among ``ropes``) when the
+    other has one; else the one as bright as the open wall beyond the rows' ends (a dark rope on a lit wall shows
+    the wall bright between it and the next); with no open wall in view, the inner row."""
+    if len(bright) < 2 or len(dark) < 2 or not (_interleave(bright, dark) or _interleave(dark, bright)):
+        return None
+    proven = {polarity for polarity, row in ((BRIGHT, bright), (DARK, dark)) if any(c is r for c in row for r in ropes)}
+    if len(proven) == 1:
+        return DARK if BRIGHT in proven else BRIGHT
+    wall_level = _open_wall_level(bright + dark, gray)
+    if wall_level is None:
+        return BRIGHT if _interleave(bright, dark) else DARK
+    levels = {polarity: float(np.median([_face_level(c) for c in row])) for polarity, row in ((BRIGHT, bright), (DARK, dark))}
+    return min(levels, key=lambda polarity: abs(levels[polarity] - wall_level))
+
+
+def _interleave(inner: list[_Candidate], outer: list[_Candidate]) -> bool:
+    """Whether every band of the row ``inner`` but at most one fills a gap of its own between neighbours of ``outer``,
+    edge to edge (within ``GAP_EDGE_PX`` or a quarter of its width), as the wall between two ropes does."""
+    extents = [_extent_px(c) for c in outer]
+    gaps = [(before_px, after_px) for (_left, before_px), (after_px, _right) in zip(extents, extents[1:])]
+    filled = set()
+    for c in inner:
+        left_px, right_px = _extent_px(c)
+        slack_px = max(GAP_EDGE_PX, (right_px - left_px) / 4)
+        filled |= {i for i, (before_px, after_px) in enumerate(gaps)
+                   if abs(left_px - before_px) <= slack_px and abs(after_px - right_px) <= slack_px}
+    return len(filled) >= max(len(inner) - 1, GROUP_MIN - 1)
+
+
+def _face_level(c: _Candidate) -> float:
+    """The mean gray level of a whole candidate's band between its edges."""
+    assert c.left is not None and c.right is not None
+    profile = c.aligned.pixels.mean(axis=0)
+    return float(profile[int(math.ceil(c.left)):int(math.floor(c.right)) + 1].mean())
+
+
+def _open_wall_level(bands: list[_Candidate], gray: np.ndarray) -> float | None:
+    """The median gray level of the wall beyond the outermost of ``bands``, as wide as their mean spacing on either
+    side (on the middle third of the rows, where a leaning row has moved least), or None if neither side shows
+    ``OPEN_WALL_MIN_PX`` columns of it."""
+    extents = sorted(_extent_px(c) for c in bands)
+    spacing_px = (extents[-1][0] - extents[0][0]) / max(len(extents) - 1, 1)
+    height, width = gray.shape
+    left_end_px = extents[0][0] - OPEN_WALL_MARGIN_PX
+    right_end_px = max(right for _left, right in extents) + OPEN_WALL_MARGIN_PX
+    sides = [(max(0, int(left_end_px - spacing_px)), max(0, int(left_end_px))),
+             (min(width, int(math.ceil(right_end_px))), min(width, int(right_end_px + spacing_px)))]
+    pixels = [gray[height // 3:2 * height // 3, low:high].ravel() for low, high in sides if high - low >= OPEN_WALL_MIN_PX]
+    return float(np.median(np.concatenate(pixels))) if pixels else None
 
 
 def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics,
