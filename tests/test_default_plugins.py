@@ -636,6 +636,20 @@ def test_plain_narrow_ropes_in_a_view_rolled_7_degrees_are_found_with_no_roll_to
     assert narrow == pytest.approx(ropes_px, abs=1.5)
 
 
+@pytest.mark.parametrize("roll_deg", [7.0, -6.0])
+def test_a_row_leaning_more_than_its_spacing_over_the_view_is_found_with_no_roll_told(plugins, roll_deg: float) -> None:
+    """Six 10 mm ropes 45 mm apart, 55 cm from a 59.5 degree lens rolled 6 or 7 degrees, searched alone: each
+    rope moves sideways by more than the spacing from the view's top to its bottom, so the level look's lines
+    stepped from rope to rope, came out level, and no lean was looked for (none found, or two of six). The
+    view's long edges say the lean (``proposals.edges_lean``): all six are found where they hang."""
+    camera = CameraIntrinsics.from_fov(320, 240, 59.5, 46.0)
+    mission = make_mission(count=6)
+    frame, labels = render(mission, 0.55, roll_rad=math.radians(roll_deg), camera=camera)
+    found = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(frame, None)
+    assert len(labels) == 6
+    assert [d.center_x_px for d in found] == pytest.approx([label["center_x_px"] for label in labels], abs=1.5)
+
+
 def close_up_in_daylight(plugins, hfov_deg: float, diameter_mm: float) -> tuple[RopeDetection, dict]:
     """The one rope found, and its label, in a photograph-like close-up: a new rope 3 cm from a ``hfov_deg`` lens,
     lit by daylight in front of a dark wall, through a camera of gamma 2.3 (none found or several fail)."""

@@ -3,8 +3,8 @@
 Ropes hang plumb, so a camera's roll leans every rope alike by the same slope (columns per row, ``tan``
 of the roll). Strip profiles average each column over a strip of rows, which smears a leaning narrow rope
 across several columns; so the view is sheared upright by the lean (the drone's roll, or the lean of the
-narrow ropes a first look found, or of the narrow lines it proposed: ``view_slope``), and the lines found in it
-are leaned back.
+narrow ropes a first look found, or of the narrow lines it proposed: ``view_slope``, or of the view's long edges:
+``edges_lean``), and the lines found in it are leaned back.
 """
 
 from __future__ import annotations
@@ -35,6 +35,10 @@ LEANING_STRIPS = 5
 """Strips a rope's line must span for its lean to be believed."""
 NARROW_PX = 24
 """Widest rope whose line's lean is the view's."""
+EDGES_LEAN_MAX = 0.16
+"""Steepest lean ``edges_lean`` looks for (9 degrees of roll)."""
+EDGES_LEAN_STEPS = (0.04, 0.01)
+"""The coarse and the fine step of its search."""
 LIT_WALL_LEVEL = 50
 """Median gray level of a view whose wall is lit enough for a rope to be darker than it."""
 
@@ -78,6 +82,41 @@ def view_slope(lines: list[RopeLine]) -> float | None:
     highlights more than its edges): their median slope, None without any."""
     narrow = [line.slope for line in lines if line.strips >= LEANING_STRIPS and line.width_px <= NARROW_PX]
     return float(statistics.median(narrow)) if narrow else None
+
+
+def edges_lean(gray: np.ndarray) -> float | None:
+    """The lean of the view (columns per row) that stands its long edges upright: the shear, within
+    ``EDGES_LEAN_MAX``, whose column means of the horizontal gradient have the most energy (the projection
+    profile of document deskewing), at half resolution, searched coarse then fine (``EDGES_LEAN_STEPS``); None
+    at the search's end (there a close rope's slanting strands outweigh its edges). Unlike the lines' slopes it
+    does not hinge on a first look's lines following one rope each: a row of narrow ropes leaning by more than
+    their spacing over the view was proposed as level lines that stepped from rope to rope."""
+    small = cv2.resize(gray, (gray.shape[1] // 2, gray.shape[0] // 2), interpolation=cv2.INTER_AREA).astype(np.float32)
+    across = np.abs(cv2.Sobel(small, cv2.CV_32F, 1, 0, ksize=3))
+    coarse, fine = EDGES_LEAN_STEPS
+    slopes = np.arange(-EDGES_LEAN_MAX, EDGES_LEAN_MAX + coarse / 2, coarse)
+    best = float(slopes[int(np.argmax([_upright_energy(across, slope) for slope in slopes]))])
+    if abs(best) >= EDGES_LEAN_MAX - coarse / 2:
+        return None
+    slopes = np.arange(best - coarse, best + coarse + fine / 2, fine)
+    energies = [_upright_energy(across, slope) for slope in slopes]
+    peak = int(np.argmax(energies))
+    if peak in (0, len(energies) - 1):
+        return float(slopes[peak])
+    before, at, after = energies[peak - 1:peak + 2]
+    curvature = before - 2 * at + after
+    return float(slopes[peak] + (0.5 * (before - after) / curvature * fine if curvature < 0 else 0.0))
+
+
+def _upright_energy(across: np.ndarray, slope: float) -> float:
+    """The energy of the column means of ``across`` (a gradient image) sheared upright by ``slope``, its top and
+    bottom eighths left out (where the shear brings in empty border)."""
+    height, width = across.shape
+    shear = np.float32([[1.0, slope, -slope * height / 2], [0.0, 1.0, 0.0]])
+    upright = cv2.warpAffine(across, shear, (width, height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
+                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    profile = upright[height // 8:height - height // 8].mean(axis=0)
+    return float(profile @ profile)
 
 
 def sheared(gray: np.ndarray, slope: float) -> np.ndarray:

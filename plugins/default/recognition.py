@@ -23,7 +23,7 @@ from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge_of, right_edge_
 from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px,
                                       distance_from_period_m)
 from plugins.default.options import Settings
-from plugins.default.proposals import LEVEL_SLOPE, Proposals, rope_lines, view_slope
+from plugins.default.proposals import LEVEL_SLOPE, Proposals, edges_lean, rope_lines, view_slope
 from plugins.default.rows import GROUP_MIN, regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
@@ -145,8 +145,10 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
     """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, and textured bands of
     any brightness where no bright one was found. ``slope`` is the view's lean if known (columns per row:
     ``tan`` of the camera's roll), else it is found: from the narrow ropes a level look finds, or, when it finds
-    none (a rolled view smears narrow ropes past verifying), from the lines it proposed, kept if the look in the
-    view sheared so finds no fewer ropes and its narrow ones lean alike (``_leans_as``)."""
+    none (a rolled view smears narrow ropes past verifying), from the lines it proposed, or, when those are
+    level too, from the view's long edges (``edges_lean``: level lines may step from rope to rope of a leaning
+    row); a lean not from ropes found is kept if the look in the view sheared so finds no fewer ropes and its
+    narrow ones lean alike (``_leans_as``)."""
     camera = frame.intrinsics
     textures = texture_profiles(gray)
     if slope is None:
@@ -154,9 +156,12 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
         candidates = _candidates(frame.image, gray, textures, options, camera, level)
         found = view_slope([c.aligned.line for c in candidates])
         slope = found if found is not None else view_slope(level.bright + level.dark + level.textured)
+        leaning = found is not None and abs(found) >= LEVEL_SLOPE
+        if slope is None or abs(slope) < LEVEL_SLOPE:  # level, or the lines stepped from rope to rope: ask the edges
+            slope = edges_lean(gray)
         if slope is not None and abs(slope) >= LEVEL_SLOPE:
             leaned = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
-            if found is not None or not candidates or (_leans_as(leaned, slope) and len(leaned) >= len(candidates)):
+            if leaning or not candidates or (_leans_as(leaned, slope) and len(leaned) >= len(candidates)):
                 candidates = leaned
     else:
         candidates = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
