@@ -110,12 +110,9 @@ def edges_lean(gray: np.ndarray) -> float | None:
 
 def _upright_energy(across: np.ndarray, slope: float) -> float:
     """The energy of the column means of ``across`` (a gradient image) sheared upright by ``slope``, its top and
-    bottom eighths left out (where the shear brings in empty border)."""
-    height, width = across.shape
-    shear = np.float32([[1.0, slope, -slope * height / 2], [0.0, 1.0, 0.0]])
-    upright = cv2.warpAffine(across, shear, (width, height), flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP,
-                             borderMode=cv2.BORDER_CONSTANT, borderValue=0)
-    profile = upright[height // 8:height - height // 8].mean(axis=0)
+    bottom eighths left out (where the shear replicates the border the most)."""
+    height = across.shape[0]
+    profile = sheared(across, slope)[height // 8:height - height // 8].mean(axis=0)
     return float(profile @ profile)
 
 
