@@ -3,9 +3,12 @@ distance from the strands, diameter from sub-pixel edges, rust against rouge, br
 
 from __future__ import annotations
 
+import json
 import math
 from dataclasses import replace
+from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 from pydantic import ValidationError
@@ -662,6 +665,25 @@ def close_up_in_daylight(plugins, hfov_deg: float, diameter_mm: float) -> tuple[
     (label,) = rope_truth_in_view(scene, pose, camera)
     (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(Frame(image, 0.0, 1, camera), None)
     return found, label
+
+
+CLOSE_ROPES = Path(__file__).parent / "data"
+
+
+@pytest.mark.parametrize("image", ["close-dull-rope-a.jpg", "close-dull-rope-b.jpg"])
+def test_a_close_dull_rope_whose_face_is_no_richer_than_the_wall_is_found_by_its_laid_strands(plugins, image: str) -> None:
+    """Two frames of the randomised sweep (seed 7301, ``tests/data/close-ropes.json``): a dull rope 3 to 6 cm from
+    the torch, 100 and 135 px wide, too wide for a bright band the search proposes, so found only as a textured
+    band; its strands too long for the view to time and its face no five times richer in texture than the dark
+    wall, it was no rope. Its face's strands slant coherently (``laid_strands``), as on the bright bands: it is
+    found, whole."""
+    told = json.loads((CLOSE_ROPES / "close-ropes.json").read_text())[image]
+    c = told["camera"]
+    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    mission = make_mission(count=told["rope_count"], diameter_mm=told["nominal_diameter_mm"])
+    frame = Frame(cv2.imread(str(CLOSE_ROPES / image)), 0.0, 1, camera)
+    (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(frame, None)
+    assert (found.left_px, found.right_px) == pytest.approx((told["left_px"], told["right_px"]), abs=3.0)
 
 
 def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:

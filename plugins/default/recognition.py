@@ -622,7 +622,9 @@ def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, cam
     columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
     strands = strand_texture(aligned.pixels[:, columns], _period_range_px(aligned, left, right, options, camera))
     periodic = strands_show(strands, line.width_px if left is None or right is None else right - left, options)
-    if not _textured_above_wall(texture, left, right, seen, TEXTURED if periodic else RICHLY_TEXTURED):
+    laid = (not periodic and bright and left is not None and right is not None and right - left >= LAID_MIN_PX
+            and stands_out(profile) and laid_strands(aligned.pixels[:, columns]))
+    if not laid and not _textured_above_wall(texture, left, right, seen, TEXTURED if periodic else RICHLY_TEXTURED):
         return None
     if not periodic:
         strands = replace(strands, period_px=None)
