@@ -13,7 +13,9 @@ Make a baseline with a worktree of the commit to compare with, e.g.::
 
     git worktree add /tmp/ropescout-base 66e7c26 && python benchmarks/sim_speed.py --baseline /tmp/ropescout-base
 
-(the old code is imported from that folder). Medians are printed: these machines are shared, so say the load.
+(each child runs in its own checkout's folder, since ``python -m`` imports from the working folder before
+PYTHONPATH: run from a checkout, the old code would otherwise be that checkout's). Medians are printed: these
+machines are shared, so say the load.
 """
 
 from __future__ import annotations
@@ -32,12 +34,12 @@ ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_MISSIONS = [ROOT / "missions" / "demo.yaml", ROOT / "missions" / "tower-60m.yaml"]
 
 
-def timed(command: list[str], env: dict[str, str]) -> tuple[float, float]:
-    """Run ``command`` pinned to one core; (wall s, CPU s of the process and its children)."""
+def timed(command: list[str], env: dict[str, str], cwd: Path) -> tuple[float, float]:
+    """Run ``command`` in ``cwd`` pinned to one core; (wall s, CPU s of the process and its children)."""
     core = sorted(os.sched_getaffinity(0))[-1] if hasattr(os, "sched_getaffinity") else None
     pin = (lambda: os.sched_setaffinity(0, {core})) if core is not None else None
     start = time.perf_counter()
-    child = subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=pin)
+    child = subprocess.Popen(command, env=env, cwd=cwd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, preexec_fn=pin)
     _pid, status, usage = os.wait4(child.pid, 0)
     wall_s = time.perf_counter() - start
     if os.waitstatus_to_exitcode(status) not in (0, 3):
@@ -50,12 +52,12 @@ def fly_in_child(mission_path: Path, code_dir: Path | None) -> dict:
     this checkout's), then its inspection again on its own: simulated s, wall and CPU s of the flight loop and of
     the inspection, the outcome and the findings. The command line is the contract both versions keep."""
     env = dict(os.environ, OPENCV_FOR_THREADS_NUM="1")
-    if code_dir is not None:
-        env["PYTHONPATH"] = os.pathsep.join([str(code_dir), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    code_dir = (code_dir or ROOT).resolve()
+    env["PYTHONPATH"] = os.pathsep.join([str(code_dir), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     with tempfile.TemporaryDirectory() as tmp:
-        run_wall_s, run_cpu_s = timed([sys.executable, "-m", "mission", "run", str(mission_path), "--out", tmp, "--quiet"], env)
+        run_wall_s, run_cpu_s = timed([sys.executable, "-m", "mission", "run", str(mission_path.resolve()), "--out", tmp, "--quiet"], env, code_dir)
         (flight_dir,) = [p for p in Path(tmp).iterdir() if p.is_dir()]
-        inspect_wall_s, inspect_cpu_s = timed([sys.executable, "-m", "mission", "inspect", str(flight_dir), "--out", f"{tmp}/again"], env)
+        inspect_wall_s, inspect_cpu_s = timed([sys.executable, "-m", "mission", "inspect", str(flight_dir), "--out", f"{tmp}/again"], env, code_dir)
         report = json.loads((flight_dir / "report.json").read_text())
         frames = sum(1 for line in (flight_dir / "detections.jsonl").read_text().splitlines() if line.strip())
     findings = sorted((rope["index"], d["kind"], round(d["from_m"], 2), round(d["to_m"], 2))
