@@ -378,6 +378,50 @@ def test_on_a_1280x720_camera_rust_rouge_and_a_wire_are_found_where_they_were_pl
             assert placed_y - 8 <= y and y + h <= placed_y + placed_h + 8, (defect, placed)
 
 
+def band_of_a_12px_rope(edge_ramp_px: int):
+    """The band recognition gives a vertical rope 12 px wide at columns 150 to 162, its edges ramped so."""
+    from plugins.default.recognition import RopeBand
+    from plugins.default.tracks import RopeLine
+
+    line = RopeLine(centre_px=156.0, slope=0.0, middle_row_px=120.0, first_row=0, last_row=239, width_px=12.0, strips=8)
+    return RopeBand(line, 150.0, 162.0, 156.0, texture=None, aligned=None, face_columns=np.array([], int),  # type: ignore[arg-type]
+                    edge_ramp_px=edge_ramp_px)
+
+
+@pytest.mark.parametrize("blur_px", [3, 5])
+def test_a_wire_spread_by_blur_as_far_as_the_edges_is_a_stroke_not_a_blob(blur_px: int) -> None:
+    """A wire end 2 px thick blurred 3 to 5 px covers as many px more each way as the rope's edge ramp
+    (seen on randomised frames of a blurred 11 px rope, seed 7301 frame 116, whose wires were dropped as blobs)."""
+    from plugins.default.wires import wire_defects
+
+    gray = np.full((240, 320), 40.0, np.float32)
+    gray[:, 150:162] = 150.0
+    cv2.line(gray, (161, 104), (170, 100), 200.0, 2)
+    gray = cv2.blur(gray, (blur_px, blur_px))
+    wires = wire_defects(gray, 1, band_of_a_12px_rope(edge_ramp_px=blur_px + 1), (None, None), DefaultOptions())
+    assert len(wires) == 1
+    _x, y, _w, h = wires[0].box_px
+    assert 95 <= y and y + h <= 109
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_noise_of_a_lit_wall_beside_a_dull_rope_is_no_broken_wire_and_a_wire_there_is_one(seed: int) -> None:
+    """Beside a rope barely brighter than a lit wall, the wires' contrast threshold falls inside the wall's
+    noise; specks of it are not wires (seen on randomised frames: two thirds of the false wires), a wire is."""
+    from plugins.default.wires import wire_defects
+
+    rng = np.random.default_rng(seed)
+    gray = np.full((240, 320), 120.0, np.float32)
+    gray[:, 150:162] = 150.0
+    wired = gray.copy()
+    cv2.line(wired, (161, 104), (170, 100), 200.0, 1)
+    noise = rng.normal(0.0, 6.0, gray.shape).astype(np.float32)
+    band = band_of_a_12px_rope(edge_ramp_px=2)
+    assert wire_defects(gray + noise, 1, band, (None, None), DefaultOptions()) == []
+    [wire] = wire_defects(wired + noise, 1, band, (None, None), DefaultOptions())
+    assert 97 <= wire.box_px[1] and wire.box_px[1] + wire.box_px[3] <= 107
+
+
 def test_a_wire_thinner_than_a_block_keeps_its_brightness_where_colour_is_averaged() -> None:
     wall = np.full((8, 8), 10.0, np.float32)
     wall[5, :] = 200.0  # a stroke one row thick

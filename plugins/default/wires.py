@@ -44,6 +44,12 @@ TALL_STROKE_RATIO, TALL_STROKE_PX = 3.0, 10
 """A wire sticks out sideways, at most about 45 degrees above the horizontal, so its stroke is no taller than
 it is wide but for the motion blur (up to 9 px): a component taller than this is a strip along the rope's
 edge (its own bright steel where a partial colour patch shifts the band, or a rail beside it), not a wire."""
+STROKE_SIGNIFICANCE = 5.0
+"""A stroke's brightness above the wall, summed over its pixels, must be this many times the wall's noise times
+the square root of its area (a z-score): on a lit wall the rope's crest stands little above it, the fraction
+``wire_contrast`` of that margin falls inside the sensor's noise, and specks of two or three pixels pass it."""
+NOISE_FLOOR = 0.5
+"""The least noise a wall is taken to have, in gray levels (a rendered wall with no noise but its quantisation)."""
 
 
 def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tuple[float | None, float | None],
@@ -86,12 +92,17 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     bright = (pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
     if not bright.any():
         return []
-    count, _labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
-    thickest_px = max(STROKE_PX, STROKE_WIDTHS * width_px)
+    count, labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
+    significance = _stroke_significance(pixels - wall, labels, stats[:, cv2.CC_STAT_AREA], _wall_noise(pixels, wall, looked))
+    # a thin stroke is spread as far as the rope's edge is: by whatever ramps an edge beyond its one pixel (the
+    # pixel footprint, resampling, JPEG, motion blur across)
+    thickest_px = max(STROKE_PX, STROKE_WIDTHS * width_px) + max(0.0, band.edge_ramp_px / step - 1)
     found = []
     for label in range(1, count):
         x, y, w, h, area = stats[label]
         reach = offset_px[x : x + w].min()
+        if significance[label] < STROKE_SIGNIFICANCE:  # the wall's own noise
+            continue
         if area < MIN_STROKE_PX or max(w, h) < STROKE_LENGTH_WIDTHS * width_px or reach > half_width_px + clearance_px + ROOT_REACH_PX:
             continue
         if h > TALL_STROKE_RATIO * w + TALL_STROKE_PX:  # a strip along the edge (the rope's own steel beside a patch)
@@ -105,6 +116,20 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
         box = (int(math.floor(columns.min())), int(row), int(math.ceil(columns.max() - columns.min())) + 1, int(step * h))
         found.append(Defect(kind="broken_wire", severity=min(1.0, float(area) / (width_px * 2)), box_px=box, evidence_seq=seq))
     return found
+
+
+def _wall_noise(pixels: np.ndarray, wall: np.ndarray, looked: np.ndarray) -> float:
+    """The wall's noise beside the rope: the robust standard deviation (1.4826 median absolute deviation) of the
+    looked-at pixels from their column's wall."""
+    deviations = np.abs(pixels - wall)[looked]
+    return 1.4826 * float(np.median(deviations)) if deviations.size else 0.0
+
+
+def _stroke_significance(excess: np.ndarray, labels: np.ndarray, areas: np.ndarray, noise: float) -> np.ndarray:
+    """Each component's (``labels``, pixel counts ``areas``) summed ``excess`` over the wall, in units of the wall's
+    ``noise`` times the square root of its area: how far the stroke stands out of the noise."""
+    sums = np.bincount(labels.ravel(), weights=excess.ravel(), minlength=areas.size)
+    return sums / (max(noise, NOISE_FLOOR) * np.sqrt(np.maximum(areas, 1)))
 
 
 def in_image(aligned: AlignedRope, columns_px: np.ndarray, rows_px: np.ndarray, width_px: int) -> np.ndarray:
