@@ -48,6 +48,8 @@ STROKE_SIGNIFICANCE = 5.0
 """A stroke's brightness above the wall, summed over its pixels, must be this many times the wall's noise times
 the square root of its area (a z-score): on a lit wall the rope's crest stands little above it, the fraction
 ``wire_contrast`` of that margin falls inside the sensor's noise, and specks of two or three pixels pass it."""
+PIXEL_NOISE_SIGMAS = 3.0
+"""A wire pixel stands at least this many times the wall's noise above its column's wall."""
 NOISE_FLOOR = 0.5
 """The least noise a wall is taken to have, in gray levels (a rendered wall with no noise but its quantisation)."""
 
@@ -89,11 +91,15 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     # band centre falls between columns)
     core = offset_px <= max(half_width_px / 2, float(offset_px.min()))
     crest = percentile(pixels[:, core], 90)
-    bright = (pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
+    # a wire pixel stands a fraction of the crest's margin over the wall, and out of the wall's noise: beside a
+    # rope darker than a lit wall that margin is nothing, and half the wall would pass, one blob with the wire in it
+    noise = _wall_noise(pixels, wall, looked)
+    contrast = np.maximum(options.wire_contrast * np.maximum(crest - wall, 1.0), PIXEL_NOISE_SIGMAS * noise)
+    bright = (pixels >= wall + contrast) & looked
     if not bright.any():
         return []
     count, labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
-    significance = _stroke_significance(pixels - wall, labels, stats[:, cv2.CC_STAT_AREA], _wall_noise(pixels, wall, looked))
+    significance = _stroke_significance(pixels - wall, labels, stats[:, cv2.CC_STAT_AREA], noise)
     # a thin stroke is spread as far as the rope's edge is: by whatever ramps an edge beyond its one pixel (the
     # pixel footprint, resampling, JPEG, motion blur across)
     thickest_px = max(STROKE_PX, STROKE_WIDTHS * width_px) + max(0.0, band.edge_ramp_px / step - 1)
