@@ -405,40 +405,26 @@ def test_a_wire_spread_by_blur_as_far_as_the_edges_is_a_stroke_not_a_blob(blur_p
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_noise_of_a_lit_wall_beside_a_dull_rope_is_no_broken_wire_and_a_wire_there_is_one(seed: int) -> None:
-    """Beside a rope barely brighter than a lit wall, the wires' contrast threshold falls inside the wall's
-    noise; specks of it are not wires (seen on randomised frames: two thirds of the false wires), a wire is."""
+@pytest.mark.parametrize(("wall", "rope", "wire", "noise_sigma"), [(120.0, 150.0, 200.0, 6.0), (200.0, 60.0, 230.0, 4.0)],
+                         ids=["dull rope on a lit wall", "dark rope on a white wall"])
+def test_the_noise_of_a_lit_wall_beside_a_rope_is_no_broken_wire_and_a_wire_there_is_one(
+        seed: int, wall: float, rope: float, wire: float, noise_sigma: float) -> None:
+    """Beside a rope barely brighter than a lit wall the wires' contrast threshold falls inside the wall's noise,
+    and specks of it passed as wires (two thirds of the false wires on randomised frames); beside a rope darker
+    than a white wall it is nothing, and half the wall passed, one blob along the rope with the wire inside it
+    (seed 7301 frames 235 and 548). The wall alone gives no wire; a wire end on it is found at its height."""
     from plugins.default.wires import wire_defects
 
     rng = np.random.default_rng(seed)
-    gray = np.full((240, 320), 120.0, np.float32)
-    gray[:, 150:162] = 150.0
+    gray = np.full((240, 320), wall, np.float32)
+    gray[:, 150:162] = rope
     wired = gray.copy()
-    cv2.line(wired, (161, 104), (170, 100), 200.0, 1)
-    noise = rng.normal(0.0, 6.0, gray.shape).astype(np.float32)
+    cv2.line(wired, (161, 104), (170, 100), wire, 1)
+    noise = rng.normal(0.0, noise_sigma, gray.shape).astype(np.float32)
     band = band_of_a_12px_rope(edge_ramp_px=2)
     assert wire_defects(gray + noise, 1, band, (None, None), DefaultOptions()) == []
-    [wire] = wire_defects(wired + noise, 1, band, (None, None), DefaultOptions())
-    assert 97 <= wire.box_px[1] and wire.box_px[1] + wire.box_px[3] <= 107
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_a_wire_beside_a_dark_rope_on_a_lit_wall_is_found_not_lost_in_the_wall(seed: int) -> None:
-    """Beside a rope darker than the wall the crest's margin over it is nothing, and half the wall's noisy pixels
-    passed as bright: one blob along the rope with the wire inside (seen on randomised frames of dark ropes on
-    white walls, seed 7301 frames 235 and 548). The wire, 30 levels over the wall, is found at its height."""
-    from plugins.default.wires import wire_defects
-
-    rng = np.random.default_rng(seed)
-    gray = np.full((240, 320), 200.0, np.float32)
-    gray[:, 150:162] = 60.0
-    wired = gray.copy()
-    cv2.line(wired, (161, 104), (170, 100), 230.0, 1)
-    noise = rng.normal(0.0, 4.0, gray.shape).astype(np.float32)
-    band = band_of_a_12px_rope(edge_ramp_px=2)
-    assert wire_defects(gray + noise, 1, band, (None, None), DefaultOptions()) == []
-    [wire] = wire_defects(wired + noise, 1, band, (None, None), DefaultOptions())
-    assert 97 <= wire.box_px[1] and wire.box_px[1] + wire.box_px[3] <= 107
+    [found] = wire_defects(wired + noise, 1, band, (None, None), DefaultOptions())
+    assert 97 <= found.box_px[1] and found.box_px[1] + found.box_px[3] <= 107
 
 
 def test_a_wire_thinner_than_a_block_keeps_its_brightness_where_colour_is_averaged() -> None:
