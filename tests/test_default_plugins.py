@@ -735,6 +735,19 @@ def test_a_close_dull_rope_whose_face_is_no_richer_than_the_wall_is_found_by_its
     assert (found.left_px, found.right_px) == pytest.approx((told["left_px"], told["right_px"]), abs=3.0)
 
 
+def test_a_rope_rouged_all_over_is_balanced_on_the_other_ropes_grey_and_reads_rouge(plugins) -> None:
+    """Three 7.4 mm ropes under a greenish cast, the right one rouged over most of the view (randomised sweep,
+    seed 7301 frame 751, ``tests/data/rouged-ropes.jpg``, JPEG quality 92). With no grey of its own it was balanced
+    on neutral grey and its rouge read at rust's hue; on the grey the frame's other ropes share it reads rouge,
+    and the rusty middle rope stays rust."""
+    camera = CameraIntrinsics(320, 240, 345.466, 345.466, 160.0, 120.0)
+    frame = Frame(cv2.imread(str(CLOSE_ROPES / "rouged-ropes.jpg")), 0.0, 1, camera)
+    pipeline = Pipeline.from_mission(plugins, make_mission(count=3, diameter_mm=7.375))
+    pipeline = replace(pipeline, ropes=RopeGeometry(nominal_diameter_mm=7.375, lay_length_mm=65.0, strands=8))
+    found = pipeline.find_ropes(frame, None)
+    assert [{d.kind for d in pipeline.defects(frame, rope, None)} & {"rust", "rouge"} for rope in found] == [set(), {"rust"}, {"rouge"}]
+
+
 def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
     """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
     (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its

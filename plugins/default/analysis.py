@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from mission.api import Defect, Frame, RopeDetection, Telemetry
-from plugins.default.colour import colour_defects
+from plugins.default.colour import colour_defects, frame_grey
 from plugins.default.options import DefaultOptions, Settings
 from plugins.default.pitch import Pitch, combined
 from plugins.default.profiles import brightest_channel_u8
@@ -43,12 +43,20 @@ class FrameAnalysis:
     gray: np.ndarray
     colours: dict[int, list[Defect]] = field(default_factory=dict, compare=False, repr=False)
     """Each band's rust and rouge, found once for the defect and the diameter hooks alike."""
+    greys: dict[str, np.ndarray | None] = field(default_factory=dict, compare=False, repr=False)
+    """The grey the frame's ropes share, once asked for (``ropes_grey``)."""
 
     def colour_defects_of(self, index: int, frame: Frame, options: DefaultOptions) -> list[Defect]:
         """The rust and rouge on band ``index`` of ``frame`` (``colour.colour_defects``)."""
         if index not in self.colours:
-            self.colours[index] = colour_defects(frame, self.bands[index], options)
+            self.colours[index] = colour_defects(frame, self.bands[index], options, lambda: self.ropes_grey(frame))
         return self.colours[index]
+
+    def ropes_grey(self, frame: Frame) -> np.ndarray | None:
+        """The grey of all the frame's ropes (``colour.frame_grey``), found once, when a rope coloured all over asks."""
+        if "ropes" not in self.greys:
+            self.greys["ropes"] = frame_grey(frame, self.bands)
+        return self.greys["ropes"]
 
     def band_of(self, detection: RopeDetection) -> int | None:
         """Index of the recognised rope a detection stands for (nearest axis within half a width), or None."""

@@ -9,6 +9,7 @@ dark red (hue about 4 degrees) whatever their strength, since a partial patch on
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import cv2
 import numpy as np
@@ -25,7 +26,9 @@ DARK_FRACTION = 0.15
 """Pixels darker than this fraction of the rope's brightest are too noisy for a hue."""
 MAX_TINT = 0.12
 """Largest chroma a torch or steel tint can have; a rope whose least coloured pixels are more coloured
-than this is balanced against neutral grey instead (it is rusty all over)."""
+than this is coloured all over (rusty or rouged): it is balanced against the frame's other ropes' grey instead,
+else against neutral grey."""
+NEUTRAL = np.full(3, 1 / 3, np.float32)
 FULL_CHROMA = {"rust": 0.8, "rouge": 0.8}
 """Saturation of a fully developed patch, for the severity."""
 MIN_PIXELS = 6
@@ -49,37 +52,58 @@ def rope_pixels(frame: Frame, band: RopeBand, step: int = 1) -> tuple[np.ndarray
     return pixels, inside, (x0, line.first_row)
 
 
-def balanced_hsv(pixels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Hue (degrees, red at 0, -180..180) and saturation (0..1) of the rope's lit interior pixels after white
-    balance on the rope's grey, and where those pixels are (a mask over ``pixels``; the values in its row-major
-    order). Each channel is taken as its own plane: numpy indexes a 2-D plane by a mask far faster than 3-D pixels."""
+def lit_chroma(pixels: np.ndarray, inside: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Chromaticity (3 x n: each channel over their sum) of the rope's lit interior pixels, and where they are."""
     planes = [pixels[..., channel] for channel in range(3)]  # views of the box, no copy
     value = np.maximum(np.maximum(planes[0], planes[1]), planes[2])  # uint8: compared with the float threshold exactly
     lit = inside & (value >= DARK_FRACTION * max(float(value[inside].max(initial=0)), 1.0))
+    bgr = np.array([plane[lit] for plane in planes], np.float32).reshape(3, -1)
+    return bgr / np.maximum(bgr[0] + bgr[1] + bgr[2], 1.0), lit
+
+
+def frame_grey(frame: Frame, bands: tuple[RopeBand, ...]) -> np.ndarray | None:
+    """The chromaticity of the least coloured third of all the frame's ropes' lit pixels (one torch and one
+    camera light them all), or None where that too is coloured or the frame has one rope."""
+    if len(bands) < 2:
+        return None
+    pooled = np.concatenate([lit_chroma(*rope_pixels(frame, band, detector_step(band.width_px))[:2])[0] for band in bands], axis=1)
+    return _grey_reference(pooled) if pooled.shape[1] >= 3 else None
+
+
+def balanced_hsv(pixels: np.ndarray, inside: np.ndarray, ropes_grey: Callable[[], np.ndarray | None] = lambda: None,
+                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Hue (degrees, red at 0, -180..180) and saturation (0..1) of the rope's lit interior pixels after white
+    balance on the rope's grey, and where those pixels are (a mask over ``pixels``; the values in its row-major
+    order). A rope coloured all over has no grey of its own: it is balanced on ``ropes_grey()``, the frame's
+    ropes' grey (``frame_grey``), else on neutral grey. Each channel is taken as its own plane: numpy indexes a
+    2-D plane by a mask far faster than 3-D pixels."""
+    chroma, lit = lit_chroma(pixels, inside)
     if not lit.any():
         empty = np.empty(0, np.float32)
         return empty, empty, lit
-    bgr = np.array([plane[lit] for plane in planes], np.float32)  # 3 x n
-    chroma = bgr / np.maximum(bgr[0] + bgr[1] + bgr[2], 1.0)
-    balanced = chroma / _grey_reference(chroma)[:, None]
+    reference = _grey_reference(chroma)
+    if reference is None:
+        reference = ropes_grey()
+    balanced = chroma / (NEUTRAL if reference is None else reference)[:, None]
     balanced /= np.maximum(np.maximum(np.maximum(balanced[0], balanced[1]), balanced[2]), 1e-6)
     hsv = cv2.cvtColor(np.ascontiguousarray(balanced.T).reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
     hue = hsv[:, 0]
     return np.where(hue > 180, hue - 360, hue), hsv[:, 1], lit
 
 
-def _grey_reference(chroma: np.ndarray) -> np.ndarray:
-    """Chromaticity (3 x n) of the least coloured third of the rope's lit pixels, or neutral if that is too coloured."""
+def _grey_reference(chroma: np.ndarray) -> np.ndarray | None:
+    """Chromaticity (3 x n) of the least coloured third of some lit pixels, or None if that is too coloured."""
     spread = np.maximum(np.maximum(chroma[0], chroma[1]), chroma[2]) - np.minimum(np.minimum(chroma[0], chroma[1]), chroma[2])
     third = (spread.size - 1) // 3
     greyest = np.compress(spread <= np.partition(spread, third)[third], chroma, axis=1)
     reference = medians_along(greyest, axis=1)
     if float(reference.max() - reference.min()) > MAX_TINT / 3:
-        return np.full(3, 1 / 3, np.float32)
+        return None
     return reference.astype(np.float32)
 
 
-def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> list[Defect]:
+def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions,
+                   ropes_grey: Callable[[], np.ndarray | None] = lambda: None) -> list[Defect]:
     """A rust and/or a rouge Defect on this rope: box around the coloured pixels, severity from their chroma.
 
     A kind is reported when its pixels form one patch of at least ``colour_patch_min`` squared interior
@@ -87,13 +111,14 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions) -> lis
     at rust's hue and the other way round, but scattered; and where a rust and a rouge patch overlap the
     blend takes both kinds' pixels, so classing whole patches by their majority would lose one kind. Where
     a patch of each kind shows, the smaller must be clearly of its kind (``FRINGE_HUE_DEG``). A wide rope is
-    looked at reduced (``reduced``), its pixel counts in reduced pixels."""
+    looked at reduced (``reduced``), its pixel counts in reduced pixels. ``ropes_grey`` gives the grey of the
+    frame's ropes, asked for only when this rope has none of its own (``balanced_hsv``)."""
     step = detector_step(band.width_px)
     pixels, inside, (x0, y0) = rope_pixels(frame, band, step)
     interior = int(np.count_nonzero(inside))
     if interior == 0:
         return []
-    hue, saturation, lit = balanced_hsv(pixels, inside)
+    hue, saturation, lit = balanced_hsv(pixels, inside, ropes_grey)
     coloured = saturation >= options.colour_sat_min
     least = max(MIN_PIXELS, options.colour_fraction_min * interior)
     patch_px = max(least, options.colour_patch_min * (INTERIOR_FRACTION * band.width_px / step) ** 2)
