@@ -716,7 +716,7 @@ def close_up_in_daylight(plugins, hfov_deg: float, diameter_mm: float) -> tuple[
     return found, label
 
 
-CLOSE_ROPES = Path(__file__).parent / "data"
+TEST_DATA = Path(__file__).parent / "data"
 
 
 @pytest.mark.parametrize("image", ["close-dull-rope-a.jpg", "close-dull-rope-b.jpg"])
@@ -726,11 +726,11 @@ def test_a_close_dull_rope_whose_face_is_no_richer_than_the_wall_is_found_by_its
     band; its strands too long for the view to time and its face no five times richer in texture than the dark
     wall, it was no rope. Its face's strands slant coherently (``laid_strands``), as on the bright bands: it is
     found, whole."""
-    told = json.loads((CLOSE_ROPES / "close-ropes.json").read_text())[image]
+    told = json.loads((TEST_DATA / "close-ropes.json").read_text())[image]
     c = told["camera"]
     camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
     mission = make_mission(count=told["rope_count"], diameter_mm=told["nominal_diameter_mm"])
-    frame = Frame(cv2.imread(str(CLOSE_ROPES / image)), 0.0, 1, camera)
+    frame = Frame(cv2.imread(str(TEST_DATA / image)), 0.0, 1, camera)
     (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(frame, None)
     assert (found.left_px, found.right_px) == pytest.approx((told["left_px"], told["right_px"]), abs=3.0)
 
@@ -741,7 +741,7 @@ def test_a_rope_rouged_all_over_is_balanced_on_the_other_ropes_grey_and_reads_ro
     on neutral grey and its rouge read at rust's hue; on the grey the frame's other ropes share it reads rouge,
     and the rusty middle rope stays rust."""
     camera = CameraIntrinsics(320, 240, 345.466, 345.466, 160.0, 120.0)
-    frame = Frame(cv2.imread(str(CLOSE_ROPES / "rouged-ropes.jpg")), 0.0, 1, camera)
+    frame = Frame(cv2.imread(str(TEST_DATA / "rouged-ropes.jpg")), 0.0, 1, camera)
     pipeline = Pipeline.from_mission(plugins, make_mission(count=3, diameter_mm=7.375))
     pipeline = replace(pipeline, ropes=RopeGeometry(nominal_diameter_mm=7.375, lay_length_mm=65.0, strands=8))
     found = pipeline.find_ropes(frame, None)

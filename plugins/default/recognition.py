@@ -263,14 +263,17 @@ def _wall_row(bright: list[_Candidate], dark: list[_Candidate], ropes: list[_Can
     between the other's ropes, or None: the one without a rope found on its own merits (among ``ropes``) when the
     other has one; else the one as bright as the open wall beyond the rows' ends (a dark rope on a lit wall shows
     the wall bright between it and the next); with no open wall in view, the inner row."""
-    if len(bright) < 2 or len(dark) < 2 or not (_interleave(bright, dark) or _interleave(dark, bright)):
+    if len(bright) < 2 or len(dark) < 2:
+        return None
+    bright_inside = _interleave(bright, dark)
+    if not (bright_inside or _interleave(dark, bright)):
         return None
     proven = {polarity for polarity, row in ((BRIGHT, bright), (DARK, dark)) if any(c is r for c in row for r in ropes)}
     if len(proven) == 1:
         return DARK if BRIGHT in proven else BRIGHT
     wall_level = _open_wall_level(bright + dark, gray)
     if wall_level is None:
-        return BRIGHT if _interleave(bright, dark) else DARK
+        return BRIGHT if bright_inside else DARK
     levels = {polarity: float(np.median([_face_level(c) for c in row])) for polarity, row in ((BRIGHT, bright), (DARK, dark))}
     return min(levels, key=lambda polarity: abs(levels[polarity] - wall_level))
 

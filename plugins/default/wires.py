@@ -93,13 +93,14 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     crest = percentile(pixels[:, core], 90)
     # a wire pixel stands a fraction of the crest's margin over the wall, and out of the wall's noise: beside a
     # rope darker than a lit wall that margin is nothing, and half the wall would pass, one blob with the wire in it
-    noise = _wall_noise(pixels, wall, looked)
+    excess = pixels - wall
+    noise = _wall_noise(excess, looked)
     contrast = np.maximum(options.wire_contrast * np.maximum(crest - wall, 1.0), PIXEL_NOISE_SIGMAS * noise)
     bright = (pixels >= wall + contrast) & looked
     if not bright.any():
         return []
     count, labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
-    significance = _stroke_significance(pixels - wall, labels, stats[:, cv2.CC_STAT_AREA], noise)
+    significance = _stroke_significance(excess, labels, stats[:, cv2.CC_STAT_AREA], noise)
     # a thin stroke is spread as far as the rope's edge is: by whatever ramps an edge beyond its one pixel (the
     # pixel footprint, resampling, JPEG, motion blur across)
     thickest_px = max(STROKE_PX, STROKE_WIDTHS * width_px) + max(0.0, band.edge_ramp_px / step - 1)
@@ -124,11 +125,11 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     return found
 
 
-def _wall_noise(pixels: np.ndarray, wall: np.ndarray, looked: np.ndarray) -> float:
+def _wall_noise(excess: np.ndarray, looked: np.ndarray) -> float:
     """The wall's noise beside the rope: the robust standard deviation (1.4826 median absolute deviation) of the
-    looked-at pixels from their column's wall."""
-    deviations = np.abs(pixels - wall)[looked]
-    return 1.4826 * float(np.median(deviations)) if deviations.size else 0.0
+    looked-at pixels from their column's wall (``excess``: each pixel less its column's wall)."""
+    deviations = np.abs(excess[looked])
+    return 1.4826 * percentile(deviations, 50) if deviations.size else 0.0
 
 
 def _stroke_significance(excess: np.ndarray, labels: np.ndarray, areas: np.ndarray, noise: float) -> np.ndarray:
