@@ -748,6 +748,22 @@ def test_a_rope_rouged_all_over_is_balanced_on_the_other_ropes_grey_and_reads_ro
     assert [{d.kind for d in pipeline.defects(frame, rope, None)} & {"rust", "rouge"} for rope in found] == [set(), {"rust"}, {"rouge"}]
 
 
+def test_a_close_rope_is_ranged_by_its_own_width_not_by_the_stripes_of_a_rail_beside_it(plugins) -> None:
+    """A greased 18.5 mm rope 7.2 cm away, 84 px wide, its strands too long to time, beside a striped rail that
+    ranges 55 cm by its stripes (randomised sweep, seed 7301 frame 32, ``tests/data/close-ropes.json``). The rope
+    took the rail's plane and read 61 cm; a plane that makes a precisely measured rope half again as wide as its
+    nominal, or a third as narrow, is not the rope's, and its width ranges it."""
+    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["close-rope-beside-rail.jpg"]
+    c = told["camera"]
+    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    frame = Frame(cv2.imread(str(TEST_DATA / "close-rope-beside-rail.jpg")), 0.0, 1, camera)
+    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
+                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
+                                          lay_length_mm=told["lay_length_mm"]))
+    rope = matched(pipeline.find_ropes(frame, None), {"center_x_px": (told["left_px"] + told["right_px"]) / 2})
+    assert pipeline.distance_reading(frame, rope, None).value == pytest.approx(told["distance_cm"], rel=0.2)
+
+
 def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
     """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
     (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its

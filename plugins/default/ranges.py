@@ -53,6 +53,13 @@ BLUR_WIDENING = 1.0
 """Relative width error, per pixel of edge ramp beyond the sharp one, per pixel of width: blur widens a narrow
 rope (rendered 8-12 mm ropes 40-110 cm away, ramps of 2-4 px: widths 3 to 8 px read 8 to 41 % short)."""
 OUTLIER_SIGMAS = 3.0
+FOREIGN_RATIO, FOREIGN_WIDTH_SIGMA = 1.5, 0.2
+"""A scale that puts a rope measured to ``FOREIGN_WIDTH_SIGMA`` (relative) at more than ``FOREIGN_RATIO`` times its
+nominal diameter, or less than its inverse, is not its own but a false neighbour's plane (a close rope 7 cm away,
+84 px wide, took the 55 cm of a striped rail beside it), and its width ranges it: no wear thins a rope by a third.
+A rope measured more loosely (a fifth or worse) keeps the scale: a band that caught only its crown (a third of the width, on shiny
+or rouged ropes) is likelier wrong than the plane (seed 7301: 4.47 cm mean error, 4.97 if every such rope took
+its width, 4.40 as here)."""
 PITCH_SAMPLE_SIGMA = 0.1
 """Loosest distance (relative sigma) a flight learns the pitch from: a blurred narrow rope's width, whose error is
 one-sided, taught a lone rope's flight a pitch 9 % short, and every strand range after it read short by as much."""
@@ -106,6 +113,9 @@ def rope_ranges(bands: tuple[RopeBand, ...], telemetry: Telemetry | None, option
             continue
         if scale is None:
             ranges.append(None if width is None else RopeRange(width.distance_m, width.sigma_m))
+            continue
+        if width is not None and _foreign(width, scale):
+            ranges.append(RopeRange(width.distance_m, width.sigma_m))
             continue
         cues = [scale] + ([width] if width is not None and _agrees(width, scale) else [])
         best = _fused(cues)
@@ -216,3 +226,10 @@ def _fused(cues: list[_Cue]) -> _Cue | None:
 def _agrees(width: _Cue, scale: _Cue) -> bool:
     """Whether a width-derived distance agrees with the independent one within ``OUTLIER_SIGMAS``."""
     return abs(width.distance_m - scale.distance_m) <= OUTLIER_SIGMAS * math.hypot(width.sigma_m, scale.sigma_m)
+
+
+def _foreign(width: _Cue, scale: _Cue) -> bool:
+    """Whether a scale is too far from a precisely measured rope's width-derived distance to be its own
+    (``FOREIGN_RATIO``, ``FOREIGN_WIDTH_SIGMA``)."""
+    ratio = width.distance_m / scale.distance_m
+    return width.sigma_m <= FOREIGN_WIDTH_SIGMA * width.distance_m and not 1 / FOREIGN_RATIO <= ratio <= FOREIGN_RATIO
