@@ -764,6 +764,32 @@ def test_a_close_rope_is_ranged_by_its_own_width_not_by_the_stripes_of_a_rail_be
     assert pipeline.distance_reading(frame, rope, None).value == pytest.approx(told["distance_cm"], rel=0.2)
 
 
+def test_a_row_of_ropes_rouged_all_over_is_found_darker_than_the_grey_wall_in_its_darkest_channel(plugins, monkeypatch) -> None:
+    """Five red-brown 17.8 mm ropes 57 to 68 cm away, 7 px wide, on a lit grey wall (randomised sweep, seed 7301
+    frame 597, ``tests/data/close-ropes.json``): in the brightest channel, red, they are as bright as the wall and
+    none or one of five was found; in the darkest they are a row of dark bands, and all five are, and tracked
+    from frame to frame in flight there, without a search of the whole view."""
+    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["rouged-row-on-grey.jpg"]
+    c = told["camera"]
+    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    frame = Frame(cv2.imread(str(TEST_DATA / "rouged-row-on-grey.jpg")), 0.0, 1, camera)
+    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
+                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
+                                          lay_length_mm=told["lay_length_mm"]))
+    found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
+    assert found == pytest.approx(told["centres_px"], abs=1.5)
+    import plugins.default.analysis as analysis
+    searches = []
+    search = analysis.find_rope_bands
+    monkeypatch.setattr(analysis, "find_rope_bands", lambda *args, **kwargs: searches.append(1) or search(*args, **kwargs))
+    for seq in range(6):
+        in_flight = Frame(frame.image, seq / 18, seq, camera)
+        telemetry = Telemetry(seq / 18, True, True, 0.0, 0, 0, 0, 0, 0.0, CAMERA_Z_M, 1.0, 0.0)
+        tracked = [rope.center_x_px for rope in pipeline.find_ropes(in_flight, telemetry)]
+        assert tracked == pytest.approx(told["centres_px"], abs=1.5)
+    assert len(searches) == 1
+
+
 def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
     """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
     (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its

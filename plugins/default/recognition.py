@@ -23,6 +23,7 @@ from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge_of, right_edge_
 from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px,
                                       distance_from_period_m)
 from plugins.default.options import Settings
+from plugins.default.profiles import darkest_channel_u8
 from plugins.default.proposals import LEVEL_SLOPE, Proposals, edges_lean, rope_lines, view_slope
 from plugins.default.rows import GROUP_MIN, regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
@@ -142,8 +143,9 @@ class _Candidate:
 
 
 def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: float | None = None) -> list[RopeBand]:
-    """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, and textured bands of
-    any brightness where no bright one was found. ``slope`` is the view's lean if known (columns per row:
+    """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, dark bands (in the view's
+    darkest channel: ``profiles.darkest_channel_u8``), and textured bands of any brightness where no bright one
+    was found. ``slope`` is the view's lean if known (columns per row:
     ``tan`` of the camera's roll), else it is found: from the narrow ropes a level look finds, or, when it finds
     none (a rolled view smears narrow ropes past verifying), from the lines it proposed, or, when those are
     level too, from the view's long edges (``edges_lean``: level lines may step from rope to rope of a leaning
@@ -151,20 +153,21 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
     narrow ones lean alike (``_leans_as``)."""
     camera = frame.intrinsics
     textures = texture_profiles(gray)
+    darkest = darkest_channel_u8(frame.image)
     if slope is None:
-        level = rope_lines(gray, textures, options, camera, 0.0)
-        candidates = _candidates(frame.image, gray, textures, options, camera, level)
+        level = rope_lines(gray, darkest, textures, options, camera, 0.0)
+        candidates = _candidates(frame.image, gray, darkest, textures, options, camera, level)
         found = view_slope([c.aligned.line for c in candidates])
         slope = found if found is not None else view_slope(level.bright + level.dark + level.textured)
         leaning = found is not None and abs(found) >= LEVEL_SLOPE
         if slope is None or abs(slope) < LEVEL_SLOPE:  # level, or the lines stepped from rope to rope: ask the edges
             slope = edges_lean(gray)
         if slope is not None and abs(slope) >= LEVEL_SLOPE:
-            leaned = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
+            leaned = _candidates(frame.image, gray, darkest, textures, options, camera, rope_lines(gray, darkest, textures, options, camera, slope))
             if leaning or not candidates or (_leans_as(leaned, slope) and len(leaned) >= len(candidates)):
                 candidates = leaned
     else:
-        candidates = _candidates(frame.image, gray, textures, options, camera, rope_lines(gray, textures, options, camera, slope))
+        candidates = _candidates(frame.image, gray, darkest, textures, options, camera, rope_lines(gray, darkest, textures, options, camera, slope))
     return _bands_of(candidates, options, camera)
 
 
@@ -208,12 +211,12 @@ def _duplicates(a: RopeBand, b: RopeBand) -> bool:
     return shared_px >= DUPLICATE_OVERLAP * narrow and wide <= DUPLICATE_WIDTH_RATIO * narrow
 
 
-def _candidates(image: np.ndarray, gray: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
-                lines: Proposals) -> list[_Candidate]:
-    """The bands along the proposed ``lines`` that look like ropes, one per rope."""
+def _candidates(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray, textures: np.ndarray, options: Settings,
+                camera: CameraIntrinsics, lines: Proposals) -> list[_Candidate]:
+    """The bands along the proposed ``lines`` that look like ropes, one per rope (the dark ones in ``darkest``)."""
     plain: list[_Candidate] = []
     banded = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
-    banded += [c for c in _verified(image, gray, lines.dark, options, camera, DARK, plain)
+    banded += [c for c in _verified(image, darkest, lines.dark, options, camera, DARK, plain)
                if not any(_overlapping(b, *_extent_px(c)) for b in banded)]
     banded += _in_groups(plain, banded, gray)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)

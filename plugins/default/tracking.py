@@ -32,7 +32,8 @@ from plugins.default.options import Settings
 from plugins.default.pitch import FlightPitch, Pitch, prior_pitch
 from plugins.default.proposals import sheared
 from plugins.default.ranges import RopeRange
-from plugins.default.recognition import FACE_FRACTION, RopeBand, band_edges_in_view
+from plugins.default.profiles import darkest_channel_u8
+from plugins.default.recognition import DARK, FACE_FRACTION, RopeBand, band_edges_in_view
 from plugins.default.strands import StrandTexture, strand_texture
 from plugins.default.tracks import RopeLine
 
@@ -179,14 +180,22 @@ def tracked_bands(frame: Frame, gray: np.ndarray, tracks: list[_Track], steps: i
     ``timed``-th timed for its range."""
     lean = slope if slope is not None else float(np.median([track.band.line.slope for track in tracks]))
     level = abs(lean) * gray.shape[0] < LEVEL_SMEAR_PX
-    upright = gray if level else sheared(gray, lean)
+    upright = {polarity: image if level else sheared(image, lean) for polarity, image in _looked_in(frame, gray, tracks).items()}
     bands = []
     for i, track in enumerate(tracks):
-        band = tracked_band(frame, upright, track.band, track.velocity_px * steps, 0.0 if level else lean, i == timed)
+        band = tracked_band(frame, upright[track.band.polarity], track.band, track.velocity_px * steps, 0.0 if level else lean,
+                            i == timed)
         if band is None:
             return None
         bands.append(band)
     return bands
+
+
+def _looked_in(frame: Frame, gray: np.ndarray, tracks: list[_Track]) -> dict[int, np.ndarray]:
+    """The image each tracked rope's polarity is found in, as the search found it: dark ropes in the darkest
+    channel, the others in ``gray``."""
+    polarities = {track.band.polarity for track in tracks}
+    return {polarity: darkest_channel_u8(frame.image) if polarity == DARK else gray for polarity in polarities}
 
 
 def tracked_band(frame: Frame, upright: np.ndarray, band: RopeBand, shift_px: float, lean: float,
