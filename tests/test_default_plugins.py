@@ -790,6 +790,25 @@ def test_a_row_of_ropes_rouged_all_over_is_found_darker_than_the_grey_wall_in_it
     assert len(searches) == 1
 
 
+def test_a_torch_lit_rouged_rope_is_its_dark_band_not_the_glint_along_its_crown(plugins) -> None:
+    """Five rouged 18.6 mm ropes 80 cm away, 9 px wide, torch-lit on a grey wall (randomised sweep, seed 7301 frame
+    570, ``tests/data/close-ropes.json``): a faint glint along two of their crowns, 5 px wide, made bright bands
+    whose weak texture timed strands a third too short, and they read 1.3 m away. Their dark bands show the strands
+    many times more clearly: they are the ropes, whole and ranged."""
+    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["rouged-row-torch-lit.png"]
+    c = told["camera"]
+    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    frame = Frame(cv2.imread(str(TEST_DATA / "rouged-row-torch-lit.png")), 0.0, 1, camera)
+    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
+                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
+                                          lay_length_mm=told["lay_length_mm"]))
+    found = pipeline.find_ropes(frame, None)
+    assert [(rope.center_x_px - rope.width_px / 2, rope.center_x_px + rope.width_px / 2) for rope in found] == [
+        pytest.approx(edges, abs=1.0) for edges in told["edges_px"]]
+    distances = [pipeline.distance_cm(frame, rope, None) for rope in found]
+    assert distances == pytest.approx(told["distances_cm"], rel=0.05)
+
+
 def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
     """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
     (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its

@@ -84,6 +84,8 @@ GROUP_WIDEST_PX = 12.0
 """Plain bands no wider than this, in a row (``rows.regular_row``), are ropes (see ``_in_groups``)."""
 GROUP_WIDTH_RATIO, GROUP_SLOPE = 1.35, 0.015
 """How alike a row's bands must be: widths within this ratio, leans within this slope."""
+STRANDS_CLEARER = 4.0
+"""How many times more clearly a dark band must show strands than the bright band it overlaps to be the rope."""
 GAP_EDGE_PX = 1.5
 """How near a band's edges must come to the neighbours either side for it to fill the gap between them."""
 OPEN_WALL_MARGIN_PX, OPEN_WALL_MIN_PX = 2.0, 3
@@ -215,9 +217,10 @@ def _candidates(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray, textur
                 camera: CameraIntrinsics, lines: Proposals) -> list[_Candidate]:
     """The bands along the proposed ``lines`` that look like ropes, one per rope (the dark ones in ``darkest``)."""
     plain: list[_Candidate] = []
-    banded = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
-    banded += [c for c in _verified(image, darkest, lines.dark, options, camera, DARK, plain)
-               if not any(_overlapping(b, *_extent_px(c)) for b in banded)]
+    bright = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
+    dark = [c for c in _verified(image, darkest, lines.dark, options, camera, DARK, plain)
+            if all(_plainer(b, c) for b in bright if _overlapping(b, *_extent_px(c)))]
+    banded = [b for b in bright if not any(_overlapping(b, *_extent_px(c)) for c in dark)] + dark
     banded += _in_groups(plain, banded, gray)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)
                 for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
@@ -488,6 +491,12 @@ def _extent_px(c: _Candidate) -> tuple[float, float]:
     left = centre - half if c.left is None else origin_px + c.left
     right = centre + half if c.right is None else origin_px + c.right
     return left, right
+
+
+def _plainer(bright: _Candidate, dark: _Candidate) -> bool:
+    """Whether a bright band a dark one overlaps shows its strands ``STRANDS_CLEARER`` times less clearly (the peak
+    over the spectrum's floor): a crown's glint along a rope darker than the wall, the dark band the rope."""
+    return dark.whole and dark.texture.snr >= STRANDS_CLEARER * max(bright.texture.snr, 1e-6)
 
 
 def _overlapping(c: _Candidate, left_px: float, right_px: float) -> bool:
