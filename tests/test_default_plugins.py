@@ -809,6 +809,22 @@ def test_a_torch_lit_rouged_rope_is_its_dark_band_not_the_glint_along_its_crown(
     assert distances == pytest.approx(told["distances_cm"], rel=0.05)
 
 
+def test_the_wall_between_dark_ropes_is_no_rope_of_its_own(plugins) -> None:
+    """Four rouged 9 mm ropes 38 cm away, 8 px wide, leaning, darker than a lit pink wall (randomised sweep, seed
+    7301 frame 80, ``tests/data/close-ropes.json``): the three gaps of wall between them, bright between dark and
+    45 px wide, passed for ropes and the ropes went unseen. A bright band that meets dark ones edge to edge and is
+    as bright as the open wall beyond them is that wall: the four ropes are found, and nothing else."""
+    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["dark-ropes-lit-wall.jpg"]
+    c = told["camera"]
+    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    frame = Frame(cv2.imread(str(TEST_DATA / "dark-ropes-lit-wall.jpg")), 0.0, 1, camera)
+    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
+                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
+                                          lay_length_mm=told["lay_length_mm"]))
+    found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
+    assert found == pytest.approx(told["centres_px"], abs=1.5)
+
+
 def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
     """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
     (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its

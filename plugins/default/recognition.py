@@ -86,6 +86,8 @@ GROUP_WIDTH_RATIO, GROUP_SLOPE = 1.35, 0.015
 """How alike a row's bands must be: widths within this ratio, leans within this slope."""
 STRANDS_CLEARER = 4.0
 """How many times more clearly a dark band must show strands than the bright band it overlaps to be the rope."""
+WALL_GAP_LEVEL = 0.05
+"""How near the open wall's gray level (a fraction of it) a bright band between two dark ones is the wall."""
 GAP_EDGE_PX = 1.5
 """How near a band's edges must come to the neighbours either side for it to fill the gap between them."""
 OPEN_WALL_MARGIN_PX, OPEN_WALL_MIN_PX = 2.0, 3
@@ -218,8 +220,9 @@ def _candidates(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray, textur
     """The bands along the proposed ``lines`` that look like ropes, one per rope (the dark ones in ``darkest``)."""
     plain: list[_Candidate] = []
     bright = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
-    dark = [c for c in _verified(image, darkest, lines.dark, options, camera, DARK, plain)
-            if all(_plainer(b, c) for b in bright if _overlapping(b, *_extent_px(c)))]
+    dark = _verified(image, darkest, lines.dark, options, camera, DARK, plain)
+    bright = [b for b in bright if not _wall_gap(b, [c for c in plain + dark if c.polarity == DARK], gray)]
+    dark = [c for c in dark if all(_plainer(b, c) for b in bright if _overlapping(b, *_extent_px(c)))]
     banded = [b for b in bright if not any(_overlapping(b, *_extent_px(c)) for c in dark)] + dark
     banded += _in_groups(plain, banded, gray)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)
@@ -491,6 +494,22 @@ def _extent_px(c: _Candidate) -> tuple[float, float]:
     left = centre - half if c.left is None else origin_px + c.left
     right = centre + half if c.right is None else origin_px + c.right
     return left, right
+
+
+def _wall_gap(bright: _Candidate, dark: list[_Candidate], gray: np.ndarray) -> bool:
+    """Whether a bright band is the wall between two dark bands it meets edge to edge (within ``GAP_EDGE_PX`` or a
+    quarter of its width), as bright as the open wall beyond them (within ``WALL_GAP_LEVEL``): dark ropes on a lit
+    wall, whose gaps, bright between dark, had passed for ropes."""
+    if not bright.whole:
+        return False
+    left_px, right_px = _extent_px(bright)
+    slack_px = max(GAP_EDGE_PX, (right_px - left_px) / 4)
+    before = [d for d in dark if d.whole and abs(_extent_px(d)[1] - left_px) <= slack_px]
+    after = [d for d in dark if d.whole and abs(_extent_px(d)[0] - right_px) <= slack_px]
+    if not before or not after:
+        return False
+    wall = _open_wall_level([bright] + before + after, gray)
+    return wall is not None and abs(_face_level(bright) - wall) <= WALL_GAP_LEVEL * wall
 
 
 def _plainer(bright: _Candidate, dark: _Candidate) -> bool:
