@@ -748,18 +748,24 @@ def test_a_rope_rouged_all_over_is_balanced_on_the_other_ropes_grey_and_reads_ro
     assert [{d.kind for d in pipeline.defects(frame, rope, None)} & {"rust", "rouge"} for rope in found] == [set(), {"rust"}, {"rouge"}]
 
 
+def told_frame(plugins, image: str) -> tuple[dict, Frame, Pipeline]:
+    """A frame of ``tests/data`` with what ``close-ropes.json`` tells of it, and the pipeline told its construction."""
+    told = json.loads((TEST_DATA / "close-ropes.json").read_text())[image]
+    c = told["camera"]
+    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    frame = Frame(cv2.imread(str(TEST_DATA / image)), 0.0, 1, camera)
+    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
+                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
+                                          lay_length_mm=told["lay_length_mm"]))
+    return told, frame, pipeline
+
+
 def test_a_close_rope_is_ranged_by_its_own_width_not_by_the_stripes_of_a_rail_beside_it(plugins) -> None:
     """A greased 18.5 mm rope 7.2 cm away, 84 px wide, its strands too long to time, beside a striped rail that
     ranges 55 cm by its stripes (randomised sweep, seed 7301 frame 32, ``tests/data/close-ropes.json``). The rope
     took the rail's plane and read 61 cm; a plane that makes a precisely measured rope half again as wide as its
     nominal, or a third as narrow, is not the rope's, and its width ranges it."""
-    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["close-rope-beside-rail.jpg"]
-    c = told["camera"]
-    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
-    frame = Frame(cv2.imread(str(TEST_DATA / "close-rope-beside-rail.jpg")), 0.0, 1, camera)
-    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
-                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
-                                          lay_length_mm=told["lay_length_mm"]))
+    told, frame, pipeline = told_frame(plugins, "close-rope-beside-rail.jpg")
     rope = matched(pipeline.find_ropes(frame, None), {"center_x_px": (told["left_px"] + told["right_px"]) / 2})
     assert pipeline.distance_reading(frame, rope, None).value == pytest.approx(told["distance_cm"], rel=0.2)
 
@@ -769,13 +775,7 @@ def test_a_row_of_ropes_rouged_all_over_is_found_darker_than_the_grey_wall_in_it
     frame 597, ``tests/data/close-ropes.json``): in the brightest channel, red, they are as bright as the wall and
     none or one of five was found; in the darkest they are a row of dark bands, and all five are, and tracked
     from frame to frame in flight there, without a search of the whole view."""
-    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["rouged-row-on-grey.jpg"]
-    c = told["camera"]
-    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
-    frame = Frame(cv2.imread(str(TEST_DATA / "rouged-row-on-grey.jpg")), 0.0, 1, camera)
-    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
-                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
-                                          lay_length_mm=told["lay_length_mm"]))
+    told, frame, pipeline = told_frame(plugins, "rouged-row-on-grey.jpg")
     found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
     assert found == pytest.approx(told["centres_px"], abs=1.5)
     import plugins.default.analysis as analysis
@@ -783,7 +783,7 @@ def test_a_row_of_ropes_rouged_all_over_is_found_darker_than_the_grey_wall_in_it
     search = analysis.find_rope_bands
     monkeypatch.setattr(analysis, "find_rope_bands", lambda *args, **kwargs: searches.append(1) or search(*args, **kwargs))
     for seq in range(6):
-        in_flight = Frame(frame.image, seq / 18, seq, camera)
+        in_flight = Frame(frame.image, seq / 18, seq, frame.intrinsics)
         telemetry = Telemetry(seq / 18, True, True, 0.0, 0, 0, 0, 0, 0.0, CAMERA_Z_M, 1.0, 0.0)
         tracked = [rope.center_x_px for rope in pipeline.find_ropes(in_flight, telemetry)]
         assert tracked == pytest.approx(told["centres_px"], abs=1.5)
@@ -795,13 +795,7 @@ def test_a_torch_lit_rouged_rope_is_its_dark_band_not_the_glint_along_its_crown(
     570, ``tests/data/close-ropes.json``): a faint glint along two of their crowns, 5 px wide, made bright bands
     whose weak texture timed strands a third too short, and they read 1.3 m away. Their dark bands show the strands
     many times more clearly: they are the ropes, whole and ranged."""
-    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["rouged-row-torch-lit.png"]
-    c = told["camera"]
-    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
-    frame = Frame(cv2.imread(str(TEST_DATA / "rouged-row-torch-lit.png")), 0.0, 1, camera)
-    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
-                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
-                                          lay_length_mm=told["lay_length_mm"]))
+    told, frame, pipeline = told_frame(plugins, "rouged-row-torch-lit.png")
     found = pipeline.find_ropes(frame, None)
     assert [(rope.center_x_px - rope.width_px / 2, rope.center_x_px + rope.width_px / 2) for rope in found] == [
         pytest.approx(edges, abs=1.0) for edges in told["edges_px"]]
@@ -814,13 +808,7 @@ def test_the_wall_between_dark_ropes_is_no_rope_of_its_own(plugins) -> None:
     7301 frame 80, ``tests/data/close-ropes.json``): the three gaps of wall between them, bright between dark and
     45 px wide, passed for ropes and the ropes went unseen. A bright band that meets dark ones edge to edge and is
     as bright as the open wall beyond them is that wall: the four ropes are found, and nothing else."""
-    told = json.loads((TEST_DATA / "close-ropes.json").read_text())["dark-ropes-lit-wall.jpg"]
-    c = told["camera"]
-    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
-    frame = Frame(cv2.imread(str(TEST_DATA / "dark-ropes-lit-wall.jpg")), 0.0, 1, camera)
-    pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
-                       ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
-                                          lay_length_mm=told["lay_length_mm"]))
+    told, frame, pipeline = told_frame(plugins, "dark-ropes-lit-wall.jpg")
     found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
     assert found == pytest.approx(told["centres_px"], abs=1.5)
 
