@@ -813,6 +813,31 @@ def test_the_wall_between_dark_ropes_is_no_rope_of_its_own(plugins) -> None:
     assert found == pytest.approx(told["centres_px"], abs=1.5)
 
 
+def test_far_ropes_seen_by_their_crowns_are_ranged_by_their_strands_not_by_the_harmonic(plugins) -> None:
+    """Three shiny 15.6 mm ropes 80 cm away at 1280x720, 25 px wide, their bands 17 px (the crowns; randomised
+    sweep, seed 52817 frame 191, cropped: ``tests/data/close-ropes.json``). The strand periods a 17 px band allows
+    stop short of theirs, and the search found the strands' second harmonic: 1.6 m. The stronger fundamental just
+    past the range is the strands', and ranges them within 2 %."""
+    told, frame, pipeline = told_frame(plugins, "far-ropes-hd-crop.jpg")
+    found = pipeline.find_ropes(frame, None)
+    assert [rope.center_x_px for rope in found] == pytest.approx(told["centres_px"], abs=2.0)
+    assert [pipeline.distance_cm(frame, rope, None) for rope in found] == pytest.approx(told["distances_cm"], rel=0.02)
+
+
+@pytest.mark.parametrize("second_harmonic, expected_px", [(0.6, 20.0), (0.0, 12.0)])
+def test_the_strand_period_past_the_range_is_taken_only_when_the_range_holds_its_second_harmonic(
+        second_harmonic: float, expected_px: float) -> None:
+    """Crests of a 20 px period with a second harmonic at 10 px, and a weaker 12 px texture besides, searched in
+    8 to 16 px with a reach of 1.5: the 20 px fundamental, whose harmonic is the range's peak, is the period; a
+    stronger period past the range whose harmonic is not the range's peak (a wall's beam) is not."""
+    from plugins.default.strands import strand_texture
+    rows = np.arange(240, dtype=np.float32)[:, None]
+    crests = np.sin(2 * np.pi * rows / 20) + second_harmonic * np.sin(4 * np.pi * rows / 20) + 0.3 * np.sin(2 * np.pi * rows / 12 + 1.0)
+    face = (120 + 20 * crests * np.ones((1, 6))).astype(np.float32)
+    assert strand_texture(face, (8.0, 16.0), 1.5).period_px == pytest.approx(expected_px, rel=0.03)
+    assert strand_texture(face, (8.0, 16.0)).period_px == pytest.approx(10.0 if second_harmonic else 12.0, rel=0.03)
+
+
 def test_a_glossy_rope_3_cm_from_a_narrow_lens_is_found_by_its_slanting_strands(plugins) -> None:
     """A close-up as a photograph takes it: a 7.4 mm rope 3 cm from a 40 degree lens, 110 px wide, lit by daylight
     (flat across: not round), its strand period longer than half the view (too long to time), a gamma of 2.3. Its

@@ -88,6 +88,10 @@ STRANDS_CLEARER = 4.0
 """How many times more clearly a dark band must show strands than the bright band it overlaps to be the rope."""
 WALL_GAP_LEVEL = 0.05
 """How near the open wall's gray level (a fraction of it) a bright band between two dark ones is the wall."""
+CROWN_SLACK = 1.5
+"""How many times the longest strand period a band's width allows a stronger fundamental of the period found is
+looked for (``strands.strand_texture``): a band that caught only a round rope's crown is narrower than its
+strands say, and the period its width allows is their second harmonic."""
 GAP_EDGE_PX = 1.5
 """How near a band's edges must come to the neighbours either side for it to fill the gap between them."""
 OPEN_WALL_MARGIN_PX, OPEN_WALL_MIN_PX = 2.0, 3
@@ -345,7 +349,7 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
     face = aligned.pixels[:, columns]
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
-    texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera, ramp_px))
+    texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera, ramp_px), CROWN_SLACK)
     clipped = (texture.modulation <= FLAT_MODULATION and clipped_fraction(image, line, columns.size) >= CLIPPED_FRACTION
                and dark_beside(profile, left, right))
     textured = strands_show(texture, line.width_px if left is None or right is None else right - left, options) and not clipped

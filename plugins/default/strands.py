@@ -20,6 +20,8 @@ PAD_FACTOR = 2
 """Zero padding of the row signal: finer spectral sampling for the peak interpolation."""
 MIN_ROWS = 16
 LOBE_BINS = 4
+HARMONIC_BINS = 2 * PAD_FACTOR
+"""How near twice a fundamental's bin its second harmonic must lie."""
 """Unpadded bins either side of a peak where a windowed sinusoid's power has fallen far off."""
 PROMINENCE = 4.0
 """How much stronger than both shoulders a strand peak must be."""
@@ -58,14 +60,17 @@ class StrandTexture:
     """The peak's mean phase advance per column, in radians."""
 
 
-def strand_texture(columns: np.ndarray, period_range_px: tuple[float, float]) -> StrandTexture:
-    """The dominant period of ``columns`` (rows x n float32) within ``period_range_px``."""
+def strand_texture(columns: np.ndarray, period_range_px: tuple[float, float], fundamental_reach: float = 1.0) -> StrandTexture:
+    """The dominant period of ``columns`` (rows x n float32) within ``period_range_px``; with ``fundamental_reach``
+    above 1, a peak in the range that is the second harmonic of a stronger one up to that many times the longest
+    period gives way to it (``_fundamental``)."""
     rows, count = columns.shape
     shortest, longest = period_range_px
     none = np.empty(0)
     if rows < max(MIN_ROWS, 2 * shortest) or count == 0:
         return StrandTexture(None, 0.0, 0.0, none, none)
-    varying = _high_passed(np.ascontiguousarray(columns.T, np.float32), longest)  # n x rows: one column a row
+    reach_px = min(fundamental_reach * longest, rows / 2) if fundamental_reach > 1 else longest
+    varying = _high_passed(np.ascontiguousarray(columns.T, np.float32), max(longest, reach_px))  # n x rows: one column a row
     magnitude = np.abs(varying).ravel()
     middle = magnitude.size // 2
     modulation = float(np.partition(magnitude, middle)[middle])
@@ -82,6 +87,8 @@ def strand_texture(columns: np.ndarray, period_range_px: tuple[float, float]) ->
     if high_bin - low_bin < 2 or total.size - floor_bin < 3:
         return StrandTexture(None, 0.0, modulation, none, none)
     peak = low_bin + int(np.argmax(total[low_bin : high_bin + 1]))
+    if reach_px > longest:
+        peak = _fundamental(total, peak, int(math.ceil(size / reach_px)), low_bin)
     if peak in (low_bin, high_bin):
         return StrandTexture(None, 0.0, modulation, none, none)
     floor = np.sort(total[floor_bin:])  # a few hundred bins: sorted faster than the two middle ones selected
@@ -127,6 +134,19 @@ def _phase_advance(real: np.ndarray, imaginary: np.ndarray) -> tuple[float, floa
     if magnitude <= 0:
         return 0.0, 0.0
     return math.hypot(total_re, total_im) / magnitude, math.atan2(total_im, total_re)
+
+
+def _fundamental(total: np.ndarray, peak: int, reach_bin: int, low_bin: int) -> int:
+    """The bin of the strand period: ``peak``'s (the strongest in the searched range, from ``low_bin`` up), or that
+    of a stronger one at longer periods, down to ``reach_bin``, of which ``peak`` is the second harmonic (within
+    ``HARMONIC_BINS``). A rope whose band caught only its crown is narrower than its strands say, and a search
+    scaled to the band found the strands' second harmonic: ropes 80 cm away at 1280x720 read twice as far."""
+    if low_bin - reach_bin < 2:
+        return peak
+    below = reach_bin + int(np.argmax(total[reach_bin:low_bin]))
+    if below == reach_bin or total[below] <= total[peak] or abs(2 * below - peak) > HARMONIC_BINS:
+        return peak
+    return below
 
 
 def _high_passed(rows_of_columns: np.ndarray, longest_px: float) -> np.ndarray:
