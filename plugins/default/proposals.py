@@ -54,14 +54,15 @@ class Proposals:
     textured: list[RopeLine]
 
 
-def rope_lines(gray: np.ndarray, darkest: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics,
-               slope: float) -> Proposals:
+def rope_lines(gray: np.ndarray, darkest: np.ndarray | None, textures: np.ndarray, options: Settings,
+               camera: CameraIntrinsics, slope: float) -> Proposals:
     """The lines in ``gray`` (``textures``: its ``texture_profiles``; ``darkest``: the view's darkest channel, where
-    the dark bands are looked for), found in the view sheared upright by ``slope``."""
+    the dark bands are looked for, None where none are: see ``lit_wall``), found in the view sheared upright by
+    ``slope``."""
     if abs(slope) < LEVEL_SLOPE:
         return _proposals(gray, darkest, textures, options, camera)
     upright = sheared(gray, slope)
-    found = _proposals(upright, sheared(darkest, slope), texture_profiles(upright), options, camera)
+    found = _proposals(upright, None if darkest is None else sheared(darkest, slope), texture_profiles(upright), options, camera)
     return Proposals(*([_leaned(line, slope) for line in lines] for lines in (found.bright, found.dark, found.textured)))
 
 
@@ -73,9 +74,14 @@ def bright_rope_lines(gray: np.ndarray, options: Settings, camera: CameraIntrins
     return [_leaned(line, slope) for line in bright_lines(sheared(gray, slope), options, camera)]
 
 
-def _proposals(gray: np.ndarray, darkest: np.ndarray, textures: np.ndarray, options: Settings, camera: CameraIntrinsics) -> Proposals:
-    lit_wall = float(np.median(gray[::4, ::4])) >= LIT_WALL_LEVEL
-    dark = [line for line in bright_lines(255 - darkest, options, camera) if line.width_px <= NARROW_PX] if lit_wall else []
+def lit_wall(gray: np.ndarray) -> bool:
+    """Whether the view's wall is lit enough for a rope to be darker than it (``LIT_WALL_LEVEL``)."""
+    return float(np.median(gray[::4, ::4])) >= LIT_WALL_LEVEL
+
+
+def _proposals(gray: np.ndarray, darkest: np.ndarray | None, textures: np.ndarray, options: Settings,
+               camera: CameraIntrinsics) -> Proposals:
+    dark = [] if darkest is None else [line for line in bright_lines(255 - darkest, options, camera) if line.width_px <= NARROW_PX]
     return Proposals(bright_lines(gray, options, camera), dark, textured_lines(textures, gray.shape[0]))
 
 

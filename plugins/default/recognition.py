@@ -24,7 +24,7 @@ from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing
                                       distance_from_period_m)
 from plugins.default.options import Settings
 from plugins.default.profiles import darkest_channel_u8
-from plugins.default.proposals import LEVEL_SLOPE, Proposals, edges_lean, rope_lines, view_slope
+from plugins.default.proposals import LEVEL_SLOPE, Proposals, edges_lean, lit_wall, rope_lines, view_slope
 from plugins.default.rows import GROUP_MIN, regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
@@ -161,7 +161,7 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
     narrow ones lean alike (``_leans_as``)."""
     camera = frame.intrinsics
     textures = texture_profiles(gray)
-    darkest = darkest_channel_u8(frame.image)
+    darkest = darkest_channel_u8(frame.image) if lit_wall(gray) else None  # no rope is darker than a dark wall
     if slope is None:
         level = rope_lines(gray, darkest, textures, options, camera, 0.0)
         candidates = _candidates(frame.image, gray, darkest, textures, options, camera, level)
@@ -219,12 +219,12 @@ def _duplicates(a: RopeBand, b: RopeBand) -> bool:
     return shared_px >= DUPLICATE_OVERLAP * narrow and wide <= DUPLICATE_WIDTH_RATIO * narrow
 
 
-def _candidates(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray, textures: np.ndarray, options: Settings,
+def _candidates(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray | None, textures: np.ndarray, options: Settings,
                 camera: CameraIntrinsics, lines: Proposals) -> list[_Candidate]:
     """The bands along the proposed ``lines`` that look like ropes, one per rope (the dark ones in ``darkest``)."""
     plain: list[_Candidate] = []
     bright = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
-    dark = _verified(image, darkest, lines.dark, options, camera, DARK, plain)
+    dark = [] if darkest is None else _verified(image, darkest, lines.dark, options, camera, DARK, plain)
     bright = [b for b in bright if not _wall_gap(b, [c for c in plain + dark if c.polarity == DARK], gray)]
     dark = [c for c in dark if all(_plainer(b, c) for b in bright if _overlapping(b, *_extent_px(c)))]
     banded = [b for b in bright if not any(_overlapping(b, *_extent_px(c)) for c in dark)] + dark
