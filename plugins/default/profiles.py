@@ -45,7 +45,7 @@ _ACROSS_CHANNELS = np.ones((1, 3), np.uint8)
 def darkest_channel_u8(image: np.ndarray) -> np.ndarray:
     """Each pixel's darkest channel (uint8), where ropes darker than a lit wall are looked for: a rope rouged or
     rusted all over is as bright as a grey wall in its brightest channel and darker in the others (red ropes on a
-    grey wall, seed 7301 of the randomised sweep: 19 more ropes found, the distance error 4.47 -> 3.98 cm)."""
+    grey wall, seed 7301 of the randomised sweep: 19 more ropes found, the distance error 4.40 -> 3.98 cm)."""
     if image.ndim != 3:
         return image
     height, width, _ = image.shape

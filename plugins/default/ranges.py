@@ -57,9 +57,9 @@ FOREIGN_RATIO, FOREIGN_WIDTH_SIGMA = 1.5, 0.2
 """A scale that puts a rope measured to ``FOREIGN_WIDTH_SIGMA`` (relative) at more than ``FOREIGN_RATIO`` times its
 nominal diameter, or less than its inverse, is not its own but a false neighbour's plane (a close rope 7 cm away,
 84 px wide, took the 55 cm of a striped rail beside it), and its width ranges it: no wear thins a rope by a third.
-A rope measured more loosely (a fifth or worse) keeps the scale: a band that caught only its crown (a third of the width, on shiny
-or rouged ropes) is likelier wrong than the plane (seed 7301: 4.47 cm mean error, 4.97 if every such rope took
-its width, 4.40 as here)."""
+A rope measured more loosely (a fifth or worse) keeps the scale: a band that caught only its crown (a third of the
+width, on shiny or rouged ropes) is likelier wrong than the plane (seed 7301: 4.47 cm mean error, 4.97 if every
+such rope took its width, 4.40 as here)."""
 PITCH_SAMPLE_SIGMA = 0.1
 """Loosest distance (relative sigma) a flight learns the pitch from: a blurred narrow rope's width, whose error is
 one-sided, taught a lone rope's flight a pitch 9 % short, and every strand range after it read short by as much."""

@@ -171,11 +171,13 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
         if slope is None or abs(slope) < LEVEL_SLOPE:  # level, or the lines stepped from rope to rope: ask the edges
             slope = edges_lean(gray)
         if slope is not None and abs(slope) >= LEVEL_SLOPE:
-            leaned = _candidates(frame.image, gray, darkest, textures, options, camera, rope_lines(gray, darkest, textures, options, camera, slope))
+            leaned_lines = rope_lines(gray, darkest, textures, options, camera, slope)
+            leaned = _candidates(frame.image, gray, darkest, textures, options, camera, leaned_lines)
             if leaning or not candidates or (_leans_as(leaned, slope) and len(leaned) >= len(candidates)):
                 candidates = leaned
     else:
-        candidates = _candidates(frame.image, gray, darkest, textures, options, camera, rope_lines(gray, darkest, textures, options, camera, slope))
+        lines = rope_lines(gray, darkest, textures, options, camera, slope)
+        candidates = _candidates(frame.image, gray, darkest, textures, options, camera, lines)
     return _bands_of(candidates, options, camera)
 
 
