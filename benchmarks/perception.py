@@ -11,8 +11,9 @@
 4. The real photographs of ``../shared/real-rope/frames`` when present, scored at frame level as ``eval`` does
    (a rope in view; broken wires where labelled), and crops of their backdrop, which must show no rope.
 
-Every sweep seed here was never used while tuning (tuning used seeds 11 and 1001, and the photographs
-themselves: there are no others to hold back).
+Tuning has used seeds 11, 1001, 7301 (the default here), 31337 and 99101, 52817's 1280x720 frames, and the
+photographs themselves (there are no others to hold back): give ``--seed`` one of your own for figures nobody
+tuned to (the README quotes 52817 at 320x240, 60601 and 70707).
 
     python benchmarks/perception.py [--frames 1000] [--frames-hd 300] [--flight-frames 360] [--seed 7301] [--photos DIR]
 """
@@ -246,7 +247,7 @@ def main() -> None:
     parser.add_argument("--frames", type=int, default=1000, help="frames of each sweep at 320x240")
     parser.add_argument("--frames-hd", type=int, default=300, help="randomised frames at 1280x720 (0: skip)")
     parser.add_argument("--flight-frames", type=int, default=360, help="frames of the timed climb (0: skip)")
-    parser.add_argument("--seed", type=int, default=7301, help="sweep seed; never used while tuning")
+    parser.add_argument("--seed", type=int, default=7301, help="sweep seed (7301 was used while tuning: give one of your own)")
     parser.add_argument("--photos", type=Path, default=REAL_PHOTOS, help="labelled-frames folder of real photographs (skipped if absent)")
     args = parser.parse_args()
     runs = [("standard sweep", (320, 240), args.frames, Sweep()), ("randomised sweep", (320, 240), args.frames, RANDOMISED),
