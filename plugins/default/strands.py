@@ -20,9 +20,9 @@ PAD_FACTOR = 2
 """Zero padding of the row signal: finer spectral sampling for the peak interpolation."""
 MIN_ROWS = 16
 LOBE_BINS = 4
+"""Unpadded bins either side of a peak where a windowed sinusoid's power has fallen far off."""
 HARMONIC_BINS = 2 * PAD_FACTOR
 """How near twice a fundamental's bin its second harmonic must lie."""
-"""Unpadded bins either side of a peak where a windowed sinusoid's power has fallen far off."""
 PROMINENCE = 4.0
 """How much stronger than both shoulders a strand peak must be."""
 HELICAL_PROMINENCE = 2.0
