@@ -7,6 +7,7 @@ its opening wider than any rope) leaves only bands narrower than a rope can be.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import cv2
@@ -31,26 +32,27 @@ def brightest_channel_u8(image: np.ndarray) -> np.ndarray:
     """Each pixel's brightest channel (HSV's value, uint8), the image every module looks at but colour: a rust
     or rouge patch, red as it is, stays nearly as bright as the steel around it (rouge is a quarter as bright
     in gray levels, which broke a rope's band in two), while the grey wall and the steel read as in gray."""
-    if image.ndim != 3:
-        return image
-    height, width, _ = image.shape
-    # a 1x3 dilation of the interleaved rows puts max(b, g, r) of each pixel on its green byte
-    interleaved = np.ascontiguousarray(image).reshape(height, 3 * width)
-    return np.ascontiguousarray(cv2.dilate(interleaved, _ACROSS_CHANNELS)[:, 1::3])
-
-
-_ACROSS_CHANNELS = np.ones((1, 3), np.uint8)
+    return _across_channels(image, cv2.dilate)
 
 
 def darkest_channel_u8(image: np.ndarray) -> np.ndarray:
     """Each pixel's darkest channel (uint8), where ropes darker than a lit wall are looked for: a rope rouged or
     rusted all over is as bright as a grey wall in its brightest channel and darker in the others (red ropes on a
     grey wall, seed 7301 of the randomised sweep: 19 more ropes found, the distance error 4.40 -> 3.98 cm)."""
+    return _across_channels(image, cv2.erode)
+
+
+def _across_channels(image: np.ndarray, morphology: Callable[[np.ndarray, np.ndarray], np.ndarray]) -> np.ndarray:
+    """``morphology`` (``cv2.dilate``: the largest, ``cv2.erode``: the smallest) of each pixel's three channels, uint8;
+    a gray image as it is. A 1x3 window over the interleaved rows puts it on each pixel's middle byte."""
     if image.ndim != 3:
         return image
     height, width, _ = image.shape
     interleaved = np.ascontiguousarray(image).reshape(height, 3 * width)
-    return np.ascontiguousarray(cv2.erode(interleaved, _ACROSS_CHANNELS)[:, 1::3])  # as brightest_channel_u8
+    return np.ascontiguousarray(morphology(interleaved, _ACROSS_CHANNELS)[:, 1::3])
+
+
+_ACROSS_CHANNELS = np.ones((1, 3), np.uint8)
 
 
 def strip_profiles(gray: np.ndarray, strips: int) -> np.ndarray:
