@@ -719,6 +719,14 @@ def close_up_in_daylight(plugins, hfov_deg: float, diameter_mm: float) -> tuple[
 TEST_DATA = Path(__file__).parent / "data"
 
 
+def told_image(image: str) -> tuple[dict, Frame]:
+    """A frame of ``tests/data`` seen by the camera ``close-ropes.json`` tells of it, and what else it tells."""
+    told = json.loads((TEST_DATA / "close-ropes.json").read_text())[image]
+    c = told["camera"]
+    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    return told, Frame(cv2.imread(str(TEST_DATA / image)), 0.0, 1, camera)
+
+
 @pytest.mark.parametrize("image", ["close-dull-rope-a.jpg", "close-dull-rope-b.jpg"])
 def test_a_close_dull_rope_whose_face_is_no_richer_than_the_wall_is_found_by_its_laid_strands(plugins, image: str) -> None:
     """Two frames of the randomised sweep (seed 7301, ``tests/data/close-ropes.json``): a dull rope 3 to 6 cm from
@@ -726,11 +734,8 @@ def test_a_close_dull_rope_whose_face_is_no_richer_than_the_wall_is_found_by_its
     band; its strands too long for the view to time and its face no five times richer in texture than the dark
     wall, it was no rope. Its face's strands slant coherently (``laid_strands``), as on the bright bands: it is
     found, whole."""
-    told = json.loads((TEST_DATA / "close-ropes.json").read_text())[image]
-    c = told["camera"]
-    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
+    told, frame = told_image(image)
     mission = make_mission(count=told["rope_count"], diameter_mm=told["nominal_diameter_mm"])
-    frame = Frame(cv2.imread(str(TEST_DATA / image)), 0.0, 1, camera)
     (found,) = pipeline_of(plugins, mission, unknown_spacing=True).find_ropes(frame, None)
     assert (found.left_px, found.right_px) == pytest.approx((told["left_px"], told["right_px"]), abs=3.0)
 
@@ -750,10 +755,7 @@ def test_a_rope_rouged_all_over_is_balanced_on_the_other_ropes_grey_and_reads_ro
 
 def told_frame(plugins, image: str) -> tuple[dict, Frame, Pipeline]:
     """A frame of ``tests/data`` with what ``close-ropes.json`` tells of it, and the pipeline told its construction."""
-    told = json.loads((TEST_DATA / "close-ropes.json").read_text())[image]
-    c = told["camera"]
-    camera = CameraIntrinsics(c["width"], c["height"], c["fx"], c["fy"], c["cx"], c["cy"])
-    frame = Frame(cv2.imread(str(TEST_DATA / image)), 0.0, 1, camera)
+    told, frame = told_image(image)
     pipeline = replace(Pipeline.from_mission(plugins, make_mission(count=1, diameter_mm=told["nominal_diameter_mm"])),
                        ropes=RopeGeometry(nominal_diameter_mm=told["nominal_diameter_mm"], strands=told["strands"],
                                           lay_length_mm=told["lay_length_mm"]))
