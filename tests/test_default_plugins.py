@@ -762,6 +762,27 @@ def told_frame(plugins, image: str) -> tuple[dict, Frame, Pipeline]:
     return told, frame, pipeline
 
 
+def test_a_rope_a_few_cm_away_filling_the_view_is_found_where_no_other_rope_is(plugins) -> None:
+    """A 14.1 mm rope 3.8 cm from the camera, 165 px of the view's 320 (randomised sweep, seed 7301 frame 186,
+    ``tests/data/close-ropes.json``): wider than any bright band the search proposes, its slanting crests made
+    lines that led the view's lean astray, and nothing was found. As the view's widest bright band, stood upright
+    by its long edges, whose face shows laid strands that shade it deeply, it is the one rope in view, its axis
+    where it is."""
+    told, frame, pipeline = told_frame(plugins, "rope-filling-the-view.jpg")
+    (found,) = pipeline.find_ropes(frame, None)
+    width_px = told["right_px"] - told["left_px"]
+    assert found.center_x_px == pytest.approx((told["left_px"] + told["right_px"]) / 2, abs=width_px / 8)
+
+
+def test_a_lit_panel_filling_the_view_is_no_close_rope(plugins) -> None:
+    """A flat, clipped panel 60 px wide and a beam across it, no rope in view (randomised sweep, seed 31337 frame 774,
+    ``tests/data/close-ropes.json``): the widest bright band of a view without ropes. Sheared by the lean of the lines
+    proposed on the wall, its edges slanted like laid strands and it passed for a rope 3 cm away; stood upright by
+    the view's long edges, as a close rope is, it shows no laid strands, and no rope is found."""
+    _told, frame, pipeline = told_frame(plugins, "lit-panel-no-rope.jpg")
+    assert pipeline.find_ropes(frame, None) == []
+
+
 def test_a_close_rope_is_ranged_by_its_own_width_not_by_the_stripes_of_a_rail_beside_it(plugins) -> None:
     """A greased 18.5 mm rope 7.2 cm away, 84 px wide, its strands too long to time, beside a striped rail that
     ranges 55 cm by its stripes (randomised sweep, seed 7301 frame 32, ``tests/data/close-ropes.json``). The rope

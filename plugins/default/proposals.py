@@ -41,6 +41,8 @@ EDGES_LEAN_STEPS = (0.04, 0.01)
 """The coarse and the fine step of its search."""
 LIT_WALL_LEVEL = 50
 """Median gray level of a view whose wall is lit enough for a rope to be darker than it."""
+WALL_PERCENTILE, FACE_PERCENTILE = 10, 95
+"""The percentiles of a view's column means taken as its wall's level and a close rope's face level."""
 
 
 @dataclass(frozen=True)
@@ -153,6 +155,27 @@ def bright_lines(gray: np.ndarray, options: Settings, camera: CameraIntrinsics) 
     lines = [line for line in merge_collinear(runs, chain_runs(runs, JOIN_PX), strip_rows, height_px)
              if line.strips >= options.min_strips and abs(line.slope) <= STEEPEST_SLOPE]
     return border_lines_levelled(lines, camera.width_px, JOIN_PX)
+
+
+def close_rope_line(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float) -> RopeLine | None:
+    """The widest bright band of the view (sheared upright by ``slope``), if it is wider than any band ``bright_lines``
+    looks for: a rope a few cm from the camera, filling much of the view and perhaps cut by its border. Its columns
+    are those whose mean (rows of the middle three quarters) is above half-way from the wall's level to the face's
+    (``WALL_PERCENTILE``, ``FACE_PERCENTILE``); the line spans the whole view."""
+    upright = gray if abs(slope) < LEVEL_SLOPE else sheared(gray, slope)
+    height_px = upright.shape[0]
+    means = cv2.blur(upright[height_px // 8:height_px - height_px // 8].mean(axis=0, dtype=np.float32)[None, :], (3, 1))[0]
+    wall, face = np.percentile(means, (WALL_PERCENTILE, FACE_PERCENTILE))
+    if face - wall < options.band_contrast_min:
+        return None
+    above = np.concatenate(([0], (means >= (wall + face) / 2).astype(np.int8), [0]))
+    starts, ends = np.flatnonzero(np.diff(above) == 1), np.flatnonzero(np.diff(above) == -1)
+    widest = int(np.argmax(ends - starts))
+    start_px, end_px = int(starts[widest]), int(ends[widest])
+    if end_px - start_px <= width_range_px(options, camera)[1]:
+        return None
+    return RopeLine((start_px + end_px - 1) / 2, slope, float(height_px // 2), 0, height_px - 1, float(end_px - start_px),
+                    options.strips)
 
 
 def textured_lines(textures: np.ndarray, height_px: int) -> list[RopeLine]:

@@ -24,7 +24,7 @@ from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing
                                       distance_from_period_m)
 from plugins.default.options import Settings
 from plugins.default.profiles import darkest_channel_u8
-from plugins.default.proposals import LEVEL_SLOPE, Proposals, edges_lean, lit_wall, rope_lines, view_slope
+from plugins.default.proposals import LEVEL_SLOPE, Proposals, close_rope_line, edges_lean, lit_wall, rope_lines, view_slope
 from plugins.default.rows import GROUP_MIN, regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
@@ -158,8 +158,10 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
     none (a rolled view smears narrow ropes past verifying), from the lines it proposed, or, when those are
     level too, from the view's long edges (``edges_lean``: level lines may step from rope to rope of a leaning
     row); a lean not from ropes found is kept if the look in the view sheared so finds no fewer ropes and its
-    narrow ones lean alike (``_leans_as``)."""
+    narrow ones lean alike (``_leans_as``). A view with none of these may be filled by one rope a few cm away
+    (``_close_rope``)."""
     camera = frame.intrinsics
+    told_slope = slope
     textures = texture_profiles(gray)
     darkest = darkest_channel_u8(frame.image) if lit_wall(gray) else None  # no rope is darker than a dark wall
     if slope is None:
@@ -178,7 +180,10 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
     else:
         lines = rope_lines(gray, darkest, textures, options, camera, slope)
         candidates = _candidates(frame.image, gray, darkest, textures, options, camera, lines)
-    return _bands_of(candidates, options, camera)
+    bands = _bands_of(candidates, options, camera)
+    if not bands:  # its lean is the view's long edges' (a close rope's lines follow its slanting crests)
+        bands = _bands_of(_close_rope(gray, options, camera, told_slope if told_slope is not None else edges_lean(gray) or 0.0), options, camera)
+    return bands
 
 
 def _leans_as(candidates: list[_Candidate], slope: float) -> bool:
@@ -373,6 +378,33 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
     return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px, BRIGHT)
+
+
+def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float) -> list[_Candidate]:
+    """The rope a few cm from the camera that fills much of a view in which no rope was found, if there is one: the
+    view's widest bright band, wider than the bands looked for (``proposals.close_rope_line``), whose face shows
+    laid strands (``laid_strands``; its strand period is longer than the view can time). Neither the wall beside
+    it nor a side cut off by the border is asked about: a torch this close lights the wall too, and the band is
+    wider than any rail. On the randomised sets' rope-less frames no lit patch of wall showed laid strands."""
+    line = close_rope_line(gray, options, camera, slope)
+    if line is None:
+        return []
+    aligned = align_rope(gray, line, int(math.ceil(line.width_px / 2 + WALL_MARGIN_PX)), line.first_row, line.last_row)
+    profile = aligned.pixels.mean(axis=0)
+    origin_px = aligned.image_column_px(0.0, line.middle_row_px)
+    left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
+    if left_found is None and right_found is None:
+        return []
+    columns = face_columns(aligned, line.width_px)
+    columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
+    face = aligned.pixels[:, columns]
+    if not laid_strands(face):
+        return []
+    left = None if left_found is None else left_found.px
+    right = None if right_found is None else right_found.px
+    ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
+    texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera, ramp_px), CROWN_SLACK)
+    return [_Candidate(aligned, left, right, replace(texture, period_px=None), False, columns, ramp_px, BRIGHT)]
 
 
 def laid_strands(face: np.ndarray) -> bool:
