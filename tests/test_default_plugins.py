@@ -783,6 +783,25 @@ def test_a_lit_panel_filling_the_view_is_no_close_rope(plugins) -> None:
     assert pipeline.find_ropes(frame, None) == []
 
 
+def smooth_backdrop_with_flare(seed: int) -> np.ndarray:
+    """A brown backdrop, a quarter brighter over a broad leaning patch, a faint arc of lens flare across it, sensor
+    noise: as the backdrops of real photographs of rope look, magnified, where no rope is."""
+    rows, columns = np.mgrid[0:240, 0:320].astype(np.float32)
+    level = 72 * (1 + 0.25 * np.exp(-((columns - 90 + 0.3 * (rows - 120)) / 70) ** 2))
+    level += 14 * np.exp(-((np.hypot(columns - 400, rows - 420) - 400) / 6) ** 2)
+    level += np.random.default_rng(seed).normal(0, 2.0, level.shape)
+    return np.clip(np.stack([0.55 * level, 0.75 * level, level], axis=-1), 0, 255).astype(np.uint8)
+
+
+def test_a_brighter_patch_of_a_smooth_backdrop_is_no_close_rope(plugins) -> None:
+    """A patch of backdrop a quarter brighter than the rest, with a flare's arc slanting across it like laid strands,
+    is the widest bright band of a view without a rope; a rope a few cm away stands far further out of its wall
+    (``proposals.CLOSE_CONTRAST``). Crops of the real photographs' backdrops had a rope in 55 of 234 so."""
+    camera = CameraIntrinsics.from_fov(320, 240, 93.0, 80.0)
+    pipeline = pipeline_of(plugins, make_mission(count=1, diameter_mm=10.0), unknown_spacing=True)
+    assert pipeline.find_ropes(Frame(smooth_backdrop_with_flare(seed=0), 0.0, 1, camera), None) == []
+
+
 def test_a_close_rope_is_ranged_by_its_own_width_not_by_the_stripes_of_a_rail_beside_it(plugins) -> None:
     """A greased 18.5 mm rope 7.2 cm away, 84 px wide, its strands too long to time, beside a striped rail that
     ranges 55 cm by its stripes (randomised sweep, seed 7301 frame 32, ``tests/data/close-ropes.json``). The rope

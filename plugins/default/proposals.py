@@ -43,6 +43,10 @@ LIT_WALL_LEVEL = 50
 """Median gray level of a view whose wall is lit enough for a rope to be darker than it."""
 WALL_PERCENTILE, FACE_PERCENTILE = 10, 95
 """The percentiles of a view's column means taken as its wall's level and a close rope's face level."""
+CLOSE_CONTRAST = 1.4
+"""The least ratio of a close rope's face level to its wall's: a rope a few cm from the torch, or lit as the wall is,
+stands far out of it (1.5 and more on the randomised sets' close ropes); a brighter patch of a smooth backdrop
+rises gently (1.1 to 1.3 on crops of the real photographs' backdrops, where without this 55 of 234 had a rope)."""
 
 
 @dataclass(frozen=True)
@@ -161,12 +165,13 @@ def close_rope_line(gray: np.ndarray, options: Settings, camera: CameraIntrinsic
     """The widest bright band of the view (sheared upright by ``slope``), if it is wider than any band ``bright_lines``
     looks for: a rope a few cm from the camera, filling much of the view and perhaps cut by its border. Its columns
     are those whose mean (rows of the middle three quarters) is above half-way from the wall's level to the face's
-    (``WALL_PERCENTILE``, ``FACE_PERCENTILE``); the line spans the whole view."""
+    (``WALL_PERCENTILE``, ``FACE_PERCENTILE``), the face at least ``CLOSE_CONTRAST`` times the wall; the line spans
+    the whole view."""
     upright = gray if abs(slope) < LEVEL_SLOPE else sheared(gray, slope)
     height_px = upright.shape[0]
     means = cv2.blur(upright[height_px // 8:height_px - height_px // 8].mean(axis=0, dtype=np.float32)[None, :], (3, 1))[0]
     wall, face = np.percentile(means, (WALL_PERCENTILE, FACE_PERCENTILE))
-    if face - wall < options.band_contrast_min:
+    if face - wall < options.band_contrast_min or face < CLOSE_CONTRAST * wall:
         return None
     above = np.concatenate(([0], (means >= (wall + face) / 2).astype(np.int8), [0]))
     starts, ends = np.flatnonzero(np.diff(above) == 1), np.flatnonzero(np.diff(above) == -1)
