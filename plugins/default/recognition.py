@@ -181,9 +181,7 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
         lines = rope_lines(gray, darkest, textures, options, camera, slope)
         candidates = _candidates(frame.image, gray, darkest, textures, options, camera, lines)
     bands = _bands_of(candidates, options, camera)
-    if not bands:  # its lean is the view's long edges' (a close rope's lines follow its slanting crests)
-        bands = _bands_of(_close_rope(gray, options, camera, told_slope if told_slope is not None else edges_lean(gray) or 0.0), options, camera)
-    return bands
+    return bands or _bands_of(_close_rope(gray, options, camera, told_slope), options, camera)
 
 
 def _leans_as(candidates: list[_Candidate], slope: float) -> bool:
@@ -380,12 +378,16 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px, BRIGHT)
 
 
-def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float) -> list[_Candidate]:
-    """The rope a few cm from the camera that fills much of a view in which no rope was found, if there is one: the
-    view's widest bright band, wider than the bands looked for (``proposals.close_rope_line``), whose face shows
-    laid strands (``laid_strands``; its strand period is longer than the view can time). Neither the wall beside
-    it nor a side cut off by the border is asked about: a torch this close lights the wall too, and the band is
-    wider than any rail. On the randomised sets' rope-less frames no lit patch of wall showed laid strands."""
+def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float | None) -> list[_Candidate]:
+    """The rope a few cm from the camera that fills much of a view in which no rope was found, if there is one
+    (``slope``: the view's lean if told, else None): the view's widest bright band, wider than the bands looked for
+    (``proposals.close_rope_line``), whose face shows laid strands (``laid_strands``; its strand period is longer
+    than the view can time). Neither the wall beside it nor a side cut off by the border is asked about: a torch
+    this close lights the wall too, and the band is wider than any rail."""
+    if slope is None:  # the lean is the view's long edges' (a close rope's lines follow its slanting crests), sought
+        if close_rope_line(gray, options, camera, 0.0) is None:  # only where the level view has a band this wide
+            return []
+        slope = edges_lean(gray) or 0.0
     line = close_rope_line(gray, options, camera, slope)
     if line is None:
         return []
