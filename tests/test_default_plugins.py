@@ -783,6 +783,29 @@ def test_a_lit_panel_filling_the_view_is_no_close_rope(plugins) -> None:
     assert pipeline.find_ropes(frame, None) == []
 
 
+def test_six_narrow_ropes_a_textured_band_spans_are_six_ropes_not_its_highlights(plugins) -> None:
+    """Six 12.4 mm ropes 31 cm away, 8 px wide and 10 px apart (the standard sweep of ``benchmarks/perception.py``,
+    seed 52817 frame 987, ``tests/data/close-ropes.json``): each is found as a bright band with its strands, and
+    together they are one textured band 112 px wide, of which each is less than a tenth, the share of a
+    highlight on a rope's strands: all six were taken for highlights, and the textured band for one rope. They hang
+    in a row, their strands range them where their widths do, and the wall shows between them: six ropes."""
+    told, frame, pipeline = told_frame(plugins, "row-in-one-textured-band.jpg")
+    found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
+    assert found == pytest.approx(told["centres_px"], abs=1.5)
+
+
+@pytest.mark.parametrize("image", ["close-rope-crests.jpg", "close-rope-crests-hd.jpg"])
+def test_the_crests_of_a_close_rope_in_a_row_are_no_row_of_ropes(plugins, image: str) -> None:
+    """A 19 mm rope 3 cm away, 146 px of 320 (randomised sweep, seed 31337 frame 35), and a 7 mm rope 3 cm away, 173
+    px of 1280 (seed 52817 at 1280x720, frame 5; ``tests/data/close-ropes.json``): their crests are bright bands in a
+    row. Between the first one's lies its face, ten and more times as bright as the wall beyond it; the second one's
+    are narrower than their strands' scale makes a rope (``STRANDS_FIT``). One rope each, whole."""
+    told, frame, pipeline = told_frame(plugins, image)
+    centre_px = (told["left_px"] + told["right_px"]) / 2
+    along = [rope for rope in pipeline.find_ropes(frame, None) if told["left_px"] <= rope.center_x_px <= told["right_px"]]
+    assert [rope.center_x_px for rope in along] == [pytest.approx(centre_px, abs=10.0)]
+
+
 def smooth_backdrop_with_flare(seed: int) -> np.ndarray:
     """A brown backdrop, a quarter brighter over a broad leaning patch, a faint arc of lens flare across it, sensor
     noise: as the backdrops of real photographs of rope look, magnified, where no rope is."""

@@ -103,7 +103,14 @@ found twice (a wide rope's line followed both its highlight and its edges, or a 
 ropes never overlap in the image, whatever the camera."""
 FRAGMENT_FRACTION = 0.1
 """A bright band narrower than this fraction of a textured band it lies in is a highlight on that rope's strands
-(ropes side by side are each a sixth of their group's width or more)."""
+(ropes side by side are each a sixth of their group's width or more), unless they hang in a row (``_row_of_ropes``)."""
+ROW_GAP_WALL = (2.0, 10.0)
+"""(ratio, levels): the gaps between the ropes of a row are wall, at most this many times the open wall's level beyond
+the row or this many levels above it (a torch lights the wall between the ropes more than beyond: 1.5 times in the
+standard sweep), where a close rope's face between its crests is 10 to 20 times its wall."""
+STRANDS_FIT = 1.25
+"""How far a rope's width may be from the width its strands' distance gives it (ropes of the randomised sets: 0.83
+to 1.30 of it; a close rope's crests found as bands: 1.35 to 2.85)."""
 
 
 @dataclass(frozen=True)
@@ -236,7 +243,7 @@ def _candidates(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray | None,
     banded += _in_groups(plain, banded, gray)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)
                 for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
-    return _one_per_rope(banded, textured, textures, gray.shape[0])
+    return _one_per_rope(banded, textured, textures, gray, options, camera)
 
 
 def _verified(image: np.ndarray, gray: np.ndarray, lines: list[RopeLine], options: Settings, camera: CameraIntrinsics,
@@ -572,11 +579,14 @@ def _seen_bright(line: RopeLine, bright: list[_Candidate]) -> bool:
                for b in bright)
 
 
-def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures: np.ndarray, height_px: int) -> list[_Candidate]:
+def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures: np.ndarray, gray: np.ndarray,
+                  options: Settings, camera: CameraIntrinsics) -> list[_Candidate]:
     """The candidates with each rope once. A bright band in (or just beside) a textured band is a highlight on
     that rope's strands if it is far narrower (``FRAGMENT_FRACTION``) or has the rope's texture, not a smooth
-    wall, on both sides; any other bright band there is a rope of its own, and the textured band (the ropes of
-    a group seen together, or the same rope) gives way to it."""
+    wall, on both sides, unless the bright bands there hang in a row (``_row_of_ropes``); any other bright band
+    there is a rope of its own, and the textured band (the ropes of a group seen together, or the same rope)
+    gives way to it."""
+    height_px = gray.shape[0]
     wall = float(np.mean([wall_texture(profile) for profile in textures]))
     kept_textured, fragments = [], set()
     for t in textured:
@@ -584,11 +594,43 @@ def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures
         reach_px = max(ADJACENT_PX, ADJACENT_FRACTION * (t_right - t_left))
         near = [i for i, b in enumerate(bright) if _overlapping(b, t_left - reach_px, t_right + reach_px)]
         limbs = [i for i in near if _straddles(bright[i], t_left, t_right, t_right - t_left)]
-        if any(not _highlight_of(bright[i], t_right - t_left, textures, height_px, wall) for i in near if i not in limbs):
+        inner = [bright[i] for i in near if i not in limbs]
+        if (_row_of_ropes(inner, gray, options, camera)
+                or any(not _highlight_of(b, t_right - t_left, textures, height_px, wall) for b in inner)):
             continue
         kept_textured.append(_widened(t, [bright[i] for i in limbs]))
         fragments.update(near)
     return [b for i, b in enumerate(bright) if i not in fragments] + kept_textured
+
+
+def _row_of_ropes(bands: list[_Candidate], gray: np.ndarray, options: Settings, camera: CameraIntrinsics) -> bool:
+    """Whether bright bands whose strands range them where their widths say (``_strands_fit_width``) hang in a regular
+    row (``rows.regular_row``) with wall between them, about as dark as the open wall beyond the row (``ROW_GAP_WALL``):
+    the ropes of a group that one textured band spans, however narrow beside it (six 9 px ropes 10 px apart are
+    a twelfth of their band each), not the crests of one close rope, which have its face between them."""
+    ropes = [b for b in bands if _strands_fit_width(b, options, camera)]
+    row = [ropes[i] for i in regular_row([sum(_extent_px(b)) / 2 for b in ropes])] if ropes else []
+    if not row:
+        return False
+    wall = _open_wall_level(row, gray)
+    extents = sorted(_extent_px(b) for b in row)
+    height = gray.shape[0]
+    gaps = [gray[height // 3:2 * height // 3, int(math.ceil(right)):int(next_left)].ravel()
+            for (_left, right), (next_left, _right) in zip(extents, extents[1:]) if next_left - right >= 1]
+    if wall is None or not gaps:
+        return False
+    ratio, levels = ROW_GAP_WALL
+    return float(np.median(np.concatenate(gaps))) <= max(ratio * wall, wall + levels)
+
+
+def _strands_fit_width(c: _Candidate, options: Settings, camera: CameraIntrinsics) -> bool:
+    """Whether a band's strands range it within ``STRANDS_FIT`` of where its width ranges a rope of the diameters
+    looked for."""
+    if c.texture.period_px is None:
+        return False
+    distance_m = distance_from_period_m(c.texture.period_px, 0.0, 0.0, options, camera)
+    thinnest_px, thickest_px = (camera.fx_px * diameter_m / distance_m for diameter_m in options.diameters_m)
+    return thinnest_px / STRANDS_FIT <= _width_px(c) <= thickest_px * STRANDS_FIT
 
 
 def _straddles(b: _Candidate, t_left: float, t_right: float, width_px: float) -> bool:
