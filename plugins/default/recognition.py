@@ -357,8 +357,7 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
         return None
     left = None if left_found is None else left_found.px
     right = None if right_found is None else right_found.px
-    columns = face_columns(aligned, line.width_px)
-    columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
+    columns = face_columns(aligned, line.width_px, origin_px, camera.width_px)
     face = aligned.pixels[:, columns]
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
     texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera, ramp_px), CROWN_SLACK)
@@ -404,8 +403,7 @@ def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, s
     left_found, right_found = edges_in_view(profile, origin_px, camera.width_px)
     if left_found is None and right_found is None:
         return []
-    columns = face_columns(aligned, line.width_px)
-    columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
+    columns = face_columns(aligned, line.width_px, origin_px, camera.width_px)
     face = aligned.pixels[:, columns]
     if not laid_strands(face):
         return []
@@ -595,8 +593,8 @@ def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures
         near = [i for i, b in enumerate(bright) if _overlapping(b, t_left - reach_px, t_right + reach_px)]
         limbs = [i for i in near if _straddles(bright[i], t_left, t_right, t_right - t_left)]
         inner = [bright[i] for i in near if i not in limbs]
-        if (_row_of_ropes(inner, gray, options, camera)
-                or any(not _highlight_of(b, t_right - t_left, textures, height_px, wall) for b in inner)):
+        if (any(not _highlight_of(b, t_right - t_left, textures, height_px, wall) for b in inner)
+                or _row_of_ropes(inner, gray, options, camera)):
             continue
         kept_textured.append(_widened(t, [bright[i] for i in limbs]))
         fragments.update(near)
@@ -609,15 +607,15 @@ def _row_of_ropes(bands: list[_Candidate], gray: np.ndarray, options: Settings, 
     the ropes of a group that one textured band spans, however narrow beside it (six 9 px ropes 10 px apart are
     a twelfth of their band each), not the crests of one close rope, which have its face between them."""
     ropes = [b for b in bands if _strands_fit_width(b, options, camera)]
-    row = [ropes[i] for i in regular_row([sum(_extent_px(b)) / 2 for b in ropes])] if ropes else []
-    if not row:
+    row = [ropes[i] for i in regular_row([sum(_extent_px(b)) / 2 for b in ropes])]
+    wall = _open_wall_level(row, gray) if row else None
+    if wall is None:
         return False
-    wall = _open_wall_level(row, gray)
     extents = sorted(_extent_px(b) for b in row)
     height = gray.shape[0]
     gaps = [gray[height // 3:2 * height // 3, int(math.ceil(right)):int(next_left)].ravel()
             for (_left, right), (next_left, _right) in zip(extents, extents[1:]) if next_left - right >= 1]
-    if wall is None or not gaps:
+    if not gaps:
         return False
     ratio, levels = ROW_GAP_WALL
     return float(np.median(np.concatenate(gaps))) <= max(ratio * wall, wall + levels)
@@ -734,8 +732,8 @@ def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, cam
     seen = _in_view(origin_px, texture.size, camera.width_px)
     if not _texture_fills(texture, left, right, seen):
         return None
-    columns = face_columns(aligned, line.width_px if left is None or right is None else right - left, left, right)
-    columns = columns[(origin_px + columns >= 0) & (origin_px + columns <= camera.width_px - 1)]
+    columns = face_columns(aligned, line.width_px if left is None or right is None else right - left, origin_px,
+                           camera.width_px, left, right)
     strands = strand_texture(aligned.pixels[:, columns], _period_range_px(aligned, left, right, options, camera))
     periodic = strands_show(strands, line.width_px if left is None or right is None else right - left, options)
     laid = (not periodic and bright and left is not None and right is not None and right - left >= LAID_MIN_PX
@@ -824,12 +822,15 @@ def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: Cam
                     guessed=True, polarity=c.polarity)
 
 
-def face_columns(aligned: AlignedRope, width_px: float, left: float | None = None, right: float | None = None) -> np.ndarray:
-    """Columns of a straightened rope that see its face, within ``FACE_FRACTION`` of the radius from its centre
-    (between ``left`` and ``right`` when both are known, else the crop's middle column)."""
+def face_columns(aligned: AlignedRope, width_px: float, origin_px: float, image_width_px: int,
+                 left: float | None = None, right: float | None = None) -> np.ndarray:
+    """Columns of a straightened rope (column 0 at image column ``origin_px``) that see its face, within
+    ``FACE_FRACTION`` of the radius from its centre (between ``left`` and ``right`` when both are known, else the
+    crop's middle column), and lie inside the image's ``image_width_px`` columns."""
     reach_px = max(1, int(FACE_FRACTION * width_px / 2))
     centre = aligned.half_px if left is None or right is None else int(round((left + right) / 2))
-    return np.arange(centre - reach_px, centre + reach_px + 1)
+    columns = np.arange(centre - reach_px, centre + reach_px + 1)
+    return columns[(origin_px + columns >= 0) & (origin_px + columns <= image_width_px - 1)]
 
 
 def _period_range_px(aligned: AlignedRope, left: float | None, right: float | None, options: Settings,
