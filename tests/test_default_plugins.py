@@ -23,6 +23,7 @@ from mission.sim.looks import ROPE_LOOKS
 from mission.sim.scene import Backdrop, Distractor, Scene
 from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry, position_class
 from plugins.default.analysis import frame_analysis
+from plugins.default.colour import hue_saturation, may_be_coloured
 from plugins.default.options import DefaultOptions, settings_for
 from plugins.default.recognition import GLARING, TEXTURE_EDGED, stands_out
 from plugins.default.reduced import DETECTOR_WIDTH_PX, block_centres_px, reduced
@@ -341,6 +342,21 @@ def test_rust_and_rouge_told_apart(plugins, torch_power: float) -> None:
     rust_box = next(d.box_px for d in pipeline.defects(frame, matched(found, labels[1]), None) if d.kind == "rust")
     label_box = labels[1]["defects"][0]["box_px"]
     assert abs(rust_box[1] - label_box[1]) <= 4 and abs(rust_box[1] + rust_box[3] - label_box[1] - label_box[3]) <= 4
+
+
+def test_pixels_left_out_before_their_hue_could_not_have_counted_as_coloured() -> None:
+    """The colour detector skips the hue of a rope with too few pixels that ``may_be_coloured``: that bound must
+    hold for every pixel the colour conversion finds saturated enough, at the threshold too, or a patch is lost."""
+    rng = np.random.default_rng(7)
+    threshold = DefaultOptions().colour_sat_min
+    chroma = rng.uniform(0.05, 1.0, (3, 20000)).astype(np.float32)
+    chroma[:, :10000] = 1.0  # half of them grey but for a least channel right at the threshold
+    chroma[rng.integers(0, 3, 10000), np.arange(10000)] = (1 - threshold + rng.uniform(-1e-6, 1e-6, 10000)).astype(np.float32)
+    balanced = chroma / chroma.max(axis=0)
+    _hue, saturation = hue_saturation(balanced)
+    coloured = saturation >= threshold
+    assert 1000 < coloured.sum() < 19000
+    assert np.all(may_be_coloured(balanced, threshold)[coloured])
 
 
 def test_broken_wire_found_at_its_height_and_none_on_a_clean_rope(plugins) -> None:

@@ -32,6 +32,8 @@ NEUTRAL = np.full(3, 1 / 3, np.float32)
 FULL_CHROMA = {"rust": 0.8, "rouge": 0.8}
 """Saturation of a fully developed patch, for the severity."""
 MIN_PIXELS = 6
+SATURATION_SLACK = 1e-5
+"""Margin on the bound of a pixel's saturation (``may_be_coloured``) for the colour conversion's float rounding."""
 FRINGE_HUE_DEG = 3.0
 """Where a rope shows a patch of each kind, the smaller one's median hue must lie this far on its side of the
 rust/rouge boundary: the ends of a patch (JPEG's chroma blocks, the blend into steel) drift across the
@@ -70,25 +72,34 @@ def frame_grey(frame: Frame, bands: tuple[RopeBand, ...]) -> np.ndarray | None:
     return _grey_reference(pooled) if pooled.shape[1] >= 3 else None
 
 
-def balanced_hsv(pixels: np.ndarray, inside: np.ndarray, ropes_grey: Callable[[], np.ndarray | None] = lambda: None,
-                 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Hue (degrees, red at 0, -180..180) and saturation (0..1) of the rope's lit interior pixels after white
-    balance on the rope's grey, and where those pixels are (a mask over ``pixels``; the values in its row-major
-    order). A rope coloured all over has no grey of its own: it is balanced on ``ropes_grey()``, the frame's
-    ropes' grey (``frame_grey``), else on neutral grey. Each channel is taken as its own plane: numpy indexes a
-    2-D plane by a mask far faster than 3-D pixels."""
+def balanced_chroma(pixels: np.ndarray, inside: np.ndarray, ropes_grey: Callable[[], np.ndarray | None] = lambda: None,
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """Chromaticity (3 x n) of the rope's lit interior pixels white-balanced on the rope's grey and scaled so that
+    each pixel's greatest channel is 1, and where those pixels are (a mask over ``pixels``; the values in its
+    row-major order). A rope coloured all over has no grey of its own: it is balanced on ``ropes_grey()``, the
+    frame's ropes' grey (``frame_grey``), else on neutral grey."""
     chroma, lit = lit_chroma(pixels, inside)
     if not lit.any():
-        empty = np.empty(0, np.float32)
-        return empty, empty, lit
+        return np.empty((3, 0), np.float32), lit
     reference = _grey_reference(chroma)
     if reference is None:
         reference = ropes_grey()
     balanced = chroma / (NEUTRAL if reference is None else reference)[:, None]
     balanced /= np.maximum(np.maximum(np.maximum(balanced[0], balanced[1]), balanced[2]), 1e-6)
+    return balanced, lit
+
+
+def hue_saturation(balanced: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Hue (degrees, red at 0, -180..180) and saturation (0..1) of balanced chromaticities (``balanced_chroma``)."""
     hsv = cv2.cvtColor(np.ascontiguousarray(balanced.T).reshape(-1, 1, 3), cv2.COLOR_BGR2HSV).reshape(-1, 3)
     hue = hsv[:, 0]
-    return np.where(hue > 180, hue - 360, hue), hsv[:, 1], lit
+    return np.where(hue > 180, hue - 360, hue), hsv[:, 1]
+
+
+def may_be_coloured(balanced: np.ndarray, saturation_min: float) -> np.ndarray:
+    """Which balanced pixels can reach ``saturation_min``: a saturation is at most one less the least channel, the
+    greatest being 1 (a hair of slack for the conversion's rounding), so the rest need no hue."""
+    return 1 - balanced.min(axis=0, initial=1.0) >= saturation_min - SATURATION_SLACK
 
 
 def _grey_reference(chroma: np.ndarray) -> np.ndarray | None:
@@ -112,16 +123,19 @@ def colour_defects(frame: Frame, band: RopeBand, options: DefaultOptions,
     blend takes both kinds' pixels, so classing whole patches by their majority would lose one kind. Where
     a patch of each kind shows, the smaller must be clearly of its kind (``FRINGE_HUE_DEG``). A wide rope is
     looked at reduced (``reduced``), its pixel counts in reduced pixels. ``ropes_grey`` gives the grey of the
-    frame's ropes, asked for only when this rope has none of its own (``balanced_hsv``)."""
+    frame's ropes, asked for only when this rope has none of its own (``balanced_chroma``)."""
     step = detector_step(band.width_px)
     pixels, inside, (x0, y0) = rope_pixels(frame, band, step)
     interior = int(np.count_nonzero(inside))
     if interior == 0:
         return []
-    hue, saturation, lit = balanced_hsv(pixels, inside, ropes_grey)
-    coloured = saturation >= options.colour_sat_min
+    balanced, lit = balanced_chroma(pixels, inside, ropes_grey)
     least = max(MIN_PIXELS, options.colour_fraction_min * interior)
     patch_px = max(least, options.colour_patch_min * (INTERIOR_FRACTION * band.width_px / step) ** 2)
+    if np.count_nonzero(may_be_coloured(balanced, options.colour_sat_min)) < patch_px:  # too few to make a patch
+        return []
+    hue, saturation = hue_saturation(balanced)
+    coloured = saturation >= options.colour_sat_min
     patches = {}
     for kind, (low, high) in (("rust", options.rust_hue_deg), ("rouge", options.rouge_hue_deg)):
         chosen = coloured & (hue >= low) & (hue < high)
