@@ -810,6 +810,16 @@ def test_six_narrow_ropes_a_textured_band_spans_are_six_ropes_not_its_highlights
     assert found == pytest.approx(told["centres_px"], abs=1.5)
 
 
+def test_a_row_the_level_look_misses_is_found_in_the_view_stood_upright_by_its_edges(plugins) -> None:
+    """Six 17 mm ropes 37 cm away, 8 px wide, in a view rolled by 7.8 degrees (randomised sweep, seed 7301 frame 752,
+    ``tests/data/close-ropes.json``). The level look verifies no narrow rope to take a lean from, and the lines it
+    proposed lean by two thirds of the roll: three of the ropes were found, and two bands that were none. Stood
+    upright by the view's long edges, whose lean is the roll's, all six are found where they are."""
+    told, frame, pipeline = told_frame(plugins, "leaning-row-of-six.png")
+    found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
+    assert found == pytest.approx(told["centres_px"], abs=1.5)
+
+
 @pytest.mark.parametrize("image", ["close-rope-crests.jpg", "close-rope-crests-hd.jpg"])
 def test_the_crests_of_a_close_rope_in_a_row_are_no_row_of_ropes(plugins, image: str) -> None:
     """A 19 mm rope 3 cm away, 146 px of 320 (randomised sweep, seed 31337 frame 35), and a 7 mm rope 3 cm away, 173

@@ -161,12 +161,12 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
     """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, dark bands (in the view's
     darkest channel: ``profiles.darkest_channel_u8``), and textured bands of any brightness where no bright one
     was found. ``slope`` is the view's lean if known (columns per row:
-    ``tan`` of the camera's roll), else it is found: from the narrow ropes a level look finds, or, when it finds
-    none (a rolled view smears narrow ropes past verifying), from the lines it proposed, or, when those are
-    level too, from the view's long edges (``edges_lean``: level lines may step from rope to rope of a leaning
-    row); a lean not from ropes found is kept if the look in the view sheared so finds no fewer ropes and its
-    narrow ones lean alike (``_leans_as``). A view with none of these may be filled by one rope a few cm away
-    (``_close_rope``)."""
+    ``tan`` of the camera's roll), else it is found: from the narrow ropes a level look finds; where it finds
+    none (a rolled view smears narrow ropes past verifying), from the view's long edges (``edges_lean``) and from
+    the lines it proposed (on a lit wall or clutter these follow the wall's marks as much as the ropes), and where
+    it finds only level ones, from the edges (level lines may step from rope to rope of a leaning row): each look in
+    the view sheared so is weighed against the level one by ``_surer_look``. A view with none of these may be
+    filled by one rope a few cm away (``_close_rope``)."""
     camera = frame.intrinsics
     told_slope = slope
     textures = texture_profiles(gray)
@@ -175,20 +175,40 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
         level = rope_lines(gray, darkest, textures, options, camera, 0.0)
         candidates = _candidates(frame.image, gray, darkest, textures, options, camera, level)
         found = view_slope([c.aligned.line for c in candidates])
-        slope = found if found is not None else view_slope(level.bright + level.dark + level.textured)
-        leaning = found is not None and abs(found) >= LEVEL_SLOPE
-        if slope is None or abs(slope) < LEVEL_SLOPE:  # level, or the lines stepped from rope to rope: ask the edges
-            slope = edges_lean(gray)
-        if slope is not None and abs(slope) >= LEVEL_SLOPE:
-            leaned_lines = rope_lines(gray, darkest, textures, options, camera, slope)
-            leaned = _candidates(frame.image, gray, darkest, textures, options, camera, leaned_lines)
-            if leaning or not candidates or (_leans_as(leaned, slope) and len(leaned) >= len(candidates)):
-                candidates = leaned
+        if found is not None and abs(found) >= LEVEL_SLOPE:  # the narrow ropes found say the lean
+            candidates = _candidates(frame.image, gray, darkest, textures, options, camera,
+                                     rope_lines(gray, darkest, textures, options, camera, found))
+        else:  # level ropes (their lines may have stepped from rope to rope), or none: ask the edges, and the lines
+            lines_slope = None if found is not None else view_slope(level.bright + level.dark + level.textured)
+            candidates = _surer_look(frame.image, gray, darkest, textures, options, camera, candidates,
+                                     [edges_lean(gray), lines_slope])
     else:
         lines = rope_lines(gray, darkest, textures, options, camera, slope)
         candidates = _candidates(frame.image, gray, darkest, textures, options, camera, lines)
     bands = _bands_of(candidates, options, camera)
     return bands or _bands_of(_close_rope(gray, options, camera, told_slope), options, camera)
+
+
+def _surer_look(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray | None, textures: np.ndarray, options: Settings,
+                camera: CameraIntrinsics, level: list[_Candidate], slopes: list[float | None]) -> list[_Candidate]:
+    """The ropes of the look, among the level one (``level``, which found no narrow rope) and those in the view
+    sheared by each of ``slopes`` that is not level (the view's long edges', the proposed lines'), that is surest:
+    a sheared look replaces the level one if this found nothing, or if its narrow ropes lean as it was sheared and
+    it finds no fewer; of two such, the one whose ropes lean as sheared, then the one with more, then the first."""
+    best, best_key = level, None
+    tried: list[float] = []
+    for slope in slopes:
+        if slope is None or abs(slope) < LEVEL_SLOPE or any(abs(slope - other) < LEVEL_SLOPE for other in tried):
+            continue
+        tried.append(slope)
+        leaned = _candidates(image, gray, darkest, textures, options, camera, rope_lines(gray, darkest, textures, options, camera, slope))
+        consistent = _leans_as(leaned, slope)
+        if level and not (consistent and len(leaned) >= len(level)):
+            continue
+        key = (consistent, len(leaned))
+        if best_key is None or key > best_key:
+            best, best_key = leaned, key
+    return best
 
 
 def _leans_as(candidates: list[_Candidate], slope: float) -> bool:
