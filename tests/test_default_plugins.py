@@ -820,6 +820,17 @@ def test_a_row_the_level_look_misses_is_found_in_the_view_stood_upright_by_its_e
     assert found == pytest.approx(told["centres_px"], abs=1.5)
 
 
+def test_the_wall_showing_between_ropes_of_a_tight_row_is_no_row_of_ropes(plugins) -> None:
+    """Six 19.5 mm ropes 16.5 px apart on a lit grey wall (randomised sweep, seed 7301 frame 381,
+    ``tests/data/close-ropes.json``): the wall between them shows as bright plain bands in a row, the ropes as
+    dark-edged textured bands between them, and the slivers were taken for the row (five ropes where none is, one
+    found of six). The columns between the slivers are twelve times as textured as the slivers and the open wall:
+    they are the ropes, and the six are found where they are."""
+    told, frame, pipeline = told_frame(plugins, "wall-slivers-between-ropes.jpg")
+    narrow = [rope.center_x_px for rope in pipeline.find_ropes(frame, None) if rope.width_px < 3 * told["width_px"]]
+    assert narrow == pytest.approx(told["centres_px"], abs=1.5)
+
+
 @pytest.mark.parametrize("image", ["close-rope-crests.jpg", "close-rope-crests-hd.jpg"])
 def test_the_crests_of_a_close_rope_in_a_row_are_no_row_of_ropes(plugins, image: str) -> None:
     """A 19 mm rope 3 cm away, 146 px of 320 (randomised sweep, seed 31337 frame 35), and a 7 mm rope 3 cm away, 173

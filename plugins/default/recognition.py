@@ -24,7 +24,7 @@ from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing
                                       distance_from_period_m)
 from plugins.default.options import Settings
 from plugins.default.profiles import darkest_channel_u8
-from plugins.default.proposals import LEVEL_SLOPE, Proposals, close_rope_line, edges_lean, lit_wall, rope_lines, view_slope
+from plugins.default.proposals import LEVEL_SLOPE, Proposals, close_rope_line, edges_lean, lit_wall, rope_lines, sheared, view_slope
 from plugins.default.rows import GROUP_MIN, regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
@@ -97,6 +97,11 @@ GAP_EDGE_PX = 1.5
 OPEN_WALL_MARGIN_PX, OPEN_WALL_MIN_PX = 2.0, 3
 """The open wall beyond a row's ends is looked at from this far past its outermost edges, and counts where it shows
 at least this many columns."""
+STRANDS_BETWEEN = 4.0
+"""A row of bands is the wall between ropes when the texture between its bands is this many times its own and the
+open wall's (``_strands_between``): ropes spaced under about three diameters on a lit wall leave slivers of it that
+are bright plain bands in a row, the ropes between them dark at the limbs and textured (the 186 rows of ropes the
+tuning sweeps, seeds 7301 and 31337, weigh come to at most 1.9; the slivers between six ropes 16 px apart, 12)."""
 DUPLICATE_OVERLAP, DUPLICATE_WIDTH_RATIO = 0.5, 1.5
 """Two bands that share this fraction of the narrower one's width, their widths within this ratio, are one rope
 found twice (a wide rope's line followed both its highlight and its edges, or a bright and a textured line):
@@ -285,7 +290,33 @@ def _in_groups(plain: list[_Candidate], ropes: list[_Candidate], gray: np.ndarra
     wall = _wall_row(rows[BRIGHT], rows[DARK], ropes, gray)
     if wall is not None:
         rows[wall] = []
+    rows = {polarity: [] if _strands_between(row, gray) else row for polarity, row in rows.items()}
     return [c for polarity in (BRIGHT, DARK) for c in rows[polarity] if any(c is p for p in plain)]
+
+
+def _strands_between(row: list[_Candidate], gray: np.ndarray) -> bool:
+    """Whether a row of bands is the wall showing between ropes whose strands show: the texture of the columns
+    between its bands (the most of each gap, ``textured.texture_profiles`` in the view stood upright by the row's
+    lean) is ``STRANDS_BETWEEN`` times that of its bands and of the open wall beyond its ends (which the bands,
+    being wall, match; ropes on a rough wall have wall as rough between them as beyond). None without open wall."""
+    if len(row) < 2:
+        return False
+    slope = float(np.median([c.aligned.line.slope for c in row]))
+    texture = texture_profiles(gray if abs(slope) < LEVEL_SLOPE else sheared(gray, slope)).mean(axis=0)
+    extents = sorted(_extent_px(c) for c in row)
+
+    def columns(low_px: float, high_px: float) -> np.ndarray:
+        return texture[max(0, int(math.ceil(low_px))):max(0, min(texture.size, int(math.floor(high_px)) + 1))]
+
+    spacing_px = (extents[-1][0] - extents[0][0]) / (len(extents) - 1)
+    beyond = np.concatenate([columns(extents[0][0] - spacing_px, extents[0][0] - OPEN_WALL_MARGIN_PX),
+                             columns(extents[-1][1] + OPEN_WALL_MARGIN_PX, extents[-1][1] + spacing_px)])
+    gaps = [columns(right_px, next_left_px) for (_left, right_px), (next_left_px, _right) in zip(extents, extents[1:])]
+    if beyond.size < OPEN_WALL_MIN_PX or not all(gap.size for gap in gaps):
+        return False
+    bands = float(np.median([columns(left_px, right_px).mean() for left_px, right_px in extents]))
+    between = float(np.median([gap.max() for gap in gaps]))
+    return between >= STRANDS_BETWEEN * max(bands, float(np.median(beyond)), WALL_FLOOR)
 
 
 def _row_of(plain: list[_Candidate], ropes: list[_Candidate], polarity: int) -> list[_Candidate]:
