@@ -827,8 +827,19 @@ def test_the_wall_showing_between_ropes_of_a_tight_row_is_no_row_of_ropes(plugin
     found of six). The columns between the slivers are twelve times as textured as the slivers and the open wall:
     they are the ropes, and the six are found where they are."""
     told, frame, pipeline = told_frame(plugins, "wall-slivers-between-ropes.jpg")
-    narrow = [rope.center_x_px for rope in pipeline.find_ropes(frame, None) if rope.width_px < 3 * told["width_px"]]
-    assert narrow == pytest.approx(told["centres_px"], abs=1.5)
+    found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
+    assert found == pytest.approx(told["centres_px"], abs=1.5)
+
+
+def test_a_line_whose_one_edge_is_a_neighbours_is_no_rope_cut_off(plugins) -> None:
+    """Four 19 mm ropes 80 cm away, 9 px wide, torch-lit on a grey wall (randomised sweep, seed 7301 frame 510,
+    ``tests/data/close-ropes.json``): a bright line on the last rope's crest took that rope's right edge, right of the
+    line's axis, for its own left edge, and found no right edge on the open wall; taken for a rope cut off there, it
+    was completed to a 67 px rope 11 cm away on the blank wall. An edge past its line's axis is another band's: four
+    ropes."""
+    told, frame, pipeline = told_frame(plugins, "crest-line-beside-a-rope.jpg")
+    found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]
+    assert found == pytest.approx(told["centres_px"], abs=2.5)
 
 
 @pytest.mark.parametrize("image", ["close-rope-crests.jpg", "close-rope-crests-hd.jpg"])

@@ -408,6 +408,8 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
         return None
     left = None if left_found is None else left_found.px
     right = None if right_found is None else right_found.px
+    if (left is None or right is None) and _edge_past_axis(left, right, aligned.half_px):
+        return None  # the one edge found is another band's: this line has no band of its own to complete
     columns = face_columns(aligned, line.width_px, origin_px, camera.width_px)
     face = aligned.pixels[:, columns]
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
@@ -521,6 +523,11 @@ def texture_edges_in_view(texture: np.ndarray, origin_px: float, width_px: int) 
     last = min(texture.size - 1, math.floor(width_px - 1.5 - origin_px))
     left, right = texture_edges_px(texture, first, last)
     return tuple(None if px is None else Edge(px, SHARP_RAMP_PX) for px in (left, right))
+
+
+def _edge_past_axis(left_px: float | None, right_px: float | None, axis_px: float) -> bool:
+    """Whether a band's left edge lies right of its line's axis, or its right edge left of it (crop columns)."""
+    return (left_px is not None and left_px >= axis_px) or (right_px is not None and right_px <= axis_px)
 
 
 def _edge_missing_in_view(left: Edge | None, right: Edge | None, origin_px: float, size: int, camera: CameraIntrinsics) -> bool:
