@@ -444,10 +444,12 @@ def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, s
     than the view can time). Neither the wall beside it nor a side cut off by the border is asked about: a torch
     this close lights the wall too, and the band is wider than any rail."""
     if slope is None:  # the lean is the view's long edges' (a close rope's lines follow its slanting crests), sought
-        if close_rope_line(gray, options, camera, 0.0) is None:  # only where the level view has a band this wide
-            return []
-        slope = edges_lean(gray) or 0.0
-    line = close_rope_line(gray, options, camera, slope)
+        line = close_rope_line(gray, options, camera, 0.0)  # only where the level view has a band this wide
+        lean = None if line is None else edges_lean(gray)
+        if lean:  # a lean under LEVEL_SLOPE leaves the view as it is: the same band, leaning
+            line = close_rope_line(gray, options, camera, lean) if abs(lean) >= LEVEL_SLOPE else replace(line, slope=lean)
+    else:
+        line = close_rope_line(gray, options, camera, slope)
     if line is None:
         return []
     aligned = align_rope(gray, line, int(math.ceil(line.width_px / 2 + WALL_MARGIN_PX)), line.first_row, line.last_row)
