@@ -151,7 +151,11 @@ def data_mutations(draw: st.DrawFn) -> str:
         if action == "value":
             parent[key] = draw(VALUES)
         elif action == "number" and isinstance(parent[key], (int, float)) and not isinstance(parent[key], bool):
-            parent[key] = parent[key] * draw(st.sampled_from([-1, 0, 0.5, 2, 10, 1000, 1e9])) + draw(st.sampled_from([0, -1, 1, 0.001]))
+            factor, offset = draw(st.sampled_from([-1, 0, 0.5, 2, 10, 1000, 1e9])), draw(st.sampled_from([0, -1, 1, 0.001]))
+            try:
+                parent[key] = parent[key] * factor + offset
+            except OverflowError:  # an int past any float (HUGE, drawn by an earlier change): scaled as an int
+                parent[key] = parent[key] * 1000 + 1
         elif action == "delete":
             del parent[key]
         elif action == "unknown" and isinstance(parent, dict):
