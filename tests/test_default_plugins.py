@@ -23,9 +23,10 @@ from mission.sim.looks import ROPE_LOOKS
 from mission.sim.scene import Backdrop, Distractor, Scene
 from mission.types import CameraIntrinsics, Frame, RopeDetection, RopeGeometry, Telemetry, position_class
 from plugins.default.analysis import frame_analysis
+from plugins.default.candidates import TEXTURE_EDGED
 from plugins.default.colour import hue_saturation, may_be_coloured
 from plugins.default.options import DefaultOptions, settings_for
-from plugins.default.recognition import GLARING, TEXTURE_EDGED, stands_out
+from plugins.default.recognition import GLARING, stands_out
 from plugins.default.reduced import DETECTOR_WIDTH_PX, block_centres_px, reduced
 
 CAMERA = CameraIntrinsics.ardrone_front()

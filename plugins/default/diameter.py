@@ -11,11 +11,12 @@ from __future__ import annotations
 import math
 
 from mission.api import CameraIntrinsics, Reading
+from plugins.default.candidates import TEXTURE_EDGED
 from plugins.default.edges import SHARP_RAMP_PX, Edge
 from plugins.default.geometry import bearing_rad
 from plugins.default.options import Settings
 from plugins.default.ranges import EDGE_SIGMA_PX, RopeRange
-from plugins.default.recognition import TEXTURE_EDGED, RopeBand, band_edges_in_view
+from plugins.default.recognition import RopeBand, band_edges_in_view
 
 MIN_WINDOW_ROWS = 16
 MAX_SIGMA = 0.08

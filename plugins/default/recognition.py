@@ -24,15 +24,15 @@ from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing
                                       distance_from_period_m)
 from plugins.default.options import Settings
 from plugins.default.profiles import darkest_channel_u8
-from plugins.default.proposals import LEVEL_SLOPE, Proposals, close_rope_line, edges_lean, lit_wall, rope_lines, sheared, view_slope
-from plugins.default.rows import GROUP_MIN, regular_row
+from plugins.default.candidates import BRIGHT, DARK, TEXTURE_EDGED, Candidate, extent_px, extent_width_px, overlapping
+from plugins.default.plain_rows import GROUP_WIDEST_PX, in_rows, open_wall_level, wall_gap
+from plugins.default.proposals import LEVEL_SLOPE, Proposals, close_rope_line, edges_lean, lit_wall, rope_lines, view_slope
+from plugins.default.rows import regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
 from plugins.default.textured import (MIN_WALL_PX, WALL_FLOOR, crop_texture, texture_along_px, texture_edges_px, texture_profiles,
                                       wall_texture)
 from plugins.default.tracks import RopeLine
 
-BRIGHT, DARK, TEXTURE_EDGED = 1, -1, 0
-"""How a band's edges are found: where it rises out of the wall, sinks below it, or where its texture starts."""
 CLIPPED_LEVEL = 230
 """A channel this bright is at the camera's ceiling (clipped steel reads 255 in red, clipped rust 235)."""
 CLIPPED_FRACTION = 0.5
@@ -80,28 +80,12 @@ SAME_ROPE_FRACTION = 0.8
 """A bright band at least this fraction of the width of a textured band it lies in is that rope (seen brighter);
 a narrower one with the rope's texture either side is its highlight (a greased or shiny rope's dark limbs are
 textured, the wall between two ropes is smooth)."""
-GROUP_WIDEST_PX = 12.0
-"""Plain bands no wider than this, in a row (``rows.regular_row``), are ropes (see ``_in_groups``)."""
-GROUP_WIDTH_RATIO, GROUP_SLOPE = 1.35, 0.015
-"""How alike a row's bands must be: widths within this ratio, leans within this slope."""
 STRANDS_CLEARER = 4.0
 """How many times more clearly a dark band must show strands than the bright band it overlaps to be the rope."""
-WALL_GAP_LEVEL = 0.05
-"""How near the open wall's gray level (a fraction of it) a bright band between two dark ones is the wall."""
 CROWN_SLACK = 1.5
 """How many times the longest strand period a band's width allows a stronger fundamental of the period found is
 looked for (``strands.strand_texture``): a band that caught only a round rope's crown is narrower than its
 strands say, and the period its width allows is their second harmonic."""
-GAP_EDGE_PX = 1.5
-"""How near a band's edges must come to the neighbours either side for it to fill the gap between them."""
-OPEN_WALL_MARGIN_PX, OPEN_WALL_MIN_PX = 2.0, 3
-"""The open wall beyond a row's ends is looked at from this far past its outermost edges, and counts where it shows
-at least this many columns."""
-STRANDS_BETWEEN = 4.0
-"""A row of bands is the wall between ropes when the texture between its bands is this many times its own and the
-open wall's (``_strands_between``): ropes spaced under about three diameters on a lit wall leave slivers of it that
-are bright plain bands in a row, the ropes between them dark at the limbs and textured (the 186 rows of ropes the
-tuning sweeps, seeds 7301 and 31337, weigh come to at most 1.9; the slivers between six ropes 16 px apart, 12)."""
 DUPLICATE_OVERLAP, DUPLICATE_WIDTH_RATIO = 0.5, 1.5
 """Two bands that share this fraction of the narrower one's width, their widths within this ratio, are one rope
 found twice (a wide rope's line followed both its highlight and its edges, or a bright and a textured line):
@@ -143,25 +127,6 @@ class RopeBand:
         return self.right_px - self.left_px
 
 
-@dataclass(frozen=True, eq=False)
-class _Candidate:
-    """A band that looks like a rope, with its edges in crop columns (None where the border cuts it off)."""
-
-    aligned: AlignedRope
-    left: float | None
-    right: float | None
-    texture: StrandTexture
-    clipped: bool
-    face_columns: np.ndarray
-    edge_ramp_px: int
-    polarity: int
-    """``BRIGHT``, ``DARK`` or ``TEXTURE_EDGED``: how its edges were found."""
-
-    @property
-    def whole(self) -> bool:
-        return self.left is not None and self.right is not None
-
-
 def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: float | None = None) -> list[RopeBand]:
     """Every rope in ``frame`` (``gray``: its gray levels), left to right: bright bands, dark bands (in the view's
     darkest channel: ``profiles.darkest_channel_u8``), and textured bands of any brightness where no bright one
@@ -195,7 +160,7 @@ def find_rope_bands(frame: Frame, gray: np.ndarray, options: Settings, slope: fl
 
 
 def _surer_look(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray | None, textures: np.ndarray, options: Settings,
-                camera: CameraIntrinsics, level: list[_Candidate], slopes: list[float | None]) -> list[_Candidate]:
+                camera: CameraIntrinsics, level: list[Candidate], slopes: list[float | None]) -> list[Candidate]:
     """The ropes of the look, among the level one (``level``, which found no narrow rope) and those in the view
     sheared by each of ``slopes`` that is not level (the view's long edges', the proposed lines'), that is surest:
     a sheared look replaces the level one if this found nothing, or if its narrow ropes lean as it was sheared and
@@ -216,7 +181,7 @@ def _surer_look(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray | None,
     return best
 
 
-def _leans_as(candidates: list[_Candidate], slope: float) -> bool:
+def _leans_as(candidates: list[Candidate], slope: float) -> bool:
     """Whether the narrow ropes among ``candidates`` lean by ``slope`` (within ``LEVEL_SLOPE``)."""
     found = view_slope([c.aligned.line for c in candidates])
     return found is not None and abs(found - slope) < LEVEL_SLOPE
@@ -227,12 +192,12 @@ def bands_on_lines(frame: Frame, gray: np.ndarray, lines: list[RopeLine], option
     in the frame), left to right, verified as ``find_rope_bands`` verifies the lines it proposes: the same
     crops, edges, strand timing and tests (strands, round, clipped, glaring, or a row of plain narrow bands),
     without verifying every other proposal. A line with no rope along it gives no band."""
-    plain: list[_Candidate] = []
+    plain: list[Candidate] = []
     banded = _verified(frame.image, gray, lines, options, frame.intrinsics, BRIGHT, plain)
-    return _bands_of(banded + _in_groups(plain, banded, gray), options, frame.intrinsics)
+    return _bands_of(banded + in_rows(plain, banded, gray), options, frame.intrinsics)
 
 
-def _bands_of(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> list[RopeBand]:
+def _bands_of(candidates: list[Candidate], options: Settings, camera: CameraIntrinsics) -> list[RopeBand]:
     """The ropes of a frame's candidates in image columns, each once, left to right: a side cut off by the
     border completed from the ropes' radius and forward depth (``_rope_band``)."""
     radius_m = _rope_radius_m(candidates, options, camera)
@@ -257,144 +222,32 @@ def _duplicates(a: RopeBand, b: RopeBand) -> bool:
 
 
 def _candidates(image: np.ndarray, gray: np.ndarray, darkest: np.ndarray | None, textures: np.ndarray, options: Settings,
-                camera: CameraIntrinsics, lines: Proposals) -> list[_Candidate]:
+                camera: CameraIntrinsics, lines: Proposals) -> list[Candidate]:
     """The bands along the proposed ``lines`` that look like ropes, one per rope (the dark ones in ``darkest``)."""
-    plain: list[_Candidate] = []
+    plain: list[Candidate] = []
     bright = _verified(image, gray, lines.bright, options, camera, BRIGHT, plain)
     dark = [] if darkest is None else _verified(image, darkest, lines.dark, options, camera, DARK, plain)
-    bright = [b for b in bright if not _wall_gap(b, [c for c in plain + dark if c.polarity == DARK], gray)]
-    dark = [c for c in dark if all(_plainer(b, c) for b in bright if _overlapping(b, *_extent_px(c)))]
-    banded = [b for b in bright if not any(_overlapping(b, *_extent_px(c)) for c in dark)] + dark
-    banded += _in_groups(plain, banded, gray)
+    bright = [b for b in bright if not wall_gap(b, [c for c in plain + dark if c.polarity == DARK], gray)]
+    dark = [c for c in dark if all(_plainer(b, c) for b in bright if overlapping(b, *extent_px(c)))]
+    banded = [b for b in bright if not any(overlapping(b, *extent_px(c)) for c in dark)] + dark
+    banded += in_rows(plain, banded, gray)
     textured = [c for line in lines.textured if not _seen_bright(line, banded)
                 for c in [_textured_candidate(gray, line, options, camera)] if c is not None]
     return _one_per_rope(banded, textured, textures, gray, options, camera)
 
 
 def _verified(image: np.ndarray, gray: np.ndarray, lines: list[RopeLine], options: Settings, camera: CameraIntrinsics,
-              polarity: int, plain: list[_Candidate]) -> list[_Candidate]:
+              polarity: int, plain: list[Candidate]) -> list[Candidate]:
     """The bands along ``lines`` that look like ropes of ``polarity`` (``_candidate``, which adds the plain narrow
     ones to ``plain``), in the order of ``lines``."""
     return [c for line in lines for c in [_candidate(image, gray, line, options, camera, polarity, plain)] if c is not None]
 
 
-def _in_groups(plain: list[_Candidate], ropes: list[_Candidate], gray: np.ndarray) -> list[_Candidate]:
-    """The plain narrow bands (whole, standing out of the wall, but too narrow or blurred to show strands)
-    that hang in a row like ropes, with the ropes already found: the same polarity, the same width (within
-    ``GROUP_WIDTH_RATIO``), parallel, and spaced regularly (``rows.regular_row``: a band off the row's spacing is
-    left out of it). A rail, a cable or a conduit hangs alone, or wider. Where a bright row and a dark one
-    interleave, one of them is the wall showing between the other's ropes (``_wall_row``) and is left out."""
-    if not plain:  # only plain bands are added: the ropes already found just help to show the row
-        return []
-    rows = {polarity: _row_of(plain, ropes, polarity) for polarity in (BRIGHT, DARK)}
-    wall = _wall_row(rows[BRIGHT], rows[DARK], ropes, gray)
-    if wall is not None:
-        rows[wall] = []
-    rows = {polarity: [] if _strands_between(row, gray) else row for polarity, row in rows.items()}
-    return [c for polarity in (BRIGHT, DARK) for c in rows[polarity] if any(c is p for p in plain)]
-
-
-def _strands_between(row: list[_Candidate], gray: np.ndarray) -> bool:
-    """Whether a row of bands is the wall showing between ropes whose strands show: the texture of the columns
-    between its bands (the most of each gap, ``textured.texture_profiles`` in the view stood upright by the row's
-    lean) is ``STRANDS_BETWEEN`` times that of its bands and of the open wall beyond its ends (which the bands,
-    being wall, match; ropes on a rough wall have wall as rough between them as beyond). None without open wall."""
-    if len(row) < 2:
-        return False
-    slope = float(np.median([c.aligned.line.slope for c in row]))
-    texture = texture_profiles(gray if abs(slope) < LEVEL_SLOPE else sheared(gray, slope)).mean(axis=0)
-    extents = sorted(_extent_px(c) for c in row)
-
-    def columns(low_px: float, high_px: float) -> np.ndarray:
-        return texture[max(0, int(math.ceil(low_px))):max(0, min(texture.size, int(math.floor(high_px)) + 1))]
-
-    spacing_px = (extents[-1][0] - extents[0][0]) / (len(extents) - 1)
-    beyond = np.concatenate([columns(extents[0][0] - spacing_px, extents[0][0] - OPEN_WALL_MARGIN_PX),
-                             columns(extents[-1][1] + OPEN_WALL_MARGIN_PX, extents[-1][1] + spacing_px)])
-    gaps = [columns(right_px, next_left_px) for (_left, right_px), (next_left_px, _right) in zip(extents, extents[1:])]
-    if beyond.size < OPEN_WALL_MIN_PX or not all(gap.size for gap in gaps):
-        return False
-    bands = float(np.median([columns(left_px, right_px).mean() for left_px, right_px in extents]))
-    between = float(np.median([gap.max() for gap in gaps]))
-    return between >= STRANDS_BETWEEN * max(bands, float(np.median(beyond)), WALL_FLOOR)
-
-
-def _row_of(plain: list[_Candidate], ropes: list[_Candidate], polarity: int) -> list[_Candidate]:
-    """The row of ``polarity`` (``_in_groups``) among the plain bands and the narrow ropes already found, left to right."""
-    members = sorted([c for c in plain if c.polarity == polarity and not any(_overlapping(r, *_extent_px(c)) for r in ropes)]
-                     + [r for r in ropes if r.polarity == polarity and r.whole and _width_px(r) <= GROUP_WIDEST_PX],
-                     key=lambda c: _extent_px(c)[0])
-    if len(members) < GROUP_MIN:
-        return []
-    widths = [_width_px(c) for c in members]
-    width = float(np.median(widths))
-    slope = float(np.median([c.aligned.line.slope for c in members]))
-    alike = [c for c, w in zip(members, widths)
-             if max(w, width) / max(min(w, width), 1e-6) <= GROUP_WIDTH_RATIO and abs(c.aligned.line.slope - slope) <= GROUP_SLOPE]
-    return [alike[i] for i in regular_row([sum(_extent_px(c)) / 2 for c in alike])]
-
-
-def _wall_row(bright: list[_Candidate], dark: list[_Candidate], ropes: list[_Candidate], gray: np.ndarray) -> int | None:
-    """Which of a bright and a dark row that interleave (a band of each between two of the other's) is the wall
-    between the other's ropes, or None: the one without a rope found on its own merits (among ``ropes``) when the
-    other has one; else the one as bright as the open wall beyond the rows' ends (a dark rope on a lit wall shows
-    the wall bright between it and the next); with no open wall in view, the inner row."""
-    if len(bright) < 2 or len(dark) < 2:
-        return None
-    bright_inside = _interleave(bright, dark)
-    if not (bright_inside or _interleave(dark, bright)):
-        return None
-    proven = {polarity for polarity, row in ((BRIGHT, bright), (DARK, dark)) if any(c is r for c in row for r in ropes)}
-    if len(proven) == 1:
-        return DARK if BRIGHT in proven else BRIGHT
-    wall_level = _open_wall_level(bright + dark, gray)
-    if wall_level is None:
-        return BRIGHT if bright_inside else DARK
-    levels = {polarity: float(np.median([_face_level(c) for c in row])) for polarity, row in ((BRIGHT, bright), (DARK, dark))}
-    return min(levels, key=lambda polarity: abs(levels[polarity] - wall_level))
-
-
-def _interleave(inner: list[_Candidate], outer: list[_Candidate]) -> bool:
-    """Whether every band of the row ``inner`` but at most one fills a gap of its own between neighbours of ``outer``,
-    edge to edge (within ``GAP_EDGE_PX`` or a quarter of its width), as the wall between two ropes does."""
-    extents = [_extent_px(c) for c in outer]
-    gaps = [(before_px, after_px) for (_left, before_px), (after_px, _right) in zip(extents, extents[1:])]
-    filled = set()
-    for c in inner:
-        left_px, right_px = _extent_px(c)
-        slack_px = max(GAP_EDGE_PX, (right_px - left_px) / 4)
-        filled |= {i for i, (before_px, after_px) in enumerate(gaps)
-                   if abs(left_px - before_px) <= slack_px and abs(after_px - right_px) <= slack_px}
-    return len(filled) >= max(len(inner) - 1, GROUP_MIN - 1)
-
-
-def _face_level(c: _Candidate) -> float:
-    """The mean gray level of a whole candidate's band between its edges."""
-    assert c.left is not None and c.right is not None
-    profile = c.aligned.pixels.mean(axis=0)
-    return float(profile[int(math.ceil(c.left)):int(math.floor(c.right)) + 1].mean())
-
-
-def _open_wall_level(bands: list[_Candidate], gray: np.ndarray) -> float | None:
-    """The median gray level of the wall beyond the outermost of ``bands``, as wide as their mean spacing on either
-    side (on the middle third of the rows, where a leaning row has moved least), or None if neither side shows
-    ``OPEN_WALL_MIN_PX`` columns of it."""
-    extents = sorted(_extent_px(c) for c in bands)
-    spacing_px = (extents[-1][0] - extents[0][0]) / max(len(extents) - 1, 1)
-    height, width = gray.shape
-    left_end_px = extents[0][0] - OPEN_WALL_MARGIN_PX
-    right_end_px = max(right for _left, right in extents) + OPEN_WALL_MARGIN_PX
-    sides = [(max(0, int(left_end_px - spacing_px)), max(0, int(left_end_px))),
-             (min(width, int(math.ceil(right_end_px))), min(width, int(right_end_px + spacing_px)))]
-    pixels = [gray[height // 3:2 * height // 3, low:high].ravel() for low, high in sides if high - low >= OPEN_WALL_MIN_PX]
-    return float(np.median(np.concatenate(pixels))) if pixels else None
-
-
 def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics,
-               polarity: int, plain: list[_Candidate]) -> _Candidate | None:
+               polarity: int, plain: list[Candidate]) -> Candidate | None:
     """The band along ``line`` (in ``gray``: the brightest channel), brighter than the wall (``BRIGHT``) or
     darker (``DARK``), if it looks like a rope: strands, or (bright only) round, clipped or glaring. A whole
-    narrow band that is none of these is added to ``plain`` (a row of them may be ropes: ``_in_groups``)."""
+    narrow band that is none of these is added to ``plain`` (a row of them may be ropes: ``in_rows``)."""
     for margin_px in (WALL_MARGIN_PX, max(WALL_MARGIN_PX, WIDE_MARGIN * line.width_px)):
         aligned = align_rope(gray, line, int(math.ceil(line.width_px / 2 + margin_px)), line.first_row, line.last_row)
         profile = aligned.pixels.mean(axis=0) if polarity == BRIGHT else 255.0 - aligned.pixels.mean(axis=0)
@@ -419,9 +272,9 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
     textured = strands_show(texture, line.width_px if left is None or right is None else right - left, options) and not clipped
     whole = left is not None and right is not None
     if not textured and whole and right - left <= GROUP_WIDEST_PX:
-        plain.append(_Candidate(aligned, left, right, replace(texture, period_px=None), False, columns, ramp_px, polarity))
+        plain.append(Candidate(aligned, left, right, replace(texture, period_px=None), False, columns, ramp_px, polarity))
     if polarity == DARK:  # a dark band without strands may be a cable, or the wall between two bright ropes
-        return _Candidate(aligned, left, right, texture, False, columns, ramp_px, DARK) if textured else None
+        return Candidate(aligned, left, right, texture, False, columns, ramp_px, DARK) if textured else None
     round_ = (not (textured or clipped) and whole
               and limb_darkening(profile, left, right) >= options.roundness_min and stands_out(profile))
     glaring = (not (textured or clipped or round_) and whole and profile.max() >= GLARING_LEVEL
@@ -434,10 +287,10 @@ def _candidate(image: np.ndarray, gray: np.ndarray, line: RopeLine, options: Set
         plain.pop()
     if not textured:  # what little texture shows is no measure of the pitch
         texture = replace(texture, period_px=None)
-    return _Candidate(aligned, left, right, texture, clipped, columns, ramp_px, BRIGHT)
+    return Candidate(aligned, left, right, texture, clipped, columns, ramp_px, BRIGHT)
 
 
-def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float | None) -> list[_Candidate]:
+def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, slope: float | None) -> list[Candidate]:
     """The rope a few cm from the camera that fills much of a view in which no rope was found, if there is one
     (``slope``: the view's lean if told, else None): the view's widest bright band, wider than the bands looked for
     (``proposals.close_rope_line``), whose face shows laid strands (``laid_strands``; its strand period is longer
@@ -466,7 +319,7 @@ def _close_rope(gray: np.ndarray, options: Settings, camera: CameraIntrinsics, s
     right = None if right_found is None else right_found.px
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
     texture = strand_texture(face, _period_range_px(aligned, left, right, options, camera, ramp_px), CROWN_SLACK)
-    return [_Candidate(aligned, left, right, replace(texture, period_px=None), False, columns, ramp_px, BRIGHT)]
+    return [Candidate(aligned, left, right, replace(texture, period_px=None), False, columns, ramp_px, BRIGHT)]
 
 
 def laid_strands(face: np.ndarray) -> bool:
@@ -591,54 +444,22 @@ def _textured_above_wall(texture: np.ndarray, left: float | None, right: float |
     return face >= max(above[0] * wall, wall + above[1])
 
 
-def _extent_px(c: _Candidate) -> tuple[float, float]:
-    """A candidate's left and right edge in image columns on the middle row (its line's reach where cut off)."""
-    origin_px = c.aligned.image_column_px(0.0, c.aligned.line.middle_row_px)
-    half = c.aligned.line.width_px / 2
-    centre = c.aligned.line.centre_px
-    left = centre - half if c.left is None else origin_px + c.left
-    right = centre + half if c.right is None else origin_px + c.right
-    return left, right
-
-
-def _wall_gap(bright: _Candidate, dark: list[_Candidate], gray: np.ndarray) -> bool:
-    """Whether a bright band is the wall between two dark bands it meets edge to edge (within ``GAP_EDGE_PX`` or a
-    quarter of its width), as bright as the open wall beyond them (within ``WALL_GAP_LEVEL``): dark ropes on a lit
-    wall, whose gaps, bright between dark, had passed for ropes."""
-    if not bright.whole:
-        return False
-    left_px, right_px = _extent_px(bright)
-    slack_px = max(GAP_EDGE_PX, (right_px - left_px) / 4)
-    before = [d for d in dark if d.whole and abs(_extent_px(d)[1] - left_px) <= slack_px]
-    after = [d for d in dark if d.whole and abs(_extent_px(d)[0] - right_px) <= slack_px]
-    if not before or not after:
-        return False
-    wall = _open_wall_level([bright] + before + after, gray)
-    return wall is not None and abs(_face_level(bright) - wall) <= WALL_GAP_LEVEL * wall
-
-
-def _plainer(bright: _Candidate, dark: _Candidate) -> bool:
+def _plainer(bright: Candidate, dark: Candidate) -> bool:
     """Whether a bright band a dark one overlaps shows its strands ``STRANDS_CLEARER`` times less clearly (the peak
     over the spectrum's floor): a crown's glint along a rope darker than the wall, the dark band the rope."""
     return dark.whole and dark.texture.snr >= STRANDS_CLEARER * max(bright.texture.snr, 1e-6)
 
 
-def _overlapping(c: _Candidate, left_px: float, right_px: float) -> bool:
-    """Whether a candidate covers some of the columns ``left_px..right_px`` on the middle row."""
-    c_left, c_right = _extent_px(c)
-    return min(c_right, right_px) > max(c_left, left_px)
-
-
-def _seen_bright(line: RopeLine, bright: list[_Candidate]) -> bool:
+def _seen_bright(line: RopeLine, bright: list[Candidate]) -> bool:
     """Whether a textured line is a rope (or ropes) already found bright: a bright band of at least
     ``SEEN_FRACTION`` of its width lies on it (a textured run is a little wider than its rope)."""
     half_px = line.width_px / 2
-    return any(_overlapping(b, line.centre_px - half_px, line.centre_px + half_px) and _width_px(b) >= SEEN_FRACTION * line.width_px
+    return any(overlapping(b, line.centre_px - half_px, line.centre_px + half_px) and extent_width_px(b) >= SEEN_FRACTION * line.width_px
                for b in bright)
 
 
-def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures: np.ndarray, gray: np.ndarray,
-                  options: Settings, camera: CameraIntrinsics) -> list[_Candidate]:
+def _one_per_rope(bright: list[Candidate], textured: list[Candidate], textures: np.ndarray, gray: np.ndarray,
+                  options: Settings, camera: CameraIntrinsics) -> list[Candidate]:
     """The candidates with each rope once. A bright band in (or just beside) a textured band is a highlight on
     that rope's strands if it is far narrower (``FRAGMENT_FRACTION``) or has the rope's texture, not a smooth
     wall, on both sides, unless the bright bands there hang in a row (``_row_of_ropes``); any other bright band
@@ -648,9 +469,9 @@ def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures
     wall = float(np.mean([wall_texture(profile) for profile in textures]))
     kept_textured, fragments = [], set()
     for t in textured:
-        t_left, t_right = _extent_px(t)
+        t_left, t_right = extent_px(t)
         reach_px = max(ADJACENT_PX, ADJACENT_FRACTION * (t_right - t_left))
-        near = [i for i, b in enumerate(bright) if _overlapping(b, t_left - reach_px, t_right + reach_px)]
+        near = [i for i, b in enumerate(bright) if overlapping(b, t_left - reach_px, t_right + reach_px)]
         limbs = [i for i in near if _straddles(bright[i], t_left, t_right, t_right - t_left)]
         inner = [bright[i] for i in near if i not in limbs]
         if (any(not _highlight_of(b, t_right - t_left, textures, height_px, wall) for b in inner)
@@ -661,17 +482,17 @@ def _one_per_rope(bright: list[_Candidate], textured: list[_Candidate], textures
     return [b for i, b in enumerate(bright) if i not in fragments] + kept_textured
 
 
-def _row_of_ropes(bands: list[_Candidate], gray: np.ndarray, options: Settings, camera: CameraIntrinsics) -> bool:
+def _row_of_ropes(bands: list[Candidate], gray: np.ndarray, options: Settings, camera: CameraIntrinsics) -> bool:
     """Whether bright bands whose strands range them where their widths say (``_strands_fit_width``) hang in a regular
     row (``rows.regular_row``) with wall between them, about as dark as the open wall beyond the row (``ROW_GAP_WALL``):
     the ropes of a group that one textured band spans, however narrow beside it (six 9 px ropes 10 px apart are
     a twelfth of their band each), not the crests of one close rope, which have its face between them."""
     ropes = [b for b in bands if _strands_fit_width(b, options, camera)]
-    row = [ropes[i] for i in regular_row([sum(_extent_px(b)) / 2 for b in ropes])]
-    wall = _open_wall_level(row, gray) if row else None
+    row = [ropes[i] for i in regular_row([sum(extent_px(b)) / 2 for b in ropes])]
+    wall = open_wall_level(row, gray) if row else None
     if wall is None:
         return False
-    extents = sorted(_extent_px(b) for b in row)
+    extents = sorted(extent_px(b) for b in row)
     height = gray.shape[0]
     gaps = [gray[height // 3:2 * height // 3, int(math.ceil(right)):int(next_left)].ravel()
             for (_left, right), (next_left, _right) in zip(extents, extents[1:]) if next_left - right >= 1]
@@ -681,42 +502,42 @@ def _row_of_ropes(bands: list[_Candidate], gray: np.ndarray, options: Settings, 
     return float(np.median(np.concatenate(gaps))) <= max(ratio * wall, wall + levels)
 
 
-def _strands_fit_width(c: _Candidate, options: Settings, camera: CameraIntrinsics) -> bool:
+def _strands_fit_width(c: Candidate, options: Settings, camera: CameraIntrinsics) -> bool:
     """Whether a band's strands range it within ``STRANDS_FIT`` of where its width ranges a rope of the diameters
     looked for."""
     if c.texture.period_px is None:
         return False
     distance_m = distance_from_period_m(c.texture.period_px, 0.0, 0.0, options, camera)
     thinnest_px, thickest_px = (camera.fx_px * diameter_m / distance_m for diameter_m in options.diameters_m)
-    return thinnest_px / STRANDS_FIT <= _width_px(c) <= thickest_px * STRANDS_FIT
+    return thinnest_px / STRANDS_FIT <= extent_width_px(c) <= thickest_px * STRANDS_FIT
 
 
-def _straddles(b: _Candidate, t_left: float, t_right: float, width_px: float) -> bool:
+def _straddles(b: Candidate, t_left: float, t_right: float, width_px: float) -> bool:
     """Whether a bright band narrower than ``SAME_ROPE_FRACTION`` of a textured band crosses one of its edges,
     most of it outside: the rope's lit limb, which its texture's edge fell short of (a rope of a group seen
     as one textured band lies mostly inside it)."""
-    left, right = _extent_px(b)
+    left, right = extent_px(b)
     if right - left >= SAME_ROPE_FRACTION * width_px:
         return False
     half = (right - left) / 2
     return (left < t_left < right and t_left - left > half) or (left < t_right < right and right - t_right > half)
 
 
-def _widened(t: _Candidate, limbs: list[_Candidate]) -> _Candidate:
+def _widened(t: Candidate, limbs: list[Candidate]) -> Candidate:
     """A textured band's edges moved out to the outer edges of the lit limbs that straddle them."""
     if not limbs:
         return t
     origin_px = t.aligned.image_column_px(0.0, t.aligned.line.middle_row_px)
-    lefts = [_extent_px(b)[0] - origin_px for b in limbs]
-    rights = [_extent_px(b)[1] - origin_px for b in limbs]
+    lefts = [extent_px(b)[0] - origin_px for b in limbs]
+    rights = [extent_px(b)[1] - origin_px for b in limbs]
     left = t.left if t.left is None else max(0.0, min([t.left] + lefts))
     right = t.right if t.right is None else min(float(t.aligned.pixels.shape[1] - 1), max([t.right] + rights))
     return replace(t, left=left, right=right)
 
 
-def _highlight_of(b: _Candidate, rope_width_px: float, textures: np.ndarray, height_px: int, wall: float) -> bool:
+def _highlight_of(b: Candidate, rope_width_px: float, textures: np.ndarray, height_px: int, wall: float) -> bool:
     """Whether a bright band is a highlight on a textured rope ``rope_width_px`` wide rather than a rope."""
-    left, right = _extent_px(b)
+    left, right = extent_px(b)
     if right - left < FRAGMENT_FRACTION * rope_width_px:
         return True
     if right - left >= SAME_ROPE_FRACTION * rope_width_px:
@@ -726,11 +547,6 @@ def _highlight_of(b: _Candidate, rope_width_px: float, textures: np.ndarray, hei
     axis_px = b.aligned.line.centre_px
     beside = [texture_along_px(textures, height_px, b.aligned.line, px - axis_px) for px in (left - reach_px, right + reach_px)]
     return all(level > smooth for level in beside if level > 0)  # 0: beyond the border, where the rope may go on
-
-
-def _width_px(c: _Candidate) -> float:
-    left, right = _extent_px(c)
-    return right - left
 
 
 def clipped_fraction(image: np.ndarray, line: RopeLine, face_px: int) -> float:
@@ -771,7 +587,7 @@ def limb_darkening(profile: np.ndarray, left: float, right: float) -> float:
     return 1.0 - (float(outer.mean()) - wall) / max(float(middle.mean()) - wall, 1e-6)
 
 
-def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> _Candidate | None:
+def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, camera: CameraIntrinsics) -> Candidate | None:
     """The band along a textured line if it is a rope: smooth wall beside it, the texture filling it edge to edge,
     and either the strand period or texture far above the wall's. Its edges are the brightness edges of a band
     brighter than the wall either side, else where the texture rises out of the wall's."""
@@ -803,10 +619,10 @@ def _textured_candidate(gray: np.ndarray, line: RopeLine, options: Settings, cam
     if not periodic:
         strands = replace(strands, period_px=None)
     ramp_px = max(edge.ramp_px for edge in (left_found, right_found) if edge is not None)
-    return _Candidate(aligned, left, right, strands, False, columns, ramp_px, BRIGHT if bright else TEXTURE_EDGED)
+    return Candidate(aligned, left, right, strands, False, columns, ramp_px, BRIGHT if bright else TEXTURE_EDGED)
 
 
-def _rope_radius_m(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> float:
+def _rope_radius_m(candidates: list[Candidate], options: Settings, camera: CameraIntrinsics) -> float:
     """The ropes' radius: nominal if given, else the median over whole, textured ropes of distance x half-angle,
     else the middle of the diameters looked for."""
     if options.nominal_diameter_mm is not None:
@@ -820,14 +636,14 @@ def _rope_radius_m(candidates: list[_Candidate], options: Settings, camera: Came
     return float(statistics.median(radii)) if radii else math.sqrt(options.diameter_range_mm[0] * options.diameter_range_mm[1]) / 2000
 
 
-def _bearings(c: _Candidate, camera: CameraIntrinsics) -> tuple[float, float, float]:
+def _bearings(c: Candidate, camera: CameraIntrinsics) -> tuple[float, float, float]:
     """Bearings of a whole candidate's left edge, right edge and axis."""
     origin_px = c.aligned.image_column_px(0.0, c.aligned.line.middle_row_px)
     left_rad, right_rad = bearing_rad(origin_px + c.left, camera), bearing_rad(origin_px + c.right, camera)
     return left_rad, right_rad, (left_rad + right_rad) / 2
 
 
-def _forward_depth_m(candidates: list[_Candidate], options: Settings, camera: CameraIntrinsics) -> float | None:
+def _forward_depth_m(candidates: list[Candidate], options: Settings, camera: CameraIntrinsics) -> float | None:
     """The forward depth of the rope plane from the strands of the whole, textured ropes (median); without
     strands in view, from the widths of the whole ropes if their nominal diameter is known; else None."""
     depths, widths = [], []
@@ -843,7 +659,7 @@ def _forward_depth_m(candidates: list[_Candidate], options: Settings, camera: Ca
     return float(statistics.median(chosen)) if chosen else None
 
 
-def _rope_band(c: _Candidate, radius_m: float, depth_m: float | None, options: Settings, camera: CameraIntrinsics) -> RopeBand | None:
+def _rope_band(c: Candidate, radius_m: float, depth_m: float | None, options: Settings, camera: CameraIntrinsics) -> RopeBand | None:
     """The rope of a candidate in image columns, a side cut off by the border completed from the rope's
     radius and its strand distance (or, where its strands do not show, the forward depth ``depth_m`` of the
     ropes beside it: they hang in one plane); None if it cannot be completed or its axis is out of view."""
@@ -868,7 +684,7 @@ def _rope_band(c: _Candidate, radius_m: float, depth_m: float | None, options: S
     return RopeBand(line, left_px, right_px, center_px, c.texture, c.aligned, c.face_columns, c.edge_ramp_px, polarity=c.polarity)
 
 
-def _guessed_band(c: _Candidate, seen_px: float, seen_is_left: bool, camera: CameraIntrinsics) -> RopeBand:
+def _guessed_band(c: Candidate, seen_px: float, seen_is_left: bool, camera: CameraIntrinsics) -> RopeBand:
     """A lone rope cut by the border whose strands do not show (close to a glaring torch): only one edge and
     the border are known. Its axis is taken to be in view (or it would hardly be a rope in view), so the
     part in view is between half and all of its width: 1.5 times that part is the guess, off by at most a

@@ -27,13 +27,14 @@ import numpy as np
 
 from mission.api import CameraIntrinsics, Frame, RopeConstruction
 from plugins.default.aligned import AlignedRope
+from plugins.default.candidates import DARK
 from plugins.default.geometry import axis_column_px
 from plugins.default.options import Settings
 from plugins.default.pitch import FlightPitch, Pitch, prior_pitch
+from plugins.default.profiles import darkest_channel_u8
 from plugins.default.proposals import sheared
 from plugins.default.ranges import RopeRange
-from plugins.default.profiles import darkest_channel_u8
-from plugins.default.recognition import DARK, FACE_FRACTION, RopeBand, band_edges_in_view
+from plugins.default.recognition import FACE_FRACTION, RopeBand, band_edges_in_view
 from plugins.default.strands import StrandTexture, strand_texture
 from plugins.default.tracks import RopeLine
 

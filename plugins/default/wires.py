@@ -15,10 +15,11 @@ import numpy as np
 
 from mission.api import Defect
 from plugins.default.aligned import AlignedRope, align_rope
+from plugins.default.candidates import TEXTURE_EDGED
 from plugins.default.edges import SHARP_RAMP_PX
 from plugins.default.options import DefaultOptions
 from plugins.default.quantiles import medians_along, percentile
-from plugins.default.recognition import TEXTURE_EDGED, RopeBand
+from plugins.default.recognition import RopeBand
 from plugins.default.reduced import block_centres_px, detector_step, reduced
 
 EDGE_CLEARANCE_PX = 1.5
