@@ -119,3 +119,20 @@ def test_no_record_of_the_frame_means_a_search(pipeline: Pipeline) -> None:
     recorded = recorded_of(frame, pipeline)
     assert pipeline.diameter_mm(fresh(frame), recorded[1], None, []) == pytest.approx(
         pipeline.diameter_mm(fresh(frame), recorded[1], None), rel=1e-9)
+
+
+def test_a_band_spanning_two_recorded_ropes_is_neither(pipeline: Pipeline) -> None:
+    """A recorded rope is measured only on a band that can be it (``recorded.found_as_recorded``). A whole-view
+    search of a view leaning 18 degrees found one 81 px band over two 12 px ropes (campaign seed 481); matched to
+    whichever band's axis lay within half the *band's* width, both ropes had the same broken wires read off it."""
+    frame, _labels = render(make_mission(count=4), 0.25, camera_x_m=0.004)
+    settings = settings_for(pipeline.diameter_options, pipeline.ropes)
+    gray = brightest_channel_u8(frame.image)
+    bands = find_rope_bands(frame, gray, settings)
+    recorded = recorded_of(frame, pipeline)
+    found = analysis.FrameAnalysis(settings, tuple(bands), tuple(None for _ in bands), gray)
+    assert [found.band_of(d) for d in recorded] == list(range(len(bands)))
+    left, right = bands[1], bands[2]
+    spanning = replace(left, right_px=right.right_px, center_px=(left.left_px + right.right_px) / 2)
+    wide = analysis.FrameAnalysis(settings, (bands[0], spanning, bands[3]), (None, None, None), gray)
+    assert [wide.band_of(d) for d in recorded] == [0, None, None, 2]

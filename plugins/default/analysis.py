@@ -27,7 +27,7 @@ from plugins.default.pitch import Pitch, combined
 from plugins.default.profiles import brightest_channel_u8
 from plugins.default.ranges import RopeRange, rope_ranges
 from plugins.default.recognition import RopeBand, find_rope_bands
-from plugins.default.recorded import recorded_bands
+from plugins.default.recorded import found_as_recorded, recorded_bands
 from plugins.default.tracking import flight_memory, settings_prior, told_flown_pitch
 
 _ANALYSES: "weakref.WeakKeyDictionary[Frame, FrameAnalysis]" = weakref.WeakKeyDictionary()
@@ -59,12 +59,12 @@ class FrameAnalysis:
         return self.greys["ropes"]
 
     def band_of(self, detection: RopeDetection) -> int | None:
-        """Index of the recognised rope a detection stands for (nearest axis within half a width), or None."""
-        if not self.bands:
-            return None
-        index = int(np.argmin([abs(band.center_px - detection.center_x_px) for band in self.bands]))
-        band = self.bands[index]
-        return index if abs(band.center_px - detection.center_x_px) <= max(1.0, band.width_px / 2) else None
+        """Index of the recognised rope a detection stands for, or None: of the bands that can be it
+        (``recorded.found_as_recorded``: the axis within half the detection's width, the width within
+        ``tracking.WIDTH_CHANGE``), the nearest. A band much wider than the detection is not its rope, however near
+        its axis: one wide band found over two leaning ropes had both ropes' defects read off it."""
+        near = [i for i, band in enumerate(self.bands) if found_as_recorded(band, detection)]
+        return min(near, key=lambda i: abs(self.bands[i].center_px - detection.center_x_px)) if near else None
 
 
 def frame_analysis(frame: Frame, settings: Settings, telemetry: Telemetry | None = None,
