@@ -94,12 +94,12 @@ def wire_defects(gray: np.ndarray, seq: int, band: RopeBand, neighbours_px: tupl
     crest = percentile(pixels[:, core], 90)
     # a wire pixel stands a fraction of the crest's margin over the wall, and out of the wall's noise: beside a
     # rope darker than a lit wall that margin is nothing, and half the wall would pass, one blob with the wire in it
-    margin = options.wire_contrast * np.maximum(crest - wall, 1.0)
-    if not ((pixels >= wall + margin) & looked).any():  # no pixel stands out even before the noise is asked: no wire
+    over_crest_margin = (pixels >= wall + options.wire_contrast * np.maximum(crest - wall, 1.0)) & looked
+    if not over_crest_margin.any():  # no pixel stands out even before the noise is asked: no wire
         return []
     excess = pixels - wall
     noise = _wall_noise(excess, looked)
-    bright = (pixels >= wall + np.maximum(margin, PIXEL_NOISE_SIGMAS * noise)) & looked
+    bright = over_crest_margin & (pixels >= wall + PIXEL_NOISE_SIGMAS * noise)
     if not bright.any():
         return []
     count, labels, stats, _ = cv2.connectedComponentsWithStats(bright.astype(np.uint8), connectivity=8)
