@@ -825,7 +825,7 @@ def test_the_wall_showing_between_ropes_of_a_tight_row_is_no_row_of_ropes(plugin
     """Six 19.5 mm ropes 16.5 px apart on a lit grey wall (randomised sweep, seed 7301 frame 381,
     ``tests/data/close-ropes.json``): the wall between them shows as bright plain bands in a row, the ropes as
     dark-edged textured bands between them, and the slivers were taken for the row (five ropes where none is, one
-    found of six). The columns between the slivers are twelve times as textured as the slivers and the open wall:
+    found of six). The columns between the slivers are fourteen times as textured as the slivers and the open wall:
     they are the ropes, and the six are found where they are."""
     told, frame, pipeline = told_frame(plugins, "wall-slivers-between-ropes.jpg")
     found = [rope.center_x_px for rope in pipeline.find_ropes(frame, None)]

@@ -32,7 +32,7 @@ STRANDS_BETWEEN = 4.0
 """A row of bands is the wall between ropes when the texture between its bands is this many times its own and the
 open wall's (``_strands_between``): ropes spaced under about three diameters on a lit wall leave slivers of it that
 are bright plain bands in a row, the ropes between them dark at the limbs and textured (the 186 rows of ropes the
-tuning sweeps, seeds 7301 and 31337, weigh come to at most 1.9; the slivers between six ropes 16 px apart, 12)."""
+tuning sweeps, seeds 7301 and 31337, weigh come to at most 1.9; the slivers between six ropes 16 px apart, 14)."""
 
 
 def in_rows(plain: list[Candidate], ropes: list[Candidate], gray: np.ndarray) -> list[Candidate]:
@@ -72,7 +72,8 @@ def _strands_between(row: list[Candidate], gray: np.ndarray) -> bool:
     """Whether a row of bands is the wall showing between ropes whose strands show: the texture of the columns
     between its bands (the most of each gap, ``textured.texture_profiles`` in the view stood upright by the row's
     lean) is ``STRANDS_BETWEEN`` times that of its bands and of the open wall beyond its ends (which the bands,
-    being wall, match; ropes on a rough wall have wall as rough between them as beyond). None without open wall."""
+    being wall, match; ropes on a rough wall have wall as rough between them as beyond, ``open_wall_level``'s
+    columns). False where no open wall shows."""
     if len(row) < 2:
         return False
     slope = float(np.median([c.aligned.line.slope for c in row]))
@@ -82,15 +83,13 @@ def _strands_between(row: list[Candidate], gray: np.ndarray) -> bool:
     def columns(low_px: float, high_px: float) -> np.ndarray:
         return texture[max(0, int(math.ceil(low_px))):max(0, min(texture.size, int(math.floor(high_px)) + 1))]
 
-    spacing_px = (extents[-1][0] - extents[0][0]) / (len(extents) - 1)
-    beyond = np.concatenate([columns(extents[0][0] - spacing_px, extents[0][0] - OPEN_WALL_MARGIN_PX),
-                             columns(extents[-1][1] + OPEN_WALL_MARGIN_PX, extents[-1][1] + spacing_px)])
+    beyond = [texture[low:high] for low, high in _beyond_row_px(extents, texture.size)]
     gaps = [columns(right_px, next_left_px) for (_left, right_px), (next_left_px, _right) in zip(extents, extents[1:])]
-    if beyond.size < OPEN_WALL_MIN_PX or not all(gap.size for gap in gaps):
+    if not beyond or not all(gap.size for gap in gaps):
         return False
     bands = float(np.median([columns(left_px, right_px).mean() for left_px, right_px in extents]))
     between = float(np.median([gap.max() for gap in gaps]))
-    return between >= STRANDS_BETWEEN * max(bands, float(np.median(beyond)), WALL_FLOOR)
+    return between >= STRANDS_BETWEEN * max(bands, float(np.median(np.concatenate(beyond))), WALL_FLOOR)
 
 
 def _row_of(plain: list[Candidate], ropes: list[Candidate], polarity: int) -> list[Candidate]:
@@ -153,12 +152,19 @@ def open_wall_level(bands: list[Candidate], gray: np.ndarray) -> float | None:
     """The median gray level of the wall beyond the outermost of ``bands``, as wide as their mean spacing on either
     side (on the middle third of the rows, where a leaning row has moved least), or None if neither side shows
     ``OPEN_WALL_MIN_PX`` columns of it."""
-    extents = sorted(extent_px(c) for c in bands)
+    height = gray.shape[0]
+    pixels = [gray[height // 3:2 * height // 3, low:high].ravel()
+              for low, high in _beyond_row_px(sorted(extent_px(c) for c in bands), gray.shape[1])]
+    return float(np.median(np.concatenate(pixels))) if pixels else None
+
+
+def _beyond_row_px(extents: list[tuple[float, float]], width_px: int) -> list[tuple[int, int]]:
+    """The columns (start, stop) of the open wall beyond a row's outermost bands (``extents``, left to right): from
+    ``OPEN_WALL_MARGIN_PX`` past each end, as wide as the row's mean spacing, inside the image's ``width_px``, on
+    the sides that show ``OPEN_WALL_MIN_PX`` columns of it."""
     spacing_px = (extents[-1][0] - extents[0][0]) / max(len(extents) - 1, 1)
-    height, width = gray.shape
     left_end_px = extents[0][0] - OPEN_WALL_MARGIN_PX
     right_end_px = max(right for _left, right in extents) + OPEN_WALL_MARGIN_PX
     sides = [(max(0, int(left_end_px - spacing_px)), max(0, int(left_end_px))),
-             (min(width, int(math.ceil(right_end_px))), min(width, int(right_end_px + spacing_px)))]
-    pixels = [gray[height // 3:2 * height // 3, low:high].ravel() for low, high in sides if high - low >= OPEN_WALL_MIN_PX]
-    return float(np.median(np.concatenate(pixels))) if pixels else None
+             (min(width_px, int(math.ceil(right_end_px))), min(width_px, int(right_end_px + spacing_px)))]
+    return [(low, high) for low, high in sides if high - low >= OPEN_WALL_MIN_PX]
