@@ -19,13 +19,13 @@ import numpy as np
 
 from mission.api import CameraIntrinsics, Frame, RopeDetection, position_class
 from plugins.default.aligned import AlignedRope, align_rope
+from plugins.default.candidates import BRIGHT, DARK, TEXTURE_EDGED, Candidate, extent_px, extent_width_px, overlapping
 from plugins.default.edges import SHARP_RAMP_PX, Edge, left_edge_of, right_edge_of
 from plugins.default.geometry import (FRONT_DEPTH_RADII, axis_column_px, bearing_rad, completed_edges_px,
                                       distance_from_period_m)
 from plugins.default.options import Settings
-from plugins.default.profiles import darkest_channel_u8
-from plugins.default.candidates import BRIGHT, DARK, TEXTURE_EDGED, Candidate, extent_px, extent_width_px, overlapping
 from plugins.default.plain_rows import GROUP_WIDEST_PX, in_rows, open_wall_level, wall_gap
+from plugins.default.profiles import darkest_channel_u8
 from plugins.default.proposals import LEVEL_SLOPE, Proposals, close_rope_line, edges_lean, lit_wall, rope_lines, view_slope
 from plugins.default.rows import regular_row
 from plugins.default.strands import PROMINENCE, StrandTexture, is_helical, strand_texture
